@@ -1,0 +1,32 @@
+"""cavitybench: a comparative benchmark for the differentially heated square cavity.
+
+The core holds what every solver shares: the scene (one case), the solver interface and its
+entry-point registry, the common steady-state criterion, the Table 1 metrics, the reference
+data loader, the result store and the reports. Solvers live in plugins (group
+``cavitybench.solvers``).
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("cavitybench")
+except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+    __version__ = "0+unknown"
+
+from .errors import InputError
+from .scene import Scene, load_scene, preset_names
+from .solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
+
+__all__ = [
+    "Capabilities",
+    "InputError",
+    "OptionSpec",
+    "RunInfo",
+    "Scene",
+    "Solution",
+    "Solver",
+    "Status",
+    "__version__",
+    "load_scene",
+    "preset_names",
+]

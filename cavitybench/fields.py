@@ -1,0 +1,132 @@
+"""Fields on a solver's own nodes, with the sampling the metrics need.
+
+The metrics (:mod:`cavitybench.metrics`) read fields only through this interface:
+
+- ``line(name, axis, at)``: values on the solver's own points along a mid-line, for nodal
+  extrema ("no interpolation", as the seed reports them) and their quadratic refinement;
+- ``points(name)``: every node with its value, for 2-D extrema (psi_max);
+- ``sample(name, x, y)``: values at arbitrary points;
+- ``integrate(name)``: the integral over the cavity with the solver's own quadrature.
+
+:class:`TensorGridFields` implements it for node sets that are tensor products (finite
+differences, grid ISPH, structured finite-element meshes sampled on their nodes).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+from scipy.interpolate import RectBivariateSpline
+
+
+class FieldSet(ABC):
+    """Named scalar fields on a solver's nodes."""
+
+    names: tuple[str, ...]
+
+    @abstractmethod
+    def line(self, name: str, axis: str, at: float) -> tuple[np.ndarray, np.ndarray]:
+        """Values along a straight line at the solver's own points.
+
+        Parameters
+        ----------
+        axis : {"x", "y"}
+            The coordinate that varies along the line: ``axis="y", at=0.5`` is the vertical
+            mid-line x = 0.5.
+        at : float
+            The fixed coordinate.
+
+        Returns
+        -------
+        s, values : ndarray
+            Positions along the line (increasing) and the values there.
+        """
+
+    @abstractmethod
+    def points(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """All nodes ``(x, y, values)`` as flat arrays."""
+
+    @abstractmethod
+    def sample(self, name: str, x, y) -> np.ndarray:
+        """Values at arbitrary points (arrays broadcast together)."""
+
+    @abstractmethod
+    def integrate(self, name: str) -> float:
+        """Integral over the cavity."""
+
+    def arrays(self) -> dict[str, np.ndarray]:  # pragma: no cover - optional
+        """Raw arrays for storage; subclasses that can, override."""
+        return {}
+
+
+def trapezoid_weights(s: np.ndarray) -> np.ndarray:
+    """Trapezoidal-rule weights on the (possibly non-uniform) points ``s``."""
+    s = np.asarray(s, dtype=float)
+    w = np.zeros_like(s)
+    ds = np.diff(s)
+    w[:-1] += ds / 2
+    w[1:] += ds / 2
+    return w
+
+
+class TensorGridFields(FieldSet):
+    """Fields on the nodes of a tensor-product grid ``x[i], y[j]``; arrays indexed ``[i, j]``.
+
+    Sampling between nodes is bicubic (spline through the nodal values, so nodal values are
+    reproduced exactly); a mid-line that falls between node lines is interpolated the same way
+    across it, at the nodes along it.
+    """
+
+    def __init__(self, x: np.ndarray, y: np.ndarray, fields: dict[str, np.ndarray]):
+        self.x = np.asarray(x, dtype=float)
+        self.y = np.asarray(y, dtype=float)
+        self._fields = {k: np.asarray(v, dtype=float) for k, v in fields.items()}
+        for name, arr in self._fields.items():
+            if arr.shape != (self.x.size, self.y.size):
+                raise ValueError(f"field {name} has shape {arr.shape}, grid is "
+                                 f"{(self.x.size, self.y.size)}")
+        self.names = tuple(self._fields)
+        self._splines: dict[str, RectBivariateSpline] = {}
+
+    def _spline(self, name):
+        if name not in self._splines:
+            k = 3 if min(self.x.size, self.y.size) > 3 else 1
+            self._splines[name] = RectBivariateSpline(self.x, self.y, self._fields[name],
+                                                      kx=k, ky=k, s=0)
+        return self._splines[name]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._fields[name]
+
+    def line(self, name, axis, at):
+        data = self._fields[name]
+        if axis == "y":  # vertical line x = at
+            nodes, across, along = self.x, self.y, lambda i: data[i, :]
+        elif axis == "x":  # horizontal line y = at
+            nodes, across, along = self.y, self.x, lambda j: data[:, j]
+        else:
+            raise ValueError(f"axis must be 'x' or 'y', not {axis!r}")
+        hit = np.flatnonzero(np.isclose(nodes, at, rtol=0, atol=1e-12 * (1 + abs(at))))
+        if hit.size:
+            return across.copy(), along(hit[0]).copy()
+        if axis == "y":
+            return self.y.copy(), self._spline(name)(np.full_like(self.y, at), self.y, grid=False)
+        return self.x.copy(), self._spline(name)(self.x, np.full_like(self.x, at), grid=False)
+
+    def points(self, name):
+        X, Y = np.meshgrid(self.x, self.y, indexing="ij")
+        return X.ravel(), Y.ravel(), self._fields[name].ravel().copy()
+
+    def sample(self, name, x, y):
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        return self._spline(name)(x.ravel(), y.ravel(), grid=False).reshape(x.shape)
+
+    def integrate(self, name):
+        wx, wy = trapezoid_weights(self.x), trapezoid_weights(self.y)
+        return float(wx @ self._fields[name] @ wy)
+
+    def arrays(self):
+        out = {"x": self.x, "y": self.y}
+        out.update({f"field_{k}": v for k, v in self._fields.items()})
+        return out

@@ -1,0 +1,115 @@
+"""Solver discovery through the entry-point group ``cavitybench.solvers``.
+
+Listing names reads installed package metadata only; a solver class is imported when it is
+first asked for, and a plugin whose import fails is listed as unavailable with the reason.
+:func:`register_solver` adds a solver by hand (notebooks, tests); it takes precedence over an
+entry point of the same name.
+"""
+
+from __future__ import annotations
+
+import traceback
+from dataclasses import dataclass
+from importlib.metadata import entry_points
+
+from .errors import InputError
+from .solver import Solver
+
+GROUP = "cavitybench.solvers"
+
+_manual: dict[str, type[Solver]] = {}
+_loaded: dict[str, "SolverEntry"] = {}
+
+
+@dataclass
+class SolverEntry:
+    """A registry entry: the class when it loaded, or why it did not."""
+
+    name: str
+    target: str
+    cls: type[Solver] | None = None
+    reason: str = ""
+
+    @property
+    def available(self) -> bool:
+        return self.cls is not None
+
+    def info(self) -> dict:
+        base = {"name": self.name, "available": self.available, "reason": self.reason,
+                "entry_point": self.target}
+        if self.cls is not None:
+            base.update(self.cls.info())
+            base["name"] = self.name
+        return base
+
+
+def _entry_points() -> dict:
+    return {ep.name: ep for ep in entry_points(group=GROUP)}
+
+
+def solver_names() -> list[str]:
+    """Names of every registered solver (available or not); imports no solver."""
+    return sorted(set(_entry_points()) | set(_manual))
+
+
+def register_solver(cls: type[Solver], name: str | None = None) -> type[Solver]:
+    """Register a solver class by hand (usable as a decorator)."""
+    if not (isinstance(cls, type) and issubclass(cls, Solver)):
+        raise TypeError(f"{cls!r} is not a cavitybench.Solver subclass")
+    key = name or cls.name
+    _manual[key] = cls
+    _loaded.pop(key, None)
+    return cls
+
+
+def unregister_solver(name: str) -> None:
+    """Remove a solver registered by hand."""
+    _manual.pop(name, None)
+    _loaded.pop(name, None)
+
+
+def entry(name: str) -> SolverEntry:
+    """The registry entry of ``name``, loading its class on first use."""
+    if name in _loaded:
+        return _loaded[name]
+    if name in _manual:
+        result = SolverEntry(name, f"{_manual[name].__module__}.{_manual[name].__qualname__}",
+                             _manual[name])
+    else:
+        eps = _entry_points()
+        if name not in eps:
+            raise InputError("solver", name, f"one of {solver_names()}")
+        ep = eps[name]
+        result = SolverEntry(name, ep.value)
+        try:
+            cls = ep.load()
+            if not (isinstance(cls, type) and issubclass(cls, Solver)):
+                raise TypeError(f"{ep.value} is not a cavitybench.Solver subclass")
+            result.cls = cls
+        except Exception as exc:  # a broken plugin is listed, not fatal
+            last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+            result.reason = f"import failed: {last}"
+    _loaded[name] = result
+    return result
+
+
+def entries() -> list[SolverEntry]:
+    return [entry(name) for name in solver_names()]
+
+
+def available_solvers() -> list[str]:
+    return [e.name for e in entries() if e.available]
+
+
+def get_solver_class(name: str) -> type[Solver]:
+    """The solver class; InputError if unknown or unavailable."""
+    e = entry(name)
+    if not e.available:
+        raise InputError("solver", name, f"an available solver ({e.name} is unavailable: "
+                         f"{e.reason}); available: {available_solvers()}")
+    return e.cls
+
+
+def from_name(name: str) -> Solver:
+    """A solver instance by registry name."""
+    return get_solver_class(name)()

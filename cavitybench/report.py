@@ -1,0 +1,81 @@
+"""One report data model, rendered to Markdown and to self-contained HTML.
+
+A :class:`Report` is a title, an introduction and a list of :class:`Table` (and later figures);
+the renderers know nothing about cavities. HTML goes through Jinja2 with autoescaping, so
+strings that come from scene files cannot inject markup.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import jinja2
+
+
+@dataclass
+class Table:
+    title: str
+    columns: list[str]
+    rows: list[list[str]]
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Report:
+    title: str
+    intro: list[str] = field(default_factory=list)
+    tables: list[Table] = field(default_factory=list)
+    footer: list[str] = field(default_factory=list)
+
+
+def _md_cell(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def to_markdown(report: Report) -> str:
+    lines = [f"# {report.title}", ""]
+    for p in report.intro:
+        lines += [p, ""]
+    for t in report.tables:
+        lines += [f"## {t.title}", ""]
+        lines.append("| " + " | ".join(_md_cell(c) for c in t.columns) + " |")
+        lines.append("|" + "|".join("---" for _ in t.columns) + "|")
+        for r in t.rows:
+            lines.append("| " + " | ".join(_md_cell(c) for c in r) + " |")
+        lines.append("")
+        for n in t.notes:
+            lines += [n, ""]
+    for p in report.footer:
+        lines += [p, ""]
+    return "\n".join(lines)
+
+
+_env = jinja2.Environment(
+    loader=jinja2.PackageLoader("cavitybench", "templates"),
+    autoescape=jinja2.select_autoescape(["html"]),
+    keep_trailing_newline=True,
+)
+
+
+def to_html(report: Report) -> str:
+    return _env.get_template("report.html").render(report=report)
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def write_report(report: Report, out_dir: Path, stem: str) -> tuple[Path, Path]:
+    """Write ``stem.md`` and ``stem.html`` into ``out_dir`` (each atomically)."""
+    out_dir = Path(out_dir)
+    md, html = out_dir / f"{stem}.md", out_dir / f"{stem}.html"
+    write_text_atomic(md, to_markdown(report))
+    write_text_atomic(html, to_html(report))
+    return md, html

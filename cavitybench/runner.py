@@ -1,0 +1,223 @@
+"""Run one case (solver x scene x resolution x options) and turn it into a tidy row.
+
+A run never raises for numerical trouble: an exception inside the solver becomes a row with
+status ``error`` and the message; an unsupported scene becomes ``skipped`` with the reason.
+Bad input (unknown solver, resolution below the minimum, bad options) does raise
+:class:`~cavitybench.errors.InputError`, before anything runs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import time
+import traceback
+from datetime import datetime, timezone
+
+import numpy as np
+
+from . import __version__, registry
+from .metrics import compute_metrics, metric_names
+from .scene import Scene
+from .solver import Progress, Solution, Status
+from .store import SCHEMA_VERSION, ResultStore, run_key
+
+
+def _peak_rss_reset() -> bool:
+    """Reset the kernel's peak-RSS mark (Linux); False where that is not possible."""
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+        return True
+    except OSError:
+        return False
+
+
+def _peak_rss_mb() -> float | None:
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    try:
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    except Exception:  # pragma: no cover
+        return None
+
+
+def machine_info() -> dict:
+    import scipy
+
+    return {
+        "machine": platform.node(),
+        "platform": platform.platform(),
+        "processor": platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "omp_num_threads": os.environ.get("OMP_NUM_THREADS", ""),
+    }
+
+
+class Case:
+    """A resolved case: everything that determines one run, validated."""
+
+    def __init__(self, solver: str, scene: Scene, resolution: int | None = None,
+                 options: dict | None = None):
+        cls = registry.get_solver_class(solver)
+        self.solver_name = solver
+        self.cls = cls
+        self.scene = scene
+        self.resolution = cls.check_resolution(
+            cls.default_resolution if resolution is None else resolution)
+        self.options = cls.resolve_options(options)
+        self.key = run_key(solver, cls.version, self.resolution, self.options, scene.key())
+
+
+def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, float | None]:
+    """Run the solver; never raises for a failure inside it. Returns (solution, peak MB)."""
+    progress = progress or Progress()
+    solver = case.cls()
+    why = solver.why_not(case.scene)
+    if why:
+        return Solution.failed(case.solver_name, case.resolution, Status.SKIPPED, why), None
+    exact_peak = _peak_rss_reset()
+    t0 = time.perf_counter()
+    try:
+        with np.errstate(all="ignore"):
+            solution = solver.solve(case.scene, case.resolution, dict(case.options), progress)
+    except MemoryError:
+        solution = Solution.failed(case.solver_name, case.resolution, Status.ERROR,
+                                   "MemoryError", solve_s=time.perf_counter() - t0)
+    except Exception as exc:
+        last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        solution = Solution.failed(case.solver_name, case.resolution, Status.ERROR, last,
+                                   solve_s=time.perf_counter() - t0)
+    peak = _peak_rss_mb()
+    if solution.run.peak_memory_mb is None:
+        solution.run.peak_memory_mb = peak if exact_peak else None
+    return solution, solution.run.peak_memory_mb
+
+
+def _none_if_nan(v):
+    if v is None:
+        return None
+    if isinstance(v, (float, np.floating)) and not math.isfinite(float(v)):
+        return None
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def make_row(case: Case, solution: Solution) -> dict:
+    """The tidy row of a run."""
+    metrics = compute_metrics(solution, case.scene.aspect) if solution.fields is not None or \
+        solution.nu_hot_mean is not None else {k: None for k in metric_names()}
+    run = solution.run
+    row = {
+        "key": case.key,
+        "schema_version": SCHEMA_VERSION,
+        "cavitybench_version": __version__,
+        "solver": case.solver_name,
+        "solver_version": case.cls.version,
+        "resolution": case.resolution,
+        "h_eff": _none_if_nan(solution.h_eff),
+        "options": case.options,
+        "scene_name": case.scene.name,
+        "scene": case.scene.key_dict(),
+        "ra": case.scene.ra,
+        "pr": case.scene.pr,
+        "aspect": case.scene.aspect,
+        "horizontal_walls": case.scene.horizontal_walls,
+        "mode": case.scene.mode,
+        "status": Status(run.status).value,
+        "reason": run.reason,
+        "steps": run.steps,
+        "residual": _none_if_nan(run.residual),
+        "residual_kind": run.residual_kind,
+        "t_final": _none_if_nan(run.t_final),
+        "setup_s": run.setup_s,
+        "warmup_s": run.warmup_s,
+        "solve_s": run.solve_s,
+        "wall_s": run.setup_s + run.warmup_s + run.solve_s,
+        "peak_memory_mb": _none_if_nan(run.peak_memory_mb),
+        "run_extra": run.extra,
+        "timestamp": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    }
+    row.update({k: _none_if_nan(v) for k, v in metrics.items()})
+    row.update(machine_info())
+    return row
+
+
+def solution_arrays(case: Case, solution: Solution) -> dict:
+    """Arrays stored beside the row: mid-line profiles, wall Nu, history, fields if asked."""
+    out = {}
+    for wall, (y, nu) in (solution.wall_nu or {}).items():
+        out[f"wall_nu_{wall}_y"], out[f"wall_nu_{wall}"] = y, nu
+    f = solution.fields
+    if f is not None and "profiles" in case.scene.outputs:
+        for name in ("u", "v", "T"):
+            if name in f.names:
+                s, val = f.line(name, "y", 0.5)
+                out[f"profile_x0.5_{name}_s"], out[f"profile_x0.5_{name}"] = s, val
+                s, val = f.line(name, "x", case.scene.aspect / 2)
+                out[f"profile_y0.5_{name}_s"], out[f"profile_y0.5_{name}"] = s, val
+    if f is not None and "fields" in case.scene.outputs:
+        out.update(f.arrays())
+    if solution.history is not None:
+        out.update({f"history_{k}": v for k, v in solution.history.to_dict().items()})
+    return out
+
+
+def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
+             progress: Progress | None = None) -> tuple[dict, Solution | None, bool]:
+    """Run a case, or reuse its stored row.
+
+    Returns
+    -------
+    row, solution, reused : the tidy row; the Solution (None when reused); whether the row came
+    from the store.
+    """
+    if store is not None and not force:
+        row = store.get(case.key)
+        if row is not None:
+            return row, None, True
+    solution, _ = solve_case(case, progress)
+    row = make_row(case, solution)
+    if store is not None:
+        store.write(row, solution_arrays(case, solution))
+    return row, solution, False
+
+
+def row_to_json(row: dict) -> dict:
+    """The ``run --json`` object: solver, resolution, h_eff, scene, status, metrics, timing."""
+    def decode(v):
+        if isinstance(v, str) and v[:1] in "{[":
+            try:
+                return json.loads(v)
+            except ValueError:
+                return v
+        return v
+
+    return {
+        "solver": row["solver"],
+        "resolution": row["resolution"],
+        "h_eff": row["h_eff"],
+        "scene": {"name": row["scene_name"], **decode(row["scene"])},
+        "options": decode(row["options"]),
+        "status": row["status"],
+        "reason": row["reason"],
+        "steps": row["steps"],
+        "residual": row["residual"],
+        "residual_kind": row["residual_kind"],
+        "metrics": {k: _none_if_nan(row.get(k)) for k in metric_names()},
+        "timing": {"setup_s": row["setup_s"], "warmup_s": row["warmup_s"],
+                   "solve_s": row["solve_s"]},
+        "peak_memory_mb": _none_if_nan(row["peak_memory_mb"]),
+        "key": row["key"],
+    }

@@ -1,0 +1,213 @@
+"""The scene: one case of the differentially heated cavity.
+
+A scene fixes the physics and the outputs wanted; it says nothing about the method. Geometry:
+the cavity [0, 1] x [0, aspect] in units of the width L; hot wall x = 0 (T = 1), cold wall
+x = 1 (T = 0); horizontal walls adiabatic (dT/dy = 0) or perfectly conducting (T = 1 - x);
+no slip everywhere. Equations (Boussinesq, velocity scale alpha/L, as the seed's eqs. 10-11)::
+
+    div u = 0
+    du/dt + u . grad u = -grad p + Pr lap u + Ra Pr (T - 1/2) e_y
+    dT/dt + u . grad T = lap T
+
+Gravity points in -y, so the buoyancy +Ra Pr (T - 1/2) e_y makes hot fluid rise. (The seed's
+eq. (10) writes the buoyancy along the unit gravity vector, which would make hot fluid sink; its
+results clearly rise at the hot wall.) The transient initial state is the seed's: fluid at rest,
+T linear in x (T = 1 - x).
+
+Scenes come from TOML files or from named presets (``dvd-1e3`` ... ``lequere-1e8``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+
+from .errors import InputError
+
+HORIZONTAL_WALLS = ("adiabatic", "conducting")
+MODES = ("steady", "transient")
+OUTPUTS = ("metrics", "profiles", "fields", "history")
+
+#: Keys a scene file may contain (the scripting contract; see the README).
+SCENE_KEYS = (
+    "ra",
+    "pr",
+    "aspect",
+    "horizontal_walls",
+    "mode",
+    "t_end",
+    "history_interval",
+    "outputs",
+    "steady_tol",
+)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One case of the differentially heated cavity.
+
+    Parameters
+    ----------
+    ra : float
+        Rayleigh number based on the width L (finite, >= 0; 0 is pure conduction).
+    pr : float
+        Prandtl number (> 0).
+    aspect : float
+        Height over width H/L (> 0).
+    horizontal_walls : {"adiabatic", "conducting"}
+        Top and bottom walls: dT/dy = 0, or T = 1 - x.
+    mode : {"steady", "transient"}
+        Whether the steady state or the time history from the seed's initial state is wanted.
+    t_end : float
+        Final dimensionless time of a transient run (> 0).
+    history_interval : float
+        Time between two recorded history samples (> 0, <= t_end).
+    outputs : tuple of str
+        Which of ``metrics``, ``profiles``, ``fields``, ``history`` are wanted.
+    steady_tol : float
+        Tolerance of the common steady-state criterion (:mod:`cavitybench.steady`): relative
+        change per unit time of u, T (max norm) and of the hot-wall mean Nu.
+    name : str
+        A label (the preset name or the file stem); not part of what determines a run.
+    """
+
+    ra: float = 1e3
+    pr: float = 0.71
+    aspect: float = 1.0
+    horizontal_walls: str = "adiabatic"
+    mode: str = "steady"
+    t_end: float = 1.0
+    history_interval: float = 0.01
+    outputs: tuple[str, ...] = ("metrics", "profiles")
+    steady_tol: float = 1e-5
+    name: str = field(default="custom", compare=False)
+
+    def __post_init__(self):
+        _check_number("ra", self.ra, lambda v: v >= 0, "a finite number >= 0")
+        _check_number("pr", self.pr, lambda v: v > 0, "a finite number > 0")
+        _check_number("aspect", self.aspect, lambda v: v > 0, "a finite number > 0")
+        _check_number("t_end", self.t_end, lambda v: v > 0, "a finite number > 0")
+        _check_number(
+            "history_interval",
+            self.history_interval,
+            lambda v: 0 < v <= self.t_end,
+            f"a finite number > 0 and <= t_end ({self.t_end})",
+        )
+        _check_number("steady_tol", self.steady_tol, lambda v: v > 0, "a finite number > 0")
+        _check_choice("horizontal_walls", self.horizontal_walls, HORIZONTAL_WALLS)
+        _check_choice("mode", self.mode, MODES)
+        outputs = self.outputs
+        if isinstance(outputs, str) or not isinstance(outputs, (list, tuple)):
+            raise InputError("outputs", outputs, f"a list drawn from {list(OUTPUTS)}")
+        for item in outputs:
+            _check_choice("outputs", item, OUTPUTS)
+        if "history" in outputs and self.mode != "transient":
+            raise InputError("outputs", list(outputs), "'history' only with mode = 'transient'")
+        # Floats and a canonical, duplicate-free order make equal scenes hash equal.
+        object.__setattr__(self, "outputs", tuple(o for o in OUTPUTS if o in outputs))
+        for key in ("ra", "pr", "aspect", "t_end", "history_interval", "steady_tol"):
+            object.__setattr__(self, key, float(getattr(self, key)))
+
+    # ------------------------------------------------------------------ conversion
+    def to_dict(self) -> dict:
+        """The scene as plain data (the keys of a scene file, plus ``name``)."""
+        data = asdict(self)
+        data["outputs"] = list(self.outputs)
+        return data
+
+    def key_dict(self) -> dict:
+        """What determines a run: every field but the label."""
+        data = self.to_dict()
+        data.pop("name")
+        if self.mode == "steady":  # transient-only settings do not change a steady result
+            data.pop("t_end")
+            data.pop("history_interval")
+        return data
+
+    def key(self) -> str:
+        """Canonical JSON of :meth:`key_dict`, for content hashing."""
+        return json.dumps(self.key_dict(), sort_keys=True)
+
+    def with_(self, **changes) -> "Scene":
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+    @property
+    def buoyancy(self) -> float:
+        """Ra Pr, the coefficient of (T - 1/2) in the momentum equation."""
+        return self.ra * self.pr
+
+    @classmethod
+    def from_dict(cls, data: dict, name: str = "custom", source: str = "scene") -> "Scene":
+        """Build a scene from a mapping, refusing unknown keys and wrong types."""
+        if not isinstance(data, dict):
+            raise InputError(source, data, "a table of scene keys")
+        unknown = sorted(set(data) - set(SCENE_KEYS))
+        if unknown:
+            raise InputError(f"{source} key", unknown[0], f"one of {list(SCENE_KEYS)}")
+        kwargs = dict(data)
+        for key in ("horizontal_walls", "mode"):
+            if key in kwargs and not isinstance(kwargs[key], str):
+                raise InputError(key, kwargs[key], "a string")
+        if "outputs" in kwargs:
+            kwargs["outputs"] = _as_output_list(kwargs["outputs"])
+        return cls(**kwargs, name=name)
+
+
+def _check_number(name, value, ok, allowed):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(name, value, allowed)
+    if not math.isfinite(value) or not ok(value):
+        raise InputError(name, value, allowed)
+
+
+def _check_choice(name, value, choices):
+    if not isinstance(value, str) or value not in choices:
+        raise InputError(name, value, f"one of {list(choices)}")
+
+
+def _as_output_list(value):
+    if isinstance(value, str) or not isinstance(value, (list, tuple)):
+        raise InputError("outputs", value, f"a list drawn from {list(OUTPUTS)}")
+    return tuple(value)
+
+
+# ---------------------------------------------------------------------- presets and files
+def preset_names() -> list[str]:
+    """Names of the built-in presets, in Ra order."""
+    files = resources.files("cavitybench") / "presets"
+    names = [p.name[: -len(".toml")] for p in files.iterdir() if p.name.endswith(".toml")]
+    return sorted(names, key=lambda n: (float(n.split("-")[1]), n))
+
+
+def _parse_toml(text: str, where: str) -> dict:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError("scene file", where, f"valid TOML ({exc})") from None
+
+
+def load_scene(spec: "str | Path | Scene") -> Scene:
+    """A scene from a preset name, a TOML file path, or a Scene (returned unchanged).
+
+    Raises
+    ------
+    InputError
+        Unknown preset, unreadable or malformed file, unknown keys, wrong types or values.
+    """
+    if isinstance(spec, Scene):
+        return spec
+    text_spec = str(spec)
+    if text_spec in preset_names():
+        ref = resources.files("cavitybench") / "presets" / f"{text_spec}.toml"
+        return Scene.from_dict(_parse_toml(ref.read_text(), text_spec), name=text_spec)
+    path = Path(text_spec)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise InputError("scene file", text_spec, "an existing TOML file")
+        return Scene.from_dict(_parse_toml(path.read_text(), text_spec), name=path.stem)
+    raise InputError("scene", text_spec, f"a preset ({', '.join(preset_names())}) or a .toml file")

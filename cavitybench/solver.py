@@ -1,0 +1,366 @@
+"""The one solver interface: what a solver declares, what it returns.
+
+A solver is a class with declarative metadata (name, description, capabilities, what its
+resolution means, its default and minimum resolution, its refinement ladder, its options) and one
+method, :meth:`Solver.solve`, that turns a :class:`~cavitybench.scene.Scene` into a
+:class:`Solution`. Solvers are found through the entry-point group ``cavitybench.solvers``
+(:mod:`cavitybench.registry`); ours register exactly as a third-party package would.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, Callable, ClassVar
+
+import numpy as np
+
+from .errors import InputError
+from .scene import HORIZONTAL_WALLS, MODES, Scene
+
+
+class Status(str, enum.Enum):
+    """How a run ended. Every run ends with exactly one of these."""
+
+    CONVERGED = "converged"  #: steady state reached (or transient run completed)
+    DIVERGED = "diverged"  #: non-finite values, CFL violation, Newton/continuation failure
+    MAX_STEPS = "max_steps"  #: step or iteration limit reached before convergence
+    TIMEOUT = "timeout"  #: the time budget ran out
+    ERROR = "error"  #: the solver raised; the reason holds the message
+    SKIPPED = "skipped"  #: the solver does not support the scene; the reason says why
+    UNSTEADY = "unsteady"  #: no steady state exists (sustained oscillation)
+
+    def __str__(self):  # pragma: no cover - cosmetic
+        return self.value
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """What scenes a solver can run.
+
+    Parameters
+    ----------
+    modes : tuple of str
+        Subset of ``("steady", "transient")``.
+    horizontal_walls : tuple of str
+        Subset of ``("adiabatic", "conducting")``.
+    any_aspect : bool
+        Whether aspect ratios other than 1 are supported.
+    """
+
+    modes: tuple[str, ...] = MODES
+    horizontal_walls: tuple[str, ...] = HORIZONTAL_WALLS
+    any_aspect: bool = True
+
+    def why_not(self, scene: Scene) -> str | None:
+        """The reason the scene is not supported, or None."""
+        if scene.mode not in self.modes:
+            return f"mode {scene.mode!r} not supported (supports {list(self.modes)})"
+        if scene.horizontal_walls not in self.horizontal_walls:
+            return (
+                f"horizontal_walls {scene.horizontal_walls!r} not supported "
+                f"(supports {list(self.horizontal_walls)})"
+            )
+        if scene.aspect != 1.0 and not self.any_aspect:
+            return f"aspect {scene.aspect} not supported (square cavity only)"
+        return None
+
+    def to_dict(self) -> dict:
+        return {
+            "modes": list(self.modes),
+            "horizontal_walls": list(self.horizontal_walls),
+            "any_aspect": self.any_aspect,
+        }
+
+
+@dataclass(frozen=True)
+class OptionSpec:
+    """One solver option: its type, default and allowed values.
+
+    Parameters
+    ----------
+    name : str
+        Option name, as given on the command line (``--option name=value``).
+    default : bool, int, float or str
+        The default; its type is the option's type.
+    description : str
+        One line.
+    choices : tuple, optional
+        The allowed values, for enumerated options.
+    minimum, maximum : float, optional
+        Bounds (inclusive) for numeric options.
+    """
+
+    name: str
+    default: Any
+    description: str
+    choices: tuple | None = None
+    minimum: float | None = None
+    maximum: float | None = None
+
+    @property
+    def kind(self) -> type:
+        return type(self.default)
+
+    def allowed(self) -> str:
+        if self.choices is not None:
+            return f"one of {list(self.choices)}"
+        text = {bool: "true or false", int: "an integer", float: "a finite number"}.get(
+            self.kind, "a string"
+        )
+        if self.minimum is not None:
+            text += f" >= {self.minimum}"
+        if self.maximum is not None:
+            text += f" <= {self.maximum}"
+        return text
+
+    def parse(self, value: Any) -> Any:
+        """The value converted to the option's type and checked; strings are parsed."""
+        where = f"option {self.name}"
+        kind = self.kind
+        try:
+            if kind is bool:
+                if isinstance(value, str):
+                    if value.lower() not in ("true", "false", "1", "0", "yes", "no"):
+                        raise ValueError
+                    value = value.lower() in ("true", "1", "yes")
+                elif not isinstance(value, (bool, np.bool_)):
+                    raise ValueError
+                value = bool(value)
+            elif kind is int:
+                if isinstance(value, bool):
+                    raise ValueError
+                if isinstance(value, str):
+                    value = int(value)
+                elif isinstance(value, (int, np.integer)):
+                    value = int(value)
+                elif isinstance(value, float) and value.is_integer():
+                    value = int(value)
+                else:
+                    raise ValueError
+            elif kind is float:
+                if isinstance(value, bool):
+                    raise ValueError
+                value = float(value)
+                if not np.isfinite(value):
+                    raise ValueError
+            else:
+                if not isinstance(value, str):
+                    raise ValueError
+        except (TypeError, ValueError):
+            raise InputError(where, value, self.allowed()) from None
+        if self.choices is not None and value not in self.choices:
+            raise InputError(where, value, self.allowed())
+        if self.minimum is not None and value < self.minimum:
+            raise InputError(where, value, self.allowed())
+        if self.maximum is not None and value > self.maximum:
+            raise InputError(where, value, self.allowed())
+        return value
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "default": self.default,
+            "description": self.description,
+            "allowed": self.allowed(),
+        }
+
+
+class Progress:
+    """Run control handed to :meth:`Solver.solve`: progress reports and a time budget.
+
+    Solvers call :meth:`update` now and then and stop with status ``timeout`` once
+    :meth:`expired` is true (a cooperative budget; the harness may also enforce a hard limit).
+
+    Parameters
+    ----------
+    callback : callable, optional
+        Called as ``callback(fraction, message)``, fraction in [0, 1] or None.
+    time_budget : float, optional
+        Seconds of wall time the solve may take.
+    """
+
+    def __init__(self, callback: Callable[[float | None, str], None] | None = None,
+                 time_budget: float | None = None):
+        self.callback = callback
+        self.time_budget = time_budget
+        self._start = time.perf_counter()
+
+    def update(self, fraction: float | None = None, message: str = "") -> None:
+        if self.callback is not None:
+            self.callback(fraction, message)
+
+    def expired(self) -> bool:
+        return self.time_budget is not None and (
+            time.perf_counter() - self._start > self.time_budget
+        )
+
+
+@dataclass
+class RunInfo:
+    """How a run went.
+
+    ``steps`` counts time steps or Newton iterations; ``residual`` is the final Newton residual
+    norm (``residual_kind = "newton"``) or the final value of the common steady-state measure
+    (``"steady_change_rate"``). Times in seconds: ``setup_s`` includes assembly and JIT
+    compilation, ``warmup_s`` any start-up phase (continuation), ``solve_s`` the rest.
+    """
+
+    status: Status
+    reason: str = ""
+    steps: int | None = None
+    residual: float | None = None
+    residual_kind: str = ""
+    t_final: float | None = None
+    setup_s: float = 0.0
+    warmup_s: float = 0.0
+    solve_s: float = 0.0
+    peak_memory_mb: float | None = None
+    extra: dict = field(default_factory=dict)
+
+
+@dataclass
+class History:
+    """Time history of a transient run (seed Figure 4): one entry per history sample."""
+
+    t: np.ndarray
+    nu_hot: np.ndarray
+    nu_cold: np.ndarray
+    kinetic_energy: np.ndarray
+    max_div: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {k: np.asarray(v, dtype=float) for k, v in vars(self).items()}
+
+
+@dataclass
+class Solution:
+    """What a solver returns.
+
+    Parameters
+    ----------
+    solver, resolution :
+        Who made it and at which resolution.
+    h_eff : float
+        Effective mesh size ``1 / sqrt(unknowns per scalar field)``, so that refinement studies
+        can put different solvers on one axis.
+    run : RunInfo
+        Status, steps, residual, timings.
+    nu_hot_mean, nu_cold_mean : float or None
+        Mean Nusselt numbers on the hot and cold wall, computed by the solver with its own
+        consistent discretisation (the metrics module does not re-integrate them).
+    wall_nu : dict
+        ``{"hot": (y, Nu(y)), "cold": (y, Nu(y))}``, local Nusselt numbers at the solver's wall
+        points (heat flux into the fluid at x = 0, out of it at x = 1, both positive).
+    fields : FieldSet or None
+        The fields ``u``, ``v``, ``T``, ``psi`` (and ``qx`` = u T - dT/dx, the horizontal heat
+        flux) on the solver's own nodes, with sampling (:mod:`cavitybench.fields`).
+    history : History or None
+        For transient runs.
+    """
+
+    solver: str
+    resolution: int
+    h_eff: float | None
+    run: RunInfo
+    nu_hot_mean: float | None = None
+    nu_cold_mean: float | None = None
+    wall_nu: dict = field(default_factory=dict)
+    fields: Any = None
+    history: History | None = None
+
+    @property
+    def status(self) -> Status:
+        return self.run.status
+
+    @classmethod
+    def failed(cls, solver: str, resolution: int, status: Status, reason: str,
+               h_eff: float | None = None, **run_kwargs) -> "Solution":
+        """A solution that carries only the reason it has no values."""
+        return cls(solver=solver, resolution=resolution, h_eff=h_eff,
+                   run=RunInfo(status=Status(status), reason=reason, **run_kwargs))
+
+
+class Solver(ABC):
+    """Base class of every solver (ours and third parties').
+
+    Subclasses set the class attributes below and implement :meth:`solve`. They may override
+    :meth:`h_eff` and :meth:`why_not` (for scene restrictions beyond :class:`Capabilities`).
+    """
+
+    #: Registry name (what ``--solver`` takes).
+    name: ClassVar[str]
+    #: One line.
+    description: ClassVar[str]
+    #: Bumped when a change alters results, so stored runs are not reused across it.
+    version: ClassVar[str] = "1"
+    capabilities: ClassVar[Capabilities] = Capabilities()
+    #: What the resolution number means, e.g. "nodes per side including walls".
+    resolution_meaning: ClassVar[str]
+    default_resolution: ClassVar[int]
+    min_resolution: ClassVar[int]
+    #: Default grid-refinement ladder, coarse to fine.
+    refinement_ladder: ClassVar[tuple[int, ...]]
+    #: Options with their defaults and allowed values.
+    options: ClassVar[tuple[OptionSpec, ...]] = ()
+    #: A resolution small enough for smoke tests (conformance check).
+    smoke_resolution: ClassVar[int | None] = None
+
+    # ------------------------------------------------------------------ helpers
+    @classmethod
+    def option_specs(cls) -> dict[str, OptionSpec]:
+        return {spec.name: spec for spec in cls.options}
+
+    @classmethod
+    def resolve_options(cls, given: dict | None = None) -> dict:
+        """All options, the given ones parsed and checked, the rest at their defaults."""
+        specs = cls.option_specs()
+        given = dict(given or {})
+        for key in given:
+            if key not in specs:
+                raise InputError(f"option of solver {cls.name}", key,
+                                 f"one of {sorted(specs)}" if specs else "no options")
+        return {k: (spec.parse(given[k]) if k in given else spec.default)
+                for k, spec in specs.items()}
+
+    @classmethod
+    def check_resolution(cls, resolution) -> int:
+        if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)):
+            raise InputError(f"resolution of solver {cls.name}", resolution,
+                             f"an integer >= {cls.min_resolution} ({cls.resolution_meaning})")
+        if resolution < cls.min_resolution:
+            raise InputError(f"resolution of solver {cls.name}", int(resolution),
+                             f"an integer >= {cls.min_resolution} ({cls.resolution_meaning})")
+        return int(resolution)
+
+    def why_not(self, scene: Scene) -> str | None:
+        """The reason this solver cannot run the scene, or None."""
+        return self.capabilities.why_not(scene)
+
+    @classmethod
+    def info(cls) -> dict:
+        """The registry entry as plain data."""
+        return {
+            "name": cls.name,
+            "description": cls.description,
+            "version": cls.version,
+            "capabilities": cls.capabilities.to_dict(),
+            "resolution_meaning": cls.resolution_meaning,
+            "default_resolution": cls.default_resolution,
+            "min_resolution": cls.min_resolution,
+            "refinement_ladder": list(cls.refinement_ladder),
+            "options": [spec.to_dict() for spec in cls.options],
+        }
+
+    # ------------------------------------------------------------------ the one method
+    @abstractmethod
+    def solve(self, scene: Scene, resolution: int, options: dict,
+              progress: Progress) -> Solution:
+        """Solve the scene at the given resolution.
+
+        ``options`` has been through :meth:`resolve_options`, ``resolution`` through
+        :meth:`check_resolution`, and the scene through :meth:`why_not`. A run that fails
+        numerically returns a Solution with the matching status and reason; it does not raise.
+        """

@@ -1,0 +1,139 @@
+"""The finite-difference solver: vorticity-streamfunction, second order, node grid with walls.
+
+Importing this module is light (numpy only); the numerics load when :meth:`solve` runs.
+See :mod:`.discretisation` for the equations and boundary conditions, :mod:`.newton` for the
+steady solver and :mod:`.transient` for the py-pde time march.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cavitybench.solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
+
+
+class FiniteDifferenceSolver(Solver):
+    """Second-order central finite differences on a uniform node grid including the walls.
+
+    Steady mode: Newton's method on the discrete equations with continuation in Ra (and grid
+    sequencing on fine grids). Transient mode: adaptive Runge-Kutta (py-pde) from rest with
+    T = 1 - x, stopped by the common steady-state criterion or at ``t_end``.
+    """
+
+    name = "fd"
+    description = "2nd-order finite differences (vorticity-streamfunction); Newton steady, py-pde transient"
+    version = "1"
+    capabilities = Capabilities()
+    resolution_meaning = "nodes per side including walls"
+    default_resolution = 81
+    min_resolution = 5
+    refinement_ladder = (21, 41, 81, 161)
+    smoke_resolution = 11
+    options = (
+        OptionSpec("wall_vorticity", "thom", "wall vorticity from psi: Thom (1st-order local, "
+                   "2nd-order global) or Jensen (2nd-order local)", choices=("thom", "jensen")),
+        OptionSpec("wall_flux", "one_sided", "wall heat flux: 3-point one-sided or 2-point "
+                   "difference", choices=("one_sided", "two_point")),
+        OptionSpec("newton_tol", 1e-10, "relative Newton tolerance (update and residual)",
+                   minimum=1e-14, maximum=1e-3),
+        OptionSpec("max_newton", 25, "Newton iterations per continuation stage",
+                   minimum=1, maximum=200),
+        OptionSpec("continuation_factor", 10.0, "Ra ratio between continuation stages",
+                   minimum=1.05, maximum=1e4),
+        OptionSpec("rk_tolerance", 1e-6, "error tolerance of the adaptive Runge-Kutta march "
+                   "(transient mode)", minimum=1e-12, maximum=1e-1),
+    )
+
+    def solve(self, scene, resolution, options, progress):
+        from .discretisation import Grid, VorticityStreamfunctionFD
+        from .newton import NewtonFailure, solve_steady
+
+        t0 = time.perf_counter()
+        grid = Grid.square_spacing(resolution, scene.aspect)
+        h_eff = 1.0 / np.sqrt(grid.size)
+        deadline = (t0 + progress.time_budget) if progress.time_budget else None
+        common = dict(solver=self.name, resolution=resolution, h_eff=h_eff)
+
+        if scene.mode == "steady":
+            t_setup = time.perf_counter() - t0
+            stage_times = []
+
+            def on_stage(r):
+                stage_times.append(time.perf_counter())
+                progress.update(min(1.0, np.log10(max(r, 1.0)) / max(np.log10(scene.ra), 1.0)),
+                                f"Ra = {r:.3g}")
+            t1 = time.perf_counter()
+            try:
+                op, result, info = solve_steady(
+                    grid, scene.ra, scene.pr, scene.horizontal_walls, options["wall_vorticity"],
+                    options["newton_tol"], options["continuation_factor"],
+                    options["max_newton"], deadline=deadline, progress=on_stage)
+            except NewtonFailure as exc:
+                status = Status.TIMEOUT if str(exc) == "timeout" else Status.DIVERGED
+                return Solution.failed(**common, status=status, reason=str(exc),
+                                       setup_s=t_setup, solve_s=time.perf_counter() - t1)
+            t2 = time.perf_counter()
+            last_start = stage_times[-2] if len(stage_times) >= 2 else t1
+            run = RunInfo(status=Status.CONVERGED, reason="Newton converged",
+                          steps=info["newton_iterations"], residual=result.residual,
+                          residual_kind="newton", setup_s=t_setup,
+                          warmup_s=last_start - t1, solve_s=t2 - last_start,
+                          extra={"continuation": [float(r) for r in info["stages"]],
+                                 "factorisations": info["factorisations"],
+                                 "coarse_grid": info["coarse_grid"]})
+            X = result.X
+            n = op.n
+            omega, T = X[n:2 * n], X[2 * n:]
+            return self._solution(op, X[:n], omega, T, options, run, common)
+
+        # transient
+        from .transient import march
+
+        op = VorticityStreamfunctionFD(grid, scene.ra, scene.pr, scene.horizontal_walls,
+                                       options["wall_vorticity"])
+        t_setup = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        out = march(op, scene, options["rk_tolerance"], options["wall_flux"],
+                    progress=lambda t: progress.update(t / scene.t_end, f"t = {t:.4g}"),
+                    deadline=deadline)
+        run = RunInfo(status=Status(out["status"]), reason=out["reason"], steps=out["steps"],
+                      residual=float(out["steady_rate"]), residual_kind="steady_change_rate",
+                      t_final=out["t_final"], setup_s=t_setup, solve_s=time.perf_counter() - t1)
+        from cavitybench.solver import History
+
+        hist = History(**{k: np.asarray(v, dtype=float) for k, v in out["history"].items()})
+        if out["omega"] is None or run.status == Status.DIVERGED:
+            sol = Solution.failed(**common, status=run.status, reason=run.reason)
+            sol.run = run
+            sol.history = hist
+            return sol
+        from .transient import VorticityPDE
+
+        psi = VorticityPDE(op).streamfunction(out["omega"])
+        sol = self._solution(op, psi, out["omega"], out["T"], options, run, common)
+        sol.history = hist
+        return sol
+
+    @staticmethod
+    def _solution(op, psi, omega, T, options, run, common):
+        from cavitybench.fields import TensorGridFields, trapezoid_weights
+
+        g = op.grid
+        u, v = op.velocity(psi)
+        shape = (g.nx, g.ny)
+        T2 = T.reshape(shape)
+        hot, cold = op.wall_nusselt(T2, options["wall_flux"])
+        wy = trapezoid_weights(g.y)
+        om = np.where(op.interior, omega, op.W @ psi)
+        fields = TensorGridFields(g.x, g.y, {
+            "u": u.reshape(shape), "v": v.reshape(shape), "T": T2,
+            "psi": psi.reshape(shape), "omega": om.reshape(shape),
+            "qx": op.heat_flux_x(psi.reshape(shape), T2, options["wall_flux"]),
+        })
+        return Solution(**common, run=run,
+                        nu_hot_mean=float(hot @ wy) / g.aspect,
+                        nu_cold_mean=float(cold @ wy) / g.aspect,
+                        wall_nu={"hot": (g.y.copy(), hot), "cold": (g.y.copy(), cold)},
+                        fields=fields)

@@ -1,0 +1,288 @@
+"""Second-order finite differences for the vorticity-streamfunction equations.
+
+Unknowns on the nodes x_i = i hx, y_j = j hy of a uniform grid that includes the walls
+(``nx`` nodes in x, ``ny`` in y), stacked as X = [psi, omega, T], each flattened with index
+k = i ny + j. With u = d psi/dy, v = -d psi/dx, omega = dv/dx - du/dy, the scene's equations
+(Boussinesq, buoyancy +Ra Pr (T - 1/2) e_y, whose curl is Ra Pr dT/dx) read::
+
+    lap psi + omega = 0
+    d omega/dt = Pr lap omega - (u d/dx + v d/dy) omega + Ra Pr dT/dx
+    dT/dt      = lap T       - (u d/dx + v d/dy) T
+
+discretised with central differences (5-point Laplacian). Boundary conditions:
+
+- psi = 0 on every wall;
+- wall vorticity from psi_n = 0: Thom's formula omega_w = -2 psi_1 / h^2 (default; globally
+  second order, Huang & Wetton 1996) or Jensen's omega_w = -(8 psi_1 - psi_2) / (2 h^2);
+  corner vorticity is not used by the 5-point stencil and is set to 0;
+- T = 1 at x = 0 and T = 0 at x = 1; top and bottom either adiabatic (the energy equation on the
+  wall node with the mirror condition T_{-1} = T_{1}) or conducting (T = 1 - x).
+
+Everything linear is one constant sparse matrix; the advection terms (Jacobians J(psi, .)) are
+the only nonlinearity, so the Newton Jacobian is that matrix plus four row-scaled difference
+operators.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+
+def _d1(n: int, h: float) -> sp.csr_matrix:
+    """Central first difference; rows 0 and n-1 are zero (boundary rows are set elsewhere)."""
+    main = np.zeros(n)
+    off = np.full(n - 1, 0.5 / h)
+    D = sp.diags([-off, main, off], [-1, 0, 1], format="lil")
+    D[0, :] = 0
+    D[n - 1, :] = 0
+    return D.tocsr()
+
+
+def _d2(n: int, h: float) -> sp.csr_matrix:
+    """Central second difference; boundary rows zero."""
+    D = sp.diags([np.ones(n - 1), -2 * np.ones(n), np.ones(n - 1)], [-1, 0, 1],
+                 format="lil") / h**2
+    D[0, :] = 0
+    D[n - 1, :] = 0
+    return D.tocsr()
+
+
+@dataclass
+class Grid:
+    """Uniform node grid of the cavity [0, 1] x [0, aspect], walls included."""
+
+    nx: int
+    ny: int
+    aspect: float = 1.0
+
+    @classmethod
+    def square_spacing(cls, n: int, aspect: float = 1.0) -> "Grid":
+        """``n`` nodes across the width; in y the same spacing (to the nearest node)."""
+        return cls(n, max(3, int(round((n - 1) * aspect)) + 1), aspect)
+
+    @property
+    def hx(self) -> float:
+        return 1.0 / (self.nx - 1)
+
+    @property
+    def hy(self) -> float:
+        return self.aspect / (self.ny - 1)
+
+    @property
+    def x(self) -> np.ndarray:
+        return np.linspace(0.0, 1.0, self.nx)
+
+    @property
+    def y(self) -> np.ndarray:
+        return np.linspace(0.0, self.aspect, self.ny)
+
+    @property
+    def size(self) -> int:
+        return self.nx * self.ny
+
+    def masks(self):
+        """Boolean node masks (flattened): interior, hot, cold, bottom, top (corners on x walls)."""
+        i, j = np.meshgrid(np.arange(self.nx), np.arange(self.ny), indexing="ij")
+        i, j = i.ravel(), j.ravel()
+        hot, cold = i == 0, i == self.nx - 1
+        side = ~(hot | cold)
+        bottom, top = side & (j == 0), side & (j == self.ny - 1)
+        interior = side & ~(bottom | top)
+        return interior, hot, cold, bottom, top
+
+
+class VorticityStreamfunctionFD:
+    """The discrete operators and the residual F(X) = 0 of the steady equations.
+
+    Parameters
+    ----------
+    grid : Grid
+    ra, pr : float
+    horizontal_walls : {"adiabatic", "conducting"}
+    wall_vorticity : {"thom", "jensen"}
+    """
+
+    def __init__(self, grid: Grid, ra: float, pr: float, horizontal_walls: str = "adiabatic",
+                 wall_vorticity: str = "thom"):
+        self.grid = g = grid
+        self.ra, self.pr = float(ra), float(pr)
+        self.horizontal_walls = horizontal_walls
+        self.wall_vorticity = wall_vorticity
+        n = g.size
+        self.n = n
+        Ix, Iy = sp.identity(g.nx, format="csr"), sp.identity(g.ny, format="csr")
+        self.Dx = sp.kron(_d1(g.nx, g.hx), Iy, format="csr")
+        self.Dy = sp.kron(Ix, _d1(g.ny, g.hy), format="csr")
+        self.Lap = (sp.kron(_d2(g.nx, g.hx), Iy) + sp.kron(Ix, _d2(g.ny, g.hy))).tocsr()
+        interior, hot, cold, bottom, top = g.masks()
+        self.interior = interior
+        self.hot, self.cold, self.bottom, self.top = hot, cold, bottom, top
+        self._build_linear()
+        # Row indices of every stored entry of Dx, Dy: row scaling without building diag matrices.
+        self._rows_dx = np.repeat(np.arange(n), np.diff(self.Dx.indptr))
+        self._rows_dy = np.repeat(np.arange(n), np.diff(self.Dy.indptr))
+
+    # ------------------------------------------------------------------ building blocks
+    def _wall_vorticity_matrix(self) -> sp.csr_matrix:
+        """W with omega_wall = W psi on the four walls (corners excluded)."""
+        g = self.grid
+        rows, cols, vals = [], [], []
+        idx = np.arange(g.size).reshape(g.nx, g.ny)
+
+        def add(wall_nodes, first, second, h):
+            if self.wall_vorticity == "thom":
+                coef = [(first, -2.0 / h**2)]
+            else:  # jensen
+                coef = [(first, -8.0 / (2 * h**2)), (second, 1.0 / (2 * h**2))]
+            for nb, c in coef:
+                rows.append(wall_nodes)
+                cols.append(nb)
+                vals.append(np.full(wall_nodes.size, c))
+
+        js = np.arange(1, g.ny - 1)
+        is_ = np.arange(1, g.nx - 1)
+        add(idx[0, js], idx[1, js], idx[2, js], g.hx)  # hot wall x = 0
+        add(idx[-1, js], idx[-2, js], idx[-3, js], g.hx)  # cold wall x = 1
+        add(idx[is_, 0], idx[is_, 1], idx[is_, 2], g.hy)  # bottom
+        add(idx[is_, -1], idx[is_, -2], idx[is_, -3], g.hy)  # top
+        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(g.size, g.size))
+
+    def _build_linear(self):
+        g, n = self.grid, self.n
+        I = sp.identity(n, format="csr")
+        Mi = sp.diags(self.interior.astype(float))
+        bnd = ~self.interior
+        Mb = sp.diags(bnd.astype(float))
+        # psi rows: interior lap psi + omega; boundary psi = 0.
+        A_pp = Mi @ self.Lap + Mb
+        A_pw = Mi
+        # omega rows: interior Pr lap omega + Ra Pr dT/dx; wall nodes omega - W psi; the four
+        # corners (unused by the 5-point stencil) omega = 0.
+        W = self._wall_vorticity_matrix()
+        j = np.tile(np.arange(g.ny), g.nx)
+        corners = (self.hot | self.cold) & ((j == 0) | (j == g.ny - 1))
+        wall_rows = sp.diags((bnd & ~corners).astype(float))
+        corner_rows = sp.diags(corners.astype(float))
+        A_wp = -wall_rows @ W
+        A_ww = self.pr * (Mi @ self.Lap) + wall_rows + corner_rows
+        A_wT = self.ra * self.pr * (Mi @ self.Dx)
+        # T rows: interior lap T; Dirichlet rows T; adiabatic wall rows the mirrored Laplacian.
+        x = np.repeat(g.x, g.ny)
+        if self.horizontal_walls == "adiabatic":
+            dirichlet = self.hot | self.cold
+            lap_mirror = self._mirrored_laplacian()
+            ad = sp.diags((self.bottom | self.top).astype(float))
+            A_TT = Mi @ self.Lap + sp.diags(dirichlet.astype(float)) + ad @ lap_mirror
+            t_wall = np.where(self.hot, 1.0, 0.0)
+        else:
+            dirichlet = bnd
+            A_TT = Mi @ self.Lap + sp.diags(dirichlet.astype(float))
+            t_wall = np.where(dirichlet, 1.0 - x, 0.0)
+        self.dirichlet_T = dirichlet
+        self.A = sp.bmat([[A_pp, A_pw, None], [A_wp, A_ww, A_wT], [None, None, A_TT]],
+                         format="csr")
+        # F(X) = A X - b + N(X)
+        self.b = np.concatenate([np.zeros(n), np.zeros(n), np.where(dirichlet, t_wall, 0.0)])
+        self.t_wall = t_wall
+        self.W = W
+
+    def _mirrored_laplacian(self) -> sp.csr_matrix:
+        """5-point Laplacian on the top and bottom wall nodes with T_{-1} = T_{1} (dT/dy = 0)."""
+        g = self.grid
+        idx = np.arange(g.size).reshape(g.nx, g.ny)
+        rows, cols, vals = [], [], []
+        for j, jn in ((0, 1), (g.ny - 1, g.ny - 2)):
+            i = np.arange(1, g.nx - 1)
+            k = idx[i, j]
+            for c, v in ((k, -2 / g.hx**2 - 2 / g.hy**2), (idx[i - 1, j], 1 / g.hx**2),
+                         (idx[i + 1, j], 1 / g.hx**2), (idx[i, jn], 2 / g.hy**2)):
+                rows.append(k)
+                cols.append(c)
+                vals.append(np.full(k.size, v))
+        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(g.size, g.size))
+
+    # ------------------------------------------------------------------ state helpers
+    def split(self, X):
+        n = self.n
+        return X[:n], X[n:2 * n], X[2 * n:]
+
+    def conduction_state(self) -> np.ndarray:
+        """psi = omega = 0, T = 1 - x: the exact solution at Ra = 0 and the seed's initial state."""
+        x = np.repeat(self.grid.x, self.grid.ny)
+        return np.concatenate([np.zeros(self.n), np.zeros(self.n), 1.0 - x])
+
+    def velocity(self, psi):
+        """u = d psi/dy, v = -d psi/dx (central; zero on the walls, no slip)."""
+        return self.Dy @ psi, -(self.Dx @ psi)
+
+    # ------------------------------------------------------------------ residual and Jacobian
+    def advection(self, psi, f):
+        """Interior rows of u df/dx + v df/dy = psi_y f_x - psi_x f_y."""
+        val = (self.Dy @ psi) * (self.Dx @ f) - (self.Dx @ psi) * (self.Dy @ f)
+        return np.where(self.interior, val, 0.0)
+
+    def residual(self, X: np.ndarray) -> np.ndarray:
+        """F(X); zero at the steady discrete solution."""
+        psi, om, T = self.split(X)
+        F = self.A @ X - self.b
+        n = self.n
+        F[n:2 * n] -= self.advection(psi, om)
+        F[2 * n:] -= self.advection(psi, T)
+        return F
+
+    def _scale_rows(self, M, rows_of_entries, a):
+        out = M.copy()
+        out.data = out.data * a[rows_of_entries]
+        return out
+
+    def advection_jacobian(self, psi, f):
+        """(d/d psi, d/d f) of the interior advection rows psi_y f_x - psi_x f_y."""
+        m = self.interior.astype(float)
+        fx, fy = self.Dx @ f, self.Dy @ f
+        px, py = self.Dx @ psi, self.Dy @ psi
+        d_psi = (self._scale_rows(self.Dy, self._rows_dy, m * fx)
+                 - self._scale_rows(self.Dx, self._rows_dx, m * fy))
+        d_f = (self._scale_rows(self.Dx, self._rows_dx, m * py)
+               - self._scale_rows(self.Dy, self._rows_dy, m * px))
+        return d_psi, d_f
+
+    def jacobian(self, X: np.ndarray) -> sp.csc_matrix:
+        psi, om, T = self.split(X)
+        jw_psi, jw_om = self.advection_jacobian(psi, om)
+        jt_psi, jt_T = self.advection_jacobian(psi, T)
+        N = sp.bmat([[sp.csr_matrix((self.n, self.n)), None, None],
+                     [jw_psi, jw_om, None],
+                     [jt_psi, None, jt_T]], format="csr")
+        return (self.A - N).tocsc()
+
+    # ------------------------------------------------------------------ outputs
+    def wall_nusselt(self, T2d: np.ndarray, flux: str = "one_sided"):
+        """Local Nu on the hot (x = 0) and cold (x = 1) walls at the wall nodes.
+
+        ``one_sided``: -dT/dx from the second-order one-sided difference (-3 T0 + 4 T1 - T2)/2h.
+        ``two_point``: (T0 - T1)/h, also second order here because T_xx = 0 on an isothermal
+        no-slip wall (the energy equation there reduces to T_xx = 0).
+        """
+        h = self.grid.hx
+        if flux == "one_sided":
+            hot = -(-3 * T2d[0] + 4 * T2d[1] - T2d[2]) / (2 * h)
+            cold = -(3 * T2d[-1] - 4 * T2d[-2] + T2d[-3]) / (2 * h)
+        else:
+            hot = (T2d[0] - T2d[1]) / h
+            cold = (T2d[-2] - T2d[-1]) / h
+        return hot, cold
+
+    def heat_flux_x(self, psi2d, T2d, flux: str = "one_sided"):
+        """qx = u T - dT/dx on every node (central inside, the wall formula on x walls)."""
+        g = self.grid
+        u = (self.Dy @ psi2d.ravel()).reshape(g.nx, g.ny)
+        Tx = (self.Dx @ T2d.ravel()).reshape(g.nx, g.ny)
+        q = u * T2d - Tx
+        hot, cold = self.wall_nusselt(T2d, flux)
+        q[0], q[-1] = hot, cold
+        return q

@@ -1,0 +1,191 @@
+"""Steady state of the finite-difference equations by Newton's method with continuation in Ra.
+
+The Jacobian is sparse (:meth:`VorticityStreamfunctionFD.jacobian`). Each Newton step solves it
+with SuperLU. For speed the unknowns are interleaved per node (psi, omega, T of one node
+together) and factorised with a minimum-degree ordering on A + A^T without pivoting (every
+diagonal entry is nonzero); one step of iterative refinement follows. Should that factorisation
+fail or give a non-finite step, the step is redone with SuperLU's default (COLAMD with partial
+pivoting). Rows are scaled by h^2 so that boundary rows and interior rows are of one size.
+
+Continuation: Ra is raised from 1e3 (or the target, if lower) by ``continuation_factor`` per
+stage, each stage started from the previous solution; a stage that fails is retried with the
+step in log Ra halved, down to a minimum, after which the run is reported as diverged
+("continuation stall"). Grid sequencing: on fine grids the solution is first computed on a grid
+with about half the nodes and interpolated, so the fine grid needs only a few Newton steps.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.interpolate import RectBivariateSpline
+
+from .discretisation import Grid, VorticityStreamfunctionFD
+
+
+class NewtonFailure(RuntimeError):
+    """A Newton solve that did not converge; ``reason`` says why."""
+
+
+@dataclass
+class NewtonResult:
+    X: np.ndarray
+    iterations: int
+    residual: float
+    history: list = field(default_factory=list)
+
+
+def _row_scale(op: VorticityStreamfunctionFD) -> np.ndarray:
+    h2 = op.grid.hx * op.grid.hy
+    s = np.where(op.interior, h2, 1.0)
+    # Adiabatic-wall T rows carry the (mirrored) Laplacian too.
+    s_T = np.where(op.dirichlet_T, 1.0, h2)
+    return np.concatenate([s, s, s_T])
+
+
+class LinearSolver:
+    """Factorise-and-solve with the fast ordering and a safe fallback."""
+
+    def __init__(self, n_nodes: int):
+        self.perm = np.arange(3 * n_nodes).reshape(3, n_nodes).T.ravel()
+        self.factorisations = 0
+
+    def solve(self, J: sp.spmatrix, F: np.ndarray) -> np.ndarray:
+        p = self.perm
+        Jp = J[p][:, p].tocsc()
+        try:
+            lu = spla.splu(Jp, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options=dict(SymmetricMode=True))
+            self.factorisations += 1
+            x = lu.solve(F[p])
+            x += lu.solve(F[p] - Jp @ x)  # one step of iterative refinement
+            if np.all(np.isfinite(x)):
+                out = np.empty_like(x)
+                out[p] = x
+                return out
+        except RuntimeError:
+            pass
+        self.factorisations += 1
+        return spla.splu(J.tocsc()).solve(F)
+
+
+def newton(op: VorticityStreamfunctionFD, X0: np.ndarray, tol: float = 1e-10,
+           max_iter: int = 25, linear: LinearSolver | None = None,
+           deadline: float | None = None) -> NewtonResult:
+    """Solve F(X) = 0 from X0 with damped Newton steps (backtracking on the residual norm).
+
+    Converged when the max-norm of the update is below ``tol`` times that of X and the scaled
+    residual is below ``tol`` times its initial value or 1e-12 (whichever is larger).
+    """
+    linear = linear or LinearSolver(op.n)
+    scale = _row_scale(op)
+    X = X0.copy()
+    F = op.residual(X) * scale
+    r0 = r = float(np.max(np.abs(F)))
+    history = [r]
+    for it in range(1, max_iter + 1):
+        if deadline is not None and time.perf_counter() > deadline:
+            raise NewtonFailure("timeout")
+        J = sp.diags(scale) @ op.jacobian(X)
+        dX = linear.solve(J, F)
+        if not np.all(np.isfinite(dX)):
+            raise NewtonFailure("non-finite Newton step")
+        lam = 1.0
+        while True:
+            X_new = X - lam * dX
+            F_new = op.residual(X_new) * scale
+            r_new = float(np.max(np.abs(F_new)))
+            if np.isfinite(r_new) and (r_new < r or lam < 1.0 / 16 or r < 1e-13):
+                break
+            lam /= 2
+        if not np.isfinite(r_new):
+            raise NewtonFailure("non-finite residual")
+        X, F, r = X_new, F_new, r_new
+        history.append(r)
+        step = lam * float(np.max(np.abs(dX)))
+        if step <= tol * max(float(np.max(np.abs(X))), 1.0) and r <= max(tol * r0, 1e-12):
+            return NewtonResult(X, it, r, history)
+        if it >= 6 and r > 1e3 * r0:
+            raise NewtonFailure(f"Newton diverging (residual {r:.3e})")
+    raise NewtonFailure(f"no convergence in {max_iter} Newton iterations (residual {r:.3e})")
+
+
+def interpolate_state(coarse: Grid, Xc: np.ndarray, fine: Grid) -> np.ndarray:
+    """Bicubic interpolation of psi, omega, T from one node grid to another."""
+    parts = []
+    n = coarse.size
+    for k in range(3):
+        f = Xc[k * n:(k + 1) * n].reshape(coarse.nx, coarse.ny)
+        spline = RectBivariateSpline(coarse.x, coarse.y, f, kx=3, ky=3, s=0)
+        parts.append(spline(fine.x, fine.y).ravel())
+    return np.concatenate(parts)
+
+
+def continuation_schedule(ra: float, factor: float, start: float = 1e3) -> list[float]:
+    """Ra values from ``start`` up to ``ra`` (geometric, factor per stage)."""
+    if ra <= start:
+        return [ra]
+    steps = max(1, math.ceil(math.log(ra / start) / math.log(factor) - 1e-9))
+    return list(start * (ra / start) ** (np.arange(steps + 1) / steps))
+
+
+def solve_steady(grid: Grid, ra: float, pr: float, horizontal_walls: str,
+                 wall_vorticity: str, tol: float, factor: float, max_iter: int,
+                 sequencing_min_nodes: int = 97, deadline: float | None = None,
+                 progress=None):
+    """Steady solution on ``grid`` at Ra, by continuation (and grid sequencing on fine grids).
+
+    Returns
+    -------
+    op, NewtonResult, info : the operator at the target Ra, the last Newton result, and a dict
+    with ``stages`` (Ra values solved), ``newton_iterations`` (total) and ``factorisations``.
+    """
+    info = {"stages": [], "newton_iterations": 0, "factorisations": 0, "coarse_grid": None}
+
+    def make(r, g=grid):
+        return VorticityStreamfunctionFD(g, r, pr, horizontal_walls, wall_vorticity)
+
+    X = None
+    schedule = continuation_schedule(ra, factor)
+    if grid.nx >= sequencing_min_nodes:
+        coarse = Grid.square_spacing((grid.nx - 1) // 2 + 1, grid.aspect)
+        _, res_c, info_c = solve_steady(coarse, ra, pr, horizontal_walls, wall_vorticity, tol,
+                                        factor, max_iter, sequencing_min_nodes, deadline)
+        X = interpolate_state(coarse, res_c.X, grid)
+        info["coarse_grid"] = coarse.nx
+        info["newton_iterations"] += info_c["newton_iterations"]
+        info["factorisations"] += info_c["factorisations"]
+        schedule = [ra]
+    linear = LinearSolver(grid.size)
+    r_prev = None
+    todo = list(schedule)
+    result = None
+    while todo:
+        r = todo[0]
+        op = make(r)
+        start = X if X is not None else op.conduction_state()
+        try:
+            result = newton(op, start, tol, max_iter, linear, deadline)
+        except NewtonFailure as exc:
+            if str(exc) == "timeout":
+                raise
+            if r_prev is None or X is None:
+                raise NewtonFailure(f"{exc} at Ra = {r:.4g}") from None
+            mid = math.sqrt(r * r_prev)
+            if mid / r_prev < 1.02:
+                raise NewtonFailure(f"continuation stall at Ra = {r_prev:.4g}: {exc}") from None
+            todo.insert(0, mid)
+            continue
+        X, r_prev = result.X, r
+        todo.pop(0)
+        info["stages"].append(r)
+        info["newton_iterations"] += result.iterations
+        if progress is not None:
+            progress(r)
+    info["factorisations"] += linear.factorisations
+    return op, result, info
