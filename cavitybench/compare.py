@@ -87,9 +87,9 @@ def _cell_from_row(row: dict, metric: str, locs: tuple) -> str:
 def _cell_from_ref(ref, locs: tuple) -> str:
     if ref is None:
         return "—"
-    text = fmt(ref.value, 5)
+    text = f"{ref.value:.6g}"  # the digits the source printed, no more
     if locs and ref.location:
-        loc = [fmt(ref.location[c], 3) for c in locs if isinstance(ref.location.get(c), float)]
+        loc = [f"{ref.location[c]:.6g}" for c in locs if isinstance(ref.location.get(c), float)]
         if loc:
             text += " (" + ", ".join(loc) + ")"
     if ref.status == "UNVERIFIED":
@@ -156,7 +156,7 @@ def build_report(df: pd.DataFrame, sel: CompareSelection) -> Report:
                 continue
             line = [f"{ra:.0e}", label, ref.source + (" [unverified]" if
                                                      ref.status == "UNVERIFIED" else ""),
-                    fmt(ref.value, 5)]
+                    f"{ref.value:.6g}"]
             for s in sel.solvers:
                 rec = rows_by.get((s, ra))
                 val = None if rec is None else rec.get(metric)

@@ -93,12 +93,14 @@ def line_extremum(s, f, kind: str = "max") -> Extremum:
     return Extremum(node[0], node[1], *node)
 
 
-def field_maximum(x, y, f, radius_factor: float = 2.5):
+def field_maximum(x, y, f, radius_factor: float = 1.5):
     """Nodal and refined maximum of scattered samples in 2-D.
 
-    Refinement: least-squares fit of a full quadratic over the nodes within ``radius_factor``
-    times the nearest-neighbour distance of the nodal maximum; its vertex is used when the fit
-    is concave and the vertex lies in that neighbourhood, else the nodal value stands.
+    Refinement: a quadratic through the nodal maximum (its value kept exactly) fitted by least
+    squares to the nodes within ``radius_factor`` times the nearest-neighbour distance (the 8
+    neighbours on a square grid); its vertex is used when the fit is concave and the vertex lies
+    in that neighbourhood, else the nodal value stands. Keeping the nodal value exact means a
+    maximum that sits on a node is returned unchanged.
 
     Returns
     -------
@@ -109,16 +111,17 @@ def field_maximum(x, y, f, radius_factor: float = 2.5):
     node = (float(f[k]), float(x[k]), float(y[k]))
     d = np.hypot(x - x[k], y - y[k])
     spacing = np.min(d[d > 0]) if np.any(d > 0) else 0.0
-    near = d <= radius_factor * spacing
-    if near.sum() >= 6 and spacing > 0:
+    near = (d <= radius_factor * spacing) & (d > 0)
+    if near.sum() >= 5 and spacing > 0:
         dx, dy = (x[near] - x[k]) / spacing, (y[near] - y[k]) / spacing
-        A = np.column_stack([np.ones_like(dx), dx, dy, dx * dx, dx * dy, dy * dy])
-        c, *_ = np.linalg.lstsq(A, f[near], rcond=None)
-        H = np.array([[2 * c[3], c[4]], [c[4], 2 * c[5]]])
+        A = np.column_stack([dx, dy, dx * dx, dx * dy, dy * dy])
+        c, *_ = np.linalg.lstsq(A, f[near] - f[k], rcond=None)
+        g = c[:2]
+        H = np.array([[2 * c[2], c[3]], [c[3], 2 * c[4]]])
         if np.all(np.linalg.eigvalsh(H) < 0):
-            p = np.linalg.solve(H, -c[1:3])
+            p = np.linalg.solve(H, -g)
             if np.hypot(*p) <= radius_factor:
-                value = c[0] + c[1:3] @ p + 0.5 * p @ H @ p
+                value = f[k] + g @ p + 0.5 * p @ H @ p
                 return (float(value), float(x[k] + p[0] * spacing),
                         float(y[k] + p[1] * spacing)), node
     return node, node

@@ -1,0 +1,128 @@
+"""The conformance check: what every solver, ours or a third party's, must satisfy.
+
+Call :func:`check_solver` from a plugin's own tests::
+
+    from cavitybench.conformance import check_solver
+    def test_conformance():
+        check_solver("mysolver")
+
+It checks, in order: the interface shape (declared metadata of the right types, consistent
+resolutions, options whose defaults pass their own validation); a tiny smoke run at Ra = 1e3;
+bitwise determinism of two identical runs (run it with one thread: OMP_NUM_THREADS=1);
+metric sanity (pure conduction, Ra = 0, gives Nu = 1 on both walls); refusal of bad options and
+of a resolution below the minimum. Each failure raises AssertionError saying what is wrong.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import registry
+from .errors import InputError
+from .metrics import compute_metrics
+from .scene import Scene
+from .solver import Capabilities, Progress, Solution, Solver, Status
+
+
+def _resolve(solver) -> type[Solver]:
+    if isinstance(solver, str):
+        return registry.get_solver_class(solver)
+    if isinstance(solver, type) and issubclass(solver, Solver):
+        return solver
+    raise TypeError(f"{solver!r} is neither a registry name nor a Solver subclass")
+
+
+def check_interface(cls: type[Solver]) -> None:
+    for attr, kind in (("name", str), ("description", str), ("version", str),
+                       ("resolution_meaning", str), ("default_resolution", int),
+                       ("min_resolution", int)):
+        value = getattr(cls, attr, None)
+        assert isinstance(value, kind) and value != "", f"{cls.__name__}.{attr} must be a {kind.__name__}"
+    assert isinstance(cls.capabilities, Capabilities), "capabilities must be a Capabilities"
+    assert set(cls.capabilities.modes) <= {"steady", "transient"} and cls.capabilities.modes
+    assert cls.min_resolution <= cls.default_resolution, "min_resolution > default_resolution"
+    ladder = tuple(cls.refinement_ladder)
+    assert len(ladder) >= 3, "refinement_ladder needs at least three resolutions"
+    assert list(ladder) == sorted(ladder) and ladder[0] >= cls.min_resolution, \
+        "refinement_ladder must increase from at least min_resolution"
+    names = [o.name for o in cls.options]
+    assert len(names) == len(set(names)), "duplicate option names"
+    for spec in cls.options:
+        assert spec.parse(spec.default) == spec.default, f"default of {spec.name} fails its check"
+    assert cls.resolve_options({}) == {o.name: o.default for o in cls.options}
+
+
+def _run(cls, scene, resolution) -> Solution:
+    sol = cls().solve(scene, resolution, cls.resolve_options({}), Progress())
+    assert isinstance(sol, Solution), "solve() must return a Solution"
+    return sol
+
+
+def check_solver(solver, resolution: int | None = None, conduction_tol: float = 1e-8) -> dict:
+    """Run the whole conformance check; returns the smoke run's metrics.
+
+    Parameters
+    ----------
+    solver : str or Solver subclass
+    resolution : int, optional
+        Tiny resolution for the runs (default: the solver's ``smoke_resolution`` or minimum).
+    conduction_tol : float
+        Allowed |Nu - 1| for pure conduction.
+    """
+    cls = _resolve(solver)
+    check_interface(cls)
+    n = resolution or cls.smoke_resolution or cls.min_resolution
+    mode = "steady" if "steady" in cls.capabilities.modes else "transient"
+    scene = Scene(ra=1e3, mode=mode, t_end=0.5, history_interval=0.05, name="conformance")
+    first = _run(cls, scene, n)
+    assert first.status == Status.CONVERGED, f"smoke run: {first.status} ({first.run.reason})"
+    assert first.h_eff is not None and first.h_eff > 0, "h_eff must be positive"
+    metrics = compute_metrics(first)
+    for key in ("nu_hot_mean", "nu_cold_mean"):
+        assert metrics[key] is not None and math.isfinite(metrics[key]), f"{key} missing"
+    # sanity, not accuracy: Nu(Ra = 1e3) is 1.118; a sign or scaling slip lands far outside
+    assert 0.9 <= metrics["nu_hot_mean"] <= 1.5, f"Ra = 1e3 Nu {metrics['nu_hot_mean']} implausible"
+    # determinism: bitwise equal
+    second = _run(cls, scene, n)
+    assert second.nu_hot_mean == first.nu_hot_mean, "two identical runs differ in Nu"
+    if first.fields is not None:
+        for name in first.fields.names:
+            a, b = first.fields.points(name)[2], second.fields.points(name)[2]
+            assert np.array_equal(a, b), f"two identical runs differ in field {name}"
+    # conduction
+    cond = _run(cls, scene.with_(ra=0.0), n)
+    assert cond.status == Status.CONVERGED, f"conduction run: {cond.status}"
+    for key in ("nu_hot_mean", "nu_cold_mean"):
+        value = getattr(cond, key)
+        assert abs(value - 1.0) <= conduction_tol, f"conduction {key} = {value!r}, not 1"
+    # refusals
+    for bad in ({"no_such_option__": 1},):
+        try:
+            cls.resolve_options(bad)
+        except InputError:
+            pass
+        else:
+            raise AssertionError("an unknown option was accepted")
+    for spec in cls.options:
+        bad_values = []
+        if spec.choices is not None:
+            bad_values.append("__not_a_choice__")
+        if spec.minimum is not None:
+            bad_values.append(spec.minimum - 1 if spec.kind is int else spec.minimum * 0.5 - 1)
+        if spec.kind in (int, float):
+            bad_values.append("abc")
+        for value in bad_values:
+            try:
+                cls.resolve_options({spec.name: value})
+            except InputError:
+                continue
+            raise AssertionError(f"option {spec.name} accepted the bad value {value!r}")
+    try:
+        cls.check_resolution(cls.min_resolution - 1)
+    except InputError:
+        pass
+    else:
+        raise AssertionError("a resolution below the minimum was accepted")
+    return metrics

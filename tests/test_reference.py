@@ -1,0 +1,46 @@
+import pytest
+
+from cavitybench import InputError, reference
+
+
+def test_loader_by_source_ra_quantity():
+    v = reference.get("Hortmann1990_FV_extrapolated", 1e5, "nu_hot_mean")
+    assert v.value == 4.5216 and v.status == "V2+" and "Hortmann" in v.citation
+    u = reference.get("deVahlDavis1983_extrapolated", 1e3, "u_max")
+    assert u.value == 3.649 and u.location == {"y": 0.813}
+    assert reference.get("deVahlDavis1983_extrapolated", 1e8, "u_max") is None
+
+
+def test_every_source_has_a_citation():
+    cites = reference.citations()
+    assert all(s in cites and cites[s] for s in reference.sources())
+
+
+def test_seed_table_is_complete():
+    seed = [v for v in reference.all_values() if v.source == "Danis2013_grid_ISPH_81x81"]
+    # 5 quantities x 4 Ra
+    assert len(seed) == 20
+    assert reference.get("Danis2013_grid_ISPH_81x81", 1e6, "nu_hot_mean").value == 8.6123
+
+
+@pytest.mark.parametrize("ra,quantity,source,value", [
+    (1e3, "nu_hot_mean", "deVahlDavis1983_extrapolated", 1.117),
+    (1e4, "nu_hot_mean", "Hortmann1990_FV_extrapolated", 2.2448),
+    (1e6, "nu_hot_mean", "Hortmann1990_FV_extrapolated", 8.8252),
+    (1e7, "nu_hot_mean", "LeQuere1991_spectral", 16.523),
+    (1e5, "u_max", "deVahlDavis1983_extrapolated", 34.73),
+    (1e6, "v_max", "LeQuere1991_spectral", 220.6),
+    (1e8, "nu_max", "LeQuere1991_spectral", 87.24),
+])
+def test_primary_table(ra, quantity, source, value):
+    ref = reference.primary(ra, quantity)
+    assert (ref.source, ref.value) == (source, value)
+
+
+def test_override_and_unverified():
+    ref = reference.primary(1e6, "u_max", override="deVahlDavis1983_extrapolated")
+    assert ref.value == 64.63
+    psi = reference.primary(1e6, "psi_max")
+    assert psi.status == "UNVERIFIED" and not psi.usable_as_criterion
+    with pytest.raises(InputError):
+        reference.get("NoSuchSource", 1e3, "u_max")

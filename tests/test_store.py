@@ -1,0 +1,88 @@
+"""The store: reuse, atomic rows under SIGKILL, concurrent writers."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from cavitybench.store import ResultStore, run_key
+
+
+def _row(key, value=1.0):
+    return {"key": key, "solver": "x", "status": "converged", "nu_hot_mean": value,
+            "reason": "", "options": {"a": 1}, "missing": None}
+
+
+def test_write_read_roundtrip(tmp_path):
+    st = ResultStore(tmp_path)
+    st.write(_row("k1", 2.5), {"a": [1, 2, 3]})
+    assert st.has("k1") and not st.has("k2")
+    row = st.get("k1")
+    assert row["nu_hot_mean"] == 2.5 and row["missing"] is None
+    assert list(st.arrays("k1")["a"]) == [1, 2, 3]
+    assert len(st.load()) == 1
+
+
+def test_key_is_content_hash():
+    a = run_key("fd", "1", 41, {"x": 1}, '{"ra": 1000.0}')
+    assert a == run_key("fd", "1", 41, {"x": 1}, '{"ra": 1000.0}')
+    assert a != run_key("fd", "1", 41, {"x": 2}, '{"ra": 1000.0}')
+    assert a != run_key("fd", "2", 41, {"x": 1}, '{"ra": 1000.0}')
+
+
+KILLED_WRITER = textwrap.dedent("""
+    import os, sys, time
+    from cavitybench import store
+    st = store.ResultStore(sys.argv[1])
+    st.write({"key": "done", "solver": "x", "status": "converged", "nu_hot_mean": 1.0})
+    real_replace = os.replace
+    def slow_replace(src, dst):
+        if str(dst).endswith("victim.parquet"):
+            open(sys.argv[2], "w").close()   # tell the parent: temp written, rename pending
+            time.sleep(60)
+        real_replace(src, dst)
+    store.os.replace = slow_replace
+    st.write({"key": "victim", "solver": "x", "status": "converged", "nu_hot_mean": 2.0})
+""")
+
+
+def test_sigkill_between_temp_write_and_rename_leaves_store_complete(tmp_path):
+    flag = tmp_path / "flag"
+    proc = subprocess.Popen([sys.executable, "-c", KILLED_WRITER, str(tmp_path / "s"),
+                             str(flag)])
+    deadline = time.time() + 60
+    while not flag.exists():
+        assert time.time() < deadline and proc.poll() is None, "writer did not get there"
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    st = ResultStore(tmp_path / "s")
+    temps = [p for p in st.runs.iterdir() if p.name.startswith(".tmp-")]
+    assert temps, "the temporary file should be left behind by the kill"
+    df = st.load()
+    assert list(df["key"]) == ["done"]
+    assert not st.has("victim")
+
+
+CONCURRENT_WRITER = textwrap.dedent("""
+    import sys
+    from cavitybench.store import ResultStore
+    st = ResultStore(sys.argv[1])
+    tag = sys.argv[2]
+    for i in range(25):
+        st.write({"key": f"{tag}-{i}", "solver": tag, "status": "converged", "nu_hot_mean": i})
+        st.write({"key": "shared", "solver": "both", "status": "converged", "nu_hot_mean": 7.0})
+""")
+
+
+def test_two_concurrent_writers_lose_nothing(tmp_path):
+    procs = [subprocess.Popen([sys.executable, "-c", CONCURRENT_WRITER, str(tmp_path), tag])
+             for tag in ("a", "b")]
+    assert all(p.wait(timeout=120) == 0 for p in procs)
+    df = ResultStore(tmp_path).load()
+    assert len(df) == 51
+    assert set(df["key"]) == {f"{t}-{i}" for t in "ab" for i in range(25)} | {"shared"}
