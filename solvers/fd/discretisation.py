@@ -261,7 +261,7 @@ class VorticityStreamfunctionFD:
         return (self.A - N).tocsc()
 
     # ------------------------------------------------------------------ outputs
-    def wall_nusselt(self, T2d: np.ndarray, flux: str = "one_sided"):
+    def wall_nusselt(self, T2d: np.ndarray, flux: str = "two_point"):
         """Local Nu on the hot (x = 0) and cold (x = 1) walls at the wall nodes.
 
         ``one_sided``: -dT/dx from the second-order one-sided difference (-3 T0 + 4 T1 - T2)/2h.
@@ -277,7 +277,7 @@ class VorticityStreamfunctionFD:
             cold = (T2d[-2] - T2d[-1]) / h
         return hot, cold
 
-    def heat_flux_x(self, psi2d, T2d, flux: str = "one_sided"):
+    def heat_flux_x(self, psi2d, T2d, flux: str = "two_point"):
         """qx = u T - dT/dx on every node (central inside, the wall formula on x walls)."""
         g = self.grid
         u = (self.Dy @ psi2d.ravel()).reshape(g.nx, g.ny)

@@ -1,0 +1,90 @@
+"""Verification of the finite-difference solver, step by step (issue: FD verification list)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cavitybench import reference
+from cavitybench.conformance import check_solver
+from cavitybench.runner import Case, solve_case
+from cavitybench.scene import Scene
+from cavitybench.solver import Progress, Status
+
+
+def solve(ra, n, **scene_kw):
+    options = scene_kw.pop("options", None)
+    sol, _ = solve_case(Case("fd", Scene(ra=ra, **scene_kw), n, options))
+    return sol
+
+
+def test_conformance():
+    check_solver("fd", conduction_tol=1e-12)
+
+
+@pytest.mark.parametrize("walls", ["adiabatic", "conducting"])
+@pytest.mark.parametrize("aspect", [1.0, 2.0])
+def test_pure_conduction_gives_nu_one_to_round_off(walls, aspect):
+    sol = solve(0.0, 17, horizontal_walls=walls, aspect=aspect)
+    assert sol.status == Status.CONVERGED
+    assert abs(sol.nu_hot_mean - 1) < 1e-12 and abs(sol.nu_cold_mean - 1) < 1e-12
+    T = sol.fields["T"]
+    assert np.max(np.abs(T - (1 - sol.fields.x)[:, None])) < 1e-12
+    assert np.max(np.abs(sol.fields["u"])) < 1e-12
+
+
+def test_observed_order_of_nu_at_ra_1e4():
+    """Three grids, refinement ratio 2 in h: p = log2((N1 - N2) / (N2 - N3))."""
+    nu = [solve(1e4, n).nu_hot_mean for n in (41, 81, 161)]
+    p = math.log((nu[0] - nu[1]) / (nu[1] - nu[2])) / math.log(2)
+    assert 1.8 <= p <= 2.2, (nu, p)
+
+
+@pytest.mark.parametrize("ra", [1e3, 1e4, 1e5])
+def test_nu_within_one_percent_at_81(ra):
+    ref = reference.primary(ra, "nu_hot_mean")
+    assert ref.usable_as_criterion
+    sol = solve(ra, 81)
+    assert abs(sol.nu_hot_mean / ref.value - 1) < 0.01
+
+
+def test_hot_and_cold_wall_nu_agree_at_steady_state():
+    sol = solve(1e5, 41)
+    assert sol.nu_hot_mean == pytest.approx(sol.nu_cold_mean, rel=1e-10)
+
+
+def test_steady_and_transient_agree():
+    steady = solve(1e4, 21)
+    trans = solve(1e4, 21, mode="transient", t_end=3.0, steady_tol=1e-6,
+                  outputs=["metrics", "history"])
+    assert trans.status == Status.CONVERGED and "steady" in trans.run.reason
+    assert trans.nu_hot_mean == pytest.approx(steady.nu_hot_mean, rel=1e-7)
+    for name in ("u", "T"):
+        a, b = steady.fields[name], trans.fields[name]
+        assert np.max(np.abs(a - b)) < 1e-6 * max(np.max(np.abs(a)), 1)
+    h = trans.history
+    # seed Figure 4 at Ra = 1e4: Nu_m rises, overshoots once, settles
+    assert h.nu_hot.max() > 1.05 * h.nu_hot[-1]
+    assert np.max(h.max_div) < 1e-9
+
+
+def test_newton_failure_is_a_diverged_result_not_an_exception():
+    sol = solve(1e6, 21, options={"continuation_factor": 1e4, "max_newton": 2})
+    assert sol.status == Status.DIVERGED
+    assert "Newton" in sol.run.reason or "continuation" in sol.run.reason
+
+
+def test_time_budget_gives_timeout():
+    from cavitybench_solvers.fd import FiniteDifferenceSolver
+
+    scene = Scene(ra=1e4, mode="transient", t_end=5.0)
+    sol = FiniteDifferenceSolver().solve(scene, 21, FiniteDifferenceSolver.resolve_options(),
+                                         Progress(time_budget=0.05))
+    assert sol.status == Status.TIMEOUT and sol.history is not None
+
+
+def test_tall_cavity_with_conducting_walls_runs():
+    sol = solve(1e4, 21, aspect=2.0, horizontal_walls="conducting")
+    assert sol.status == Status.CONVERGED
+    assert sol.fields.y[-1] == pytest.approx(2.0)
+    assert sol.nu_hot_mean > 1.0
