@@ -1,0 +1,65 @@
+"""Reports: rendering, escaping, and a sweep that survives failing runs."""
+
+import numpy as np
+import pytest
+
+from cavitybench import registry
+from cavitybench.cli import main
+from cavitybench.report import Report, Table, to_html, to_markdown
+from cavitybench.solver import Capabilities, Solution, Solver, Status
+from cavitybench.store import ResultStore
+
+
+def test_html_escapes_user_strings():
+    rep = Report("<script>alert(1)</script>", intro=["a & b"],
+                 tables=[Table("t", ["<b>x</b>"], [["<i>scene</i>"]])])
+    html = to_html(rep)
+    assert "<script>" not in html and "&lt;script&gt;" in html
+    assert "<i>scene</i>" not in html and "&amp;" in html
+    assert "| &lt;" not in to_markdown(rep)  # Markdown keeps text as text
+
+
+class _Exploding(Solver):
+    name = "exploding-test"
+    description = "raises at Ra >= 1e4, diverges below"
+    capabilities = Capabilities(modes=("steady",))
+    resolution_meaning = "n"
+    default_resolution = 5
+    min_resolution = 3
+    refinement_ladder = (3, 5, 9)
+
+    def solve(self, scene, resolution, options, progress):
+        if scene.ra >= 1e4:
+            raise ZeroDivisionError("boom")
+        return Solution.failed(self.name, resolution, Status.DIVERGED, "NaN at step 12, t = 0.3",
+                               h_eff=0.2, steps=12)
+
+
+@pytest.fixture
+def exploding():
+    registry.register_solver(_Exploding)
+    yield
+    registry.unregister_solver("exploding-test")
+
+
+def test_compare_survives_failures_and_marks_cells(tmp_path, exploding, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    main(["compare", "--solvers", "exploding-test,fd", "--ra", "1e3,1e4",
+          "--resolution", "exploding-test=5,fd=11"])
+    md = (tmp_path / "reports" / "compare.md").read_text()
+    assert "diverged" in md and "error" in md
+    assert "ZeroDivisionError: boom" in md
+    df = ResultStore(tmp_path / "results").load()
+    by = {(r.solver, r.ra): r for r in df.itertuples()}
+    assert by[("exploding-test", 1e3)].status == "diverged"
+    assert by[("exploding-test", 1e4)].status == "error"
+    assert by[("fd", 1e4)].status == "converged"
+    assert np.isnan(by[("exploding-test", 1e3)].nu_hot_mean)
+
+
+def test_unsupported_scene_is_skipped_with_reason(tmp_path, exploding):
+    from cavitybench.runner import Case, run_case
+    from cavitybench.scene import Scene
+
+    row, _, _ = run_case(Case("exploding-test", Scene(mode="transient"), 5))
+    assert row["status"] == "skipped" and "transient" in row["reason"]
