@@ -1,0 +1,202 @@
+"""The grid-ISPH solver: the seed's method (Danis, Orhan & Ecder 2013), faithful and fast.
+
+Light to import; the numerics load in :meth:`GridISPHSolver.solve`. See :mod:`.scheme` for the
+method and its documented open choices, :mod:`.steady` for the direct steady solve.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cavitybench.solver import (Capabilities, History, OptionSpec, RunInfo, Solution, Solver,
+                                Status)
+
+
+class GridISPHSolver(Solver):
+    """Incompressible SPH on stationary particles on a uniform grid (Eulerian form)."""
+
+    name = "grid-isph"
+    description = ("grid ISPH (Danis et al. 2013): SPH operators on a fixed node grid, "
+                   "projection; Newton for steady scenes, the seed's explicit march otherwise")
+    version = "1"
+    capabilities = Capabilities()
+    resolution_meaning = "particles (nodes) per side including walls"
+    default_resolution = 81
+    min_resolution = 9
+    refinement_ladder = (21, 41, 81, 161)
+    smoke_resolution = 13
+    options = (
+        OptionSpec("h_ratio", 1.0, "smoothing length h / dx (not stated in the seed)",
+                   minimum=0.8, maximum=2.0),
+        OptionSpec("laplacian", "cleary_monaghan", "Laplacian: eq. (37) or the kernel "
+                   "Laplacian eq. (36)", choices=("cleary_monaghan", "kernel")),
+        OptionSpec("eta", 1e-3, "eta / h in eq. (37)", minimum=0.0, maximum=0.5),
+        OptionSpec("kernel_gradient_correction", False, "eqs. (58)-(59) on every kernel "
+                   "gradient"),
+        OptionSpec("wall_nu", "sph_gradient", "wall heat flux: SPH gradient (32) at the wall "
+                   "nodes, or the 2-point difference", choices=("sph_gradient",
+                                                                "finite_difference")),
+        OptionSpec("dt_safety", 0.5, "time step = safety x the tightest stability limit",
+                   minimum=1e-3, maximum=100.0),
+        OptionSpec("steady_method", "newton", "steady scenes: Newton on the fixed point of the "
+                   "marched scheme, or the march itself to the steady criterion",
+                   choices=("newton", "march")),
+        OptionSpec("ppe_solver", "direct", "PPE: factorise once (direct) or BiCGSTAB with ILU",
+                   choices=("direct", "bicgstab")),
+        OptionSpec("ppe_tol", 1e-10, "BiCGSTAB relative tolerance", minimum=1e-14,
+                   maximum=1e-3),
+        OptionSpec("newton_tol", 1e-10, "relative Newton tolerance", minimum=1e-14,
+                   maximum=1e-3),
+        OptionSpec("continuation_factor", 10.0, "Ra ratio between continuation stages",
+                   minimum=1.05, maximum=1e4),
+        OptionSpec("max_steps", 2_000_000, "time-step limit of the march", minimum=1),
+    )
+
+    def _settings(self, options):
+        from .scheme import Settings
+
+        return Settings(h_ratio=options["h_ratio"], laplacian=options["laplacian"],
+                        eta=options["eta"],
+                        kernel_gradient_correction=options["kernel_gradient_correction"],
+                        wall_nu=options["wall_nu"], dt_safety=options["dt_safety"])
+
+    def solve(self, scene, resolution, options, progress):
+        from .scheme import GridISPH
+
+        t0 = time.perf_counter()
+        settings = self._settings(options)
+
+        def make(ra):
+            return GridISPH(resolution, ra, scene.pr, scene.horizontal_walls, settings,
+                            scene.aspect)
+
+        model = make(scene.ra)
+        dt, dt_info = model.time_step()
+        setup = time.perf_counter() - t0
+        deadline = (t0 + progress.time_budget) if progress.time_budget else None
+        common = dict(solver=self.name, resolution=resolution,
+                      h_eff=1.0 / np.sqrt(model.n))
+        extra = {"dt": dt, "dt_limiting": dt_info["limiting"],
+                 "lambda_max_dx2": dt_info["lambda_max"] * model.dx**2,
+                 "n_ghosts": int(model.ghosts.size)}
+        if scene.mode == "steady" and options["steady_method"] == "newton":
+            from .steady import NewtonFailure, solve_steady
+
+            t1 = time.perf_counter()
+            try:
+                model, system, z, its, res = solve_steady(
+                    make, scene.ra, dt, options["newton_tol"], options["continuation_factor"],
+                    25, deadline, progress=lambda r: progress.update(None, f"Ra = {r:.3g}"))
+            except NewtonFailure as exc:
+                status = Status.TIMEOUT if str(exc) == "timeout" else Status.DIVERGED
+                return Solution.failed(**common, status=status, reason=str(exc),
+                                       setup_s=setup, solve_s=time.perf_counter() - t1,
+                                       extra=extra)
+            u, v, p, _, T = system.split(z)
+            run = RunInfo(Status.CONVERGED, "Newton converged", steps=its, residual=res,
+                          residual_kind="newton", setup_s=setup,
+                          solve_s=time.perf_counter() - t1, extra=extra)
+            return self._solution(model, u, v, T, p, run, common)
+        return self._march(model, scene, dt, options, progress, deadline, setup, extra, common)
+
+    def _march(self, model, scene, dt, options, progress, deadline, setup, extra, common):
+        from cavitybench.steady import SteadyStateMonitor
+
+        t1 = time.perf_counter()
+        u, v, T = model.initial_state()
+        p = np.zeros(model.n)
+        transient = scene.mode == "transient"
+        t_end = scene.t_end if transient else np.inf
+        monitor = SteadyStateMonitor(scene.steady_tol)
+        check_every = max(1, int(round(0.001 / dt)))
+        hist_every = max(1, int(round(scene.history_interval / dt)))
+        hist = {k: [] for k in ("t", "nu_hot", "nu_cold", "kinetic_energy", "max_div")}
+        wy = _trapezoid(model.y)
+        wx = _trapezoid(model.x)
+        W = np.outer(wx, wy).ravel()
+        u_limit = 100.0 * model.velocity_scale()
+        status, reason = Status.MAX_STEPS, f"max_steps = {options['max_steps']} reached"
+        step, t = 0, 0.0
+        ppe_iterations = 0
+
+        def record():
+            hot, cold = model.wall_nusselt(T)
+            hist["t"].append(t)
+            hist["nu_hot"].append(float(wy @ hot) / model.aspect)
+            hist["nu_cold"].append(float(wy @ cold) / model.aspect)
+            hist["kinetic_energy"].append(float(0.5 * W @ (u * u + v * v)))
+            hist["max_div"].append(float(np.max(np.abs(model.divergence(u, v)[model.fluid]))))
+
+        record()
+        while step < options["max_steps"]:
+            u, v, T, p, its = model.step(u, v, T, dt, options["ppe_solver"], options["ppe_tol"])
+            ppe_iterations += its
+            step += 1
+            t = step * dt
+            if step % check_every == 0 or t >= t_end - 1e-12:
+                umax = float(np.max(np.abs(u)) + np.max(np.abs(v)))
+                if not (np.isfinite(umax) and np.all(np.isfinite(T))):
+                    status, reason = Status.DIVERGED, f"non-finite values at step {step}, t = {t:.6g}"
+                    break
+                if umax > u_limit:
+                    status, reason = Status.DIVERGED, (
+                        f"velocity {umax:.3g} beyond 100x the a-priori scale at step {step}, "
+                        f"t = {t:.6g} (time step above the stability limit)")
+                    break
+                hot, _ = model.wall_nusselt(T)
+                steady = monitor.update(t, np.concatenate([u, v]), T,
+                                        float(wy @ hot) / model.aspect)
+                if steady and not transient:
+                    status, reason = Status.CONVERGED, f"steady at t = {t:.6g} (step {step})"
+                    break
+                if deadline is not None and time.perf_counter() > deadline:
+                    status, reason = Status.TIMEOUT, f"time budget spent at step {step}, t = {t:.6g}"
+                    break
+                progress.update(min(1.0, t / t_end) if transient else None, f"t = {t:.4g}")
+            if step % hist_every == 0:
+                record()
+            if transient and t >= t_end - 1e-12:
+                status, reason = Status.CONVERGED, f"reached t_end = {t_end:g}"
+                if monitor.is_steady:
+                    reason += " (steady)"
+                break
+        extra["ppe_iterations"] = ppe_iterations
+        run = RunInfo(status, reason, steps=step, residual=float(monitor.rate),
+                      residual_kind="steady_change_rate", t_final=t, setup_s=setup,
+                      solve_s=time.perf_counter() - t1, extra=extra)
+        history = History(**{k: np.asarray(val, dtype=float) for k, val in hist.items()})
+        if status == Status.DIVERGED:
+            sol = Solution.failed(**common, status=status, reason=reason)
+            sol.run, sol.history = run, history
+            return sol
+        sol = self._solution(model, u, v, T, p, run, common)
+        sol.history = history
+        return sol
+
+    @staticmethod
+    def _solution(model, u, v, T, p, run, common):
+        from cavitybench.fields import TensorGridFields
+
+        shape = (model.N, model.ny)
+        hot, cold = model.wall_nusselt(T)
+        wy = _trapezoid(model.y)
+        U = u.reshape(shape)
+        # psi with u = d psi / dy: trapezoidal integration up each column from psi(x, 0) = 0
+        dy = np.diff(model.y)
+        psi = np.zeros(shape)
+        psi[:, 1:] = np.cumsum(0.5 * (U[:, 1:] + U[:, :-1]) * dy, axis=1)
+        fields = TensorGridFields(model.x, model.y, {
+            "u": U, "v": v.reshape(shape), "T": T.reshape(shape), "p": p.reshape(shape),
+            "psi": psi, "qx": model.heat_flux_x(u, T).reshape(shape)})
+        return Solution(**common, run=run, nu_hot_mean=float(wy @ hot) / model.aspect,
+                        nu_cold_mean=float(wy @ cold) / model.aspect,
+                        wall_nu={"hot": (model.y.copy(), hot), "cold": (model.y.copy(), cold)},
+                        fields=fields)
+
+
+def _trapezoid(s):
+    from cavitybench.fields import trapezoid_weights
+
+    return trapezoid_weights(s)
