@@ -5,7 +5,8 @@ across the corner (double reflection) when it is near two walls. A particle that
 is not mirrored across that wall (it would coincide with its image). The ghost values are
 affine maps of the particle values, :class:`MirrorMap` ``ghost = S @ values + c``:
 
-- velocity, no slip: u_ghost = -u_source (every ghost, corner ghosts included);
+- velocity, no slip: u_ghost = -u_source across one wall; corner ghosts compose the two
+  reflections (+u_source);
 - temperature: across an isothermal wall T_ghost = 2 T_wall - T_source (T_wall taken at the
   foot of the reflection); across an adiabatic wall T_ghost = T_source; corner ghosts compose
   the two reflections;
@@ -64,40 +65,65 @@ class GhostSet:
                               (np.arange(m), self.source)), shape=(m, self.n_particles))
 
     def velocity_map(self) -> MirrorMap:
-        """No slip: u_ghost = -u_source."""
-        return MirrorMap(self._selection(-1.0), np.zeros(self.size))
+        """No slip: each reflection negates the velocity, u_ghost = -u_source across one wall.
 
-    def temperature_map(self, wall_temperature: dict) -> MirrorMap:
+        A corner ghost is reflected across two walls, so it carries +u_source: the odd-odd
+        extension, smooth across both walls (a plain -u there puts a kink into the corner).
+        """
+        crossings = np.array([bin(w).count("1") for w in self.walls])
+        return MirrorMap(self._selection((-1.0) ** crossings), np.zeros(self.size))
+
+    def temperature_map(self, wall_temperature: dict, box: "Box | None" = None) -> MirrorMap:
         """T across each wall crossed: Dirichlet 2 T_w - T, adiabatic T.
 
         Parameters
         ----------
         wall_temperature : dict
-            ``{LEFT: value, RIGHT: value, BOTTOM: None or callable(x), TOP: ...}``; None means
-            adiabatic. A callable gives the wall temperature at the foot of the reflection
-            (the source's x on a horizontal wall: T = 1 - x for conducting walls).
+            ``{LEFT: T_w, RIGHT: ..., BOTTOM: ..., TOP: ...}``, each a number, a callable
+            ``T_w(x, y)`` evaluated at the foot of the reflection on that wall, or None
+            (adiabatic).
+        box : Box
+            The walls' positions (default the unit square).
         """
-        src = self.positions_source
+        box = box or Box()
+        pos = self.positions_source.copy()
         sign = np.ones(self.size)
         const = np.zeros(self.size)
-        # Corner ghosts compose the two reflections (horizontal wall first, then vertical);
-        # with constant vertical-wall temperatures the order does not matter.
-        for wall in (BOTTOM, TOP, LEFT, RIGHT):
+        # Corner ghosts compose two reflections: across the horizontal wall first (foot at the
+        # source's x), then across the vertical wall (foot at the reflected y).
+        for wall, axis, at in ((BOTTOM, 1, box.y0), (TOP, 1, box.y1), (LEFT, 0, box.x0),
+                               (RIGHT, 0, box.x1)):
             hit = (self.walls & wall) != 0
-            tw = wall_temperature.get(wall)
-            if tw is None or not np.any(hit):
+            if not np.any(hit):
                 continue
-            value = tw(src[hit, 0]) if callable(tw) else np.full(hit.sum(), float(tw))
+            foot = pos[hit].copy()
+            foot[:, axis] = at
+            pos[hit, axis] = 2 * at - pos[hit, axis]
+            tw = wall_temperature.get(wall)
+            if tw is None:
+                continue
+            value = tw(foot[:, 0], foot[:, 1]) if callable(tw) else np.full(hit.sum(), float(tw))
             const[hit] = 2 * value - const[hit]  # T_new = 2 T_w - T_old on the affine map
             sign[hit] = -sign[hit]
         return MirrorMap(self._selection(sign), const)
 
-    def pressure_map(self, buoyancy: float) -> MirrorMap:
-        """p_ghost = p_source + Ra Pr (T_source - 1/2) (y_ghost - y_source)."""
+    def pressure_map(self, buoyancy: float, temperature: "MirrorMap | None" = None) -> MirrorMap:
+        """p_ghost = p_source + Ra Pr (T_f - 1/2) (y_ghost - y_source).
+
+        With ``temperature`` None, T_f = T_source (the buoyancy at the fluid particle). Given
+        the temperature mirror map, T_f = (T_source + T_ghost) / 2: the trapezoidal rule of the
+        hydrostatic integral, exact for a temperature linear in y (so a stably stratified
+        fluid at rest is a discrete equilibrium).
+        """
         dy = self.positions[:, 1] - self.positions_source[:, 1]
         S_T = sp.csr_matrix((buoyancy * dy, (np.arange(self.size), self.source)),
                             shape=(self.size, self.n_particles))
-        return MirrorMap(self._selection(1.0), -0.5 * buoyancy * dy, S_T)
+        c = -0.5 * buoyancy * dy
+        if temperature is not None:
+            D = sp.diags(buoyancy * dy)
+            S_T = (0.5 * S_T + 0.5 * (D @ temperature.S)).tocsr()
+            c = c + 0.5 * buoyancy * dy * temperature.c
+        return MirrorMap(self._selection(1.0), c, S_T)
 
     positions_source: np.ndarray = None  # set by make_ghosts
 
@@ -116,11 +142,13 @@ def make_ghosts(positions: np.ndarray, box: Box, reach: float, tol: float = 1e-1
     n = positions.shape[0]
     idx = np.arange(n)
     out_pos, out_src, out_walls = [], [], []
+    # strictly inside the support: an image at exactly the support radius has W = 0
+    lim = reach * (1 - 1e-9)
     near = {
-        LEFT: (x - box.x0 > tol) & (x - box.x0 < reach),
-        RIGHT: (box.x1 - x > tol) & (box.x1 - x < reach),
-        BOTTOM: (y - box.y0 > tol) & (y - box.y0 < reach),
-        TOP: (box.y1 - y > tol) & (box.y1 - y < reach),
+        LEFT: (x - box.x0 > tol) & (x - box.x0 < lim),
+        RIGHT: (box.x1 - x > tol) & (box.x1 - x < lim),
+        BOTTOM: (y - box.y0 > tol) & (y - box.y0 < lim),
+        TOP: (box.y1 - y > tol) & (box.y1 - y < lim),
     }
     def reflect_x(px, wall):
         return 2 * (box.x0 if wall == LEFT else box.x1) - px

@@ -35,9 +35,13 @@ class GridISPHSolver(Solver):
         OptionSpec("eta", 1e-3, "eta / h in eq. (37)", minimum=0.0, maximum=0.5),
         OptionSpec("kernel_gradient_correction", False, "eqs. (58)-(59) on every kernel "
                    "gradient"),
-        OptionSpec("wall_nu", "sph_gradient", "wall heat flux: SPH gradient (32) at the wall "
-                   "nodes, or the 2-point difference", choices=("sph_gradient",
-                                                                "finite_difference")),
+        OptionSpec("wall_nu", "corrected_sph_gradient", "wall heat flux at the wall nodes: SPH "
+                   "gradient (32) with the kernel-gradient correction (exact for linear T), "
+                   "plain (32), or the 2-point difference",
+                   choices=("corrected_sph_gradient", "sph_gradient", "finite_difference")),
+        OptionSpec("pressure_mirror", "buoyant_midpoint", "ghost pressure: p_s + f . dr with f "
+                   "at the midpoint (exact hydrostatics for linear T), at the source, or a plain "
+                   "Neumann copy", choices=("buoyant_midpoint", "buoyant_source", "neumann")),
         OptionSpec("dt_safety", 0.5, "time step = safety x the tightest stability limit",
                    minimum=1e-3, maximum=100.0),
         OptionSpec("steady_method", "newton", "steady scenes: Newton on the fixed point of the "
@@ -60,7 +64,8 @@ class GridISPHSolver(Solver):
         return Settings(h_ratio=options["h_ratio"], laplacian=options["laplacian"],
                         eta=options["eta"],
                         kernel_gradient_correction=options["kernel_gradient_correction"],
-                        wall_nu=options["wall_nu"], dt_safety=options["dt_safety"])
+                        wall_nu=options["wall_nu"], dt_safety=options["dt_safety"],
+                        pressure_mirror=options["pressure_mirror"])
 
     def solve(self, scene, resolution, options, progress):
         from .scheme import GridISPH
@@ -182,6 +187,10 @@ class GridISPHSolver(Solver):
         shape = (model.N, model.ny)
         hot, cold = model.wall_nusselt(T)
         wy = _trapezoid(model.y)
+        # the other wall-flux estimators, for the ablation (same fields)
+        run.extra["nu_hot_by_estimator"] = {
+            m: float(wy @ model.wall_nusselt(T, m)[0]) / model.aspect
+            for m in ("corrected_sph_gradient", "sph_gradient", "finite_difference")}
         U = u.reshape(shape)
         # psi with u = d psi / dy: trapezoidal integration up each column from psi(x, 0) = 0
         dy = np.diff(model.y)

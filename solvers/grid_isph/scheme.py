@@ -40,15 +40,17 @@ class Settings:
     laplacian: str = "cleary_monaghan"
     eta: float = 1e-3
     kernel_gradient_correction: bool = False
-    wall_nu: str = "sph_gradient"
+    wall_nu: str = "corrected_sph_gradient"
     dt_safety: float = 0.5
+    pressure_mirror: str = "buoyant_midpoint"
 
 
 class GridISPH:
     """Operators, time step and residuals of grid ISPH on an N x N node grid of the cavity."""
 
     def __init__(self, n: int, ra: float, pr: float, horizontal_walls: str = "adiabatic",
-                 settings: Settings | None = None, aspect: float = 1.0):
+                 settings: Settings | None = None, aspect: float = 1.0,
+                 wall_temperature=None):
         self.s = s = settings or Settings()
         self.N = n
         self.dx = 1.0 / (n - 1)
@@ -75,23 +77,37 @@ class GridISPH:
         self.ops = ParticleOperators(self.pos, np.full(self.n, self.dx * self.dx), self.kernel,
                                      self.ghosts, laplacian=s.laplacian, eta=s.eta,
                                      kernel_gradient_correction=s.kernel_gradient_correction)
-        self._build(horizontal_walls)
+        self.box = box
+        self._build(horizontal_walls, wall_temperature)
 
     # ------------------------------------------------------------------ operators
-    def _build(self, horizontal_walls):
+    def _build(self, horizontal_walls, wall_temperature=None):
         g, ops = self.ghosts, self.ops
         vel = g.velocity_map()
-        if horizontal_walls == "adiabatic":
+        if wall_temperature is not None:
+            # test-only configuration: T = wall_temperature(x, y) imposed on every wall
+            tw = {w: wall_temperature for w in (LEFT, RIGHT, BOTTOM, TOP)}
+            self.dirichlet = self.wall.copy()
+            self.T_wall = np.where(self.wall, wall_temperature(self.pos[:, 0], self.pos[:, 1]),
+                                   0.0)
+        elif horizontal_walls == "adiabatic":
             tw = {LEFT: 1.0, RIGHT: 0.0, BOTTOM: None, TOP: None}
             self.dirichlet = self.hot | self.cold
             self.T_wall = np.where(self.hot, 1.0, 0.0)
         else:
-            tw = {LEFT: 1.0, RIGHT: 0.0, BOTTOM: lambda xx: 1.0 - xx, TOP: lambda xx: 1.0 - xx}
+            tw = {LEFT: 1.0, RIGHT: 0.0, BOTTOM: lambda xx, yy: 1.0 - xx,
+                  TOP: lambda xx, yy: 1.0 - xx}
             self.dirichlet = self.wall.copy()
             self.T_wall = np.where(self.wall, 1.0 - self.pos[:, 0], 0.0)
         self.T_evolves = ~self.dirichlet
-        tmap = g.temperature_map(tw)
-        pmap = g.pressure_map(self.ra * self.pr)
+        tmap = g.temperature_map(tw, self.box)
+        self._tmap = tmap
+        if self.s.pressure_mirror == "buoyant_midpoint":
+            pmap = g.pressure_map(self.ra * self.pr, tmap)
+        elif self.s.pressure_mirror == "buoyant_source":
+            pmap = g.pressure_map(self.ra * self.pr)
+        else:  # plain Neumann copy: drops the buoyancy term (for ablation and tests)
+            pmap = g.pressure_map(0.0)
         self.Gx_u, _, _ = ops.with_mirror(ops.Gx_raw, vel)
         self.Gy_u, _, _ = ops.with_mirror(ops.Gy_raw, vel)
         self.L_u, _, _ = ops.with_mirror(ops.L_raw, vel)
@@ -143,13 +159,19 @@ class GridISPH:
                     "limiting": min(limits, key=limits.get)}
 
     # ------------------------------------------------------------------ pieces of the scheme
-    def momentum_rate(self, u, v, T):
-        """F = Pr lap u - u . grad u + Ra Pr (T - 1/2) e_y (zero on wall nodes)."""
+    def momentum_rate(self, u, v, T, buoyancy: bool = True):
+        """F = Pr lap u - u . grad u (+ Ra Pr (T - 1/2) e_y), zero on wall nodes."""
         ux, uy = self.Gx_u @ u, self.Gy_u @ u
         vx, vy = self.Gx_u @ v, self.Gy_u @ v
         fu = self.pr * (self.L_u @ u) - (u * ux + v * uy)
-        fv = self.pr * (self.L_u @ v) - (u * vx + v * vy) + self.ra * self.pr * (T - 0.5)
+        fv = self.pr * (self.L_u @ v) - (u * vx + v * vy)
+        if buoyancy:
+            fv = fv + self.ra * self.pr * (T - 0.5)
         return np.where(self.fluid, fu, 0.0), np.where(self.fluid, fv, 0.0)
+
+    def buoyancy_divergence(self, T):
+        """div f = Ra Pr dT/dy with the temperature mirror (f = Ra Pr (T - 1/2) e_y)."""
+        return self.ra * self.pr * (self.Gy_T @ T + self.by_T)
 
     def pressure_gradient(self, p, T):
         gx = self.Gx_p @ p + self.Gx_pT @ T + self.bx_p
@@ -189,13 +211,19 @@ class GridISPH:
 
     def step(self, u, v, T, dt, ppe="direct", ppe_tol=1e-10):
         """One step of (63)-(69): predictor, PPE, correction, Heun for T."""
-        fu, fv = self.momentum_rate(u, v, T)
+        # Predictor (65) split in two: the viscous-advective part u_v* obeys the no-slip
+        # mirror; the buoyancy part dt f is not a no-slip field (hydrostatics holds it at the
+        # walls), so its divergence is taken with the temperature mirror, consistent with the
+        # buoyant pressure mirror. div u* = div u_v* + dt div f, as in (67).
+        fu, fv = self.momentum_rate(u, v, T, buoyancy=False)
         us, vs = u + dt * fu, v + dt * fv
-        rhs = self.divergence(us, vs) / dt - self.L_pT @ T - self.bL_p
+        rhs = (self.divergence(us, vs) / dt + self.buoyancy_divergence(T)
+               - self.L_pT @ T - self.bL_p)
         p, its = self.solve_ppe(rhs, ppe, ppe_tol)
         gx, gy = self.pressure_gradient(p, T)
+        fb = self.ra * self.pr * (T - 0.5)
         u1 = np.where(self.fluid, us - dt * gx, 0.0)
-        v1 = np.where(self.fluid, vs - dt * gy, 0.0)
+        v1 = np.where(self.fluid, vs + dt * (fb - gy), 0.0)
         R0 = self.thermal_rate(T, u, v)
         Tt = T + dt * R0
         T1 = T + 0.5 * dt * (R0 + self.thermal_rate(Tt, u1, v1))
@@ -208,16 +236,37 @@ class GridISPH:
         return z.copy(), z.copy(), T
 
     # ------------------------------------------------------------------ outputs
-    def wall_nusselt(self, T):
-        """Local Nu on the hot and cold walls (at the wall nodes, y increasing)."""
-        if self.s.wall_nu == "sph_gradient":
-            Tx = self.Gx_T @ T + self.bx_T
+    def wall_nusselt(self, T, method: str | None = None):
+        """Local Nu on the hot and cold walls (at the wall nodes, y increasing).
+
+        ``sph_gradient``: -dT/dx from eq. (32) with the mirror rule; on the lattice it carries
+        the factor L_11 = sum_j V_j (x_j - x_i) dW/dx_i (1 + 8e-4 at h = dx), so conduction
+        gives Nu = L_11, not 1. ``corrected_sph_gradient``: the same with the kernel-gradient
+        correction (58)-(59), exact for linear T. ``finite_difference``: (T_0 - T_1)/dx, second
+        order because T_xx = 0 on an isothermal no-slip wall.
+        """
+        method = method or self.s.wall_nu
+        if method in ("sph_gradient", "corrected_sph_gradient"):
+            if method == "sph_gradient" or self.s.kernel_gradient_correction:
+                Gx, bx = self.Gx_T, self.bx_T
+            else:
+                Gx, bx = self._corrected_wall_gradient()
+            Tx = Gx @ T + bx
             hot, cold = -Tx[self.hot], -Tx[self.cold]
         else:
             T2 = T.reshape(self.N, self.ny)
             hot = (T2[0] - T2[1]) / self.dx
             cold = (T2[-2] - T2[-1]) / self.dx
         return hot, cold
+
+    def _corrected_wall_gradient(self):
+        if getattr(self, "_cwg", None) is None:
+            ops = ParticleOperators(self.pos, np.full(self.n, self.dx * self.dx), self.kernel,
+                                    self.ghosts, laplacian=self.s.laplacian, eta=self.s.eta,
+                                    kernel_gradient_correction=True)
+            Gx, bx, _ = ops.with_mirror(ops.Gx_raw, self._tmap)
+            self._cwg = (Gx, bx)
+        return self._cwg
 
     def heat_flux_x(self, u, T):
         return u * T - (self.Gx_T @ T + self.bx_T)

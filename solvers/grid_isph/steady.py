@@ -45,9 +45,13 @@ class SteadySystem:
         DMG_p = model.Gx_u @ Mf @ model.Gx_p + model.Gy_u @ Mf @ model.Gy_p
         DMG_T = model.Gx_u @ Mf @ model.Gx_pT + model.Gy_u @ Mf @ model.Gy_pT
         self.C_p = (-dt * (model.L_p - DMG_p)).tocsr()
-        self.C_T = (-dt * (model.L_pT - DMG_T)).tocsr()
+        # buoyancy split of the predictor (see GridISPH.step): + D_y M_f f - div_T f
+        b = model.ra * model.pr
+        B_T = b * (model.Gy_u @ Mf) - b * model.Gy_T
+        self.C_T = (-dt * (model.L_pT - DMG_T + B_T)).tocsr()
         self.c0 = -dt * (model.bL_p - (model.Gx_u @ (self.fluid * model.bx_p)
-                                       + model.Gy_u @ (self.fluid * model.by_p)))
+                                       + model.Gy_u @ (self.fluid * model.by_p))
+                         - 0.5 * b * (model.Gy_u @ self.fluid) - b * model.by_T)
         self.sizes = (n, n, n, 1, n)
 
     def split(self, z):
@@ -130,7 +134,7 @@ def newton(system: SteadySystem, z0, tol=1e-10, max_iter=25, deadline=None):
             raise NewtonFailure("non-finite residual")
         z, F, r = z_new, F_new, r_new
         step = lam * float(np.max(np.abs(dz)))
-        if step <= tol * max(float(np.max(np.abs(z))), 1.0) and r <= max(tol * r0, 1e-9 * tol):
+        if step <= tol * max(float(np.max(np.abs(z))), 1.0) and r <= tol * max(r0, 1.0):
             return z, it, r
         if it >= 6 and r > 1e3 * r0:
             raise NewtonFailure(f"Newton diverging (residual {r:.3e})")

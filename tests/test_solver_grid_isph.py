@@ -1,0 +1,115 @@
+"""Verification of the grid-ISPH solver (fast tier: small grids)."""
+
+import numpy as np
+import pytest
+
+from cavitybench.conformance import check_solver
+from cavitybench.runner import Case, solve_case
+from cavitybench.scene import Scene
+from cavitybench.solver import Status
+from cavitybench_solvers.grid_isph.scheme import GridISPH, Settings
+
+
+def solve(ra, n, options=None, **scene_kw):
+    sol, _ = solve_case(Case("grid-isph", Scene(ra=ra, **scene_kw), n, options))
+    return sol
+
+
+def test_conformance():
+    check_solver("grid-isph", conduction_tol=1e-12)
+
+
+def test_conduction_stays_linear_and_nu_is_one():
+    sol = solve(0.0, 17, {"steady_method": "march"})
+    assert sol.status == Status.CONVERGED
+    assert np.max(np.abs(sol.fields["u"])) < 1e-13
+    assert np.max(np.abs(sol.fields["T"] - (1 - sol.fields.x)[:, None])) < 1e-13
+    assert abs(sol.nu_hot_mean - 1) < 1e-12 and abs(sol.nu_cold_mean - 1) < 1e-12
+
+
+def test_plain_sph_wall_gradient_carries_the_lattice_factor():
+    """Eq. (32) at the wall gives L_11 = 1 + O(1e-4) for conduction, not 1: why the corrected
+    gradient is the default wall flux."""
+    sol = solve(0.0, 17, {"wall_nu": "sph_gradient"})
+    assert 1e-5 < abs(sol.nu_hot_mean - 1) < 2e-3
+
+
+def _stratified_speed(steps=400, **settings):
+    """Max speed after ``steps`` steps from rest with T = y on every wall and inside."""
+    m = GridISPH(21, 1e6, 0.71, settings=Settings(**settings), wall_temperature=lambda x, y: y)
+    dt, _ = m.time_step()
+    u, v = np.zeros(m.n), np.zeros(m.n)
+    T = m.pos[:, 1].copy()
+    for _ in range(steps):
+        u, v, T, p, _ = m.step(u, v, T, dt)
+    return float(np.max(np.hypot(u, v))), float(np.max(np.abs(T - m.pos[:, 1])))
+
+
+def test_stably_stratified_state_stays_at_rest_at_ra_1e6():
+    """T = y on every wall and inside (hot on top), Ra = 1e6: with the buoyant pressure mirror
+    and the kernel-gradient correction the fluid stays at rest to round-off growth."""
+    speed, dT = _stratified_speed(kernel_gradient_correction=True)
+    assert speed < 1e-10 and dT < 1e-12  # buoyancy velocity scale sqrt(Ra Pr) ~ 840
+
+
+def test_stratified_state_without_correction_keeps_a_small_bounded_current():
+    """Without the correction the plain gradient's lattice factor L_11 = 1 + 8e-4 leaves the
+    exact body force and the SPH pressure gradient slightly unbalanced: a spurious current of
+    about 0.011 (1.3e-5 of sqrt(Ra Pr)) that saturates instead of growing."""
+    s400, _ = _stratified_speed(400)
+    s1200, _ = _stratified_speed(1200)
+    assert s400 < 0.02 and s1200 < 1.05 * s400
+
+
+@pytest.mark.parametrize("rule", ["buoyant_source", "neumann"])
+def test_weaker_pressure_mirrors_do_not_keep_it_at_rest(rule):
+    """Controls: the buoyancy at the source only, or a plain Neumann copy, drive currents
+    100 to 1000 times larger (so the tests above can fail)."""
+    speed, _ = _stratified_speed(400, pressure_mirror=rule)
+    assert speed > 1.0
+
+
+def test_newton_steady_state_matches_the_march():
+    """The direct steady solve is the fixed point of the marched scheme (same dt): 1e-8."""
+    newton = solve(1e4, 13)
+    march = solve(1e4, 13, {"steady_method": "march"}, steady_tol=1e-11)
+    assert newton.status == march.status == Status.CONVERGED
+    assert march.run.extra["dt"] == newton.run.extra["dt"]
+    for name in ("u", "v", "T"):
+        a, b = newton.fields[name], march.fields[name]
+        assert np.max(np.abs(a - b)) <= 1e-8 * np.max(np.abs(a))
+    assert march.nu_hot_mean == pytest.approx(newton.nu_hot_mean, rel=1e-8)
+
+
+def test_hot_and_cold_nu_agree_at_steady_state():
+    sol = solve(1e5, 21)
+    assert sol.nu_hot_mean == pytest.approx(sol.nu_cold_mean, rel=1e-3)
+
+
+def test_bicgstab_and_direct_ppe_agree():
+    kw = dict(mode="transient", t_end=0.02, history_interval=0.01)
+    d = solve(1e4, 17, {"ppe_solver": "direct"}, **kw)
+    b = solve(1e4, 17, {"ppe_solver": "bicgstab", "ppe_tol": 1e-12}, **kw)
+    assert np.max(np.abs(d.fields["v"] - b.fields["v"])) < 1e-8 * np.max(np.abs(d.fields["v"]))
+
+
+def test_time_step_above_the_limit_is_reported_diverged():
+    sol = solve(1e4, 17, {"steady_method": "march", "dt_safety": 8.0})
+    assert sol.status == Status.DIVERGED
+    assert "step" in sol.run.reason and sol.run.steps > 0
+    assert sol.nu_hot_mean is None
+
+
+def test_transient_history_has_the_seed_fig4_overshoot_at_1e4():
+    sol = solve(1e4, 17, mode="transient", t_end=0.4, history_interval=0.005,
+                outputs=["metrics", "history"])
+    h = sol.history
+    k = int(np.argmax(h.nu_hot))
+    assert 0 < k < h.t.size - 1 and h.nu_hot[k] > 1.03 * h.nu_hot[-1]
+
+
+def test_time_step_limits():
+    m = GridISPH(41, 1e3, 0.71, settings=Settings(dt_safety=1.0))
+    dt, info = m.time_step()
+    assert 3.7 < info["lambda_max"] * m.dx**2 < 4.0
+    assert dt == pytest.approx(min(info["limits"].values()))
