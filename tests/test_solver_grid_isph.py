@@ -71,7 +71,7 @@ def test_weaker_pressure_mirrors_do_not_keep_it_at_rest(rule):
 
 def test_newton_steady_state_matches_the_march():
     """The direct steady solve is the fixed point of the marched scheme (same dt): 1e-8."""
-    newton = solve(1e4, 13)
+    newton = solve(1e4, 13, {"steady_method": "newton"})
     march = solve(1e4, 13, {"steady_method": "march"}, steady_tol=1e-11)
     assert newton.status == march.status == Status.CONVERGED
     assert march.run.extra["dt"] == newton.run.extra["dt"]

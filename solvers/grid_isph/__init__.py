@@ -23,7 +23,7 @@ class GridISPHSolver(Solver):
     version = "1"
     capabilities = Capabilities()
     resolution_meaning = "particles (nodes) per side including walls"
-    default_resolution = 81
+    default_resolution = 41
     min_resolution = 9
     refinement_ladder = (21, 41, 81, 161)
     smoke_resolution = 13
@@ -44,9 +44,13 @@ class GridISPHSolver(Solver):
                    "Neumann copy", choices=("buoyant_midpoint", "buoyant_source", "neumann")),
         OptionSpec("dt_safety", 0.5, "time step = safety x the tightest stability limit",
                    minimum=1e-3, maximum=100.0),
-        OptionSpec("steady_method", "newton", "steady scenes: Newton on the fixed point of the "
-                   "marched scheme, or the march itself to the steady criterion",
-                   choices=("newton", "march")),
+        # Both methods reach the same fixed point (tested to 1e-8); they differ in cost only.
+        # SuperLU's factorisation of the Newton Jacobian (the continuity rows couple nodes
+        # 6h apart) grows fast: 14M nonzeros and ~3 s at 41^2, 95M and ~25 s at 81^2, while a
+        # march step at 81^2 costs ~4 ms. "auto" therefore takes Newton up to 25^2 only.
+        OptionSpec("steady_method", "auto", "steady scenes: Newton on the fixed point of the "
+                   "marched scheme, the march itself to the steady criterion, or auto (Newton "
+                   "up to 25 nodes per side)", choices=("auto", "newton", "march")),
         OptionSpec("ppe_solver", "direct", "PPE: factorise once (direct) or BiCGSTAB with ILU",
                    choices=("direct", "bicgstab")),
         OptionSpec("ppe_tol", 1e-10, "BiCGSTAB relative tolerance", minimum=1e-14,
@@ -86,7 +90,11 @@ class GridISPHSolver(Solver):
         extra = {"dt": dt, "dt_limiting": dt_info["limiting"],
                  "lambda_max_dx2": dt_info["lambda_max"] * model.dx**2,
                  "n_ghosts": int(model.ghosts.size)}
-        if scene.mode == "steady" and options["steady_method"] == "newton":
+        method = options["steady_method"]
+        if method == "auto":
+            method = "newton" if resolution <= 25 else "march"
+        extra["steady_method"] = method if scene.mode == "steady" else "march"
+        if scene.mode == "steady" and method == "newton":
             from .steady import NewtonFailure, solve_steady
 
             t1 = time.perf_counter()

@@ -1,0 +1,46 @@
+"""Timings of the grid-ISPH solver (pytest-benchmark; recorded, never asserted)."""
+
+import numpy as np
+import pytest
+
+from cavitybench import reference
+from cavitybench.runner import Case, solve_case
+from cavitybench.scene import Scene
+
+pytestmark = pytest.mark.benchmark
+
+
+def _model(n, ra=1e5):
+    from cavitybench_solvers.grid_isph.scheme import GridISPH
+
+    m = GridISPH(n, ra, 0.71)
+    dt, _ = m.time_step()
+    u, v, T = m.initial_state()
+    for _ in range(3):  # factorise the PPE and leave the start-up transient
+        u, v, T, _, _ = m.step(u, v, T, dt)
+    return m, dt, (u, v, T)
+
+
+@pytest.mark.parametrize("n", [41, 81, pytest.param(161, marks=pytest.mark.slow)])
+def test_bench_time_step(benchmark, n):
+    """One step of (63)-(69): predictor, PPE (factorised once), correction, Heun for T."""
+    m, dt, state = _model(n)
+    out = benchmark(m.step, *state, dt)
+    benchmark.extra_info.update({"particles": m.n, "ghosts": int(m.ghosts.size),
+                                 "ppe_lu_nnz": int(m._ppe_lu.L.nnz + m._ppe_lu.U.nnz)})
+    assert np.all(np.isfinite(out[0]))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ra", [1e3, 1e4, 1e5, 1e6])
+def test_bench_seed_march_to_steady_81(benchmark, ra):
+    """The seed's algorithm to the common steady criterion (default tolerance) at 81 x 81."""
+    def run():
+        return solve_case(Case("grid-isph", Scene(ra=ra), 81, {"steady_method": "march"}))
+
+    sol, peak = benchmark.pedantic(run, rounds=1, iterations=1)
+    ref = reference.primary(ra, "nu_hot_mean")
+    benchmark.extra_info.update({"nu_hot_mean": sol.nu_hot_mean, "steps": sol.run.steps,
+                                 "nu_rel_error": sol.nu_hot_mean / ref.value - 1,
+                                 "peak_memory_mb": peak})
+    assert sol.status.value == "converged"
