@@ -86,7 +86,7 @@ class FiniteDifferenceSolver(Solver):
                           extra={"continuation": [float(r) for r in info["stages"]],
                                  "factorisations": info["factorisations"],
                                  "coarse_grid": info["coarse_grid"]})
-            X = result.X
+            X = result.x
             n = op.n
             omega, T = X[n:2 * n], X[2 * n:]
             return self._solution(op, X[:n], omega, T, options, run, common)

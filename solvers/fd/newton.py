@@ -16,28 +16,16 @@ with about half the nodes and interpolated, so the fine grid needs only a few Ne
 
 from __future__ import annotations
 
-import math
-import time
-from dataclasses import dataclass, field
-
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.interpolate import RectBivariateSpline
 
+from cavitybench.newton import NewtonFailure, NewtonResult, continuation, newton_solve
+
 from .discretisation import Grid, VorticityStreamfunctionFD
 
-
-class NewtonFailure(RuntimeError):
-    """A Newton solve that did not converge; ``reason`` says why."""
-
-
-@dataclass
-class NewtonResult:
-    X: np.ndarray
-    iterations: int
-    residual: float
-    history: list = field(default_factory=list)
+__all__ = ["NewtonFailure", "newton", "solve_steady"]
 
 
 def _row_scale(op: VorticityStreamfunctionFD) -> np.ndarray:
@@ -77,42 +65,12 @@ class LinearSolver:
 def newton(op: VorticityStreamfunctionFD, X0: np.ndarray, tol: float = 1e-10,
            max_iter: int = 25, linear: LinearSolver | None = None,
            deadline: float | None = None) -> NewtonResult:
-    """Solve F(X) = 0 from X0 with damped Newton steps (backtracking on the residual norm).
-
-    Converged when the max-norm of the update is below ``tol`` times that of X and the scaled
-    residual is below ``tol`` times its initial value or 1e-12 (whichever is larger).
-    """
+    """F(X) = 0 from X0 by :func:`cavitybench.newton.newton_solve` on the row-scaled system."""
     linear = linear or LinearSolver(op.n)
     scale = _row_scale(op)
-    X = X0.copy()
-    F = op.residual(X) * scale
-    r0 = r = float(np.max(np.abs(F)))
-    history = [r]
-    for it in range(1, max_iter + 1):
-        if deadline is not None and time.perf_counter() > deadline:
-            raise NewtonFailure("timeout")
-        J = sp.diags(scale) @ op.jacobian(X)
-        dX = linear.solve(J, F)
-        if not np.all(np.isfinite(dX)):
-            raise NewtonFailure("non-finite Newton step")
-        lam = 1.0
-        while True:
-            X_new = X - lam * dX
-            F_new = op.residual(X_new) * scale
-            r_new = float(np.max(np.abs(F_new)))
-            if np.isfinite(r_new) and (r_new < r or lam < 1.0 / 16 or r < 1e-13):
-                break
-            lam /= 2
-        if not np.isfinite(r_new):
-            raise NewtonFailure("non-finite residual")
-        X, F, r = X_new, F_new, r_new
-        history.append(r)
-        step = lam * float(np.max(np.abs(dX)))
-        if step <= tol * max(float(np.max(np.abs(X))), 1.0) and r <= max(tol * r0, 1e-12):
-            return NewtonResult(X, it, r, history)
-        if it >= 6 and r > 1e3 * r0:
-            raise NewtonFailure(f"Newton diverging (residual {r:.3e})")
-    raise NewtonFailure(f"no convergence in {max_iter} Newton iterations (residual {r:.3e})")
+    return newton_solve(lambda X: op.residual(X) * scale,
+                        lambda X, F: linear.solve(sp.diags(scale) @ op.jacobian(X), F),
+                        X0, tol, max_iter, deadline)
 
 
 def interpolate_state(coarse: Grid, Xc: np.ndarray, fine: Grid) -> np.ndarray:
@@ -124,14 +82,6 @@ def interpolate_state(coarse: Grid, Xc: np.ndarray, fine: Grid) -> np.ndarray:
         spline = RectBivariateSpline(coarse.x, coarse.y, f, kx=3, ky=3, s=0)
         parts.append(spline(fine.x, fine.y).ravel())
     return np.concatenate(parts)
-
-
-def continuation_schedule(ra: float, factor: float, start: float = 1e3) -> list[float]:
-    """Ra values from ``start`` up to ``ra`` (geometric, factor per stage)."""
-    if ra <= start:
-        return [ra]
-    steps = max(1, math.ceil(math.log(ra / start) / math.log(factor) - 1e-9))
-    return list(start * (ra / start) ** (np.arange(steps + 1) / steps))
 
 
 def solve_steady(grid: Grid, ra: float, pr: float, horizontal_walls: str,
@@ -151,41 +101,27 @@ def solve_steady(grid: Grid, ra: float, pr: float, horizontal_walls: str,
         return VorticityStreamfunctionFD(g, r, pr, horizontal_walls, wall_vorticity)
 
     X = None
-    schedule = continuation_schedule(ra, factor)
     if grid.nx >= sequencing_min_nodes:
         coarse = Grid.square_spacing((grid.nx - 1) // 2 + 1, grid.aspect)
         _, res_c, info_c = solve_steady(coarse, ra, pr, horizontal_walls, wall_vorticity, tol,
                                         factor, max_iter, sequencing_min_nodes, deadline)
-        X = interpolate_state(coarse, res_c.X, grid)
+        X = interpolate_state(coarse, res_c.x, grid)
         info["coarse_grid"] = coarse.nx
         info["newton_iterations"] += info_c["newton_iterations"]
         info["factorisations"] += info_c["factorisations"]
-        schedule = [ra]
     linear = LinearSolver(grid.size)
-    r_prev = None
-    todo = list(schedule)
-    result = None
-    while todo:
-        r = todo[0]
+    last = {}
+
+    def stage(r, X_prev):
         op = make(r)
-        start = X if X is not None else op.conduction_state()
-        try:
-            result = newton(op, start, tol, max_iter, linear, deadline)
-        except NewtonFailure as exc:
-            if str(exc) == "timeout":
-                raise
-            if r_prev is None or X is None:
-                raise NewtonFailure(f"{exc} at Ra = {r:.4g}") from None
-            mid = math.sqrt(r * r_prev)
-            if mid / r_prev < 1.02:
-                raise NewtonFailure(f"continuation stall at Ra = {r_prev:.4g}: {exc}") from None
-            todo.insert(0, mid)
-            continue
-        X, r_prev = result.X, r
-        todo.pop(0)
-        info["stages"].append(r)
-        info["newton_iterations"] += result.iterations
-        if progress is not None:
-            progress(r)
+        start = X_prev if X_prev is not None else (X if X is not None
+                                                   else op.conduction_state())
+        last["op"], last["result"] = op, newton(op, start, tol, max_iter, linear, deadline)
+        info["newton_iterations"] += last["result"].iterations
+        return last["result"].x
+
+    _, info["stages"] = continuation(stage, ra, factor, on_stage=progress,
+                                     start=ra if X is not None else 1e3)
+    op, result = last["op"], last["result"]
     info["factorisations"] += linear.factorisations
     return op, result, info

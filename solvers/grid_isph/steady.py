@@ -15,18 +15,15 @@ it reproduces the time march's steady state. Continuation in Ra as in the FD sol
 
 from __future__ import annotations
 
-import math
-import time
-
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from cavitybench.newton import NewtonFailure, continuation, newton_solve
+
 from .scheme import GridISPH
 
-
-class NewtonFailure(RuntimeError):
-    pass
+__all__ = ["NewtonFailure", "SteadySystem", "solve_steady"]
 
 
 def _diag(a):
@@ -111,65 +108,24 @@ class SteadySystem:
         ], format="csc")
 
 
-def newton(system: SteadySystem, z0, tol=1e-10, max_iter=25, deadline=None):
-    z = z0.copy()
-    F = system.residual(z)
-    r0 = r = float(np.max(np.abs(F)))
-    for it in range(1, max_iter + 1):
-        if deadline is not None and time.perf_counter() > deadline:
-            raise NewtonFailure("timeout")
-        J = system.jacobian(z)
-        dz = spla.splu(J).solve(F)
-        if not np.all(np.isfinite(dz)):
-            raise NewtonFailure("non-finite Newton step")
-        lam = 1.0
-        while True:
-            z_new = z - lam * dz
-            F_new = system.residual(z_new)
-            r_new = float(np.max(np.abs(F_new)))
-            if np.isfinite(r_new) and (r_new < r or lam < 1 / 16 or r < 1e-12):
-                break
-            lam /= 2
-        if not np.isfinite(r_new):
-            raise NewtonFailure("non-finite residual")
-        z, F, r = z_new, F_new, r_new
-        step = lam * float(np.max(np.abs(dz)))
-        if step <= tol * max(float(np.max(np.abs(z))), 1.0) and r <= tol * max(r0, 1.0):
-            return z, it, r
-        if it >= 6 and r > 1e3 * r0:
-            raise NewtonFailure(f"Newton diverging (residual {r:.3e})")
-    raise NewtonFailure(f"no convergence in {max_iter} Newton iterations (residual {r:.3e})")
-
-
 def solve_steady(make_model, ra, dt, tol, factor, max_iter, deadline=None, progress=None):
-    """Continuation from Ra = 1e3 (or the target if lower), dt fixed (the target's)."""
-    if ra <= 1e3:
-        schedule = [ra]
-    else:
-        k = max(1, math.ceil(math.log(ra / 1e3) / math.log(factor) - 1e-9))
-        schedule = list(1e3 * (ra / 1e3) ** (np.arange(k + 1) / k))
-    z, prev, total = None, None, 0
-    todo = list(schedule)
-    while todo:
-        r = todo[0]
+    """Continuation from Ra = 1e3 (or the target if lower), dt fixed (the target's).
+
+    Returns model, system, z, total Newton iterations, final residual.
+    """
+    last = {"its": 0}
+
+    def stage(r, z_prev):
         model = make_model(r)
         system = SteadySystem(model, dt)
-        if z is None:
+        if z_prev is None:
             u, v, T = model.initial_state()
-            z = system.join(u, v, np.zeros(model.n), 0.0, T)
-        try:
-            z_new, its, res = newton(system, z, tol, max_iter, deadline)
-        except NewtonFailure as exc:
-            if str(exc) == "timeout" or prev is None:
-                raise NewtonFailure(f"{exc} at Ra = {r:.4g}") if str(exc) != "timeout" else exc
-            mid = math.sqrt(r * prev)
-            if mid / prev < 1.02:
-                raise NewtonFailure(f"continuation stall at Ra = {prev:.4g}: {exc}") from None
-            todo.insert(0, mid)
-            continue
-        z, prev = z_new, r
-        total += its
-        todo.pop(0)
-        if progress is not None:
-            progress(r)
-    return model, system, z, total, res
+            z_prev = system.join(u, v, np.zeros(model.n), 0.0, T)
+        res = newton_solve(system.residual,
+                           lambda z, F: spla.splu(system.jacobian(z)).solve(F),
+                           z_prev, tol, max_iter, deadline)
+        last.update(model=model, system=system, res=res.residual, its=last["its"] + res.iterations)
+        return res.x
+
+    z, _ = continuation(stage, ra, factor, on_stage=progress)
+    return last["model"], last["system"], z, last["its"], last["res"]

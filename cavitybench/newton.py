@@ -1,0 +1,117 @@
+"""Damped Newton iteration and continuation in Ra, shared by the Newton-based solvers.
+
+Solvers provide the residual and a function that returns the Newton update (they own their
+Jacobians and linear solvers); the iteration, its backtracking, its convergence test and the
+continuation schedule with step halving live here once.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+
+class NewtonFailure(RuntimeError):
+    """A Newton solve or a continuation that did not converge; the message says why.
+
+    The message ``"timeout"`` means the time budget ran out.
+    """
+
+
+@dataclass
+class NewtonResult:
+    x: np.ndarray
+    iterations: int
+    residual: float
+    history: list = field(default_factory=list)
+
+
+def newton_solve(residual: Callable[[np.ndarray], np.ndarray],
+                 update: Callable[[np.ndarray, np.ndarray], np.ndarray], x0: np.ndarray,
+                 tol: float = 1e-10, max_iter: int = 25,
+                 deadline: float | None = None) -> NewtonResult:
+    """Solve residual(x) = 0 by Newton steps x <- x - lam dx, dx = update(x, residual(x)).
+
+    lam is halved (down to 1/16) until the max-norm of the residual decreases. Converged when
+    the update is below ``tol`` max(|x|, 1) and the residual below ``tol`` max(r0, 1) (max
+    norms, r0 the initial residual). Raises NewtonFailure on a non-finite step or residual, on
+    growth by 1e3 after six iterations, after ``max_iter`` iterations, or past ``deadline``
+    (``time.perf_counter()`` seconds; message "timeout").
+    """
+    x = np.array(x0, dtype=float, copy=True)
+    F = residual(x)
+    r0 = r = float(np.max(np.abs(F)))
+    history = [r]
+    for it in range(1, max_iter + 1):
+        if deadline is not None and time.perf_counter() > deadline:
+            raise NewtonFailure("timeout")
+        dx = update(x, F)
+        if not np.all(np.isfinite(dx)):
+            raise NewtonFailure("non-finite Newton step")
+        lam = 1.0
+        while True:
+            x_new = x - lam * dx
+            F_new = residual(x_new)
+            r_new = float(np.max(np.abs(F_new)))
+            if np.isfinite(r_new) and (r_new < r or lam < 1.0 / 16 or r < 1e-13):
+                break
+            lam /= 2
+        if not np.isfinite(r_new):
+            raise NewtonFailure("non-finite residual")
+        x, F, r = x_new, F_new, r_new
+        history.append(r)
+        step = lam * float(np.max(np.abs(dx)))
+        if step <= tol * max(float(np.max(np.abs(x))), 1.0) and r <= tol * max(r0, 1.0):
+            return NewtonResult(x, it, r, history)
+        if it >= 6 and r > 1e3 * r0:
+            raise NewtonFailure(f"Newton diverging (residual {r:.3e})")
+    raise NewtonFailure(f"no convergence in {max_iter} Newton iterations (residual {r:.3e})")
+
+
+def ra_schedule(ra: float, factor: float, start: float = 1e3) -> list[float]:
+    """Ra values from ``start`` up to ``ra``, geometric with ratio at most ``factor``."""
+    if ra <= start:
+        return [ra]
+    steps = max(1, math.ceil(math.log(ra / start) / math.log(factor) - 1e-9))
+    return [float(v) for v in start * (ra / start) ** (np.arange(steps + 1) / steps)]
+
+
+def continuation(solve_at: Callable[[float, Any], Any], ra: float, factor: float,
+                 start: float = 1e3, min_ratio: float = 1.02,
+                 on_stage: Callable[[float], None] | None = None) -> tuple[Any, list[float]]:
+    """Continuation in Ra: ``state = solve_at(r, previous_state)`` along :func:`ra_schedule`.
+
+    A stage that raises NewtonFailure is retried half-way (in log Ra) from the last converged
+    stage; once the step ratio falls below ``min_ratio`` the continuation has stalled.
+    ``solve_at`` gets ``None`` as the previous state at the first stage.
+
+    Returns
+    -------
+    state, stages : the final state and the Ra values solved.
+    """
+    todo = ra_schedule(ra, factor, start)
+    state, prev, stages = None, None, []
+    while todo:
+        r = todo[0]
+        try:
+            new = solve_at(r, state)
+        except NewtonFailure as exc:
+            if str(exc) == "timeout":
+                raise
+            if prev is None:
+                raise NewtonFailure(f"{exc} at Ra = {r:.4g}") from None
+            mid = math.sqrt(r * prev)
+            if mid / prev < min_ratio:
+                raise NewtonFailure(f"continuation stall at Ra = {prev:.4g}: {exc}") from None
+            todo.insert(0, mid)
+            continue
+        state, prev = new, r
+        stages.append(r)
+        todo.pop(0)
+        if on_stage is not None:
+            on_stage(r)
+    return state, stages

@@ -1,0 +1,54 @@
+import numpy as np
+import pytest
+
+from cavitybench.newton import NewtonFailure, continuation, newton_solve, ra_schedule
+
+
+def test_newton_converges_quadratically_on_a_small_system():
+    def F(x):
+        return np.array([x[0] ** 2 + x[1] ** 2 - 4, x[0] - x[1]])
+
+    def update(x, Fx):
+        J = np.array([[2 * x[0], 2 * x[1]], [1, -1]])
+        return np.linalg.solve(J, Fx)
+
+    res = newton_solve(F, update, np.array([1.0, 0.5]), tol=1e-12)
+    assert res.x == pytest.approx([np.sqrt(2), np.sqrt(2)], abs=1e-12)
+    h = res.history
+    assert res.iterations <= 6 and h[-1] < 1e-12
+    # quadratic convergence: the residual roughly squares from one iteration to the next
+    assert h[-2] < 1e-3 and h[-1] < 10 * h[-2] ** 2 + 1e-15
+
+
+def test_newton_reports_divergence():
+    with pytest.raises(NewtonFailure, match="non-finite|no convergence|diverging"), \
+            np.errstate(all="ignore"):
+        newton_solve(lambda x: np.exp(x) + 1.0, lambda x, f: -np.ones_like(x) * 1e3,
+                     np.zeros(1), max_iter=5)
+
+
+def test_schedule_and_halving():
+    assert ra_schedule(1e6, 10) == pytest.approx([1e3, 1e4, 1e5, 1e6])
+    assert ra_schedule(500, 10) == [500]
+    tried = []
+
+    def solve_at(r, state):
+        tried.append(r)
+        if state is not None and r / state > 4:  # a stage fails when the jump is too large
+            raise NewtonFailure("too far")
+        return r
+
+    state, stages = continuation(solve_at, 1e5, 100.0)
+    assert state == 1e5 and stages[-1] == 1e5
+    assert all(b / a <= 4 for a, b in zip(stages, stages[1:]))
+
+
+def test_continuation_stall_is_reported():
+    def solve_at(r, state):
+        if r > 2e3:
+            raise NewtonFailure("no convergence")
+        return r
+
+    with pytest.raises(NewtonFailure, match="continuation stall at Ra = 19") as err:
+        continuation(solve_at, 1e4, 10.0)
+    assert "no convergence" in str(err.value)  # the last converged Ra is just below 2e3
