@@ -1,0 +1,102 @@
+"""The finite-element solver (scikit-fem): Taylor-Hood P2/P1 + P2 temperature, monolithic Newton.
+
+Light to import; scikit-fem loads in :meth:`FiniteElementSolver.solve`. See
+:mod:`.discretisation` for the weak form, the mesh grading and the consistent Nusselt numbers.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cavitybench.solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
+
+
+class FiniteElementSolver(Solver):
+    """Steady Taylor-Hood finite elements with Newton's method and continuation in Ra."""
+
+    name = "fem"
+    description = ("scikit-fem Taylor-Hood P2/P1 + P2 temperature on a graded mesh; "
+                   "monolithic Newton with continuation (steady)")
+    version = "1"
+    capabilities = Capabilities(modes=("steady",))
+    resolution_meaning = "elements per side (each square split into two triangles)"
+    default_resolution = 24
+    min_resolution = 2
+    refinement_ladder = (8, 16, 32, 64)
+    smoke_resolution = 4
+    options = (
+        OptionSpec("grading", 1.0, "cosine clustering towards the walls: 0 uniform, 1 full "
+                   "cosine", minimum=0.0, maximum=1.0),
+        OptionSpec("newton_tol", 1e-10, "relative Newton tolerance", minimum=1e-14,
+                   maximum=1e-3),
+        OptionSpec("continuation_factor", 10.0, "Ra ratio between continuation stages",
+                   minimum=1.05, maximum=1e4),
+        OptionSpec("max_newton", 25, "Newton iterations per stage", minimum=1, maximum=200),
+    )
+
+    def solve(self, scene, resolution, options, progress):
+        from cavitybench.newton import NewtonFailure, continuation, newton_solve
+
+        from .discretisation import TaylorHood
+
+        t0 = time.perf_counter()
+        deadline = (t0 + progress.time_budget) if progress.time_budget else None
+
+        def make(ra):
+            return TaylorHood(resolution, ra, scene.pr, scene.horizontal_walls,
+                              options["grading"], scene.aspect)
+
+        model = make(scene.ra)
+        setup = time.perf_counter() - t0
+        h_eff = 1.0 / np.sqrt(model.n_unknowns["T"])
+        common = dict(solver=self.name, resolution=resolution, h_eff=h_eff)
+        last = {"its": 0}
+        t1 = time.perf_counter()
+
+        def stage(r, z):
+            m = model if r == scene.ra else make(r)
+            if z is None:
+                z = m.conduction_state()
+            res = newton_solve(m.reduced_residual, m.newton_update, z, options["newton_tol"],
+                               options["max_newton"], deadline)
+            last.update(its=last["its"] + res.iterations, res=res.residual)
+            return res.x
+
+        try:
+            z, stages = continuation(stage, scene.ra, options["continuation_factor"],
+                                     on_stage=lambda r: progress.update(None, f"Ra = {r:.3g}"))
+        except NewtonFailure as exc:
+            status = Status.TIMEOUT if str(exc) == "timeout" else Status.DIVERGED
+            return Solution.failed(**common, status=status, reason=str(exc), setup_s=setup,
+                                   solve_s=time.perf_counter() - t1)
+        t2 = time.perf_counter()
+        R = model.residual(z)
+        hot, cold = model.nusselt(z, R)
+        (yh, nh), (yc, nc) = model.local_nusselt(z, R)
+        from cavitybench.fields import TensorGridFields
+
+        x2, y2 = model.sample_grid()
+        fields = _FEFields(x2, y2, model.fields_on_grid(z),
+                           {"qx": model.integral_qx(z)})
+        run = RunInfo(Status.CONVERGED, "Newton converged", steps=last["its"],
+                      residual=last["res"], residual_kind="newton", setup_s=setup,
+                      solve_s=t2 - t1,
+                      extra={"continuation": [float(r) for r in stages],
+                             "dofs": int(model.basis.N), "post_s": time.perf_counter() - t2})
+        return Solution(**common, run=run, nu_hot_mean=hot, nu_cold_mean=cold,
+                        wall_nu={"hot": (yh, nh), "cold": (yc, nc)}, fields=fields)
+
+
+def _FEFields(x, y, arrays, integrals):
+    """Fields on the P2 node grid, with cavity integrals from the element quadrature."""
+    from cavitybench.fields import TensorGridFields
+
+    class FEFields(TensorGridFields):
+        def integrate(self, name):
+            if name in integrals:
+                return integrals[name]
+            return super().integrate(name)
+
+    return FEFields(x, y, arrays)

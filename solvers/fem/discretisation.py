@@ -1,0 +1,201 @@
+"""Taylor-Hood P2/P1 velocity-pressure with P2 temperature on a graded triangular mesh.
+
+Weak form of the scene's equations (Boussinesq, buoyancy +Ra Pr (T - 1/2) e_y), for test
+functions (v, q, s)::
+
+    R_u = ((u . grad) u, v) + Pr (grad u, grad v) - (p, div v) - Ra Pr (T - 1/2, v_y)
+    R_p = -(q, div u)
+    R_T = (u . grad T, s) + (grad T, grad s)
+
+Dirichlet conditions: u = 0 on every wall, T = 1 at x = 0 and 0 at x = 1 (and T = 1 - x on
+conducting horizontal walls); the pressure is pinned at one vertex. The mesh is the tensor
+product of x_i = (1 - g) s_i + g (1 - cos(pi s_i)) / 2, s_i = i / n (cosine clustering towards
+the walls with grading g in [0, 1]), each rectangle split into two triangles.
+
+Nusselt numbers are the variationally consistent fluxes: the *unreduced* energy residual R_T,
+assembled without the Dirichlet rows, summed over the hot-wall temperature DOFs, equals
+int_hot dT/dn ds = Nu_hot H (the energy equation tested with the P2 function that is 1 on the hot
+wall); likewise -sum over the cold wall is Nu_cold H. Local Nu(y) is the L2 projection of that
+residual onto the P2 trace on the wall.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import skfem as fem
+from skfem.helpers import ddot, div, dot, grad
+
+
+def graded_points(n: int, grading: float, length: float = 1.0) -> np.ndarray:
+    s = np.linspace(0.0, 1.0, n + 1)
+    return length * ((1 - grading) * s + grading * (1 - np.cos(np.pi * s)) / 2)
+
+
+def _conv(gradU, U):
+    """(U . grad) U for a vector field: sum_j U_j d U_i / d x_j."""
+    return np.einsum("ij...,j...->i...", gradU, U)
+
+
+@fem.BilinearForm
+def _jacobian(u, p, T, v, q, s, w):
+    U, TT = w["U"], w["TT"]
+    pr, b = w["pr"], w["b"]
+    return (dot(_conv(grad(u), U) + _conv(grad(U), u), v) + pr * ddot(grad(u), grad(v))
+            - p * div(v) - b * T * v[1] - q * div(u)
+            + (dot(u, grad(TT)) + dot(U, grad(T))) * s + dot(grad(T), grad(s)))
+
+
+@fem.LinearForm
+def _residual(v, q, s, w):
+    U, P, TT = w["U"], w["P"], w["TT"]
+    pr, b = w["pr"], w["b"]
+    return (dot(_conv(grad(U), U), v) + pr * ddot(grad(U), grad(v)) - P * div(v)
+            - b * (TT - 0.5) * v[1] - q * div(U)
+            + dot(U, grad(TT)) * s + dot(grad(TT), grad(s)))
+
+
+class TaylorHood:
+    """The discrete problem on an n x n graded mesh (2 n^2 triangles)."""
+
+    def __init__(self, n: int, ra: float, pr: float, horizontal_walls: str = "adiabatic",
+                 grading: float = 1.0, aspect: float = 1.0, intorder: int = 4):
+        self.n, self.ra, self.pr, self.aspect = n, float(ra), float(pr), aspect
+        ny = max(1, int(round(n * aspect)))
+        self.x = graded_points(n, grading)
+        self.y = graded_points(ny, grading, aspect)
+        self.mesh = fem.MeshTri.init_tensor(self.x, self.y)
+        el = fem.ElementVector(fem.ElementTriP2()) * fem.ElementTriP1() * fem.ElementTriP2()
+        self.basis = fem.Basis(self.mesh, el, intorder=intorder)
+        self.iu, self.ip, self.iT = self.basis.split_indices()
+        self.bu, self.bp, self.bT = self.basis.split_bases()
+        tol = 1e-12
+        xu, yu = self.bu.doflocs
+        on_wall = lambda x, y: (x < tol) | (x > 1 - tol) | (y < tol) | (y > aspect - tol)
+        xT, yT = self.bT.doflocs
+        self.hot_T = self.iT[xT < tol]
+        self.cold_T = self.iT[xT > 1 - tol]
+        if horizontal_walls == "adiabatic":
+            dir_T = (xT < tol) | (xT > 1 - tol)
+        else:
+            dir_T = on_wall(xT, yT)
+        self.dirichlet = np.concatenate([self.iu[on_wall(xu, yu)], self.iT[dir_T],
+                                         self.ip[:1]])
+        self.T_dirichlet_values = np.zeros(self.basis.N)
+        self.T_dirichlet_values[self.iT[dir_T]] = 1.0 - xT[dir_T]
+        self.n_unknowns = {"u": self.iu.size, "p": self.ip.size, "T": self.iT.size}
+        self._T_local = np.full(self.basis.N, -1)
+        self._T_local[self.iT] = np.arange(self.iT.size)
+        self._x2 = np.unique(self.bT.doflocs[0])
+        self._y2 = np.unique(self.bT.doflocs[1])
+
+    def conduction_state(self) -> np.ndarray:
+        z = np.zeros(self.basis.N)
+        z[self.iT] = 1.0 - self.bT.doflocs[0]
+        return z
+
+    def _fields(self, z):
+        U, P, TT = self.basis.interpolate(z)
+        return dict(U=U, P=P, TT=TT, pr=self.pr, b=self.ra * self.pr)
+
+    def residual(self, z):
+        return _residual.assemble(self.basis, **self._fields(z))
+
+    def jacobian(self, z):
+        return _jacobian.assemble(self.basis, **self._fields(z))
+
+    def newton_update(self, z, R):
+        """Solve J dz = R with dz = 0 on the Dirichlet DOFs (SuperLU, default COLAMD)."""
+        J = self.jacobian(z)
+        dz = np.zeros_like(z)
+        free = np.setdiff1d(np.arange(z.size), self.dirichlet)
+        A = J[free][:, free].tocsc()
+        dz[free] = sp.linalg.splu(A).solve(R[free])
+        return dz
+
+    def reduced_residual(self, z):
+        R = self.residual(z)
+        R[self.dirichlet] = 0.0
+        return R
+
+    # ------------------------------------------------------------------ outputs
+    def nusselt(self, z, R=None):
+        """(Nu_hot_mean, Nu_cold_mean): sums of the unreduced energy residual on the walls."""
+        R = self.residual(z) if R is None else R
+        return (float(R[self.hot_T].sum()) / self.aspect,
+                -float(R[self.cold_T].sum()) / self.aspect)
+
+    def local_nusselt(self, z, R=None):
+        """Local Nu on the hot and cold walls: L2 projection of the wall residual onto the P2
+        trace. Returns (y, Nu_hot(y)), (y, Nu_cold(y)) at the wall DOFs."""
+        R = self.residual(z) if R is None else R
+        out = []
+        for dofs, sign, at in ((self.hot_T, 1.0, 0.0), (self.cold_T, -1.0, 1.0)):
+            facets = self.mesh.facets_satisfying(lambda x, a=at: np.isclose(x[0], a))
+            fb = fem.FacetBasis(self.mesh, fem.ElementTriP2(), facets=facets, intorder=6)
+            M = fem.BilinearForm(lambda u, v, w: u * v).assemble(fb).tocsr()
+            local = self._T_local[dofs]  # T-basis numbering
+            Mw = M[local][:, local].tocsc()
+            q = sp.linalg.spsolve(Mw, sign * R[dofs])
+            y = self.bT.doflocs[1][local]
+            order = np.argsort(y)
+            out.append((y[order], q[order]))
+        return out[0], out[1]
+
+    def sample_grid(self):
+        """The P2 node coordinates: a tensor grid (vertices and edge midpoints)."""
+        return self._x2, self._y2
+
+    def fields_on_grid(self, z):
+        """u, v, T, p, psi, qx on the P2 node grid (arrays [i, j])."""
+        x2, y2 = self._x2, self._y2
+        X, Y = np.meshgrid(x2, y2, indexing="ij")
+        pts = np.vstack([X.ravel(), Y.ravel()])
+        shape = X.shape
+        zu, zp, zT = z[self.iu], z[self.ip], z[self.iT]
+        uv = self.bu.probes(pts) @ zu
+        npt = pts.shape[1]
+        u, v = uv[:npt].reshape(shape), uv[npt:].reshape(shape)
+        T = (self.bT.probes(pts) @ zT).reshape(shape)
+        p = (self.bp.probes(pts) @ zp).reshape(shape)
+        psi_dofs = self.streamfunction(zu)
+        psi = (self.bT.probes(pts) @ psi_dofs).reshape(shape)
+        # T_x from the P2 field: probe the gradient through a P1 projection would smear;
+        # instead differentiate the P2 interpolant exactly at the points
+        Tx = self._probe_dx(zT, pts).reshape(shape)
+        return {"u": u, "v": v, "T": T, "p": p, "psi": psi, "qx": u * T - Tx}
+
+    def _probe_dx(self, zT, pts):
+        b = self.bT
+        cells = self.mesh.element_finder()(*pts)
+        loc = b.mapping.invF(pts[:, :, np.newaxis], tind=cells)
+        out = np.zeros(pts.shape[1])
+        for k in range(b.Nbfun):
+            g = b.elem.gbasis(b.mapping, loc, k, tind=cells)[0].grad[0][:, 0]
+            out += zT[b.element_dofs[k, cells]] * g
+        return out
+
+    def streamfunction(self, zu):
+        """psi (P2, zero on the walls) from -lap psi = omega = dv/dx - du/dy."""
+        bT, bu = self.bT, self.bu
+        K = fem.BilinearForm(lambda u, v, w: dot(grad(u), grad(v))).assemble(bT)
+        Uf = bu.interpolate(zu)
+
+        @fem.LinearForm
+        def rhs(v, w):
+            gU = grad(w["U"])
+            return (gU[1][0] - gU[0][1]) * v
+
+        f = rhs.assemble(bT, U=Uf)
+        D = bT.get_dofs().all()
+        return fem.solve(*fem.condense(K, f, D=D))
+
+    def integral_qx(self, z):
+        """int int (u T - dT/dx) dx dy with the element quadrature."""
+        U, _, TT = self.basis.interpolate(z)
+
+        @fem.Functional
+        def qx(w):
+            return w["U"][0] * w["TT"] - grad(w["TT"])[0]
+
+        return float(qx.assemble(self.basis, U=U, TT=TT))
