@@ -34,6 +34,9 @@ class FiniteElementSolver(Solver):
         OptionSpec("continuation_factor", 10.0, "Ra ratio between continuation stages",
                    minimum=1.05, maximum=1e4),
         OptionSpec("max_newton", 25, "Newton iterations per stage", minimum=1, maximum=200),
+        OptionSpec("stage_tol", 1e-3, "relative Newton tolerance of the intermediate "
+                   "continuation stages (only starting points for the next stage)",
+                   minimum=1e-14, maximum=0.1),
     )
 
     def solve(self, scene, resolution, options, progress):
@@ -59,7 +62,9 @@ class FiniteElementSolver(Solver):
             m = model if r == scene.ra else make(r)
             if z is None:
                 z = m.conduction_state()
-            res = newton_solve(m.reduced_residual, m.newton_update, z, options["newton_tol"],
+            tol = options["newton_tol"] if r == scene.ra else max(options["stage_tol"],
+                                                                    options["newton_tol"])
+            res = newton_solve(m.reduced_residual, m.newton_update, z, tol,
                                options["max_newton"], deadline)
             last.update(its=last["its"] + res.iterations, res=res.residual)
             return res.x
