@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 
 from cavitybench import InputError, registry
-from cavitybench.conformance import check_solver
 from cavitybench.solver import Solver
 
 ROOT = Path(__file__).resolve().parents[1]

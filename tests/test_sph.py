@@ -49,7 +49,6 @@ def test_lattice_kernel_sum_is_one(setup):
 
 def test_ghosts_complete_the_lattice(setup):
     _, pos, k, g, _, _ = setup
-    allpos = np.vstack([pos, g.positions])
     # every lattice point within the support outside the box is present exactly once
     ext = int(np.ceil(k.support / DX))
     i = np.arange(-ext, N + ext)

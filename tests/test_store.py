@@ -7,7 +7,6 @@ import sys
 import textwrap
 import time
 
-import pytest
 
 from cavitybench.store import ResultStore, run_key
 

@@ -54,6 +54,7 @@ class GhostSet:
     source: np.ndarray  # (m,) int
     walls: np.ndarray  # (m,) int bit flags
     n_particles: int
+    positions_source: np.ndarray  # (m, 2) positions of the mirrored particles
 
     @property
     def size(self) -> int:
@@ -125,7 +126,6 @@ class GhostSet:
             c = c + 0.5 * buoyancy * dy * temperature.c
         return MirrorMap(self._selection(1.0), c, S_T)
 
-    positions_source: np.ndarray = None  # set by make_ghosts
 
 
 def make_ghosts(positions: np.ndarray, box: Box, reach: float, tol: float = 1e-12) -> GhostSet:
@@ -174,7 +174,6 @@ def make_ghosts(positions: np.ndarray, box: Box, reach: float, tol: float = 1e-1
             out_pos.append(np.column_stack([reflect_x(x[sel], xw), reflect_y(y[sel], yw)]))
             out_src.append(idx[sel])
             out_walls.append(np.full(sel.sum(), xw | yw))
-    g = GhostSet(np.concatenate(out_pos), np.concatenate(out_src).astype(int),
-                 np.concatenate(out_walls).astype(int), n)
-    g.positions_source = positions[g.source]
-    return g
+    source = np.concatenate(out_src).astype(int)
+    return GhostSet(np.concatenate(out_pos), source, np.concatenate(out_walls).astype(int), n,
+                    positions[source])

@@ -153,7 +153,6 @@ class VorticityStreamfunctionFD:
 
     def _build_linear(self):
         g, n = self.grid, self.n
-        I = sp.identity(n, format="csr")
         Mi = sp.diags(self.interior.astype(float))
         bnd = ~self.interior
         Mb = sp.diags(bnd.astype(float))

@@ -18,12 +18,11 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from cavitybench.steady import SteadyStateMonitor
 
-from .discretisation import Grid, VorticityStreamfunctionFD
+from .discretisation import VorticityStreamfunctionFD
 
 
 class VorticityPDE:

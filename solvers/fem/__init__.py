@@ -80,8 +80,6 @@ class FiniteElementSolver(Solver):
         R = model.residual(z)
         hot, cold = model.nusselt(z, R)
         (yh, nh), (yc, nc) = model.local_nusselt(z, R)
-        from cavitybench.fields import TensorGridFields
-
         x2, y2 = model.sample_grid()
         fields = _FEFields(x2, y2, model.fields_on_grid(z),
                            {"qx": model.integral_qx(z)})
