@@ -192,14 +192,14 @@ def _summary(store, sel):
 
     df = store.load()
     df = df[df["key"].isin(sel.keys)]
-    click.echo(f"{'solver':<8} {'Ra':>6} {'res':>5} {'status':<10} {'Nu hot':>9} "
+    click.echo(f"{'solver':<10} {'Ra':>6} {'res':>5} {'status':<10} {'Nu hot':>9} "
                f"{'err %':>7} {'wall s':>8}")
     for rec in df.sort_values(["solver", "ra"]).to_dict("records"):
         ref = primary(rec["ra"], "nu_hot_mean", override=sel.reference)
         nu = rec.get("nu_hot_mean")
         err = (f"{100 * (nu / ref.value - 1):+.3f}" if ref is not None and nu is not None
                and nu == nu else "—")
-        click.echo(f"{rec['solver']:<8} {rec['ra']:>6.0e} {rec['resolution']:>5} "
+        click.echo(f"{rec['solver']:<10} {rec['ra']:>6.0e} {rec['resolution']:>5} "
                    f"{rec['status']:<10} {fmt(nu, 6):>9} {err:>7} {fmt(rec['wall_s'], 3):>8}")
 
 
