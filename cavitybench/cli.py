@@ -203,6 +203,52 @@ def _summary(store, sel):
                    f"{rec['status']:<10} {fmt(nu, 6):>9} {err:>7} {fmt(rec['wall_s'], 3):>8}")
 
 
+@cli.command("refine")
+@click.option("--solver", "solver_name", required=True, help="Registry name of the solver.")
+@click.option("--ra", "ra_text", default="1e5", show_default=True, help="Rayleigh number.")
+@click.option("--resolutions", default=None,
+              help="Comma-separated resolutions (default: the solver's refinement ladder).")
+@click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT, show_default=True)
+@click.option("--store", type=click.Path(file_okay=False), default=DEFAULT_STORE,
+              show_default=True)
+@click.option("--force", is_flag=True, help="Rerun cases the store already has.")
+def refine_cmd(solver_name, ra_text, resolutions, out, store, force):
+    """Grid refinement with observed orders, Richardson extrapolation and GCI."""
+    from tqdm import tqdm
+
+    from . import registry
+    from .compare import scene_for_ra
+    from .refine import build_refine_report
+    from .report import write_report
+    from .runner import Case, run_case
+    from .store import ResultStore
+
+    cls = registry.get_solver_class(solver_name)
+    ra = parse_ras((ra_text,))
+    if len(ra) != 1:
+        raise InputError("--ra", ra_text, "one Rayleigh number")
+    scene = scene_for_ra(ra[0])
+    if resolutions:
+        try:
+            ladder = [int(t) for t in resolutions.split(",") if t.strip()]
+        except ValueError:
+            raise InputError("--resolutions", resolutions, "comma-separated integers") from None
+    else:
+        ladder = list(cls.refinement_ladder)
+    if len(ladder) < 3:
+        raise InputError("--resolutions", resolutions, "at least three resolutions")
+    cases = [Case(solver_name, scene, n) for n in ladder]
+    st = ResultStore(store)
+    with tqdm(cases, desc="refine", unit="run", file=sys.stderr, disable=None) as bar:
+        for case in bar:
+            bar.set_postfix_str(f"{solver_name} n={case.resolution}")
+            run_case(case, st, force=force)
+    stem = f"refine-{solver_name}-ra{scene.ra:g}"
+    md, html = write_report(build_refine_report(st.load(), solver_name, scene.ra,
+                                                [c.key for c in cases]), Path(out), stem)
+    click.echo(f"wrote {md} and {html}")
+
+
 @cli.command("report")
 @click.option("--store", type=click.Path(file_okay=False), default=DEFAULT_STORE,
               show_default=True)

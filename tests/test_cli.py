@@ -85,3 +85,16 @@ def test_compare_then_report_rerenders_identically(tmp_path):
     assert rep.returncode == 0, rep.stderr
     assert (tmp_path / "rep3" / "compare.md").read_text() == md
     assert len(list((tmp_path / "st" / "runs").glob("*.parquet"))) == 2
+
+
+def test_refine_writes_three_grid_report(tmp_path):
+    out = cli("refine", "--solver", "fd", "--ra", "1e4", "--resolutions", "11,21,41",
+              "--out", "rep", "--store", "st", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    md = (tmp_path / "rep" / "refine-fd-ra10000.md").read_text()
+    assert "Three-grid analysis" in md and "| Nu hot mean | 11/21/41 | monotone |" in md
+
+
+def test_refine_needs_three_resolutions(tmp_path):
+    out = cli("refine", "--solver", "fd", "--resolutions", "11,21", cwd=tmp_path)
+    assert out.returncode == 2 and "--resolutions" in out.stderr
