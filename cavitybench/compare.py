@@ -78,7 +78,7 @@ def _cell_from_row(row: dict, metric: str, locs: tuple) -> str:
     value = row.get(metric)
     if value is None:
         return "—"
-    text = fmt(value)
+    text = fmt(value, 5)
     if locs:
         text += " (" + ", ".join(fmt(row.get(f"{metric}_{c}"), 3) for c in locs) + ")"
     return text
