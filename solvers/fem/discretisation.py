@@ -55,11 +55,18 @@ def _residual(v, q, s, w):
             + dot(U, grad(TT)) * s + dot(grad(TT), grad(s)))
 
 
+@fem.LinearForm
+def _forcing(v, q, s, w):
+    fu, fT = w["fu"], w["fT"]
+    return -(fu[0] * v[0] + fu[1] * v[1]) - fT * s
+
+
 class TaylorHood:
     """The discrete problem on an n x n graded mesh (2 n^2 triangles)."""
 
     def __init__(self, n: int, ra: float, pr: float, horizontal_walls: str = "adiabatic",
-                 grading: float = 1.0, aspect: float = 1.0, intorder: int = 4):
+                 grading: float = 1.0, aspect: float = 1.0, intorder: int = 4,
+                 forcing=None):
         self.n, self.ra, self.pr, self.aspect = n, float(ra), float(pr), aspect
         ny = max(1, int(round(n * aspect)))
         self.x = graded_points(n, grading)
@@ -86,6 +93,13 @@ class TaylorHood:
         self.n_unknowns = {"u": self.iu.size, "p": self.ip.size, "T": self.iT.size}
         self._T_local = np.full(self.basis.N, -1)
         self._T_local[self.iT] = np.arange(self.iT.size)
+        # optional body forces (manufactured solutions): forcing = (f_u(x, y), f_T(x, y))
+        self._forcing_vector = None
+        if forcing is not None:
+            qx = self.basis.mapping.F(self.basis.X)  # quadrature points (2, elements, points)
+            fu = np.asarray(forcing[0](qx[0], qx[1]))
+            fT = np.asarray(forcing[1](qx[0], qx[1]))
+            self._forcing_vector = _forcing.assemble(self.basis, fu=fu, fT=fT)
         self._x2 = np.unique(self.bT.doflocs[0])
         self._y2 = np.unique(self.bT.doflocs[1])
 
@@ -99,7 +113,10 @@ class TaylorHood:
         return dict(U=U, P=P, TT=TT, pr=self.pr, b=self.ra * self.pr)
 
     def residual(self, z):
-        return _residual.assemble(self.basis, **self._fields(z))
+        R = _residual.assemble(self.basis, **self._fields(z))
+        if self._forcing_vector is not None:
+            R = R + self._forcing_vector
+        return R
 
     def jacobian(self, z):
         return _jacobian.assemble(self.basis, **self._fields(z))
