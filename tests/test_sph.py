@@ -128,3 +128,21 @@ def test_buoyant_pressure_rule():
     single = np.isin(g.walls, [LEFT, RIGHT, BOTTOM, TOP])
     assert np.allclose((vmap.S @ p)[single], -p[src[single]])
     assert np.allclose((vmap.S @ p)[~single], p[src[~single]])  # corners: two reflections
+
+
+def test_kernel_laplacian_36_is_inconsistent_on_the_lattice():
+    """Eq. (36) is an option for completeness: on the 81^2 lattice at h = dx it does not
+    annihilate constants (|L 1| = 38, i.e. 6e-3 / dx^2) and its value on x^2 + y^2 ranges from
+    -14 to 0.8 instead of 4: (37) is the one to use (grid ISPH with (36) gives Nu = 8.2 at
+    Ra = 1e5, against 4.49 with (37))."""
+    pos = lattice()
+    k = QuinticSpline(DX)
+    g = make_ghosts(pos, Box(), k.support)
+    ops = ParticleOperators(pos, np.full(len(pos), DX * DX), k, g, laplacian="kernel")
+    allpos = np.vstack([pos, g.positions])
+    inner = np.all((pos > 0.1) & (pos < 0.9), axis=1)
+    L1 = ops.L_raw @ np.ones(allpos.shape[0])
+    assert np.abs(L1[inner]).max() * DX**2 > 1e-3
+    f = allpos[:, 0] ** 2 + allpos[:, 1] ** 2
+    lap = (ops.L_raw @ f)[inner] / 4
+    assert lap.min() < 0 < lap.max() < 1
