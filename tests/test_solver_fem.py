@@ -44,3 +44,27 @@ def test_nu_converges_with_mesh_refinement():
     ref = reference.primary(1e5, "nu_hot_mean").value
     errs = [abs(solve(1e5, n).nu_hot_mean - ref) for n in (8, 16)]
     assert errs[1] < errs[0] / 4
+
+
+def _transient(ra, n, dt, t_end, interval=None):
+    scene = Scene(ra=ra, mode="transient", t_end=t_end, history_interval=interval or t_end,
+                  outputs=["metrics", "history"])
+    sol, _ = solve_case(Case("fem", scene, n, {"dt": dt}))
+    assert sol.status == Status.CONVERGED, sol.run.reason
+    return sol
+
+
+def test_transient_reaches_the_steady_state():
+    trans = _transient(1e4, 6, 4e-3, 0.8, 0.01)
+    steady = solve(1e4, 6)
+    assert trans.nu_hot_mean == pytest.approx(steady.nu_hot_mean, rel=1e-8)
+    assert trans.history.nu_hot.max() > 1.03 * trans.history.nu_hot[-1]  # one overshoot
+
+
+def test_bdf2_temporal_order():
+    """Nu_hot(t = 0.08), during the first rise, for dt, dt/2, dt/4 at a fixed mesh: observed
+    order about 2 (2.07 here; with dt = 8e-3 as the coarsest step it is still 1.71, outside
+    the asymptotic range of the impulsive start)."""
+    nu = [_transient(1e4, 6, dt, 0.08).nu_hot_mean for dt in (4e-3, 2e-3, 1e-3)]
+    p = np.log2(abs(nu[0] - nu[1]) / abs(nu[1] - nu[2]))
+    assert 1.8 < p < 2.3, (nu, p)

@@ -14,13 +14,13 @@ from cavitybench.solver import Capabilities, OptionSpec, RunInfo, Solution, Solv
 
 
 class FiniteElementSolver(Solver):
-    """Steady Taylor-Hood finite elements with Newton's method and continuation in Ra."""
+    """Taylor-Hood finite elements: steady Newton with continuation in Ra; transient BDF2."""
 
     name = "fem"
     description = ("scikit-fem Taylor-Hood P2/P1 + P2 temperature on a graded mesh; "
-                   "monolithic Newton with continuation (steady)")
+                   "monolithic Newton with continuation (steady), BDF2 (transient)")
     version = "1"
-    capabilities = Capabilities(modes=("steady",))
+    capabilities = Capabilities()
     resolution_meaning = "elements per side (each square split into two triangles)"
     default_resolution = 24
     min_resolution = 2
@@ -34,6 +34,8 @@ class FiniteElementSolver(Solver):
         OptionSpec("continuation_factor", 10.0, "Ra ratio between continuation stages",
                    minimum=1.05, maximum=1e4),
         OptionSpec("max_newton", 25, "Newton iterations per stage", minimum=1, maximum=200),
+        OptionSpec("dt", 1e-3, "time step of the BDF2 march (transient mode)", minimum=1e-7,
+                   maximum=1.0),
         OptionSpec("stage_tol", 1e-3, "relative Newton tolerance of the intermediate "
                    "continuation stages (only starting points for the next stage)",
                    minimum=1e-14, maximum=0.1),
@@ -55,6 +57,8 @@ class FiniteElementSolver(Solver):
         setup = time.perf_counter() - t0
         h_eff = 1.0 / np.sqrt(model.n_unknowns["T"])
         common = dict(solver=self.name, resolution=resolution, h_eff=h_eff)
+        if scene.mode == "transient":
+            return self._transient(model, scene, options, progress, deadline, setup, common)
         last = {"its": 0}
         t1 = time.perf_counter()
 
@@ -77,17 +81,45 @@ class FiniteElementSolver(Solver):
             return Solution.failed(**common, status=status, reason=str(exc), setup_s=setup,
                                    solve_s=time.perf_counter() - t1)
         t2 = time.perf_counter()
-        R = model.residual(z)
-        hot, cold = model.nusselt(z, R)
-        (yh, nh), (yc, nc) = model.local_nusselt(z, R)
-        x2, y2 = model.sample_grid()
-        fields = _FEFields(x2, y2, model.fields_on_grid(z),
-                           {"qx": model.integral_qx(z)})
         run = RunInfo(Status.CONVERGED, "Newton converged", steps=last["its"],
                       residual=last["res"], residual_kind="newton", setup_s=setup,
                       solve_s=t2 - t1,
                       extra={"continuation": [float(r) for r in stages],
-                             "dofs": int(model.basis.N), "post_s": time.perf_counter() - t2})
+                             "dofs": int(model.basis.N)})
+        sol = self._finish(model, z, run, common)
+        run.extra["post_s"] = time.perf_counter() - t2
+        return sol
+
+
+    def _transient(self, model, scene, options, progress, deadline, setup, common):
+        from cavitybench.solver import History
+
+        from .transient import march
+
+        t1 = time.perf_counter()
+        out = march(model, scene, options["dt"], True, deadline,
+                    lambda t: progress.update(t / scene.t_end, f"t = {t:.4g}"),
+                    options["newton_tol"])
+        run = RunInfo(Status(out["status"]), out["reason"], steps=out["steps"],
+                      residual=float(out["steady_rate"]), residual_kind="steady_change_rate",
+                      t_final=out["t_final"], setup_s=setup, solve_s=time.perf_counter() - t1,
+                      extra={"factorisations": out["factorisations"], "dt": options["dt"]})
+        history = History(**{k: np.asarray(v, dtype=float) for k, v in out["history"].items()})
+        if run.status == Status.DIVERGED:
+            sol = Solution.failed(**common, status=run.status, reason=run.reason)
+            sol.run, sol.history = run, history
+            return sol
+        sol = self._finish(model, out["z"], run, common)
+        sol.history = history
+        return sol
+
+    @staticmethod
+    def _finish(model, z, run, common):
+        R = model.residual(z)
+        hot, cold = model.nusselt(z, R)
+        (yh, nh), (yc, nc) = model.local_nusselt(z, R)
+        x2, y2 = model.sample_grid()
+        fields = _FEFields(x2, y2, model.fields_on_grid(z), {"qx": model.integral_qx(z)})
         return Solution(**common, run=run, nu_hot_mean=hot, nu_cold_mean=cold,
                         wall_nu={"hot": (yh, nh), "cold": (yc, nc)}, fields=fields)
 

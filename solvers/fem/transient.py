@@ -1,0 +1,103 @@
+"""Transient mode of the FEM solver: BDF2 (first step backward Euler) from the seed's initial
+state (rest, T = 1 - x), with the same spatial discretisation as the steady mode.
+
+Each step solves  M (3 z^{n+1} - 4 z^n + z^{n-1}) / (2 dt) + R(z^{n+1}) = 0  (M the velocity and
+temperature mass matrices; the pressure is algebraic) by a chord Newton iteration: the matrix
+a M + J is factorised at a step's start and reused while the iteration contracts fast, and
+refactorised when it does not. Stops at t_end, or earlier for a steady scene once the common
+steady-state criterion holds.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+import skfem as fem
+from skfem.helpers import dot
+
+from cavitybench.steady import SteadyStateMonitor
+
+
+@fem.BilinearForm
+def _mass(u, p, T, v, q, s, w):
+    return dot(u, v) + T * s
+
+
+def march(model, scene, dt: float, transient: bool, deadline=None, progress=None,
+          newton_tol: float = 1e-10, max_iter: int = 12):
+    M = _mass.assemble(model.basis).tocsr()
+    free = np.setdiff1d(np.arange(model.basis.N), model.dirichlet)
+    Mf = M[free][:, free]
+    z = model.conduction_state()
+    z_old = None
+    t, step = 0.0, 0
+    monitor = SteadyStateMonitor(scene.steady_tol)
+    hist = {k: [] for k in ("t", "nu_hot", "nu_cold", "kinetic_energy", "max_div")}
+    t_end = scene.t_end if transient else np.inf
+    hist_every = max(1, int(round(scene.history_interval / dt)))
+    lu, factorisations, status, reason = None, 0, "max_steps", ""
+
+    def record(z, R):
+        hot, cold = model.nusselt(z, R)
+        hist["t"].append(t)
+        hist["nu_hot"].append(hot)
+        hist["nu_cold"].append(cold)
+        hist["kinetic_energy"].append(0.5 * float(z[model.iu] @ (M[model.iu][:, model.iu] @ z[model.iu])))
+        hist["max_div"].append(float(np.max(np.abs(R[model.ip]))))
+
+    record(z, model.residual(z))
+    while step < 10_000_000:
+        bdf2 = z_old is not None
+        a = 1.5 / dt if bdf2 else 1.0 / dt
+        rhs_hist = (2.0 * z - 0.5 * z_old) / dt if bdf2 else z / dt
+        z_new = z.copy() if not bdf2 else 2 * z - z_old  # extrapolated predictor
+        converged = False
+        for attempt in range(2):
+            if lu is None or attempt == 1:
+                A = (a * M + model.jacobian(z_new)).tocsr()[free][:, free].tocsc()
+                lu = sp.linalg.splu(A)
+                factorisations += 1
+            prev = np.inf
+            for it in range(max_iter):
+                G = M @ (a * z_new - rhs_hist) + model.residual(z_new)
+                g = float(np.max(np.abs(G[free])))
+                if not np.isfinite(g):
+                    break
+                dz = np.zeros_like(z_new)
+                dz[free] = lu.solve(G[free])
+                z_new -= dz
+                step_norm = float(np.max(np.abs(dz)))
+                if step_norm <= newton_tol * max(float(np.max(np.abs(z_new))), 1.0):
+                    converged = True
+                    break
+                if step_norm > 0.5 * prev:  # contracting too slowly: refactorise
+                    break
+                prev = step_norm
+            if converged:
+                break
+        if not converged:
+            status, reason = "diverged", f"Newton failed at step {step + 1}, t = {t + dt:.6g}"
+            break
+        z_old, z = z, z_new
+        step += 1
+        t = step * dt
+        R = model.residual(z)
+        hot, _ = model.nusselt(z, R)
+        steady = monitor.update(t, z[model.iu], z[model.iT], hot)
+        if step % hist_every == 0:
+            record(z, R)
+        if progress is not None:
+            progress(t)
+        if steady and not transient:
+            status, reason = "converged", f"steady at t = {t:.6g} (step {step})"
+            break
+        if transient and t >= t_end - 1e-12:
+            status, reason = "converged", f"reached t_end = {t_end:g}"
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            status, reason = "timeout", f"time budget spent at step {step}, t = {t:.6g}"
+            break
+    return {"z": z, "status": status, "reason": reason, "steps": step, "t_final": t,
+            "history": hist, "factorisations": factorisations, "steady_rate": monitor.rate}
