@@ -192,6 +192,11 @@ class Progress:
         if self.callback is not None:
             self.callback(fraction, message)
 
+    @property
+    def deadline(self) -> float | None:
+        """The time budget's end on the ``time.perf_counter()`` clock, or None."""
+        return None if self.time_budget is None else self._start + self.time_budget
+
     def expired(self) -> bool:
         return self.time_budget is not None and (
             time.perf_counter() - self._start > self.time_budget

@@ -7,7 +7,6 @@ solution must converge in L2 at order 3 for the P2 velocity and temperature.
 """
 
 import numpy as np
-import pytest
 import skfem as fem
 
 from cavitybench.newton import newton_solve
@@ -18,8 +17,8 @@ PI = np.pi
 
 
 def exact(x, y):
-    a, da, dda = np.sin(PI * x) ** 2, PI * np.sin(2 * PI * x), 2 * PI**2 * np.cos(2 * PI * x)
-    b, db, ddb = np.sin(PI * y) ** 2, PI * np.sin(2 * PI * y), 2 * PI**2 * np.cos(2 * PI * y)
+    a, da = np.sin(PI * x) ** 2, PI * np.sin(2 * PI * x)
+    b, db = np.sin(PI * y) ** 2, PI * np.sin(2 * PI * y)
     u, v = a * db, -da * b
     p = np.cos(PI * x) * np.cos(PI * y)
     T = 1 - x + 0.1 * np.sin(PI * x) * np.sin(PI * y)

@@ -36,28 +36,22 @@ class QuinticSpline:
         return self.support_factor * self.h
 
     @staticmethod
-    def _w(q):
+    def _pieces(q, k):
+        """sum_i c_i max(a_i - q, 0)^k with (a, c) = (3, 1), (2, -6), (1, 15)."""
         q = np.asarray(q, dtype=float)
-        a = np.clip(3 - q, 0, None) ** 5
-        b = np.clip(2 - q, 0, None) ** 5
-        c = np.clip(1 - q, 0, None) ** 5
-        return a - 6 * b + 15 * c
+        return sum(c * np.clip(a - q, 0, None) ** k for a, c in ((3, 1), (2, -6), (1, 15)))
 
-    @staticmethod
-    def _dw(q):
-        q = np.asarray(q, dtype=float)
-        a = np.clip(3 - q, 0, None) ** 4
-        b = np.clip(2 - q, 0, None) ** 4
-        c = np.clip(1 - q, 0, None) ** 4
-        return -5 * (a - 6 * b + 15 * c)
+    @classmethod
+    def _w(cls, q):
+        return cls._pieces(q, 5)
 
-    @staticmethod
-    def _d2w(q):
-        q = np.asarray(q, dtype=float)
-        a = np.clip(3 - q, 0, None) ** 3
-        b = np.clip(2 - q, 0, None) ** 3
-        c = np.clip(1 - q, 0, None) ** 3
-        return 20 * (a - 6 * b + 15 * c)
+    @classmethod
+    def _dw(cls, q):
+        return -5 * cls._pieces(q, 4)
+
+    @classmethod
+    def _d2w(cls, q):
+        return 20 * cls._pieces(q, 3)
 
     def value(self, r):
         """W(r)."""

@@ -56,7 +56,7 @@ class FiniteDifferenceSolver(Solver):
         t0 = time.perf_counter()
         grid = Grid.square_spacing(resolution, scene.aspect)
         h_eff = 1.0 / np.sqrt(grid.size)
-        deadline = (t0 + progress.time_budget) if progress.time_budget else None
+        deadline = progress.deadline
         common = dict(solver=self.name, resolution=resolution, h_eff=h_eff)
 
         if scene.mode == "steady":

@@ -47,7 +47,7 @@ class FiniteElementSolver(Solver):
         from .discretisation import TaylorHood
 
         t0 = time.perf_counter()
-        deadline = (t0 + progress.time_budget) if progress.time_budget else None
+        deadline = progress.deadline
 
         def make(ra):
             return TaylorHood(resolution, ra, scene.pr, scene.horizontal_walls,

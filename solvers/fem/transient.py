@@ -29,7 +29,6 @@ def march(model, scene, dt: float, transient: bool, deadline=None, progress=None
           newton_tol: float = 1e-10, max_iter: int = 12):
     M = _mass.assemble(model.basis).tocsr()
     free = np.setdiff1d(np.arange(model.basis.N), model.dirichlet)
-    Mf = M[free][:, free]
     z = model.conduction_state()
     z_old = None
     t, step = 0.0, 0

@@ -84,7 +84,7 @@ class GridISPHSolver(Solver):
         model = make(scene.ra)
         dt, dt_info = model.time_step()
         setup = time.perf_counter() - t0
-        deadline = (t0 + progress.time_budget) if progress.time_budget else None
+        deadline = progress.deadline
         common = dict(solver=self.name, resolution=resolution,
                       h_eff=1.0 / np.sqrt(model.n))
         extra = {"dt": dt, "dt_limiting": dt_info["limiting"],
