@@ -130,3 +130,15 @@ class TensorGridFields(FieldSet):
         out = {"x": self.x, "y": self.y}
         out.update({f"field_{k}": v for k, v in self._fields.items()})
         return out
+
+
+def streamfunction_from_u(y: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """psi with u = d psi / dy and psi(x, 0) = 0: trapezoidal integration up each column.
+
+    ``U`` has shape (nx, ny) on a tensor grid with node coordinates ``y`` along axis 1.
+    (psi = 0 on every wall holds up to the discretisation error of the velocity field.)
+    """
+    dy = np.diff(y)
+    psi = np.zeros_like(U, dtype=float)
+    psi[:, 1:] = np.cumsum(0.5 * (U[:, 1:] + U[:, :-1]) * dy, axis=1)
+    return psi

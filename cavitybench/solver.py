@@ -235,9 +235,13 @@ class History:
     nu_cold: np.ndarray
     kinetic_energy: np.ndarray
     max_div: np.ndarray
+    #: Further solver-specific series on the same times (e.g. particle disorder).
+    extra: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {k: np.asarray(v, dtype=float) for k, v in vars(self).items()}
+        out = {k: np.asarray(v, dtype=float) for k, v in vars(self).items() if k != "extra"}
+        out.update({k: np.asarray(v, dtype=float) for k, v in self.extra.items()})
+        return out
 
 
 @dataclass

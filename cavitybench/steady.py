@@ -72,3 +72,60 @@ class SteadyStateMonitor:
     @property
     def is_steady(self) -> bool:
         return bool(np.isfinite(self.rate) and self.rate < self.tol)
+
+
+class WindowMeanMonitor:
+    """Steady state under noise: consecutive window means of a quantity agree.
+
+    Time is cut into windows [k w, (k + 1) w); the time-weighted mean and standard deviation of
+    the monitored quantity (the hot-wall mean Nusselt number) are formed over each. The run is
+    steady once two consecutive window means differ by less than ``tol`` relative::
+
+        |m_k - m_{k-1}| < tol * max(|m_k|, 1)
+
+    Particle methods carry step-to-step noise that makes the pointwise criterion of
+    :class:`SteadyStateMonitor` unreachable; the window mean filters it (Lagrangian ISPH:
+    window 0.05, tol 1e-3).
+
+    Parameters
+    ----------
+    window : float
+        Window length in dimensionless time.
+    tol : float
+        Relative change between consecutive window means.
+    """
+
+    def __init__(self, window: float = 0.05, tol: float = 1e-3):
+        self.window = float(window)
+        self.tol = float(tol)
+        self.means: list[float] = []
+        self.stds: list[float] = []
+        self._k = 0
+        self._sum = self._sum2 = self._weight = 0.0
+
+    def add(self, t: float, dt: float, value: float) -> bool:
+        """Add the value held over the step (t - dt, t]; True when a window closed here."""
+        self._sum += dt * value
+        self._sum2 += dt * value * value
+        self._weight += dt
+        if t < (self._k + 1) * self.window - 1e-12 * self.window:
+            return False
+        mean = self._sum / self._weight
+        var = max(self._sum2 / self._weight - mean * mean, 0.0)
+        self.means.append(mean)
+        self.stds.append(float(np.sqrt(var)))
+        self._k = int(np.floor(t / self.window + 1e-9))
+        self._sum = self._sum2 = self._weight = 0.0
+        return True
+
+    @property
+    def change(self) -> float:
+        """Relative change between the last two window means (inf before two windows)."""
+        if len(self.means) < 2:
+            return np.inf
+        a, b = self.means[-2], self.means[-1]
+        return abs(b - a) / max(abs(b), 1.0)
+
+    @property
+    def is_steady(self) -> bool:
+        return bool(np.isfinite(self.change) and self.change < self.tol)

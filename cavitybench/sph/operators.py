@@ -74,6 +74,45 @@ def pair_list(targets: np.ndarray, sources: np.ndarray, radius: float,
                     targets.shape[0], sources.shape[0])
 
 
+def row_pointer(pairs: PairList) -> np.ndarray:
+    """CSR row pointer of a pair list grouped by target (``pairs.indptr`` when it has one)."""
+    ptr = getattr(pairs, "indptr", None)
+    if ptr is None:
+        ptr = np.searchsorted(pairs.i, np.arange(pairs.n_targets + 1)).astype(np.int64)
+        pairs.indptr = ptr
+    return ptr
+
+
+def kernel_gradients(pairs: PairList, kernel: QuinticSpline):
+    """grad_i W_ij = W'(r) r_ij / r for every pair."""
+    dw = kernel.dwdr(pairs.r)
+    return dw * pairs.dx / pairs.r, dw * pairs.dy / pairs.r
+
+
+def gradient_correction(pairs: PairList, gx, gy, V, n: int) -> np.ndarray:
+    """L_i^{-1}, eq. (59): L_i[a, b] = sum_j V_j d_a W_ij (r_j - r_i)_b (r_j - r_i = -r_ij)."""
+    L = np.zeros((n, 2, 2))
+    for a, ga in enumerate((gx, gy)):
+        for b, db in enumerate((pairs.dx, pairs.dy)):
+            L[:, a, b] = np.bincount(pairs.i, V * ga * (-db), minlength=n)
+    return np.linalg.inv(L)
+
+
+def apply_correction(pairs: PairList, Linv, gx, gy):
+    """Eq. (58): grad W~_ij = L_i^{-1} grad_i W_ij."""
+    Li = Linv[pairs.i]
+    return Li[:, 0, 0] * gx + Li[:, 0, 1] * gy, Li[:, 1, 0] * gx + Li[:, 1, 1] * gy
+
+
+def cleary_monaghan_weights(pairs: PairList, gx, gy, V, eta_h: float):
+    """Eq. (37) as weights of (f_j - f_i): w_ij = -2 V_j r_ij . grad_i W_ij / (r^2 + eta^2).
+
+    Non-negative for the uncorrected kernel gradient (r . grad W = r W' <= 0).
+    """
+    rdotg = pairs.dx * gx + pairs.dy * gy
+    return -2.0 * V * rdotg / (pairs.r**2 + eta_h**2)
+
+
 class ParticleOperators:
     """The seed's SPH operators on a particle set with mirror images.
 
@@ -109,28 +148,19 @@ class ParticleOperators:
         self.kernel = kernel
         self.pairs = pair_list(self.positions, sources, kernel.support)
         p = self.pairs
-        dw = kernel.dwdr(p.r)
-        gx, gy = dw * p.dx / p.r, dw * p.dy / p.r  # grad_i W_ij
+        gx, gy = kernel_gradients(p, kernel)
         V = self.source_volumes[p.j]
         self.correction = None
         if kernel_gradient_correction:
-            # L_i[a, b] = sum_j V_j dW/da (r_j - r_i)_b ; r_j - r_i = -r_ij
-            L = np.zeros((self.n, 2, 2))
-            for a, ga in enumerate((gx, gy)):
-                for b, db in enumerate((p.dx, p.dy)):
-                    L[:, a, b] = np.bincount(p.i, V * ga * (-db), minlength=self.n)
-            Linv = np.linalg.inv(L)
-            self.correction = Linv
-            gx, gy = (Linv[p.i, 0, 0] * gx + Linv[p.i, 0, 1] * gy,
-                      Linv[p.i, 1, 0] * gx + Linv[p.i, 1, 1] * gy)
+            self.correction = gradient_correction(p, gx, gy, V, self.n)
+            gx, gy = apply_correction(p, self.correction, gx, gy)
         shape = (self.n, self.n + m)
         self.Gx_raw = self._difference_matrix(V * gx, shape)
         self.Gy_raw = self._difference_matrix(V * gy, shape)
         h = kernel.h
         if laplacian == "cleary_monaghan":
-            rdotg = p.dx * gx + p.dy * gy
-            c = 2 * V * rdotg / (p.r**2 + (eta * h) ** 2)  # coefficient of (f_i - f_j)
-            self.L_raw = self._difference_matrix(-c, shape)
+            self.L_raw = self._difference_matrix(cleary_monaghan_weights(p, gx, gy, V, eta * h),
+                                                 shape)
         elif laplacian == "kernel":
             vals = V * kernel.laplacian(p.r)
             diag_self = vol * kernel.laplacian(np.zeros(self.n))

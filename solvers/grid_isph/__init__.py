@@ -190,7 +190,7 @@ class GridISPHSolver(Solver):
 
     @staticmethod
     def _solution(model, u, v, T, p, run, common):
-        from cavitybench.fields import TensorGridFields
+        from cavitybench.fields import TensorGridFields, streamfunction_from_u
 
         shape = (model.N, model.ny)
         hot, cold = model.wall_nusselt(T)
@@ -200,10 +200,7 @@ class GridISPHSolver(Solver):
             m: float(wy @ model.wall_nusselt(T, m)[0]) / model.aspect
             for m in ("corrected_sph_gradient", "sph_gradient", "finite_difference")}
         U = u.reshape(shape)
-        # psi with u = d psi / dy: trapezoidal integration up each column from psi(x, 0) = 0
-        dy = np.diff(model.y)
-        psi = np.zeros(shape)
-        psi[:, 1:] = np.cumsum(0.5 * (U[:, 1:] + U[:, :-1]) * dy, axis=1)
+        psi = streamfunction_from_u(model.y, U)
         fields = TensorGridFields(model.x, model.y, {
             "u": U, "v": v.reshape(shape), "T": T.reshape(shape), "p": p.reshape(shape),
             "psi": psi, "qx": model.heat_flux_x(u, T).reshape(shape)})

@@ -1,0 +1,273 @@
+"""The Lagrangian ISPH solver: particles that move with the flow, mirror walls, heat.
+
+Light to import; the numerics (numba-compiled pair loops) load in :meth:`LagrangianISPHSolver.solve`.
+The method is in :mod:`.scheme`; the shared SPH numerics (kernel, mirror rules, pair weights,
+neighbour search, pair sums, shifting, moment-corrected interpolation) in :mod:`cavitybench.sph`.
+
+Steady state under particle noise: the run is steady when the mean hot-wall Nusselt number over
+a window of dimensionless time (0.05) changes by less than 0.1 % between consecutive windows
+(:class:`cavitybench.steady.WindowMeanMonitor`); the reported Nusselt numbers, profiles and
+fields are the averages over that last window, with the window standard deviations in
+``run.extra``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cavitybench.solver import (Capabilities, History, OptionSpec, RunInfo, Solution, Solver,
+                                Status)
+
+
+class LagrangianISPHSolver(Solver):
+    """Incompressible SPH with moving particles (projection, Cummins & Rudman 1999)."""
+
+    name = "lagrangian-isph"
+    description = ("Lagrangian ISPH: moving particles, projection with an AMG-CG pressure "
+                   "solve, mirror walls, Fickian shifting; window-averaged steady state")
+    version = "1"
+    capabilities = Capabilities()
+    resolution_meaning = "particles per side (at cell centres, none on the walls)"
+    default_resolution = 40
+    min_resolution = 8
+    refinement_ladder = (20, 40, 80, 160)
+    smoke_resolution = 12
+    options = (
+        OptionSpec("h_ratio", 1.0, "smoothing length h / dx", minimum=0.8, maximum=2.0),
+        OptionSpec("eta", 1e-3, "eta / h in the Cleary-Monaghan Laplacian (37)", minimum=0.0,
+                   maximum=0.5),
+        # Without it a stratified fluid at rest does not stay at rest (measured: spurious
+        # velocities grow to O(1) within t = 0.02 at Ra = 1e6 on 20^2) and the cavity runs
+        # lose particles through the walls: the default is on.
+        OptionSpec("kernel_gradient_correction", True, "eqs. (58)-(59) on the gradient and "
+                   "divergence (the PPE Laplacian stays uncorrected: symmetric)"),
+        OptionSpec("dt_safety", 1.0, "safety factor on dt = min(0.25 h/U, 0.125 h^2/Pr, "
+                   "0.125 h^2, 0.25 sqrt(h/|f|))", minimum=1e-3, maximum=100.0),
+        OptionSpec("shifting", True, "Fickian particle shifting with Taylor correction"),
+        # Defaults chosen on Ra = 1e3 (t in [0.4, 0.5], Nu std over that span, mean
+        # nearest-neighbour spread / dx): on 12^2 A = 2, floor 0.1 blew up at t = 0.37; on
+        # 24^2 it gave Nu 1.1048 +- 0.0026, spread 0.133, while A = 6, floor 0.3 gave
+        # 1.1160 +- 0.0007, spread 0.093 (reference 1.118).
+        OptionSpec("shift_coefficient", 6.0, "A in D = A h max(|u|, u_floor) dt (Skillen "
+                   "et al. 2013 use A in [1, 6])", minimum=0.0, maximum=20.0),
+        OptionSpec("shift_cap", 0.1, "largest shift per step, in dx", minimum=0.0,
+                   maximum=1.0),
+        OptionSpec("shift_floor", 0.3, "velocity floor of the shifting coefficient, as a "
+                   "fraction of the a-priori velocity scale 0.35 sqrt(Ra Pr)", minimum=0.0,
+                   maximum=10.0),
+        OptionSpec("ppe_preconditioner", "amg", "CG preconditioner for the PPE",
+                   choices=("amg", "jacobi", "none")),
+        OptionSpec("ppe_tol", 1e-8, "relative CG tolerance of the PPE", minimum=1e-14,
+                   maximum=1e-3),
+        OptionSpec("amg_reuse", 20, "steps an AMG hierarchy is reused (rebuilt earlier when "
+                   "CG needs more than twice its first iteration count)", minimum=1),
+        OptionSpec("pressure_mirror", "buoyant_midpoint", "ghost pressure: p_s + f . dr with "
+                   "f at the midpoint, at the source, or a plain Neumann copy",
+                   choices=("buoyant_midpoint", "buoyant_source", "neumann")),
+        # Experimental: exact for linear fields on disordered particles, but measured worse
+        # on the cavity (Ra = 1e3, 40^2: Nu 1.0639 against 1.1091 with eq. 37; reference
+        # 1.118), and it stops conserving heat pairwise. Not the default until understood.
+        OptionSpec("diffusion_laplacian", "cleary_monaghan", "Laplacian of the viscous and "
+                   "heat terms: plain eq. (37) (conservative) or, experimental, eq. (37) on the "
+                   "Taylor remainder (exact for linear fields on disordered particles)",
+                   choices=("cleary_monaghan", "corrected")),
+        OptionSpec("steady_window", 0.05, "window of the steady criterion (dimensionless "
+                   "time)", minimum=1e-4, maximum=10.0),
+        OptionSpec("steady_change", 1e-3, "relative change of consecutive window means of "
+                   "the hot-wall Nu that counts as steady", minimum=1e-8, maximum=0.5),
+        OptionSpec("samples_per_window", 10, "field samples averaged per window",
+                   minimum=1, maximum=1000),
+        OptionSpec("max_steps", 2_000_000, "time-step limit", minimum=1),
+    )
+
+    def h_eff(self, scene, resolution: int) -> float:
+        return 1.0 / resolution
+
+    def solve(self, scene, resolution, options, progress):
+        from cavitybench.steady import WindowMeanMonitor
+
+        from .scheme import LagrangianISPH, ParticleEscape, Settings
+
+        t0 = time.perf_counter()
+        settings = Settings(**{k: options[k] for k in (
+            "h_ratio", "eta", "kernel_gradient_correction", "dt_safety", "shifting",
+            "shift_coefficient", "shift_cap", "shift_floor", "ppe_preconditioner", "ppe_tol",
+            "amg_reuse", "pressure_mirror", "diffusion_laplacian")})
+        model = LagrangianISPH(resolution, scene.ra, scene.pr, scene.horizontal_walls,
+                               settings, scene.aspect)
+        grid = _OutputGrid(model)
+        setup = time.perf_counter() - t0
+        common = dict(solver=self.name, resolution=resolution, h_eff=model.dx)
+        deadline = progress.deadline
+        transient = scene.mode == "transient"
+        t_end = scene.t_end if transient else np.inf
+        window = options["steady_window"]
+        hot_monitor = WindowMeanMonitor(window, options["steady_change"])
+        cold_monitor = WindowMeanMonitor(window, options["steady_change"])
+        sample_every = window / options["samples_per_window"]
+        next_sample = sample_every
+        next_history = scene.history_interval
+        hist = {k: [] for k in ("t", "nu_hot", "nu_cold", "kinetic_energy", "max_div",
+                                "nn_spread", "nn_min", "volume_drift")}
+        u_limit = 100.0 * model.velocity_scale()
+        status, reason = Status.MAX_STEPS, f"max_steps = {options['max_steps']} reached"
+        last = {"nu_hot": None, "nu_cold": None}
+        dt_limits: dict[str, int] = {}
+        t1 = time.perf_counter()
+
+        def record(nu):
+            d = model.diagnostics()
+            hist["t"].append(model.t)
+            for k in ("nu_hot", "nu_cold"):
+                hist[k].append(np.nan if nu[k] is None else float(nu[k]))
+            for k in ("kinetic_energy", "max_div", "nn_spread", "nn_min", "volume_drift"):
+                hist[k].append(d[k])
+
+        record(last)
+        step = 0
+        while step < options["max_steps"]:
+            dt, limiting = model.time_step()
+            if transient:
+                dt = min(dt, t_end - model.t)
+            dt_limits[limiting] = dt_limits.get(limiting, 0) + 1
+            try:
+                last = model.step(dt)
+            except ParticleEscape as exc:
+                status, reason = Status.DIVERGED, f"step {step + 1}: {exc}"
+                break
+            except FloatingPointError as exc:
+                status, reason = Status.DIVERGED, (f"step {step + 1}, t = {model.t:.6g}: "
+                                                   f"{exc}")
+                break
+            step += 1
+            t = model.t
+            if step % 20 == 0:
+                umax = float(np.max(np.abs(model.u)) + np.max(np.abs(model.v)))
+                if not (np.isfinite(umax) and np.all(np.isfinite(model.T))):
+                    status, reason = Status.DIVERGED, f"non-finite values at step {step}, t = {t:.6g}"
+                    break
+                if umax > u_limit:
+                    status, reason = Status.DIVERGED, (
+                        f"velocity {umax:.3g} beyond 100x the a-priori scale at step {step}, "
+                        f"t = {t:.6g}")
+                    break
+            if t >= next_history - 1e-12:
+                record(last)
+                next_history += scene.history_interval
+            if not transient:
+                if t >= next_sample - 1e-12:
+                    grid.accumulate()
+                    next_sample += sample_every
+                cold_monitor.add(t, dt, last["nu_cold"])
+                if hot_monitor.add(t, dt, last["nu_hot"]):
+                    grid.close_window()
+                    if hot_monitor.is_steady:
+                        status, reason = Status.CONVERGED, (
+                            f"steady at t = {t:.6g} (step {step}): window means of Nu_hot "
+                            f"changed by {hot_monitor.change:.2e}")
+                        break
+                    progress.update(None, f"t = {t:.4g}, Nu = {hot_monitor.means[-1]:.5g}")
+            elif t >= t_end - 1e-12:
+                status, reason = Status.CONVERGED, f"reached t_end = {t_end:g}"
+                break
+            if step % 50 == 0:
+                if deadline is not None and time.perf_counter() > deadline:
+                    status, reason = Status.TIMEOUT, f"time budget spent at step {step}, t = {t:.6g}"
+                    break
+                if transient:
+                    progress.update(min(1.0, t / t_end), f"t = {t:.4g}")
+        solve_s = time.perf_counter() - t1
+        tm = model.timings
+        extra = {
+            "n_particles": model.n,
+            "dt_limiting_steps": dt_limits,
+            "cost_us_per_particle_step": tm.per_particle_step_us(model.n),
+            "ppe_iterations_per_step": tm.ppe_iterations / max(tm.steps, 1),
+            "amg_setups": tm.amg_setups,
+            "window_means_nu_hot": hot_monitor.means[-5:],
+            "window_stds_nu_hot": hot_monitor.stds[-5:],
+            "window_means_nu_cold": cold_monitor.means[-5:],
+            "window_stds_nu_cold": cold_monitor.stds[-5:],
+            "final_disorder": {k: hist[k][-1] for k in ("nn_spread", "nn_min",
+                                                         "volume_drift")},
+        }
+        if hist["t"][-1] < model.t:
+            record(last)
+        history = History(**{k: np.asarray(hist[k], float) for k in
+                             ("t", "nu_hot", "nu_cold", "kinetic_energy", "max_div")},
+                          extra={k: np.asarray(hist[k], float) for k in
+                                 ("nn_spread", "nn_min", "volume_drift")})
+        run = RunInfo(status, reason, steps=step,
+                      residual=float(hot_monitor.change) if not transient else None,
+                      residual_kind="window_mean_change" if not transient else None,
+                      t_final=model.t, setup_s=setup, solve_s=solve_s, extra=extra)
+        if status in (Status.DIVERGED,) or last["nu_hot"] is None:
+            sol = Solution.failed(**common, status=status, reason=reason)
+            sol.run, sol.history = run, history
+            return sol
+        if transient or status != Status.CONVERGED:
+            # the state at the end (no completed steady window to average over)
+            grid.reset()
+            grid.accumulate()
+            grid.close_window()
+            nu_hot, nu_cold = float(last["nu_hot"]), float(last["nu_cold"])
+        else:
+            nu_hot, nu_cold = hot_monitor.means[-1], cold_monitor.means[-1]
+        fields, wall_nu = grid.result()
+        run.extra["nu_hot_mls_gradient"] = float(grid.wall_mean(wall_nu["hot"][1]))
+        sol = Solution(**common, run=run, nu_hot_mean=float(nu_hot), nu_cold_mean=float(nu_cold),
+                       wall_nu=wall_nu, fields=fields)
+        sol.history = history
+        return sol
+
+
+class _OutputGrid:
+    """Window averages of the moment-corrected fields on the node grid i/N (walls included)."""
+
+    def __init__(self, model):
+        self.model = model
+        N = model.N
+        self.x = np.linspace(0.0, 1.0, N + 1)
+        self.y = np.linspace(0.0, model.aspect, model.ny + 1)
+        X, Y = np.meshgrid(self.x, self.y, indexing="ij")
+        self.points = np.column_stack([X.ravel(), Y.ravel()])
+        self.shape = X.shape
+        self.reset()
+        self.done = None
+
+    def reset(self):
+        self.sums = None
+        self.count = 0
+
+    def accumulate(self):
+        s = self.model.sample(self.points)
+        T, Tx, _ = s["T"]
+        u = s["u"][0]
+        snap = {"u": u, "v": s["v"][0], "T": T, "p": s["p"][0] - np.mean(s["p"][0]),
+                "qx": u * T - Tx, "Tx": Tx}
+        if self.sums is None:
+            self.sums = {k: np.zeros_like(val) for k, val in snap.items()}
+        for k, val in snap.items():
+            self.sums[k] += val
+        self.count += 1
+
+    def close_window(self):
+        if self.count:
+            self.done = {k: val / self.count for k, val in self.sums.items()}
+        self.reset()
+
+    def wall_mean(self, nu):
+        from cavitybench.fields import trapezoid_weights
+
+        return float(trapezoid_weights(self.y) @ nu) / self.model.aspect
+
+    def result(self):
+        from cavitybench.fields import TensorGridFields, streamfunction_from_u
+
+        f = {k: val.reshape(self.shape) for k, val in self.done.items()}
+        Tx = f.pop("Tx")
+        f["psi"] = streamfunction_from_u(self.y, f["u"])
+        wall_nu = {"hot": (self.y.copy(), -Tx[0].copy()), "cold": (self.y.copy(), -Tx[-1].copy())}
+        return TensorGridFields(self.x, self.y, f), wall_nu

@@ -1,0 +1,420 @@
+"""Lagrangian incompressible SPH for the Boussinesq cavity (projection after Cummins & Rudman 1999).
+
+Particles move with the flow: Du/Dt = -grad p + Pr lap u + Ra Pr (T - 1/2) e_y, div u = 0,
+DT/Dt = lap T (the seed's nondimensionalisation, eqs. (10)-(11) in Lagrangian form). Resolution
+N: N x N particles, initially at the cell centres ((i + 1/2)/N), volume dx^2 each, at rest with
+T = 1 - x (the seed's initial state).
+
+One step, every operator from one pair list (particles and their mirror images across the four
+walls, corners included, regenerated from the current positions):
+
+1. viscous predictor  u_v = u^n + dt Pr lap u^n          (Cleary-Monaghan Laplacian, eq. 37)
+2. PPE  lap p = div u_v / dt + div f,  f = Ra Pr (T^n - 1/2) e_y
+   (divergence of the buoyancy with the temperature mirror: f is not a no-slip field; the
+   ghost pressure is the shared buoyant rule p_g = p_s + f . (r_g - r_s), with f at the
+   midpoint, so that hydrostatics is a discrete equilibrium)
+3. correction  u^{n+1} = u_v + dt (f - grad p)           (difference-form gradient, eq. 32)
+4. T by Heun's method with the same stencil (eqs. 68-69 without advection)
+5. move  r^{n+1} = r^n + dt (u^n + u^{n+1}) / 2
+6. Fickian shifting (:mod:`cavitybench.sph.shifting`) with a Taylor correction of u and T.
+
+The PPE matrix changes every step: it is assembled from the pairs straight into CSR
+(:func:`cavitybench.sph.pairsum.negative_laplacian_matrix`), pinned at one particle (p = 0 there;
+symmetric positive definite), and solved by CG preconditioned with smoothed-aggregation AMG
+(pyamg), the hierarchy reused over several steps, warm-started from the previous pressure.
+
+The wall heat flux is the discrete one: the heat the Laplacian exchanges between the particles
+and the mirror images across the hot (cold) wall. Interior exchanges cancel pairwise, so the
+energy balance closes exactly: at steady state hot and cold fluxes agree to the noise.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse.linalg as spla
+
+from cavitybench.sph import Box, QuinticSpline, make_ghosts
+from cavitybench.sph.ghosts import BOTTOM, LEFT, RIGHT, TOP
+from cavitybench.sph.interpolation import moment_corrected
+from cavitybench.sph.neighbours import cell_pair_list
+from cavitybench.sph.operators import (apply_correction, cleary_monaghan_weights,
+                                       gradient_correction, kernel_gradients, row_pointer)
+from cavitybench.sph.pairsum import difference_sum, negative_laplacian_matrix, plain_sum
+from cavitybench.sph.shifting import fickian_shift
+
+
+class ParticleEscape(RuntimeError):
+    """A particle left the cavity."""
+
+
+@dataclass
+class Settings:
+    h_ratio: float = 1.0
+    eta: float = 1e-3
+    kernel_gradient_correction: bool = True
+    dt_safety: float = 1.0
+    shifting: bool = True
+    shift_coefficient: float = 6.0
+    shift_cap: float = 0.1
+    shift_floor: float = 0.3
+    ppe_preconditioner: str = "amg"
+    ppe_tol: float = 1e-8
+    amg_reuse: int = 20
+    pressure_mirror: str = "buoyant_midpoint"
+    diffusion_laplacian: str = "cleary_monaghan"
+
+
+@dataclass
+class Timings:
+    """Wall time per phase, summed over steps (seconds)."""
+
+    neighbours: float = 0.0
+    assembly: float = 0.0
+    ppe: float = 0.0
+    rest: float = 0.0
+    steps: int = 0
+    ppe_iterations: int = 0
+    amg_setups: int = 0
+
+    def per_particle_step_us(self, n: int) -> dict:
+        k = max(self.steps, 1) * n
+        d = {p: 1e6 * getattr(self, p) / k for p in ("neighbours", "assembly", "ppe", "rest")}
+        d["total"] = sum(d.values())
+        return d
+
+
+@dataclass
+class Stencil:
+    """Everything one step needs from the current positions."""
+
+    ghosts: object
+    indptr: np.ndarray
+    j: np.ndarray
+    gxV: np.ndarray  # V_j d/dx W_ij (corrected if asked): gradient and divergence
+    gyV: np.ndarray
+    gxV_plain: np.ndarray  # uncorrected: shifting
+    gyV_plain: np.ndarray
+    wL: np.ndarray  # Cleary-Monaghan weights of (f_j - f_i)
+    wL_hot: np.ndarray  # the part across the hot / cold wall (discrete wall flux)
+    wL_cold: np.ndarray
+    column: np.ndarray  # unknown carried by each source
+    vel_sign: np.ndarray
+    tmap: object
+    dy_ghost: np.ndarray
+    r: np.ndarray = field(default=None)  # pair distances
+    # sum_j w_ij r_ij per target (all pairs / hot-wall / cold-wall pairs): the first-moment
+    # terms of the corrected Laplacian
+    moments: dict = field(default=None)
+
+
+class LagrangianISPH:
+    """State and time step of Lagrangian ISPH on N x N particles in the cavity."""
+
+    def __init__(self, n: int, ra: float, pr: float, horizontal_walls: str = "adiabatic",
+                 settings: Settings | None = None, aspect: float = 1.0,
+                 wall_temperature=None):
+        self.s = s = settings or Settings()
+        self.N = n
+        self.dx = 1.0 / n
+        self.ny = max(2, int(round(n * aspect)))
+        self.aspect = aspect
+        self.ra, self.pr = float(ra), float(pr)
+        xc = (np.arange(n) + 0.5) * self.dx
+        yc = (np.arange(self.ny) + 0.5) * (aspect / self.ny)
+        X, Y = np.meshgrid(xc, yc, indexing="ij")
+        self.pos = np.column_stack([X.ravel(), Y.ravel()])
+        self.n = self.pos.shape[0]
+        self.volume = self.dx * (aspect / self.ny)
+        self.kernel = QuinticSpline(s.h_ratio * self.dx)
+        self.box = Box(0.0, 1.0, 0.0, aspect)
+        self.buoyancy = self.ra * self.pr
+        if wall_temperature is not None:
+            # test-only configuration: T = wall_temperature(x, y) on every wall and inside
+            self.tw = {w: wall_temperature for w in (LEFT, RIGHT, BOTTOM, TOP)}
+            self.T = wall_temperature(self.pos[:, 0], self.pos[:, 1])
+        else:
+            conducting = lambda xx, yy: 1.0 - xx  # noqa: E731 - the linear conduction profile
+            top_bottom = None if horizontal_walls == "adiabatic" else conducting
+            self.tw = {LEFT: 1.0, RIGHT: 0.0, BOTTOM: top_bottom, TOP: top_bottom}
+            self.T = 1.0 - self.pos[:, 0]
+        self.u = np.zeros(self.n)
+        self.v = np.zeros(self.n)
+        self.p = np.zeros(self.n)
+        self.t = 0.0
+        self.timings = Timings()
+        self._amg = None
+        self._amg_age = 0
+        self._amg_iterations = None
+        self.pin = 0  # the particle whose pressure is fixed at 0 (a fixed label: reproducible)
+
+    # ------------------------------------------------------------------ stencil
+    def stencil(self, timed: bool = True) -> Stencil:
+        """Mirror images, pairs and pair weights at the current positions."""
+        timings = self.timings if timed else Timings()
+        t0 = time.perf_counter()
+        ghosts = make_ghosts(self.pos, self.box, self.kernel.support)
+        sources = np.vstack([self.pos, ghosts.positions])
+        pairs = cell_pair_list(self.pos, sources, self.kernel.support)
+        t1 = time.perf_counter()
+        timings.neighbours += t1 - t0
+        indptr = row_pointer(pairs)
+        gx, gy = kernel_gradients(pairs, self.kernel)
+        V = self.volume
+        wL = cleary_monaghan_weights(pairs, gx, gy, V, self.s.eta * self.kernel.h)
+        gxp, gyp = V * gx, V * gy
+        if self.s.kernel_gradient_correction:
+            Vj = np.full(pairs.j.size, V)
+            cx, cy = apply_correction(pairs, gradient_correction(pairs, gx, gy, Vj, self.n),
+                                      gx, gy)
+            gxV, gyV = V * cx, V * cy
+        else:
+            gxV, gyV = gxp, gyp
+        n = self.n
+        walls = np.concatenate([np.zeros(n, int), ghosts.walls])[pairs.j]
+        wL_hot = np.where((walls & LEFT) != 0, wL, 0.0)
+        wL_cold = np.where((walls & RIGHT) != 0, wL, 0.0)
+        column = np.concatenate([np.arange(n), ghosts.source])
+        st = Stencil(ghosts, indptr, pairs.j, gxV, gyV, gxp, gyp, wL, wL_hot, wL_cold, column,
+                     _vel_sign(ghosts), ghosts.temperature_map(self.tw, self.box),
+                     ghosts.positions[:, 1] - ghosts.positions_source[:, 1], pairs.r)
+        if self.s.diffusion_laplacian == "corrected":
+            st.moments = {"all": (plain_sum(indptr, wL * pairs.dx),
+                                  plain_sum(indptr, wL * pairs.dy))}
+        timings.assembly += time.perf_counter() - t1
+        return st
+
+    # ------------------------------------------------------------------ mirror values
+    @staticmethod
+    def _vel(st, f):
+        return np.concatenate([f, st.vel_sign * f[st.ghosts.source]])
+
+    @staticmethod
+    def _temp(st, T):
+        return np.concatenate([T, st.tmap.S @ T + st.tmap.c])
+
+    def _pressure_offset(self, st, T):
+        """f . (r_g - r_s) with f at the midpoint (or the source, or 0 for Neumann)."""
+        Ts = T[st.ghosts.source]
+        if self.s.pressure_mirror == "neumann":
+            return np.zeros(Ts.size)
+        if self.s.pressure_mirror == "buoyant_midpoint":
+            Tf = 0.5 * (Ts + st.tmap.S @ T + st.tmap.c)
+        else:
+            Tf = Ts
+        return self.buoyancy * (Tf - 0.5) * st.dy_ghost
+
+    # ------------------------------------------------------------------ time step
+    def velocity_scale(self) -> float:
+        """A priori velocity bound 0.35 sqrt(Ra Pr), at least 1 (as the grid solver's)."""
+        return max(1.0, 0.35 * math.sqrt(self.ra * self.pr))
+
+    def time_step(self) -> tuple[float, str]:
+        """dt = safety * min(0.25 h/U, 0.125 h^2/Pr, 0.125 h^2, 0.25 sqrt(h/|f|)).
+
+        U is the current largest speed (at least 1e-3 of the a-priori scale), |f| the largest
+        buoyancy Ra Pr max|T - 1/2|.
+        """
+        h = self.kernel.h
+        U = max(float(np.max(np.hypot(self.u, self.v))), 1e-3 * self.velocity_scale())
+        fmax = self.buoyancy * float(np.max(np.abs(self.T - 0.5)))
+        limits = {"cfl": 0.25 * h / U, "viscous": 0.125 * h * h / self.pr,
+                  "thermal": 0.125 * h * h,
+                  "force": 0.25 * math.sqrt(h / fmax) if fmax > 0 else np.inf}
+        key = min(limits, key=limits.get)
+        return self.s.dt_safety * limits[key], key
+
+    def _solve_ppe(self, st, rhs_L, T):
+        """lap p = rhs with the ghost rule; pinned at one particle. Returns p."""
+        t0 = time.perf_counter()
+        off = self._pressure_offset(st, T)
+        zero = np.zeros(self.n)
+        s_off = difference_sum(st.indptr, st.j, st.wL, np.concatenate([zero, off]), zero)
+        M = negative_laplacian_matrix(st.indptr, st.j, st.wL, st.column, self.pin)
+        b = s_off - rhs_L
+        # M is symmetric with the constants as null space: the system is solvable only for
+        # b orthogonal to them. The discrete divergence does not sum to zero exactly; the
+        # incompatibility is spread uniformly (what a Lagrange multiplier on the mean does),
+        # not left to the pinned particle, where it would act as a point source.
+        b -= b.mean()
+        b[self.pin] = 0.0
+        t1 = time.perf_counter()
+        self.timings.assembly += t1 - t0
+        prec = self._preconditioner(M)
+        count = [0]
+
+        def cb(_):
+            count[0] += 1
+
+        x0 = self.p - self.p[self.pin]
+        p, info = spla.cg(M, b, x0=x0, rtol=self.s.ppe_tol, atol=0.0, M=prec, maxiter=2000,
+                          callback=cb)
+        if info != 0 or not np.all(np.isfinite(p)):
+            raise FloatingPointError(f"PPE: CG did not converge (info {info})")
+        if self._amg_iterations is None:
+            self._amg_iterations = count[0]
+        elif count[0] > 2 * self._amg_iterations + 5:
+            self._amg = None  # the reused hierarchy has gone stale: rebuild next step
+        self.timings.ppe += time.perf_counter() - t1
+        self.timings.ppe_iterations += count[0]
+        return p, off
+
+    def _preconditioner(self, M):
+        kind = self.s.ppe_preconditioner
+        if kind == "jacobi":
+            d = 1.0 / M.diagonal()
+            return spla.LinearOperator(M.shape, lambda x: d * x)
+        if kind == "none":
+            return None
+        if self._amg is None or self._amg_age >= self.s.amg_reuse:
+            import pyamg
+
+            self._amg = pyamg.smoothed_aggregation_solver(M, symmetry="hermitian",
+                                                          max_coarse=200).aspreconditioner()
+            self._amg_age = 0
+            self._amg_iterations = None
+            self.timings.amg_setups += 1
+        self._amg_age += 1
+        return self._amg
+
+    def diffusion(self, st, f_src, f, part="all"):
+        """The Laplacian of the viscous and heat terms (``part``: all pairs, or only those
+        across the hot or cold wall, the discrete wall flux).
+
+        ``cleary_monaghan``: eq. (37), sum_j w_ij (f_j - f_i); conservative (pairwise
+        antisymmetric exchanges) but inconsistent on disordered particles: it does not vanish
+        for a linear field (error ~ 30 at 10 % lattice perturbation for grad f = (2, 3),
+        measured). ``corrected``: eq. (37) applied to the Taylor remainder,
+        sum_j w_ij (f_j - f_i - grad f_i . (r_j - r_i)) with the kernel-gradient-corrected
+        grad f_i: exact for linear fields on any particle set (quadratic error ~8 % at 10 %
+        perturbation), no longer exactly conservative.
+
+        The wall flux (``part`` hot or cold) is in both cases the pairwise exchange of eq. (37)
+        with the mirror images across that wall: on the initial lattice every stencil is
+        symmetric and the two forms coincide; under disorder the corrected form no longer
+        balances the wall fluxes exactly, and the hot-cold mismatch at steady state measures
+        it (a correction term would cancel the flux of a linear profile altogether).
+        """
+        w = {"all": st.wL, "hot": st.wL_hot, "cold": st.wL_cold}[part]
+        out = difference_sum(st.indptr, st.j, w, f_src, f)
+        if st.moments is not None and part == "all":
+            gx = difference_sum(st.indptr, st.j, st.gxV, f_src, f)
+            gy = difference_sum(st.indptr, st.j, st.gyV, f_src, f)
+            mx, my = st.moments[part]
+            out += gx * mx + gy * my
+        return out
+
+    def step(self, dt: float) -> dict:
+        """Advance one step of length dt. Returns the step's discrete wall fluxes."""
+        st = self.stencil()
+        t0 = time.perf_counter()
+        u, v, T = self.u, self.v, self.T
+        ind, j = st.indptr, st.j
+        pr, B = self.pr, self.buoyancy
+        lap = lambda f_src, f: self.diffusion(st, f_src, f)  # noqa: E731
+        uv = u + dt * pr * lap(self._vel(st, u), u)
+        vv = v + dt * pr * lap(self._vel(st, v), v)
+        Tsrc = self._temp(st, T)
+        div_v = difference_sum(ind, j, st.gxV, self._vel(st, uv), uv) + \
+            difference_sum(ind, j, st.gyV, self._vel(st, vv), vv)
+        div_f = B * difference_sum(ind, j, st.gyV, Tsrc, T)
+        self.timings.rest += time.perf_counter() - t0
+        p, off = self._solve_ppe(st, div_v / dt + div_f, T)
+        t1 = time.perf_counter()
+        psrc = np.concatenate([p, p[st.ghosts.source] + off])
+        gpx = difference_sum(ind, j, st.gxV, psrc, p)
+        gpy = difference_sum(ind, j, st.gyV, psrc, p)
+        u1 = uv - dt * gpx
+        v1 = vv + dt * (B * (T - 0.5) - gpy)
+        # Heun for T; the fluxes across the hot and cold walls of both stages
+        V = self.volume
+        R0 = lap(Tsrc, T)
+        Tt = T + dt * R0
+        Ttsrc = self._temp(st, Tt)
+        R1 = lap(Ttsrc, Tt)
+        T1 = T + 0.5 * dt * (R0 + R1)
+        flux_hot = 0.5 * V * (self.diffusion(st, Tsrc, T, "hot").sum()
+                              + self.diffusion(st, Ttsrc, Tt, "hot").sum())
+        flux_cold = -0.5 * V * (self.diffusion(st, Tsrc, T, "cold").sum()
+                                + self.diffusion(st, Ttsrc, Tt, "cold").sum())
+        new_pos = self.pos + 0.5 * dt * np.column_stack([u + u1, v + v1])
+        if self.s.shifting:
+            speed = np.hypot(u1, v1)
+            dr = fickian_shift(ind, st.gxV_plain, st.gyV_plain, speed, self.kernel.h, dt,
+                               self.s.shift_coefficient,
+                               self.s.shift_floor * self.velocity_scale(),
+                               self.s.shift_cap * self.dx)
+            # Taylor correction with the gradients of the new values on this step's stencil
+            for name, f, src in (("u", u1, self._vel(st, u1)), ("v", v1, self._vel(st, v1)),
+                                 ("T", T1, self._temp(st, T1))):
+                gx = difference_sum(ind, j, st.gxV, src, f)
+                gy = difference_sum(ind, j, st.gyV, src, f)
+                f += dr[:, 0] * gx + dr[:, 1] * gy
+            new_pos += dr
+        self.u, self.v, self.T, self.p, self.pos = u1, v1, T1, p, new_pos
+        self.t += dt
+        self.timings.rest += time.perf_counter() - t1
+        self.timings.steps += 1
+        self._check_inside()
+        H = self.aspect
+        return {"nu_hot": flux_hot / H, "nu_cold": flux_cold / H}
+
+    def _check_inside(self):
+        x, y = self.pos[:, 0], self.pos[:, 1]
+        out = (x <= 0) | (x >= 1) | (y <= 0) | (y >= self.aspect)
+        if np.any(out):
+            k = int(np.flatnonzero(out)[0])
+            raise ParticleEscape(f"{int(out.sum())} particle(s) left the cavity, e.g. particle "
+                                 f"{k} at ({x[k]:.4g}, {y[k]:.4g}), t = {self.t:.6g}")
+
+    # ------------------------------------------------------------------ diagnostics
+    def diagnostics(self) -> dict:
+        """Disorder, volume drift, kinetic energy and divergence at the current positions.
+
+        ``nn_spread``: standard deviation of the nearest-neighbour distance / dx (0 on the
+        initial lattice; mirror images count, so a particle close to a wall counts twice its
+        wall distance); ``nn_min``: the smallest one / dx; ``volume_drift``: the SPH estimate
+        of the occupied area, sum_i V / C_i with C_i = sum_j V W_ij (self and mirror images
+        included), relative to the cavity area, minus 1; ``max_div``: max |div u|.
+        """
+        st = self.stencil(timed=False)
+        rmin = _row_min(st.indptr, st.r) / self.dx
+        V = self.volume
+        C = plain_sum(st.indptr, V * self.kernel.value(st.r)) + V * float(self.kernel.value(0.0))
+        u, v = self.u, self.v
+        div = difference_sum(st.indptr, st.j, st.gxV, self._vel(st, u), u) + \
+            difference_sum(st.indptr, st.j, st.gyV, self._vel(st, v), v)
+        return {"nn_spread": float(np.std(rmin)), "nn_min": float(np.min(rmin)),
+                "volume_drift": float(np.sum(V / C) / self.aspect - 1.0),
+                "kinetic_energy": float(0.5 * V * np.sum(u**2 + v**2)),
+                "max_div": float(np.max(np.abs(div)))}
+
+    def sample(self, points) -> dict:
+        """Moment-corrected (linear MLS) u, v, T, p at ``points``: name -> (f, f_x, f_y)."""
+        ghosts = make_ghosts(self.pos, self.box, self.kernel.support)
+        sources = np.vstack([self.pos, ghosts.positions])
+        st = Stencil(ghosts, None, None, None, None, None, None, None, None, None, None,
+                     _vel_sign(ghosts), ghosts.temperature_map(self.tw, self.box),
+                     ghosts.positions[:, 1] - ghosts.positions_source[:, 1])
+        vals = {"u": self._vel(st, self.u), "v": self._vel(st, self.v),
+                "T": self._temp(st, self.T),
+                "p": np.concatenate([self.p, self.p[ghosts.source]
+                                     + self._pressure_offset(st, self.T)])}
+        vol = np.full(sources.shape[0], self.volume)
+        return moment_corrected(np.asarray(points, float), sources, vol, self.kernel, vals)
+
+
+def _vel_sign(ghosts):
+    crossings = sum(((ghosts.walls & w) != 0).astype(int) for w in (LEFT, RIGHT, BOTTOM, TOP))
+    return (-1.0) ** crossings
+
+
+def _row_min(indptr, r):
+    out = np.full(indptr.size - 1, np.inf)
+    counts = np.diff(indptr)
+    has = counts > 0
+    out[has] = np.minimum.reduceat(r, indptr[:-1][has])
+    return out

@@ -1,0 +1,114 @@
+"""Verification of the Lagrangian ISPH solver (fast tier: small particle sets).
+
+Ladder (issue 5): operators on perturbed lattices (tests/test_sph_moving.py); a stratified
+fluid at rest stays at rest with shifting on; the discrete energy balance; pure conduction;
+the cavity at Ra = 1e3 against the references; failures are reported, never raised.
+"""
+
+import numpy as np
+import pytest
+
+from cavitybench import reference
+from cavitybench.conformance import check_solver
+from cavitybench.metrics import compute_metrics
+from cavitybench.runner import Case, solve_case
+from cavitybench.scene import Scene
+from cavitybench.solver import Status
+from cavitybench_solvers.lagrangian_isph.scheme import LagrangianISPH, Settings
+
+
+def solve(ra, n, options=None, **scene_kw):
+    sol, _ = solve_case(Case("lagrangian-isph", Scene(ra=ra, **scene_kw), n, options))
+    return sol
+
+
+def test_conformance():
+    # conduction gives the lattice factor of the Cleary-Monaghan wall exchange, 1 + 8e-4 at
+    # h = dx (nothing moves at Ra = 0, so the lattice stays perfect)
+    check_solver("lagrangian-isph", conduction_tol=2e-3)
+
+
+def _stratified_speed(steps=200, **settings):
+    """Max speed after ``steps`` steps from rest with T = y on every wall and inside, Ra=1e6."""
+    m = LagrangianISPH(20, 1e6, 0.71, settings=Settings(**settings),
+                       wall_temperature=lambda x, y: y)
+    for _ in range(steps):
+        m.step(m.time_step()[0])
+    return float(np.max(np.hypot(m.u, m.v))), m.t
+
+
+def test_stratified_fluid_stays_at_rest_with_shifting():
+    """Buoyant pressure mirror + kernel-gradient correction + shifting: hydrostatic balance.
+
+    Bound: |u| < 1e-5 after 200 steps (t = 0.019, about 2.5 buoyancy periods) at Ra = 1e6,
+    where the velocity scale is 0.35 sqrt(Ra Pr) = 295 (measured: 5e-8)."""
+    speed, t = _stratified_speed(shifting=True)
+    assert t > 0.018 and speed < 1e-5
+
+
+@pytest.mark.parametrize("settings", [{"kernel_gradient_correction": False},
+                                      {"pressure_mirror": "neumann"}])
+def test_stratified_rest_fails_without_its_ingredients(settings):
+    """The test above can fail: without the correction (or with a Neumann pressure copy,
+    which drops the buoyancy at the horizontal walls) spurious currents appear."""
+    try:
+        speed, _ = _stratified_speed(steps=100, **settings)
+    except Exception:  # particles pushed through a wall: the strongest form of failure
+        return
+    assert speed > 1e-2
+
+
+def test_discrete_energy_balance_without_shifting():
+    """sum V (T^{n+1} - T^n) = dt (F_hot - F_cold): the wall fluxes are the heat the
+    Laplacian exchanges with the wall images, all interior exchanges cancel pairwise."""
+    m = LagrangianISPH(16, 1e4, 0.71, settings=Settings(shifting=False))
+    for _ in range(30):
+        dt, _ = m.time_step()
+        T0 = m.T.copy()
+        f = m.step(dt)
+        gain = m.volume * np.sum(m.T - T0)
+        assert abs(gain - dt * (f["nu_hot"] - f["nu_cold"])) < 1e-12 * dt * f["nu_hot"] + 1e-15
+
+
+def test_flow_starts_from_rest_and_keeps_centro_symmetry():
+    m = LagrangianISPH(16, 1e3, 0.71)
+    for _ in range(100):
+        m.step(m.time_step()[0])
+    assert np.max(np.abs(m.v)) > 0.5
+    # the cavity problem is symmetric under (x, y) -> (1 - x, 1 - y), T -> 1 - T, u -> -u,
+    # and so are the initial lattice and the discrete scheme
+    mirror = 1.0 - m.pos
+    idx = np.lexsort((mirror[:, 1], mirror[:, 0]))
+    own = np.lexsort((m.pos[:, 1], m.pos[:, 0]))
+    assert np.allclose(m.pos[own], mirror[idx], atol=1e-9)
+    assert np.allclose(m.u[own], -m.u[idx], atol=1e-7 * np.abs(m.u).max())
+
+
+def test_cavity_ra_1e3_coarse():
+    """Ra = 1e3 on 16^2 particles: Nu within 2 %, velocity maxima within 3 % (measured
+    +0.5 %, -1.4 %, -1.5 %); hot and cold wall agree; disorder is recorded."""
+    sol = solve(1e3, 16)
+    assert sol.status == Status.CONVERGED, sol.run.reason
+    m = compute_metrics(sol)
+    for key, tol in (("nu_hot_mean", 0.02), ("u_max", 0.03), ("v_max", 0.03)):
+        ref = reference.primary(1e3, key).value
+        assert abs(m[key] / ref - 1) < tol, (key, m[key], ref)
+    assert abs(sol.nu_hot_mean / sol.nu_cold_mean - 1) < 0.01
+    h = sol.history.to_dict()
+    assert {"nn_spread", "nn_min", "volume_drift"} <= set(h)
+    assert 0 < h["nn_spread"][-1] < 0.5 and abs(h["volume_drift"][-1]) < 0.05
+    assert len(sol.run.extra["window_means_nu_hot"]) >= 2
+
+
+def test_transient_mode_records_history():
+    sol = solve(1e3, 12, mode="transient", t_end=0.05, history_interval=0.01)
+    assert sol.status == Status.CONVERGED
+    h = sol.history.to_dict()
+    assert np.isclose(h["t"][-1], 0.05) and len(h["t"]) >= 6
+    assert h["kinetic_energy"][-1] > h["kinetic_energy"][0]
+
+
+def test_unstable_time_step_is_a_reported_failure():
+    sol = solve(1e5, 12, {"dt_safety": 20.0})
+    assert sol.status == Status.DIVERGED
+    assert "step" in sol.run.reason
