@@ -64,6 +64,47 @@ def parse_ras(values: tuple[str, ...]) -> list[float]:
     return ras
 
 
+def execution_options(f):
+    """--jobs, --executor, --scheduler, --hard-timeout, --time-budget, --force, --store."""
+    f = click.option("--force", is_flag=True, help="Rerun cases the store already has.")(f)
+    f = click.option("--time-budget", type=float, default=None,
+                     help="Seconds each run may take (cooperative: status timeout with the "
+                          "state reached).")(f)
+    f = click.option("--hard-timeout", type=float, default=None,
+                     help="Seconds after which a run's child process is terminated, then "
+                          "killed (recorded as a timeout row).")(f)
+    f = click.option("--scheduler", default=None,
+                     help="Dask scheduler address for --executor dask.")(f)
+    f = click.option("--executor", type=click.Choice(["local", "dask"]), default="local",
+                     show_default=True, help="Where runs execute.")(f)
+    f = click.option("--jobs", type=int, default=1, show_default=True,
+                     help="Runs at once (local executor). Timings under parallel load are "
+                          "not comparable to serial ones.")(f)
+    f = click.option("--store", type=click.Path(file_okay=False), default=DEFAULT_STORE,
+                     show_default=True, help="Result store (finished runs are reused).")(f)
+    return f
+
+
+def _execute(cases, store, jobs, executor, scheduler, hard_timeout, time_budget, force,
+             desc):
+    from .execution import run_cases
+
+    return run_cases(cases, store, jobs=jobs, executor=executor, scheduler=scheduler,
+                     hard_timeout=hard_timeout, time_budget=time_budget, force=force,
+                     desc=desc)
+
+
+def _solver_list(text):
+    from . import registry
+
+    if text:
+        solvers = [s.strip() for s in text.split(",") if s.strip()]
+        for s in solvers:
+            registry.get_solver_class(s)
+        return solvers
+    return registry.available_solvers()
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="cavitybench")
 def cli():
@@ -140,29 +181,17 @@ def run_cmd(scene, solver_name, resolution, options, as_json, store, force):
 @click.option("--reference", default=None, help="Reference source overriding the primary table.")
 @click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT,
               show_default=True, help="Where compare.md and compare.html go.")
-@click.option("--store", type=click.Path(file_okay=False), default=DEFAULT_STORE,
-              show_default=True, help="Result store (finished runs are reused).")
-@click.option("--force", is_flag=True, help="Rerun cases the store already has.")
-@click.option("--time-budget", type=float, default=None,
-              help="Seconds each run may take (cooperative; status timeout past it).")
-def compare_cmd(solver_list, ras, resolution, reference, out, store, force, time_budget):
+@execution_options
+def compare_cmd(solver_list, ras, resolution, reference, out, store, force, time_budget,
+                hard_timeout, jobs, executor, scheduler):
     """Run solvers over Ra and compare them with the literature (Table 1 style)."""
-    from tqdm import tqdm
-
     from . import reference as refmod
-    from . import registry
     from .compare import DEFAULT_RAS, CompareSelection, build_report, scene_for_ra, write_selection
     from .report import write_report
-    from .runner import Case, run_case
-    from .solver import Progress
+    from .runner import Case
     from .store import ResultStore
 
-    if solver_list:
-        solvers = [s.strip() for s in solver_list.split(",") if s.strip()]
-        for s in solvers:
-            registry.get_solver_class(s)
-    else:
-        solvers = registry.available_solvers()
+    solvers = _solver_list(solver_list)
     if reference is not None and reference not in refmod.sources():
         raise InputError("--reference", reference, f"one of {refmod.sources()}")
     ra_values = parse_ras(ras) or list(DEFAULT_RAS)
@@ -170,17 +199,14 @@ def compare_cmd(solver_list, ras, resolution, reference, out, store, force, time
     res = parse_resolution(resolution, solvers)
     cases = [Case(s, sc, res[s]) for s in solvers for sc in scenes]
     st = ResultStore(store)
+    rows = _execute(cases, st, jobs, executor, scheduler, hard_timeout, time_budget, force,
+                    "compare")
     counts = {}
-    with tqdm(cases, desc="compare", unit="run", file=sys.stderr,
-              disable=None) as bar:
-        for case in bar:
-            bar.set_postfix_str(f"{case.solver_name} Ra={case.scene.ra:g} n={case.resolution}")
-            row, _, reused = run_case(case, st, force=force, progress=Progress(
-                time_budget=time_budget))
-            counts[row["status"]] = counts.get(row["status"], 0) + 1
+    for row in rows.values():
+        counts[row["status"]] = counts.get(row["status"], 0) + 1
     sel = CompareSelection(solvers, ra_values, [c.key for c in cases], reference)
     write_selection(st.root, sel)
-    md, html = write_report(build_report(st.load(), sel), Path(out), "compare")
+    md, html = write_report(build_report(st.load(), sel, st.arrays), Path(out), "compare")
     _summary(st, sel)
     click.echo(f"runs: {', '.join(f'{v} {k}' for k, v in sorted(counts.items()))}")
     click.echo(f"wrote {md} and {html}")
@@ -209,44 +235,239 @@ def _summary(store, sel):
 @click.option("--resolutions", default=None,
               help="Comma-separated resolutions (default: the solver's refinement ladder).")
 @click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT, show_default=True)
-@click.option("--store", type=click.Path(file_okay=False), default=DEFAULT_STORE,
-              show_default=True)
-@click.option("--force", is_flag=True, help="Rerun cases the store already has.")
-def refine_cmd(solver_name, ra_text, resolutions, out, store, force):
+@execution_options
+def refine_cmd(solver_name, ra_text, resolutions, out, store, force, time_budget, hard_timeout,
+               jobs, executor, scheduler):
     """Grid refinement with observed orders, Richardson extrapolation and GCI."""
-    from tqdm import tqdm
-
     from . import registry
     from .compare import scene_for_ra
-    from .refine import build_refine_report
     from .report import write_report
-    from .runner import Case, run_case
+    from .runner import Case
     from .store import ResultStore
+    from .studies import StudyRecord, build
 
     cls = registry.get_solver_class(solver_name)
     ra = parse_ras((ra_text,))
     if len(ra) != 1:
         raise InputError("--ra", ra_text, "one Rayleigh number")
     scene = scene_for_ra(ra[0])
-    if resolutions:
-        try:
-            ladder = [int(t) for t in resolutions.split(",") if t.strip()]
-        except ValueError:
-            raise InputError("--resolutions", resolutions, "comma-separated integers") from None
-    else:
-        ladder = list(cls.refinement_ladder)
+    ladder = _int_list(resolutions, "--resolutions") if resolutions else \
+        list(cls.refinement_ladder)
     if len(ladder) < 3:
         raise InputError("--resolutions", resolutions, "at least three resolutions")
     cases = [Case(solver_name, scene, n) for n in ladder]
     st = ResultStore(store)
-    with tqdm(cases, desc="refine", unit="run", file=sys.stderr, disable=None) as bar:
-        for case in bar:
-            bar.set_postfix_str(f"{solver_name} n={case.resolution}")
-            run_case(case, st, force=force)
+    _execute(cases, st, jobs, executor, scheduler, hard_timeout, time_budget, force, "refine")
     stem = f"refine-{solver_name}-ra{scene.ra:g}"
-    md, html = write_report(build_refine_report(st.load(), solver_name, scene.ra,
-                                                [c.key for c in cases]), Path(out), stem)
+    rec = StudyRecord("refine", stem, {"solver": solver_name, "ra": scene.ra},
+                      [c.key for c in cases])
+    rec.save(st.root)
+    md, html = write_report(build(rec, st), Path(out), stem)
     click.echo(f"wrote {md} and {html}")
+
+
+def _int_list(text, name):
+    try:
+        return [int(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise InputError(name, text, "comma-separated integers") from None
+
+
+@cli.command("sweep")
+@click.option("--ra", "ra_text", default="1e3:1e6:log", show_default=True,
+              help="Ra values: A:B:log (per decade), A:B:N:log, or a list.")
+@click.option("--solvers", "solver_list", default=None, help="Comma-separated solver names.")
+@click.option("--resolution", default=None, help="One value or per solver: fd=81,fem=32.")
+@click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT, show_default=True)
+@execution_options
+def sweep_cmd(ra_text, solver_list, resolution, out, store, force, time_budget, hard_timeout,
+              jobs, executor, scheduler):
+    """Metrics against Ra per solver, references overlaid."""
+    from .compare import scene_for_ra
+    from .report import write_report
+    from .runner import Case
+    from .store import ResultStore
+    from .studies import StudyRecord, build, parse_range
+
+    ras = parse_range(ra_text)
+    solvers = _solver_list(solver_list)
+    res = parse_resolution(resolution, solvers)
+    cases = [Case(s, scene_for_ra(ra), res[s]) for s in solvers for ra in ras]
+    st = ResultStore(store)
+    _execute(cases, st, jobs, executor, scheduler, hard_timeout, time_budget, force, "sweep")
+    stem = "sweep"
+    rec = StudyRecord("sweep", stem, {"solvers": solvers, "ras": ras}, [c.key for c in cases])
+    rec.save(st.root)
+    md, html = write_report(build(rec, st), Path(out), stem)
+    click.echo(f"wrote {md} and {html}")
+
+
+@cli.command("tradeoff")
+@click.option("--ra", "ra_text", default="1e5,1e6", show_default=True, help="Ra values.")
+@click.option("--solvers", "solver_list", default=None, help="Comma-separated solver names.")
+@click.option("--resolutions", default=None,
+              help="Per solver ladders: fd=21/41/81,fem=8/16/32 (default: each ladder).")
+@click.option("--repeats", type=int, default=1, show_default=True,
+              help="Runs per case; the median wall time is used.")
+@click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT, show_default=True)
+@execution_options
+def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, out, store, force, time_budget,
+                 hard_timeout, jobs, executor, scheduler):
+    """Error against wall time and memory: Pareto fronts, cost to reach 10/1/0.1/0.01 %."""
+    from .report import write_report
+    from .store import ResultStore
+    from .studies import StudyRecord, build, parse_range
+    from .tradeoff import refinement_cases
+
+    ras = parse_range(ra_text)
+    solvers = _solver_list(solver_list)
+    if repeats < 1:
+        raise InputError("--repeats", repeats, "an integer >= 1")
+    ladders = {}
+    if resolutions:
+        for part in resolutions.split(","):
+            name, _, vals = part.partition("=")
+            if name.strip() not in solvers or not vals:
+                raise InputError("--resolutions", part, f"NAME=N1/N2/... with NAME in {solvers}")
+            ladders[name.strip()] = _int_list(vals.replace("/", ","), "--resolutions")
+    cases = refinement_cases(solvers, ras, ladders, repeats)
+    st = ResultStore(store)
+    _execute(cases, st, jobs, executor, scheduler, hard_timeout, time_budget, force,
+             "tradeoff")
+    rec = StudyRecord("tradeoff", "tradeoff", {"solvers": solvers, "ras": ras},
+                      [c.key for c in cases])
+    rec.save(st.root)
+    md, html = write_report(build(rec, st), Path(out), "tradeoff")
+    click.echo(f"wrote {md} and {html}")
+
+
+@cli.command("stability")
+@click.option("--solvers", "solver_list", default=None, help="Comma-separated solver names.")
+@click.option("--x", "x_axis", type=click.Choice(["ra", "pr", "resolution", "dt_safety"]),
+              default="ra", show_default=True, help="Map x axis.")
+@click.option("--y", "y_axis", type=click.Choice(["ra", "pr", "resolution", "dt_safety"]),
+              default="resolution", show_default=True, help="Map y axis.")
+@click.option("--ra", "ra_text", default="1e3,1e4,1e5,1e6", show_default=True)
+@click.option("--pr", "pr_text", default="0.71", show_default=True)
+@click.option("--resolutions", default=None, help="Comma-separated (default: each solver's "
+              "minimum and first ladder steps).")
+@click.option("--dt-safety", "dt_text", default=None, help="Time-step safety factors "
+              "(marching solvers' dt_safety option).")
+@click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT, show_default=True)
+@execution_options
+def stability_cmd(solver_list, x_axis, y_axis, ra_text, pr_text, resolutions, dt_text, out,
+                  store, force, time_budget, hard_timeout, jobs, executor, scheduler):
+    """Stability map: every cell stable / diverged / unsteady / timeout, never a hang."""
+    from . import registry
+    from .compare import scene_for_ra
+    from .report import write_report
+    from .runner import Case
+    from .store import ResultStore
+    from .studies import StudyRecord, build, parse_range
+
+    if x_axis == y_axis:
+        raise InputError("--y", y_axis, f"an axis other than --x ({x_axis})")
+    solvers = _solver_list(solver_list)
+    values = {"ra": parse_range(ra_text), "pr": parse_range(pr_text, "--pr"),
+              "dt_safety": parse_range(dt_text, "--dt-safety") if dt_text else [None]}
+    for name in ("ra", "pr"):
+        for v in values[name]:
+            if v < 0 or (name == "pr" and v <= 0):
+                raise InputError(f"--{name}", v, "Ra >= 0, Pr > 0")
+    cases = []
+    for s in solvers:
+        cls = registry.get_solver_class(s)
+        if values["dt_safety"] != [None] and "dt_safety" not in {o.name for o in cls.options}:
+            raise InputError("--dt-safety", dt_text, f"solvers with a dt_safety option ({s} "
+                             "has none)")
+        ress = _int_list(resolutions, "--resolutions") if resolutions else \
+            sorted({cls.min_resolution, *cls.refinement_ladder[:2]})
+        for ra in values["ra"]:
+            for pr in values["pr"]:
+                for n in ress:
+                    for dts in values["dt_safety"]:
+                        scene = scene_for_ra(ra).with_(pr=pr) if ra > 0 else \
+                            scene_for_ra(1e3).with_(ra=0.0, pr=pr, name="conduction")
+                        if pr != 0.71:
+                            scene = scene.with_(name=f"{scene.name}-pr{pr:g}")
+                        opts = {} if dts is None else {"dt_safety": dts}
+                        cases.append(Case(s, scene, n, opts))
+    st = ResultStore(store)
+    _execute(cases, st, jobs, executor, scheduler, hard_timeout, time_budget, force,
+             "stability")
+    fixed = {k: v[0] for k, v in values.items() if k not in (x_axis, y_axis) and v != [None]}
+    rec = StudyRecord("stability", f"stability-{x_axis}-{y_axis}",
+                      {"solvers": solvers, "x_axis": x_axis, "y_axis": y_axis, "fixed": fixed,
+                       "hard_timeout": hard_timeout}, [c.key for c in cases])
+    rec.save(st.root)
+    md, html = write_report(build(rec, st), Path(out), rec.stem)
+    click.echo(f"wrote {md} and {html}")
+
+
+@cli.command("plan")
+@click.argument("scene")
+@click.option("--tolerance", default="1%", show_default=True,
+              help="Relative error allowed on Nu, u_max and v_max (e.g. 0.5% or 0.005).")
+@click.option("--run", "do_run", is_flag=True, help="Run the plan and check what it achieved.")
+@click.option("--explore", is_flag=True, help="With no usable data, run a small refinement "
+              "(the FD solver's first three ladder steps) first.")
+@execution_options
+def plan_cmd(scene, tolerance, do_run, explore, store, force, time_budget, hard_timeout, jobs,
+             executor, scheduler):
+    """Which solver, mode and resolution meet a tolerance at the least measured cost."""
+    from . import registry
+    from .plan import PLAN_METRICS, check_against_reference, estimate_errors, make_plan
+    from .plan import _same_scene_rows
+    from .runner import Case
+    from .scene import load_scene
+    from .store import ResultStore
+
+    sc = load_scene(scene)
+    text = tolerance.strip()
+    try:
+        tol = float(text[:-1]) / 100 if text.endswith("%") else float(text)
+    except ValueError:
+        raise InputError("--tolerance", tolerance, "a fraction (0.005) or a percentage "
+                         "(0.5%)") from None
+    if not 0 < tol < 1:
+        raise InputError("--tolerance", tolerance, "between 0 and 100 %")
+    st = ResultStore(store)
+    plan = make_plan(st.load(), sc, tol)
+    if plan.chosen is None and explore:
+        first = "fd" if "fd" in registry.available_solvers() else registry.available_solvers()[0]
+        cls = registry.get_solver_class(first)
+        steady = sc.with_(mode="steady")
+        cases = [Case(first, steady, n) for n in cls.refinement_ladder[:3]]
+        click.echo(f"exploring: {first} at {', '.join(str(c.resolution) for c in cases)}")
+        _execute(cases, st, jobs, executor, scheduler, hard_timeout, time_budget, force,
+                 "explore")
+        plan = make_plan(st.load(), sc, tol)
+    for line in plan.lines():
+        click.echo(line)
+    if not do_run:
+        return
+    if plan.chosen is None:
+        raise InputError("plan", sc.name, "a scene with refinement data (use --explore)")
+    case = Case(plan.chosen.solver, sc, plan.chosen.resolution)
+    rows = _execute([case], st, jobs, executor, scheduler, hard_timeout, time_budget, force,
+                    "plan")
+    row = rows[case.key]
+    click.echo(f"result of {case.solver_name} at {case.resolution}: {row['status']} in "
+               f"{row['wall_s']:.3g} s")
+    rows_all = _same_scene_rows(st.load(), sc, case.solver_name)
+    est = estimate_errors(rows_all) or {}
+    mine = est.get(case.resolution, {})
+    for m in PLAN_METRICS:
+        if m in mine:
+            click.echo(f"  {m}: estimated error {100 * mine[m]:.3g} % (tolerance "
+                       f"{100 * tol:g} %)")
+    measured = check_against_reference(row, sc.ra)
+    for m, e in measured.items():
+        click.echo(f"  {m}: measured error against the primary reference {100 * e:.3g} %")
+    worst = max(measured.values()) if measured else None
+    if worst is not None:
+        click.echo("achieved: " + ("within" if worst <= tol else "NOT within") +
+                   f" the tolerance (worst measured {100 * worst:.3g} %)")
 
 
 @cli.command("report")
@@ -254,19 +475,46 @@ def refine_cmd(solver_name, ra_text, resolutions, out, store, force):
               show_default=True)
 @click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT, show_default=True)
 def report_cmd(store, out):
-    """Re-render compare.md and compare.html from the store, running nothing."""
+    """Re-render every stored report (compare and each study) from the store, running
+    nothing."""
     from .compare import build_report, read_selection
     from .report import write_report
     from .store import ResultStore
+    from .studies import build, load_studies
 
     if not Path(store, "runs").is_dir():
         raise InputError("--store", store, "a result store written by `cavitybench compare`")
     st = ResultStore(store)
     sel = read_selection(st.root)
-    if sel is None:
-        raise InputError("--store", store, "a store with a comparison (run `cavitybench "
-                         "compare` first)")
-    md, html = write_report(build_report(st.load(), sel), Path(out), "compare")
+    studies = load_studies(st.root)
+    if sel is None and not studies:
+        raise InputError("--store", store, "a store with a comparison or a study (run "
+                         "`cavitybench compare` first)")
+    if sel is not None:
+        md, html = write_report(build_report(st.load(), sel, st.arrays), Path(out), "compare")
+        click.echo(f"wrote {md} and {html}")
+    for rec in studies:
+        md, html = write_report(build(rec, st), Path(out), rec.stem)
+        click.echo(f"wrote {md} and {html}")
+
+
+@cli.command("dashboard")
+@click.option("--history", type=click.Path(file_okay=False), default=".benchmarks",
+              show_default=True, help="pytest-benchmark storage folder (--benchmark-save).")
+@click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT, show_default=True)
+@click.option("--threshold", type=float, default=1.5, show_default=True,
+              help="Flag a median slower than this ratio against the previous run on the "
+                   "same machine (run-to-run noise here is 10-25 %).")
+def dashboard_cmd(history, out, threshold):
+    """Timing dashboard from saved pytest-benchmark runs, grouped by machine."""
+    from .dashboard import build_dashboard, load_history
+    from .report import write_report
+
+    runs = load_history(Path(history))
+    if not runs:
+        raise InputError("--history", history, "a folder with saved pytest-benchmark runs "
+                         "(pytest tests/benchmarks --benchmark-enable --benchmark-save=NAME)")
+    md, html = write_report(build_dashboard(runs, threshold), Path(out), "dashboard")
     click.echo(f"wrote {md} and {html}")
 
 

@@ -114,7 +114,8 @@ class CompareSelection:
         return cls(**json.loads(text))
 
 
-def build_report(df: pd.DataFrame, sel: CompareSelection) -> Report:
+def build_report(df: pd.DataFrame, sel: CompareSelection, arrays=None) -> Report:
+    """The comparison report; ``arrays(key)`` (the store's) adds the figures."""
     rows_by = {}
     if len(df):
         df = df[df["key"].isin(sel.keys)]
@@ -192,7 +193,22 @@ def build_report(df: pd.DataFrame, sel: CompareSelection) -> Report:
         "Wall time split into setup (assembly, JIT), warm-up (continuation stages before the "
         "target Ra) and solve. Peak MB is the peak resident memory of the process during the "
         "run (interpreter and libraries included)."])
+    figures = []
+    if arrays is not None:
+        from . import plots
+
+        for ra in sel.ras:
+            entries = []
+            for s in sel.solvers:
+                rec = rows_by.get((s, ra))
+                if rec is not None and rec["status"] == "converged":
+                    entries.append((f"{s} ({rec['resolution']})", arrays(rec["key"])))
+            for fig in (plots.field_pictures(entries, f"Ra = {ra:g}: streamlines and isotherms"),
+                        plots.profiles(entries, f"Ra = {ra:g}: mid-line profiles")):
+                if fig is not None:
+                    figures.append(fig)
     return Report(
+        figures=figures,
         title="cavitybench compare: differentially heated square cavity, Pr = 0.71",
         intro=["Hot wall x = 0 (T = 1), cold wall x = 1 (T = 0), adiabatic top and bottom, "
                "Boussinesq; velocities in units of alpha/L. Re-render from the store with "

@@ -65,7 +65,19 @@ def build_refine_report(df: pd.DataFrame, solver: str, ra: float, keys: list[str
               str(r.get("steps") or ""), fmt(r.get("wall_s"), 3), fmt(r.get("peak_memory_mb"), 4)]
              for r in recs]
     t3 = Table("Runs", cols3, rows3)
-    return Report(title=f"cavitybench refine: {solver} at Ra = {ra:g}",
+    from . import plots
+
+    series = {}
+    for label, metric, _ in QUANTITIES:
+        ref = reference.primary(ra, metric)
+        pts = [(r["h_eff"], abs(r[metric] / ref.value - 1)) for r in ok
+               if ref is not None and r.get(metric) is not None]
+        if len(pts) >= 2:
+            series[label] = ([p[0] for p in pts], [p[1] for p in pts])
+    fig = plots.convergence(series, f"{solver}, Ra = {ra:g}: error against the primary "
+                            "reference")
+    return Report(
+        figures=[fig] if fig is not None else [],title=f"cavitybench refine: {solver} at Ra = {ra:g}",
                   intro=["Grid refinement along the solver's ladder; h_eff = 1/sqrt(unknowns per "
                          "scalar field) puts solvers on one axis."],
                   tables=[t1, t2, t3])

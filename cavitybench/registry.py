@@ -62,6 +62,11 @@ def register_solver(cls: type[Solver], name: str | None = None) -> type[Solver]:
     return cls
 
 
+def registered_by_hand(name: str) -> bool:
+    """True for a solver registered in this process only (a child process cannot see it)."""
+    return name in _manual and name not in _entry_points()
+
+
 def unregister_solver(name: str) -> None:
     """Remove a solver registered by hand."""
     _manual.pop(name, None)

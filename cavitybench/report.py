@@ -1,8 +1,10 @@
 """One report data model, rendered to Markdown and to self-contained HTML.
 
-A :class:`Report` is a title, an introduction and a list of :class:`Table` (and later figures);
-the renderers know nothing about cavities. HTML goes through Jinja2 with autoescaping, so
-strings that come from scene files cannot inject markup.
+A :class:`Report` is a title, an introduction, a list of :class:`Table` and a list of
+:class:`Figure` (PNG bytes, made by :mod:`cavitybench.plots`); the renderers know nothing about
+cavities. HTML goes through Jinja2 with autoescaping, so strings that come from scene files
+cannot inject markup; figures are embedded as data URIs (the page needs no network and no
+side files). Markdown links the same figures written beside it as PNG files.
 """
 
 from __future__ import annotations
@@ -24,18 +26,36 @@ class Table:
 
 
 @dataclass
+class Figure:
+    title: str
+    png: bytes
+    caption: str = ""
+
+    @property
+    def data_uri(self) -> str:
+        import base64
+
+        return "data:image/png;base64," + base64.b64encode(self.png).decode("ascii")
+
+
+@dataclass
 class Report:
     title: str
     intro: list[str] = field(default_factory=list)
     tables: list[Table] = field(default_factory=list)
     footer: list[str] = field(default_factory=list)
+    figures: list[Figure] = field(default_factory=list)
 
 
 def _md_cell(text: str) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
-def to_markdown(report: Report) -> str:
+def figure_file(stem: str, k: int) -> str:
+    return f"{stem}-fig{k + 1}.png"
+
+
+def to_markdown(report: Report, stem: str = "report") -> str:
     lines = [f"# {report.title}", ""]
     for p in report.intro:
         lines += [p, ""]
@@ -48,6 +68,10 @@ def to_markdown(report: Report) -> str:
         lines.append("")
         for n in t.notes:
             lines += [n, ""]
+    for k, fig in enumerate(report.figures):
+        lines += [f"## {fig.title}", "", f"![{_md_cell(fig.title)}]({figure_file(stem, k)})", ""]
+        if fig.caption:
+            lines += [fig.caption, ""]
     for p in report.footer:
         lines += [p, ""]
     return "\n".join(lines)
@@ -72,10 +96,21 @@ def write_text_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
+    with os.fdopen(fd, "wb") as fh:
+        fh.write(data)
+    os.replace(tmp, path)
+
+
 def write_report(report: Report, out_dir: Path, stem: str) -> tuple[Path, Path]:
-    """Write ``stem.md`` and ``stem.html`` into ``out_dir`` (each atomically)."""
+    """Write ``stem.md`` (with its PNG figures) and ``stem.html`` into ``out_dir``, each file
+    atomically."""
     out_dir = Path(out_dir)
     md, html = out_dir / f"{stem}.md", out_dir / f"{stem}.html"
-    write_text_atomic(md, to_markdown(report))
+    for k, fig in enumerate(report.figures):
+        write_bytes_atomic(out_dir / figure_file(stem, k), fig.png)
+    write_text_atomic(md, to_markdown(report, stem))
     write_text_atomic(html, to_html(report))
     return md, html

@@ -63,14 +63,25 @@ def machine_info() -> dict:
         "numpy": np.__version__,
         "scipy": scipy.__version__,
         "omp_num_threads": os.environ.get("OMP_NUM_THREADS", ""),
+        "blas": _blas_name(),
     }
+
+
+def _blas_name() -> str:
+    """The BLAS numpy links (recorded with every timing)."""
+    try:
+        cfg = np.show_config(mode="dicts")
+        blas = cfg["Build Dependencies"]["blas"]
+        return f"{blas.get('name', '?')} {blas.get('version', '')}".strip()
+    except Exception:  # pragma: no cover - older numpy
+        return "unknown"
 
 
 class Case:
     """A resolved case: everything that determines one run, validated."""
 
     def __init__(self, solver: str, scene: Scene, resolution: int | None = None,
-                 options: dict | None = None):
+                 options: dict | None = None, repeat: int = 0):
         cls = registry.get_solver_class(solver)
         self.solver_name = solver
         self.cls = cls
@@ -78,7 +89,9 @@ class Case:
         self.resolution = cls.check_resolution(
             cls.default_resolution if resolution is None else resolution)
         self.options = cls.resolve_options(options)
-        self.key = run_key(solver, cls.version, self.resolution, self.options, scene.key())
+        self.repeat = int(repeat)
+        self.key = run_key(solver, cls.version, self.resolution, self.options, scene.key(),
+                           self.repeat)
 
 
 def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, float | None]:
@@ -128,6 +141,7 @@ def make_row(case: Case, solution: Solution) -> dict:
         "resolution": case.resolution,
         "h_eff": _none_if_nan(solution.h_eff),
         "options": case.options,
+        "repeat": case.repeat,
         "scene_name": case.scene.name,
         "scene": case.scene.key_dict(),
         "ra": case.scene.ra,
@@ -154,6 +168,10 @@ def make_row(case: Case, solution: Solution) -> dict:
     return row
 
 
+#: Points per side of the stored picture grid.
+PICTURE_POINTS = 41
+
+
 def solution_arrays(case: Case, solution: Solution) -> dict:
     """Arrays stored beside the row: mid-line profiles, wall Nu, history, fields if asked."""
     out = {}
@@ -167,6 +185,17 @@ def solution_arrays(case: Case, solution: Solution) -> dict:
                 out[f"profile_x0.5_{name}_s"], out[f"profile_x0.5_{name}"] = s, val
                 s, val = f.line(name, "x", case.scene.aspect / 2)
                 out[f"profile_y0.5_{name}_s"], out[f"profile_y0.5_{name}"] = s, val
+    if f is not None and {"psi", "T"} <= set(f.names):
+        # a small uniform picture grid for the report figures (streamlines, isotherms), kept
+        # with every run so that the pictures re-render from the store
+        aspect = case.scene.aspect
+        px = np.linspace(0.0, 1.0, PICTURE_POINTS)
+        py = np.linspace(0.0, aspect, max(2, int(round((PICTURE_POINTS - 1) * aspect)) + 1))
+        X, Y = np.meshgrid(px, py, indexing="ij")
+        out["picture_x"], out["picture_y"] = px, py
+        for name in ("psi", "T"):
+            out[f"picture_{name}"] = np.asarray(f.sample(name, X.ravel(), Y.ravel()),
+                                                float).reshape(X.shape)
     if f is not None and "fields" in case.scene.outputs:
         out.update(f.arrays())
     if solution.history is not None:
@@ -175,7 +204,8 @@ def solution_arrays(case: Case, solution: Solution) -> dict:
 
 
 def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
-             progress: Progress | None = None) -> tuple[dict, Solution | None, bool]:
+             progress: Progress | None = None,
+             row_extra: dict | None = None) -> tuple[dict, Solution | None, bool]:
     """Run a case, or reuse its stored row.
 
     Returns
@@ -189,6 +219,7 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
             return row, None, True
     solution, _ = solve_case(case, progress)
     row = make_row(case, solution)
+    row.update(row_extra or {})
     if store is not None:
         store.write(row, solution_arrays(case, solution))
     return row, solution, False

@@ -30,12 +30,18 @@ SCHEMA_VERSION = 1
 
 
 def run_key(solver: str, solver_version: str, resolution: int, options: dict,
-            scene_key: str) -> str:
-    """Content hash (hex, 20 characters) of what determines a run."""
-    payload = json.dumps({"solver": solver, "solver_version": solver_version,
-                          "resolution": int(resolution), "options": options,
-                          "scene": json.loads(scene_key), "schema": SCHEMA_VERSION},
-                         sort_keys=True)
+            scene_key: str, repeat: int = 0) -> str:
+    """Content hash (hex, 20 characters) of what determines a run.
+
+    ``repeat`` > 0 marks a timing repeat of the same run (its own row); 0 leaves the key as
+    it always was.
+    """
+    data = {"solver": solver, "solver_version": solver_version,
+            "resolution": int(resolution), "options": options,
+            "scene": json.loads(scene_key), "schema": SCHEMA_VERSION}
+    if repeat:
+        data["repeat"] = int(repeat)
+    payload = json.dumps(data, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:20]
 
 

@@ -1,0 +1,104 @@
+"""`cavitybench dashboard`: timing history from saved pytest-benchmark runs.
+
+``pytest tests/benchmarks --benchmark-enable --benchmark-only -m "benchmark or not benchmark"
+--benchmark-save=NAME`` leaves one JSON file per run in ``.benchmarks/<machine id>/``. The
+dashboard reads them all and shows, per machine (timings from different machines are never
+mixed) and per benchmark: the median time of each run across commits, the accuracy the
+benchmark recorded in ``extra_info`` beside it, and a regression flag where the median grew
+beyond a stated ratio against the previous run on the same machine.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from .report import Report, Table
+
+
+@dataclass
+class BenchRun:
+    machine: str
+    file: str
+    datetime: str
+    commit: str
+    benchmarks: list
+
+
+def load_history(folder: Path) -> list[BenchRun]:
+    runs = []
+    for path in sorted(Path(folder).glob("*/*.json")):
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        mi = data.get("machine_info", {})
+        machine = f"{mi.get('node', '?')} ({mi.get('cpu', {}).get('brand_raw', mi.get('processor', '?'))})"
+        ci = data.get("commit_info", {})
+        commit = (ci.get("id") or "?")[:8] + (" (dirty)" if ci.get("dirty") else "")
+        runs.append(BenchRun(machine, path.name, data.get("datetime", ""), commit,
+                             data.get("benchmarks", [])))
+    runs.sort(key=lambda r: (r.machine, r.datetime, r.file))
+    return runs
+
+
+def _accuracy(extra: dict) -> str:
+    keys = [k for k in extra if any(w in k for w in ("err", "nu", "accuracy"))]
+    return ", ".join(f"{k} {extra[k]:.4g}" if isinstance(extra[k], float) else f"{k} {extra[k]}"
+                     for k in keys) or "—"
+
+
+def build_dashboard(runs: list[BenchRun], threshold: float) -> Report:
+    from . import plots  # noqa: F401 - matplotlib backend set once
+
+    tables, figures = [], []
+    flags = 0
+    for machine in sorted({r.machine for r in runs}):
+        mine = [r for r in runs if r.machine == machine]
+        names = sorted({b["name"] for r in mine for b in r.benchmarks})
+        rows = []
+        series = {}
+        for name in names:
+            prev = None
+            for r in mine:
+                b = next((b for b in r.benchmarks if b["name"] == name), None)
+                if b is None:
+                    continue
+                med = b["stats"]["median"]
+                ratio = None if prev is None else med / prev
+                flag = ratio is not None and ratio > threshold
+                flags += flag
+                rows.append([name, r.datetime[:19], r.commit, f"{med:.4g}",
+                             f"{b['stats']['min']:.4g}", str(b["stats"]["rounds"]),
+                             "—" if ratio is None else f"{ratio:.2f}",
+                             "REGRESSION" if flag else "", _accuracy(b.get("extra_info", {}))])
+                series.setdefault(name, []).append(med)
+                prev = med
+        tables.append(Table(f"{machine}", ["benchmark", "run", "commit", "median s", "min s",
+                                           "rounds", "ratio to previous", "flag", "accuracy"],
+                            rows))
+        figures.append(_trend(series, machine))
+    intro = [f"{len(runs)} saved runs on {len({r.machine for r in runs})} machine(s). "
+             f"Regression flag: median above {threshold:g} x the previous run of the same "
+             "benchmark on the same machine (this machine's run-to-run noise is 10-25 %).",
+             f"{flags} regression flag(s)."]
+    return Report(title="cavitybench timing dashboard", intro=intro, tables=tables,
+                  figures=figures)
+
+
+def _trend(series: dict, machine: str):
+    from .plots import _plt, _png
+    from .report import Figure
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for name, meds in series.items():
+        ax.plot(range(1, len(meds) + 1), meds, "o-", label=name, ms=4, lw=1)
+    ax.set_yscale("log")
+    ax.set_xlabel("saved run (in time order)")
+    ax.set_ylabel("median s")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=6)
+    ax.set_title(machine, fontsize=9)
+    return Figure(f"Median time per run: {machine}", _png(fig))

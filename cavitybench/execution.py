@@ -1,0 +1,259 @@
+"""Running many cases: each in a child process with a hard time limit, locally or on Dask.
+
+Every study (compare, sweep, refine, tradeoff, stability) hands its list of cases to
+:func:`run_cases`. A case whose row is in the store is never run again (so an interrupted
+study resumes where it stopped, and finished runs are never lost: each lands in the store
+atomically the moment it ends). Each remaining case runs in a fresh child process,
+``python -m cavitybench.execution CASE.json``, that writes its own row into the store; the
+parent enforces the hard time limit (terminate, then kill after a grace period) besides the
+solver's cooperative budget, and records a timeout, a crash (signal, exit code, memory error)
+as a row of its own, so the study goes on.
+
+Executors:
+
+- ``local`` (default): up to ``jobs`` child processes at once on this machine;
+- ``dask``: the same child-process runs submitted as tasks to a Dask distributed scheduler
+  (``--executor dask --scheduler ADDRESS``, the optional extra ``cavitybench[dask]``); the
+  workers must see the store's directory (one machine, or a shared file system).
+
+Timings taken with several runs in parallel share the machine's cores and memory bandwidth
+and are not comparable to serial ones: rows record ``parallel_jobs``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import InputError
+from .scene import Scene
+from .solver import Solution, Status
+from .store import ResultStore
+
+#: Seconds between terminate and kill.
+GRACE_S = 5.0
+
+
+@dataclass
+class CaseSpec:
+    """A case in plain data (what crosses a process boundary)."""
+
+    solver: str
+    scene: dict
+    resolution: int | None = None
+    options: dict = field(default_factory=dict)
+    time_budget: float | None = None
+    tags: dict = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, case, time_budget=None, **tags) -> "CaseSpec":
+        tags = {"repeat": case.repeat, **tags}
+        return cls(case.solver_name, {"name": case.scene.name, **case.scene.to_dict()},
+                   case.resolution, dict(case.options), time_budget, tags)
+
+    def case(self):
+        from .runner import Case
+
+        data = dict(self.scene)
+        name = data.pop("name", "custom")
+        return Case(self.solver, Scene.from_dict(data, name=name), self.resolution,
+                    self.options, repeat=self.tags.get("repeat", 0))
+
+
+def _child_main(spec_path: str, store_root: str) -> int:
+    """Run one case and write its row into the store (the child process)."""
+    from .runner import run_case
+    from .solver import Progress
+
+    with open(spec_path) as fh:
+        raw = json.load(fh)
+    spec = CaseSpec(**raw)
+    case = spec.case()
+    extra = {"parallel_jobs": spec.tags.get("parallel_jobs", 1)}
+    run_case(case, ResultStore(store_root), force=True,
+             progress=Progress(time_budget=spec.time_budget), row_extra=extra)
+    return 0
+
+
+def _failure_row(spec: CaseSpec, status: Status, reason: str, wall: float) -> tuple:
+    from .runner import make_row
+
+    case = spec.case()
+    sol = Solution.failed(case.solver_name, case.resolution, status, reason, solve_s=wall)
+    row = make_row(case, sol)
+    row["parallel_jobs"] = spec.tags.get("parallel_jobs", 1)
+    return case, row
+
+
+def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None) -> dict:
+    """Run ``spec`` in a child process; record a failure row if it dies or overruns."""
+    store = ResultStore(store_root)
+    key = spec.case().key
+    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as fh:
+        json.dump(vars(spec), fh)
+        path = fh.name
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "cavitybench.execution", path, store_root],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        status = _wait(proc, hard_timeout)
+    finally:
+        os.unlink(path)
+    wall = time.perf_counter() - t0
+    row = store.get(key)
+    if status == "timeout":
+        _, row = _failure_row(spec, Status.TIMEOUT, f"hard time limit {hard_timeout:g} s: "
+                              "terminated", wall)
+        store.write(row)
+    elif row is None:
+        err = (proc.stderr.read() if proc.stderr else "") or ""
+        last = err.strip().splitlines()[-1] if err.strip() else ""
+        code = proc.returncode
+        why = (f"child killed by signal {-code}" if code is not None and code < 0
+               else f"child exited with code {code}")
+        if "MemoryError" in err:
+            why += " (MemoryError)"
+        _, row = _failure_row(spec, Status.ERROR, f"{why}: {last}"[:500], wall)
+        store.write(row)
+    return row
+
+
+def _wait(proc: subprocess.Popen, hard_timeout: float | None) -> str:
+    try:
+        proc.wait(timeout=hard_timeout)
+        return "done"
+    except subprocess.TimeoutExpired:
+        proc.terminate()
+        try:
+            proc.wait(timeout=GRACE_S)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        return "timeout"
+
+
+def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str = "local",
+              scheduler: str | None = None, hard_timeout: float | None = None,
+              time_budget: float | None = None, force: bool = False, desc: str = "runs",
+              in_process: bool = False) -> dict:
+    """Run every case not yet in the store; returns {key: row} for all of them.
+
+    Parameters
+    ----------
+    cases : list of cavitybench.runner.Case
+    store : ResultStore
+    jobs : int
+        Child processes at once (local executor).
+    executor : {"local", "dask"}
+    scheduler : str
+        Dask scheduler address (``tcp://host:port``), for ``executor="dask"``.
+    hard_timeout : float
+        Seconds after which a child is terminated (then killed); the run is a timeout row.
+    time_budget : float
+        The solver's cooperative budget (status timeout, with the state it reached).
+    in_process : bool
+        Run in this process (no isolation, no hard limit): for debugging. Solvers registered
+        by hand (:func:`cavitybench.registry.register_solver`) always run here.
+    """
+    from tqdm import tqdm
+
+    if jobs < 1:
+        raise InputError("--jobs", jobs, "an integer >= 1")
+    if executor not in ("local", "dask"):
+        raise InputError("--executor", executor, "'local' or 'dask'")
+    rows = {}
+    todo = []
+    seen = set()
+    for case in cases:
+        if case.key in seen:
+            continue
+        seen.add(case.key)
+        row = None if force else store.get(case.key)
+        if row is not None:
+            rows[case.key] = row
+        else:
+            todo.append(case)
+    from .registry import registered_by_hand
+
+    # solvers registered by hand exist in this process only: they run here
+    here = [c for c in todo if in_process or registered_by_hand(c.solver_name)]
+    todo = [c for c in todo if c not in here]
+    parallel = jobs if executor == "local" else max(jobs, 1)
+    specs = [CaseSpec.of(c, time_budget, parallel_jobs=parallel) for c in todo]
+    bar = tqdm(total=len(specs) + len(here), desc=desc, unit="run", file=sys.stderr, disable=None,
+               postfix=f"{len(rows)} reused")
+    try:
+        if here:
+            from .runner import run_case
+            from .solver import Progress
+
+            for case in here:
+                bar.set_postfix_str(_label(CaseSpec.of(case)))
+                row, _, _ = run_case(case, store, force=True,
+                                     progress=Progress(time_budget=time_budget))
+                rows[case.key] = row
+                bar.update()
+        if not todo:
+            pass
+        elif executor == "dask":
+            rows.update(_run_dask(todo, specs, store, scheduler, hard_timeout, bar))
+        else:
+            rows.update(_run_local(todo, specs, store, jobs, hard_timeout, bar))
+    finally:
+        bar.close()
+    return rows
+
+
+def _label(spec: CaseSpec) -> str:
+    return f"{spec.solver} Ra={spec.scene.get('ra', 0):g} n={spec.resolution}"
+
+
+def _run_local(todo, specs, store, jobs, hard_timeout, bar) -> dict:
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
+    # threads only wait on child processes: the work happens in the children
+    out = {}
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(run_in_child, spec, str(store.root), hard_timeout): case
+                   for case, spec in zip(todo, specs)}
+        for fut in as_completed(futures):
+            case = futures[fut]
+            out[case.key] = fut.result()
+            bar.set_postfix_str(_label(CaseSpec.of(case)))
+            bar.update()
+    return out
+
+
+def _run_dask(todo, specs, store, scheduler, hard_timeout, bar) -> dict:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise InputError("--executor", "dask", "installed with the extra: pip install "
+                         "'cavitybench[dask]'") from None
+    if not scheduler:
+        raise InputError("--scheduler", scheduler, "a Dask scheduler address (tcp://host:port)")
+    out = {}
+    client = Client(scheduler)
+    try:
+        futures = {client.submit(run_in_child, spec, str(Path(store.root).resolve()),
+                                 hard_timeout, pure=False): case
+                   for case, spec in zip(todo, specs)}
+        for fut in as_completed(list(futures)):
+            case = futures[fut]
+            out[case.key] = fut.result()
+            bar.update()
+    finally:
+        client.close()
+    return out
+
+
+if __name__ == "__main__":  # the child process
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    sys.exit(_child_main(sys.argv[1], sys.argv[2]))

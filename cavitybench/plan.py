@@ -1,0 +1,173 @@
+"""`cavitybench plan`: the cheapest measured way to get what a scene asks for, within a tolerance.
+
+From the refinement data in the store (runs of the same scene, default options, at three or
+more resolutions), for every solver that can run the scene:
+
+1. the error estimate of each run is |f - f_ext| / |f_ext| for every wanted metric, with f_ext
+   the Richardson extrapolation of the finest three grids (Celik et al. 2008); where those
+   converge oscillatorily or without an order, the solver has no estimate and is not chosen;
+2. the cheapest stored resolution whose estimates all meet the tolerance is the candidate;
+   the solver with the least measured wall time wins.
+
+What the scene asks for sets the mode and the metrics: steady metrics only -> a steady solve
+(solvers that have a Newton method use it); ``history`` wanted (mode transient) -> a time
+march, chosen on the same spatial error estimates (the time-step error of the history is a
+separate check, see the transient report). Without enough data the plan says which study to
+run first; ``--explore`` runs a small refinement of the cheapest-looking solver itself.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import pandas as pd
+
+from . import reference, registry
+from .convergence import three_grid
+
+#: Metrics a plan guarantees for a steady scene (the Table 1 headline quantities).
+PLAN_METRICS = ("nu_hot_mean", "u_max", "v_max")
+
+
+@dataclass
+class Candidate:
+    solver: str
+    resolution: int | None
+    wall_s: float | None
+    estimates: dict = field(default_factory=dict)
+    note: str = ""
+
+
+@dataclass
+class Plan:
+    scene_name: str
+    tolerance: float
+    mode: str
+    chosen: Candidate | None
+    candidates: list
+    advice: str
+
+    def lines(self) -> list[str]:
+        out = [f"plan for {self.scene_name} ({self.mode}), tolerance {100 * self.tolerance:g} %:"]
+        for c in self.candidates:
+            est = ", ".join(f"{k} {100 * v:.3g} %" for k, v in c.estimates.items())
+            out.append(f"  {c.solver:<16} " + (f"resolution {c.resolution}: {c.wall_s:.3g} s; "
+                                              f"estimated error {est}" if c.resolution else "")
+                       + (f" {c.note}" if c.note else ""))
+        if self.chosen:
+            out.append(f"chosen: {self.chosen.solver} at resolution {self.chosen.resolution} "
+                       f"(measured {self.chosen.wall_s:.3g} s, the cheapest meeting the "
+                       "tolerance)")
+        out.append(self.advice)
+        return out
+
+
+def _physics(scene_dict: dict) -> dict:
+    """What the spatial accuracy depends on (a transient scene uses its steady runs' data)."""
+    return {k: scene_dict.get(k) for k in ("ra", "pr", "aspect", "horizontal_walls",
+                                           "steady_tol")}
+
+
+def _same_scene_rows(df: pd.DataFrame, scene, solver: str) -> list[dict]:
+    if not len(df):
+        return []
+    want = _physics(scene.key_dict())
+    cls = registry.get_solver_class(solver)
+    defaults = cls.resolve_options({})
+    out = []
+    for r in df[(df["solver"] == solver) & (df["status"] == "converged")].to_dict("records"):
+        sc = json.loads(r["scene"]) if isinstance(r["scene"], str) else r["scene"]
+        opts = json.loads(r["options"]) if isinstance(r["options"], str) else r["options"]
+        if sc.get("mode") == "steady" and _physics(sc) == want and opts == json.loads(json.dumps(defaults)) and not r.get("repeat"):
+            out.append({k: (None if isinstance(v, float) and math.isnan(v) else v)
+                        for k, v in r.items()})
+    # one row per resolution (the first)
+    by = {}
+    for r in out:
+        by.setdefault(int(r["resolution"]), r)
+    return [by[k] for k in sorted(by)]
+
+
+def estimate_errors(rows: list[dict], metrics=PLAN_METRICS) -> dict[int, dict] | None:
+    """Error estimate of every run (rows sorted coarse to fine), from the finest three.
+
+    Monotone convergence: |f - f_ext| / |f_ext| with the Richardson value f_ext (Celik et al.
+    2008). Oscillatory convergence has no order; the half range of the three solutions is
+    taken as the uncertainty of the finest (Stern et al. 2001), and a coarser run's estimate
+    is its distance from the finest plus that half range. None when any metric is missing.
+    """
+    if len(rows) < 3:
+        return None
+    fine3 = rows[-3:]
+    out: dict[int, dict] = {int(r["resolution"]): {} for r in rows}
+    for m in metrics:
+        vals = [r.get(m) for r in fine3]
+        if any(v is None for v in vals):
+            return None
+        res = three_grid([r["h_eff"] for r in fine3], vals)
+        ext = res.extrapolated
+        if res.behaviour == "monotone" and ext is not None and math.isfinite(ext):
+            for r in rows:
+                out[int(r["resolution"])][m] = abs(r[m] - ext) / abs(ext)
+        elif res.behaviour in ("oscillatory", "converged"):
+            finest = vals[-1]
+            half = 0.5 * (max(vals) - min(vals))
+            for r in rows:
+                out[int(r["resolution"])][m] = (abs(r[m] - finest) + half) / abs(finest)
+        else:
+            return None
+    return out
+
+
+def make_plan(df: pd.DataFrame, scene, tolerance: float) -> Plan:
+    wants_history = scene.mode == "transient" or "history" in scene.outputs
+    candidates, advice = [], ""
+    names = [s for s in registry.available_solvers()]
+    for s in names:
+        cls = registry.get_solver_class(s)
+        why = cls().why_not(scene)
+        if why:
+            candidates.append(Candidate(s, None, None, note=f"cannot: {why}"))
+            continue
+        rows = _same_scene_rows(df, scene, s)
+        est = estimate_errors(rows)
+        if est is None:
+            candidates.append(Candidate(s, None, None, note=(
+                f"no estimate: {len(rows)} converged resolution(s) stored, need 3 with "
+                "an error estimate")))
+            continue
+        ok = [r for r in rows if all(v <= tolerance for v in est[int(r["resolution"])].values())]
+        if not ok:
+            finest = rows[-1]
+            candidates.append(Candidate(s, int(finest["resolution"]), finest["wall_s"],
+                                        est[int(finest["resolution"])],
+                                        note="(finest stored run misses the tolerance)"))
+            continue
+        best = min(ok, key=lambda r: r["wall_s"])
+        candidates.append(Candidate(s, int(best["resolution"]), best["wall_s"],
+                                    est[int(best["resolution"])]))
+    meeting = [c for c in candidates if c.resolution and not c.note]
+    chosen = min(meeting, key=lambda c: c.wall_s) if meeting else None
+    if chosen is None:
+        ladders = {s: registry.get_solver_class(s).refinement_ladder[:3] for s in names}
+        first = "fd" if "fd" in names else names[0]
+        advice = (f"no stored data meets the tolerance: run a refinement first, e.g. "
+                  f"`cavitybench refine --solver {first} --ra {scene.ra:g} --resolutions "
+                  f"{','.join(map(str, ladders[first]))}` (or use --explore)")
+    else:
+        advice = ("mode: " + ("transient march (the scene asks for the history)" if wants_history
+                              else "steady solve (only steady outputs are asked for)"))
+    return Plan(scene.name, tolerance, "transient" if wants_history else "steady", chosen,
+                candidates, advice)
+
+
+def check_against_reference(row: dict, ra: float) -> dict:
+    """Measured errors of a run against the primary references."""
+    out = {}
+    for m in PLAN_METRICS:
+        ref = reference.primary(ra, m)
+        if ref is not None and row.get(m) is not None:
+            out[m] = abs(row[m] / ref.value - 1)
+    return out

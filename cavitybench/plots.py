@@ -1,0 +1,217 @@
+"""Figures for the reports, drawn from stored rows and arrays only (matplotlib, Agg backend).
+
+Each function returns a :class:`cavitybench.report.Figure` (PNG bytes), so a report carries
+its figures and re-renders them from the store without running anything:
+
+- :func:`field_pictures`: streamlines and isotherms per solver side by side (seed Figs. 2-3);
+- :func:`profiles`: mid-line T, u and v profiles per solver (seed Figs. 2-3, right panels);
+- :func:`metric_against_ra`: a metric against Ra per solver with the references overlaid;
+- :func:`convergence`: |error| against h_eff per metric, log-log, with slope guides;
+- :func:`pareto`: error against wall time (or memory), Pareto front marked;
+- :func:`status_map`: a stability map, one coloured cell per run;
+- :func:`histories`: Nu_m(t) on both walls per solver (seed Fig. 4).
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+from .report import Figure
+
+STATUS_COLOURS = {"converged": "#4caf50", "steady": "#4caf50", "unsteady": "#ffb300",
+                  "diverged": "#e53935", "timeout": "#8e24aa", "max_steps": "#fb8c00",
+                  "error": "#424242", "skipped": "#bdbdbd", "not run": "#ffffff"}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _png(fig) -> bytes:
+    plt = _plt()
+    buf = io.BytesIO()
+    # no timestamp in the PNG metadata: equal inputs give equal bytes
+    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight", metadata={"Software": None})
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def field_pictures(entries: list[tuple[str, dict]], title: str) -> Figure | None:
+    """Streamlines (contours of psi) and isotherms per solver.
+
+    ``entries``: (label, arrays) with ``picture_x``, ``picture_y``, ``picture_psi``,
+    ``picture_T`` (the stored picture grid of each run).
+    """
+    entries = [(lab, a) for lab, a in entries if "picture_psi" in a]
+    if not entries:
+        return None
+    plt = _plt()
+    n = len(entries)
+    fig, axes = plt.subplots(2, n, figsize=(2.6 * n, 5.4), squeeze=False)
+    for k, (label, a) in enumerate(entries):
+        x, y = a["picture_x"], a["picture_y"]
+        for row, (name, cmap) in enumerate((("picture_psi", "viridis"),
+                                            ("picture_T", "coolwarm"))):
+            ax = axes[row, k]
+            Z = a[name].T
+            levels = 11 if name == "picture_T" else 12
+            ax.contour(x, y, Z, levels=levels, cmap=cmap, linewidths=0.8)
+            ax.set_aspect("equal")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if row == 0:
+                ax.set_title(label, fontsize=8)
+        axes[0, 0].set_ylabel("streamlines", fontsize=8)
+        axes[1, 0].set_ylabel("isotherms", fontsize=8)
+    fig.suptitle(title, fontsize=9)
+    return Figure(title, _png(fig), "Contours of the stream function (top) and of the "
+                  "temperature (bottom, 0.1 apart), from each run's stored picture grid.")
+
+
+def profiles(entries: list[tuple[str, dict]], title: str) -> Figure | None:
+    """Mid-line profiles: u(y) at x = 0.5, v(x) and T(x) at y = 0.5."""
+    plots = (("profile_x0.5_u", "u at x = 0.5", "y"), ("profile_y0.5_v", "v at y = 0.5", "x"),
+             ("profile_y0.5_T", "T at y = 0.5", "x"))
+    entries = [(lab, a) for lab, a in entries if "profile_x0.5_u" in a]
+    if not entries:
+        return None
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
+    for ax, (key, name, coord) in zip(axes, plots):
+        for label, a in entries:
+            if key in a:
+                if coord == "y":
+                    ax.plot(a[key], a[key + "_s"], label=label, lw=1)
+                else:
+                    ax.plot(a[key + "_s"], a[key], label=label, lw=1)
+        ax.set_title(name, fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    return Figure(title, _png(fig))
+
+
+def metric_against_ra(series: dict, references: dict, metric: str, title: str) -> Figure:
+    """``series``: label -> (ra array, values); ``references``: label -> (ra, values)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for label, (ra, val) in series.items():
+        ax.plot(ra, val, "o-", label=label, ms=4, lw=1)
+    for label, (ra, val) in references.items():
+        ax.plot(ra, val, "k", marker="x", ls="none", label=label, ms=7)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("Ra")
+    ax.set_ylabel(metric)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    return Figure(title, _png(fig))
+
+
+def convergence(series: dict, title: str) -> Figure | None:
+    """``series``: label -> (h_eff array, |relative error| array); slopes 1, 2 for scale."""
+    series = {k: (np.asarray(h), np.asarray(e)) for k, (h, e) in series.items()
+              if len(h) and np.any(np.asarray(e) > 0)}
+    if not series:
+        return None
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for label, (h, e) in series.items():
+        ok = e > 0
+        ax.plot(h[ok], e[ok], "o-", label=label, ms=4, lw=1)
+    hs = np.concatenate([h for h, _ in series.values()])
+    es = np.concatenate([e[e > 0] for _, e in series.values()])
+    h0, e0 = hs.max(), np.median(es)
+    for p in (1, 2):
+        hh = np.array([hs.min(), h0])
+        ax.plot(hh, e0 * (hh / h0) ** p, "k:", lw=0.8)
+        ax.annotate(f"slope {p}", (hh[0], e0 * (hh[0] / h0) ** p), fontsize=7)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("h_eff")
+    ax.set_ylabel("|relative error|")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    return Figure(title, _png(fig))
+
+
+def pareto(points: dict, front: list, title: str, xlabel: str = "wall time (s)") -> Figure:
+    """``points``: solver -> (cost array, error array, resolutions); ``front``: (cost, err)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.4, 3.8))
+    for label, (c, e, res) in points.items():
+        c, e = np.asarray(c, float), np.asarray(e, float)
+        ok = e > 0
+        ax.plot(c[ok], e[ok], "o-", label=label, ms=4, lw=1)
+        for ci, ei, r in zip(c[ok], e[ok], np.asarray(res)[ok]):
+            ax.annotate(str(r), (ci, ei), fontsize=6, xytext=(2, 2), textcoords="offset points")
+    if front:
+        fc, fe = zip(*sorted(front))
+        ax.step(fc, fe, "k--", where="post", lw=0.8, label="Pareto front")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("|relative error|")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    return Figure(title, _png(fig))
+
+
+def status_map(rows: list, cols: list, cells: dict, title: str, xlabel: str,
+               ylabel: str) -> Figure:
+    """``cells``: (row value, col value) -> status; one coloured cell each."""
+    plt = _plt()
+    from matplotlib.patches import Patch
+
+    fig, ax = plt.subplots(figsize=(1.0 + 0.7 * len(cols), 1.0 + 0.45 * len(rows)))
+    for i, r in enumerate(rows):
+        for j, c in enumerate(cols):
+            status = cells.get((r, c), "not run")
+            ax.add_patch(plt.Rectangle((j, i), 1, 1, color=STATUS_COLOURS.get(status, "#999"),
+                                       ec="k", lw=0.5))
+            ax.text(j + 0.5, i + 0.5, status[:4], ha="center", va="center", fontsize=6)
+    ax.set_xlim(0, len(cols))
+    ax.set_ylim(0, len(rows))
+    ax.set_xticks(np.arange(len(cols)) + 0.5)
+    ax.set_xticklabels([f"{c:g}" if isinstance(c, float) else str(c) for c in cols],
+                       fontsize=7, rotation=45)
+    ax.set_yticks(np.arange(len(rows)) + 0.5)
+    ax.set_yticklabels([f"{r:g}" if isinstance(r, float) else str(r) for r in rows], fontsize=7)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    used = sorted({s for s in cells.values()})
+    ax.legend(handles=[Patch(color=STATUS_COLOURS.get(s, "#999"), label=s) for s in used],
+              fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1))
+    ax.set_title(title, fontsize=9)
+    return Figure(title, _png(fig))
+
+
+def histories(entries: list[tuple[str, dict]], title: str) -> Figure | None:
+    """Nu_m(t) on the hot (solid) and cold (dashed) wall per run (seed Fig. 4)."""
+    entries = [(lab, a) for lab, a in entries if "history_t" in a and len(a["history_t"]) > 1]
+    if not entries:
+        return None
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.4, 3.6))
+    for k, (label, a) in enumerate(entries):
+        colour = f"C{k % 10}"
+        ax.plot(a["history_t"], a["history_nu_hot"], "-", color=colour, lw=1,
+                label=f"{label} hot")
+        ax.plot(a["history_t"], a["history_nu_cold"], "--", color=colour, lw=1,
+                label=f"{label} cold")
+    ax.set_xlabel("t (L^2/alpha)")
+    ax.set_ylabel("Nu_m")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    return Figure(title, _png(fig))
