@@ -7,6 +7,7 @@ errors exit with 2 as well.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -70,6 +71,9 @@ def execution_options(f):
     f = click.option("--time-budget", type=float, default=None,
                      help="Seconds each run may take (cooperative: status timeout with the "
                           "state reached).")(f)
+    f = click.option("--memory-limit", type=float, default=None,
+                     help="Address-space cap of each run's child process in MB (a MemoryError "
+                          "is a recorded row).")(f)
     f = click.option("--hard-timeout", type=float, default=None,
                      help="Seconds after which a run's child process is terminated, then "
                           "killed (recorded as a timeout row).")(f)
@@ -85,13 +89,36 @@ def execution_options(f):
     return f
 
 
-def _execute(cases, store, jobs, executor, scheduler, hard_timeout, time_budget, force,
-             desc):
-    from .execution import run_cases
+def with_execution(f):
+    """Collect the execution options into one ``ex`` argument (an :class:`Execution`)."""
+    import functools
 
-    return run_cases(cases, store, jobs=jobs, executor=executor, scheduler=scheduler,
-                     hard_timeout=hard_timeout, time_budget=time_budget, force=force,
-                     desc=desc)
+    @functools.wraps(f)
+    def wrapper(*args, **kw):
+        ex = Execution(**{k: kw.pop(k) for k in Execution.__dataclass_fields__})
+        return f(*args, ex=ex, **kw)
+    return execution_options(wrapper)
+
+
+@dataclasses.dataclass
+class Execution:
+    store: str
+    jobs: int
+    executor: str
+    scheduler: str | None
+    hard_timeout: float | None
+    memory_limit: float | None
+    time_budget: float | None
+    force: bool
+
+    def run(self, cases, desc):
+        from .execution import run_cases
+        from .store import ResultStore
+
+        return run_cases(cases, ResultStore(self.store), jobs=self.jobs,
+                         executor=self.executor, scheduler=self.scheduler,
+                         hard_timeout=self.hard_timeout, time_budget=self.time_budget,
+                         force=self.force, desc=desc, memory_limit_mb=self.memory_limit)
 
 
 def _solver_list(text):
@@ -181,12 +208,17 @@ def run_cmd(scene, solver_name, resolution, options, as_json, store, force):
 @click.option("--reference", default=None, help="Reference source overriding the primary table.")
 @click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT,
               show_default=True, help="Where compare.md and compare.html go.")
-@execution_options
-def compare_cmd(solver_list, ras, resolution, reference, out, store, force, time_budget,
-                hard_timeout, jobs, executor, scheduler):
+@with_execution
+def compare_cmd(solver_list, ras, resolution, reference, out, ex):
     """Run solvers over Ra and compare them with the literature (Table 1 style)."""
     from . import reference as refmod
-    from .compare import DEFAULT_RAS, CompareSelection, build_report, scene_for_ra, write_selection
+    from .compare import (
+        DEFAULT_RAS,
+        CompareSelection,
+        build_report,
+        scene_for_ra,
+        write_selection,
+    )
     from .report import write_report
     from .runner import Case
     from .store import ResultStore
@@ -198,9 +230,8 @@ def compare_cmd(solver_list, ras, resolution, reference, out, store, force, time
     scenes = [scene_for_ra(ra) for ra in ra_values]
     res = parse_resolution(resolution, solvers)
     cases = [Case(s, sc, res[s]) for s in solvers for sc in scenes]
-    st = ResultStore(store)
-    rows = _execute(cases, st, jobs, executor, scheduler, hard_timeout, time_budget, force,
-                    "compare")
+    st = ResultStore(ex.store)
+    rows = ex.run(cases, "compare")
     counts = {}
     for row in rows.values():
         counts[row["status"]] = counts.get(row["status"], 0) + 1
@@ -235,9 +266,8 @@ def _summary(store, sel):
 @click.option("--resolutions", default=None,
               help="Comma-separated resolutions (default: the solver's refinement ladder).")
 @click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT, show_default=True)
-@execution_options
-def refine_cmd(solver_name, ra_text, resolutions, out, store, force, time_budget, hard_timeout,
-               jobs, executor, scheduler):
+@with_execution
+def refine_cmd(solver_name, ra_text, resolutions, out, ex):
     """Grid refinement with observed orders, Richardson extrapolation and GCI."""
     from . import registry
     from .compare import scene_for_ra
@@ -256,8 +286,8 @@ def refine_cmd(solver_name, ra_text, resolutions, out, store, force, time_budget
     if len(ladder) < 3:
         raise InputError("--resolutions", resolutions, "at least three resolutions")
     cases = [Case(solver_name, scene, n) for n in ladder]
-    st = ResultStore(store)
-    _execute(cases, st, jobs, executor, scheduler, hard_timeout, time_budget, force, "refine")
+    st = ResultStore(ex.store)
+    ex.run(cases, "refine")
     stem = f"refine-{solver_name}-ra{scene.ra:g}"
     rec = StudyRecord("refine", stem, {"solver": solver_name, "ra": scene.ra},
                       [c.key for c in cases])
@@ -279,9 +309,8 @@ def _int_list(text, name):
 @click.option("--solvers", "solver_list", default=None, help="Comma-separated solver names.")
 @click.option("--resolution", default=None, help="One value or per solver: fd=81,fem=32.")
 @click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT, show_default=True)
-@execution_options
-def sweep_cmd(ra_text, solver_list, resolution, out, store, force, time_budget, hard_timeout,
-              jobs, executor, scheduler):
+@with_execution
+def sweep_cmd(ra_text, solver_list, resolution, out, ex):
     """Metrics against Ra per solver, references overlaid."""
     from .compare import scene_for_ra
     from .report import write_report
@@ -293,8 +322,8 @@ def sweep_cmd(ra_text, solver_list, resolution, out, store, force, time_budget, 
     solvers = _solver_list(solver_list)
     res = parse_resolution(resolution, solvers)
     cases = [Case(s, scene_for_ra(ra), res[s]) for s in solvers for ra in ras]
-    st = ResultStore(store)
-    _execute(cases, st, jobs, executor, scheduler, hard_timeout, time_budget, force, "sweep")
+    st = ResultStore(ex.store)
+    ex.run(cases, "sweep")
     stem = "sweep"
     rec = StudyRecord("sweep", stem, {"solvers": solvers, "ras": ras}, [c.key for c in cases])
     rec.save(st.root)
@@ -310,9 +339,8 @@ def sweep_cmd(ra_text, solver_list, resolution, out, store, force, time_budget, 
 @click.option("--repeats", type=int, default=1, show_default=True,
               help="Runs per case; the median wall time is used.")
 @click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT, show_default=True)
-@execution_options
-def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, out, store, force, time_budget,
-                 hard_timeout, jobs, executor, scheduler):
+@with_execution
+def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, out, ex):
     """Error against wall time and memory: Pareto fronts, cost to reach 10/1/0.1/0.01 %."""
     from .report import write_report
     from .store import ResultStore
@@ -331,9 +359,8 @@ def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, out, store, force, 
                 raise InputError("--resolutions", part, f"NAME=N1/N2/... with NAME in {solvers}")
             ladders[name.strip()] = _int_list(vals.replace("/", ","), "--resolutions")
     cases = refinement_cases(solvers, ras, ladders, repeats)
-    st = ResultStore(store)
-    _execute(cases, st, jobs, executor, scheduler, hard_timeout, time_budget, force,
-             "tradeoff")
+    st = ResultStore(ex.store)
+    ex.run(cases, "tradeoff")
     rec = StudyRecord("tradeoff", "tradeoff", {"solvers": solvers, "ras": ras},
                       [c.key for c in cases])
     rec.save(st.root)
@@ -354,9 +381,9 @@ def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, out, store, force, 
 @click.option("--dt-safety", "dt_text", default=None, help="Time-step safety factors "
               "(marching solvers' dt_safety option).")
 @click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT, show_default=True)
-@execution_options
+@with_execution
 def stability_cmd(solver_list, x_axis, y_axis, ra_text, pr_text, resolutions, dt_text, out,
-                  store, force, time_budget, hard_timeout, jobs, executor, scheduler):
+                  ex):
     """Stability map: every cell stable / diverged / unsteady / timeout, never a hang."""
     from . import registry
     from .compare import scene_for_ra
@@ -392,13 +419,12 @@ def stability_cmd(solver_list, x_axis, y_axis, ra_text, pr_text, resolutions, dt
                             scene = scene.with_(name=f"{scene.name}-pr{pr:g}")
                         opts = {} if dts is None else {"dt_safety": dts}
                         cases.append(Case(s, scene, n, opts))
-    st = ResultStore(store)
-    _execute(cases, st, jobs, executor, scheduler, hard_timeout, time_budget, force,
-             "stability")
+    st = ResultStore(ex.store)
+    ex.run(cases, "stability")
     fixed = {k: v[0] for k, v in values.items() if k not in (x_axis, y_axis) and v != [None]}
     rec = StudyRecord("stability", f"stability-{x_axis}-{y_axis}",
                       {"solvers": solvers, "x_axis": x_axis, "y_axis": y_axis, "fixed": fixed,
-                       "hard_timeout": hard_timeout}, [c.key for c in cases])
+                       "hard_timeout": ex.hard_timeout}, [c.key for c in cases])
     rec.save(st.root)
     md, html = write_report(build(rec, st), Path(out), rec.stem)
     click.echo(f"wrote {md} and {html}")
@@ -411,13 +437,17 @@ def stability_cmd(solver_list, x_axis, y_axis, ra_text, pr_text, resolutions, dt
 @click.option("--run", "do_run", is_flag=True, help="Run the plan and check what it achieved.")
 @click.option("--explore", is_flag=True, help="With no usable data, run a small refinement "
               "(the FD solver's first three ladder steps) first.")
-@execution_options
-def plan_cmd(scene, tolerance, do_run, explore, store, force, time_budget, hard_timeout, jobs,
-             executor, scheduler):
+@with_execution
+def plan_cmd(scene, tolerance, do_run, explore, ex):
     """Which solver, mode and resolution meet a tolerance at the least measured cost."""
     from . import registry
-    from .plan import PLAN_METRICS, check_against_reference, estimate_errors, make_plan
-    from .plan import _same_scene_rows
+    from .plan import (
+        PLAN_METRICS,
+        _same_scene_rows,
+        check_against_reference,
+        estimate_errors,
+        make_plan,
+    )
     from .runner import Case
     from .scene import load_scene
     from .store import ResultStore
@@ -431,7 +461,7 @@ def plan_cmd(scene, tolerance, do_run, explore, store, force, time_budget, hard_
                          "(0.5%)") from None
     if not 0 < tol < 1:
         raise InputError("--tolerance", tolerance, "between 0 and 100 %")
-    st = ResultStore(store)
+    st = ResultStore(ex.store)
     plan = make_plan(st.load(), sc, tol)
     if plan.chosen is None and explore:
         first = "fd" if "fd" in registry.available_solvers() else registry.available_solvers()[0]
@@ -439,8 +469,7 @@ def plan_cmd(scene, tolerance, do_run, explore, store, force, time_budget, hard_
         steady = sc.with_(mode="steady")
         cases = [Case(first, steady, n) for n in cls.refinement_ladder[:3]]
         click.echo(f"exploring: {first} at {', '.join(str(c.resolution) for c in cases)}")
-        _execute(cases, st, jobs, executor, scheduler, hard_timeout, time_budget, force,
-                 "explore")
+        ex.run(cases, "explore")
         plan = make_plan(st.load(), sc, tol)
     for line in plan.lines():
         click.echo(line)
@@ -449,8 +478,7 @@ def plan_cmd(scene, tolerance, do_run, explore, store, force, time_budget, hard_
     if plan.chosen is None:
         raise InputError("plan", sc.name, "a scene with refinement data (use --explore)")
     case = Case(plan.chosen.solver, sc, plan.chosen.resolution)
-    rows = _execute([case], st, jobs, executor, scheduler, hard_timeout, time_budget, force,
-                    "plan")
+    rows = ex.run([case], "plan")
     row = rows[case.key]
     click.echo(f"result of {case.solver_name} at {case.resolution}: {row['status']} in "
                f"{row['wall_s']:.3g} s")

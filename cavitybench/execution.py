@@ -53,9 +53,9 @@ class CaseSpec:
     tags: dict = field(default_factory=dict)
 
     @classmethod
-    def of(cls, case, time_budget=None, **tags) -> "CaseSpec":
+    def of(cls, case, time_budget=None, **tags) -> CaseSpec:
         tags = {"repeat": case.repeat, **tags}
-        return cls(case.solver_name, {"name": case.scene.name, **case.scene.to_dict()},
+        return cls(case.solver_name, {**case.scene.to_dict(), "name": case.scene.name},
                    case.resolution, dict(case.options), time_budget, tags)
 
     def case(self):
@@ -92,8 +92,13 @@ def _failure_row(spec: CaseSpec, status: Status, reason: str, wall: float) -> tu
     return case, row
 
 
-def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None) -> dict:
-    """Run ``spec`` in a child process; record a failure row if it dies or overruns."""
+def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
+                 memory_limit_mb: float | None = None) -> dict:
+    """Run ``spec`` in a child process; record a failure row if it dies or overruns.
+
+    ``memory_limit_mb`` caps the child's address space (RLIMIT_AS, Linux): an allocation
+    beyond it is a MemoryError in the child, recorded as an error row.
+    """
     store = ResultStore(store_root)
     key = spec.case().key
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as fh:
@@ -101,9 +106,11 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None) ->
         path = fh.name
     t0 = time.perf_counter()
     proc = subprocess.Popen([sys.executable, "-m", "cavitybench.execution", path, store_root],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "CAVITYBENCH_MEMORY_LIMIT_MB":
+                                 str(memory_limit_mb or "")})
     try:
-        status = _wait(proc, hard_timeout)
+        status, err = _wait(proc, hard_timeout)
     finally:
         os.unlink(path)
     wall = time.perf_counter() - t0
@@ -113,7 +120,6 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None) ->
                               "terminated", wall)
         store.write(row)
     elif row is None:
-        err = (proc.stderr.read() if proc.stderr else "") or ""
         last = err.strip().splitlines()[-1] if err.strip() else ""
         code = proc.returncode
         why = (f"child killed by signal {-code}" if code is not None and code < 0
@@ -125,24 +131,25 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None) ->
     return row
 
 
-def _wait(proc: subprocess.Popen, hard_timeout: float | None) -> str:
+def _wait(proc: subprocess.Popen, hard_timeout: float | None) -> tuple[str, str]:
+    """Wait for the child (reading its stderr so a full pipe cannot block it)."""
     try:
-        proc.wait(timeout=hard_timeout)
-        return "done"
+        _, err = proc.communicate(timeout=hard_timeout)
+        return "done", err or ""
     except subprocess.TimeoutExpired:
         proc.terminate()
         try:
-            proc.wait(timeout=GRACE_S)
+            _, err = proc.communicate(timeout=GRACE_S)
         except subprocess.TimeoutExpired:
             proc.kill()
-            proc.wait()
-        return "timeout"
+            _, err = proc.communicate()
+        return "timeout", err or ""
 
 
 def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str = "local",
               scheduler: str | None = None, hard_timeout: float | None = None,
               time_budget: float | None = None, force: bool = False, desc: str = "runs",
-              in_process: bool = False) -> dict:
+              in_process: bool = False, memory_limit_mb: float | None = None) -> dict:
     """Run every case not yet in the store; returns {key: row} for all of them.
 
     Parameters
@@ -156,6 +163,8 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
         Dask scheduler address (``tcp://host:port``), for ``executor="dask"``.
     hard_timeout : float
         Seconds after which a child is terminated (then killed); the run is a timeout row.
+    memory_limit_mb : float
+        Address-space cap of each child (local executor).
     time_budget : float
         The solver's cooperative budget (status timeout, with the state it reached).
     in_process : bool
@@ -205,7 +214,8 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
         elif executor == "dask":
             rows.update(_run_dask(todo, specs, store, scheduler, hard_timeout, bar))
         else:
-            rows.update(_run_local(todo, specs, store, jobs, hard_timeout, bar))
+            rows.update(_run_local(todo, specs, store, jobs, hard_timeout, bar,
+                                   memory_limit_mb))
     finally:
         bar.close()
     return rows
@@ -215,13 +225,14 @@ def _label(spec: CaseSpec) -> str:
     return f"{spec.solver} Ra={spec.scene.get('ra', 0):g} n={spec.resolution}"
 
 
-def _run_local(todo, specs, store, jobs, hard_timeout, bar) -> dict:
+def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None) -> dict:
     from concurrent.futures import ThreadPoolExecutor, as_completed
 
     # threads only wait on child processes: the work happens in the children
     out = {}
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(run_in_child, spec, str(store.root), hard_timeout): case
+        futures = {pool.submit(run_in_child, spec, str(store.root), hard_timeout,
+                               memory_limit_mb): case
                    for case, spec in zip(todo, specs)}
         for fut in as_completed(futures):
             case = futures[fut]
@@ -254,6 +265,17 @@ def _run_dask(todo, specs, store, scheduler, hard_timeout, bar) -> dict:
     return out
 
 
+def _apply_memory_limit() -> None:
+    """Cap this (child) process's address space, before the heavy imports."""
+    mb = os.environ.get("CAVITYBENCH_MEMORY_LIMIT_MB")
+    if mb:
+        import resource
+
+        limit = int(float(mb) * 1024 * 1024)
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+
 if __name__ == "__main__":  # the child process
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    _apply_memory_limit()
     sys.exit(_child_main(sys.argv[1], sys.argv[2]))

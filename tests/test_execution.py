@@ -1,0 +1,97 @@
+"""Running studies: child processes with a hard limit, crashes as rows, --jobs, resume after
+SIGKILL."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from cavitybench.compare import scene_for_ra
+from cavitybench.execution import run_cases
+from cavitybench.runner import Case
+from cavitybench.store import ResultStore
+
+
+def test_hard_timeout_terminates_and_is_a_row_and_the_study_goes_on(tmp_path):
+    store = ResultStore(tmp_path)
+    slow = Case("grid-isph", scene_for_ra(1e5), 41, {"steady_method": "march"})
+    quick = Case("fd", scene_for_ra(1e3), 11)
+    t0 = time.perf_counter()
+    rows = run_cases([slow, quick], store, hard_timeout=3.0)
+    assert time.perf_counter() - t0 < 30
+    assert rows[slow.key]["status"] == "timeout"
+    assert "hard time limit 3 s" in rows[slow.key]["reason"]
+    assert rows[quick.key]["status"] == "converged"
+    assert store.get(slow.key)["status"] == "timeout"  # recorded: a resumed study skips it
+
+
+def test_memory_error_in_the_child_is_a_recorded_row(tmp_path):
+    store = ResultStore(tmp_path)
+    case = Case("fd", scene_for_ra(1e3), 11)
+    rows = run_cases([case], store, memory_limit_mb=60)
+    assert rows[case.key]["status"] == "error"
+    assert "child exited" in rows[case.key]["reason"]
+
+
+def test_parallel_jobs_give_the_serial_results(tmp_path):
+    cases = [Case("fd", scene_for_ra(ra), 15) for ra in (1e3, 1e4, 1e5)]
+    par = run_cases(cases, ResultStore(tmp_path / "a"), jobs=2)
+    ser = run_cases(cases, ResultStore(tmp_path / "b"), jobs=1)
+    for c in cases:
+        assert par[c.key]["nu_hot_mean"] == ser[c.key]["nu_hot_mean"]
+        assert par[c.key]["parallel_jobs"] == 2 and ser[c.key]["parallel_jobs"] == 1
+
+
+def test_interrupted_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
+    """Kill a sweep with SIGKILL mid-way; what finished is intact and is not redone."""
+    store_dir = tmp_path / "store"
+    cmd = [sys.executable, "-c", "from cavitybench.cli import main; main()", "sweep",
+           "--ra", "1e3,3e3,1e4,3e4,1e5,3e5", "--solvers", "fd", "--resolution", "61",
+           "--store", str(store_dir), "--out", str(tmp_path / "out")]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    runs = store_dir / "runs"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if runs.is_dir() and len(list(runs.glob("*.parquet"))) >= 2:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its running child
+    proc.wait()
+    store = ResultStore(store_dir)
+    done = {k: store.get(k)["timestamp"] for k in store.keys()}
+    assert 2 <= len(done) < 6, "kill came too late to test resuming"
+    assert len(store.load()) == len(done)
+    subprocess.run(cmd, check=True, capture_output=True)
+    after = ResultStore(store_dir)
+    assert len(after.keys()) == 6
+    for k, ts in done.items():  # finished runs kept, not redone
+        assert after.get(k)["timestamp"] == ts
+
+
+def test_bad_jobs_value_is_an_input_error(tmp_path):
+    from cavitybench import InputError
+
+    with pytest.raises(InputError, match="--jobs"):
+        run_cases([], ResultStore(tmp_path), jobs=0)
+
+
+def test_dask_executor_on_a_local_cluster(tmp_path):
+    """The same child-process runs as tasks on a real Dask LocalCluster (2 worker processes)."""
+    import distributed
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
+    try:
+        cases = [Case("fd", scene_for_ra(ra), 11) for ra in (1e3, 1e4, 1e5)]
+        rows = run_cases(cases, ResultStore(tmp_path), executor="dask",
+                         scheduler=cluster.scheduler_address, hard_timeout=60)
+        assert {r["status"] for r in rows.values()} == {"converged"}
+        local = run_cases(cases, ResultStore(tmp_path / "local"))
+        for c in cases:
+            assert rows[c.key]["nu_hot_mean"] == local[c.key]["nu_hot_mean"]
+        assert len(ResultStore(tmp_path).keys()) == 3
+    finally:
+        cluster.close()

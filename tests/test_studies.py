@@ -1,0 +1,124 @@
+"""The studies of the harness on tiny grids: sweep, tradeoff, stability, plan, dashboard, and
+re-rendering every report from the store."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cavitybench import InputError
+from cavitybench.cli import main
+from cavitybench.plan import estimate_errors
+from cavitybench.stability import oscillation
+from cavitybench.store import ResultStore
+from cavitybench.studies import parse_range
+from cavitybench.tradeoff import cost_to_reach, pareto_front
+
+
+def test_parse_range():
+    assert parse_range("1e3:1e8:log") == [1e3, 1e4, 1e5, 1e6, 1e7, 1e8]
+    assert parse_range("1e3:1e5:5:log") == pytest.approx([1e3, 3162.28, 1e4, 31622.8, 1e5])
+    assert parse_range("0:1:3:lin") == [0.0, 0.5, 1.0]
+    assert parse_range("1e3, 2e3") == [1e3, 2e3]
+    for bad in ("1e3:1e5", "a:b:log", "0:1e5:log", "1e3:1e5:x:log"):
+        with pytest.raises(InputError, match="--ra"):
+            parse_range(bad)
+
+
+def test_pareto_front_and_cost_to_reach():
+    pts = [(1.0, 0.1), (2.0, 0.2), (3.0, 0.01), (4.0, 0.01), (0.5, 0.5)]
+    assert pareto_front(pts) == [(0.5, 0.5), (1.0, 0.1), (3.0, 0.01)]
+    path = [(1.0, 0.1), (10.0, 0.001)]
+    cost, how = cost_to_reach(path, 0.01)  # log-log midway: error 0.01 at cost sqrt(10)
+    assert how == "interpolated" and cost == pytest.approx(math.sqrt(10))
+    assert cost_to_reach(path, 0.5) == (1.0, "coarsest run")
+    assert cost_to_reach(path, 1e-4) == (None, "not reached")
+
+
+def test_oscillation_measures_period_and_amplitude():
+    t = np.linspace(0, 2, 2001)
+    nu = 30 + 0.2 * np.sin(2 * np.pi * t / 0.05)
+    osc = oscillation(t, nu)
+    assert osc["period"] == pytest.approx(0.05, rel=1e-3)
+    assert osc["amplitude"] == pytest.approx(0.2, rel=5e-3)  # 50 samples per period
+    assert osc["mean"] == pytest.approx(30, rel=1e-5)
+    assert oscillation(t, 30 + 0.1 * np.exp(-t)) is None  # decaying to steady: no oscillation
+
+
+def test_error_estimates_from_richardson():
+    h = [0.1, 0.05, 0.025]
+    rows = [{"resolution": k, "h_eff": hk, "nu_hot_mean": 2 + hk**2, "u_max": 1 + hk**2,
+             "v_max": 3 - hk**2} for k, hk in enumerate(h)]
+    est = estimate_errors(rows)
+    assert est[2]["nu_hot_mean"] == pytest.approx(0.025**2 / 2, rel=1e-6)
+    assert est[0]["v_max"] == pytest.approx(0.01 / 3, rel=1e-6)
+
+
+def test_sweep_tradeoff_stability_reports_and_rerender(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    main(["sweep", "--ra", "1e3:1e5:log", "--solvers", "fd", "--resolution", "11"])
+    md = (tmp_path / "reports" / "sweep.md").read_text()
+    assert "Nu hot mean against Ra" in md and "sweep-fig1.png" in md
+    assert (tmp_path / "reports" / "sweep-fig1.png").read_bytes()[:4] == b"\x89PNG"
+    html = (tmp_path / "reports" / "sweep.html").read_text()
+    assert "data:image/png;base64," in html
+    main(["tradeoff", "--ra", "1e4", "--solvers", "fd", "--resolutions", "fd=11/21/41"])
+    md = (tmp_path / "reports" / "tradeoff.md").read_text()
+    assert "cost to reach" in md and "cheapest solver" in md
+    main(["stability", "--solvers", "fd", "--ra", "0,1e3,1e5", "--resolutions", "5,9",
+          "--hard-timeout", "60"])
+    md = (tmp_path / "reports" / "stability-ra-resolution.md").read_text()
+    assert md.count("| stable |") == 6
+    n_rows = len(ResultStore(tmp_path / "results").keys())
+    for f in (tmp_path / "reports").iterdir():
+        f.unlink()
+    main(["report"])  # re-renders every study from the store, running nothing
+    assert len(ResultStore(tmp_path / "results").keys()) == n_rows
+    for stem in ("sweep", "tradeoff", "stability-ra-resolution"):
+        assert (tmp_path / "reports" / f"{stem}.html").exists()
+
+
+def test_plan_run_dvd_1e4_at_one_percent(tmp_path, monkeypatch, capsys):
+    """The issue's test: plan --run for dvd-1e4 at 1 % achieves below 1 % against the primary
+    reference."""
+    monkeypatch.chdir(tmp_path)
+    main(["plan", "dvd-1e4", "--tolerance", "1%", "--explore", "--run"])
+    out = capsys.readouterr().out
+    assert "chosen:" in out
+    worst = [line for line in out.splitlines() if line.startswith("achieved:")]
+    assert worst and "achieved: within the tolerance" in worst[0]
+    measured = [float(line.split()[-2]) for line in out.splitlines()
+                if "measured error against the primary reference" in line]
+    assert len(measured) == 3 and max(measured) < 1.0
+
+
+def test_plan_without_data_says_what_to_run(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    main(["plan", "dvd-1e5", "--tolerance", "0.5%"])
+    assert "cavitybench refine --solver fd --ra 100000" in capsys.readouterr().out
+
+
+def test_dashboard_from_two_benchmark_runs(tmp_path, monkeypatch):
+    bench = tmp_path / "test_tiny_bench.py"
+    bench.write_text("import numpy as np\n\ndef test_sum(benchmark):\n"
+                     "    benchmark.extra_info['nu_err'] = 0.001\n"
+                     "    benchmark(lambda: np.sum(np.arange(1000)))\n")
+    storage = tmp_path / "bench-history"
+    for name in ("first", "second"):
+        subprocess.run([sys.executable, "-m", "pytest", str(bench), "-q", "-p", "no:cacheprovider",
+                        "--benchmark-enable", "--benchmark-only", "-o", "addopts=",
+                        f"--benchmark-storage=file://{storage}", f"--benchmark-save={name}"],
+                       check=True, capture_output=True, cwd=tmp_path)
+    monkeypatch.chdir(tmp_path)
+    main(["dashboard", "--history", str(storage), "--out", "dash"])
+    md = (tmp_path / "dash" / "dashboard.md").read_text()
+    assert "2 saved runs on 1 machine(s)" in md
+    assert md.count("| test_sum |") == 2 and "nu_err 0.001" in md
+
+
+def test_dashboard_without_history_is_an_input_error(tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        main(["dashboard", "--history", str(tmp_path / "none")])
+    assert exc.value.code == 2
