@@ -1,0 +1,56 @@
+"""Timings of the Lagrangian ISPH solver (pytest-benchmark; recorded, never asserted).
+
+The step benchmark reports the cost per particle-step and its breakdown (neighbour search,
+assembly, PPE, the rest) in ``extra_info``; the issue's goal is 10 us per particle-step at
+80 x 80.
+"""
+
+import numpy as np
+import pytest
+
+from cavitybench import reference
+from cavitybench.runner import Case, solve_case
+from cavitybench.scene import Scene
+
+pytestmark = pytest.mark.benchmark
+
+
+def _warm_model(n, ra=1e5, steps=100):
+    from cavitybench_solvers.lagrangian_isph.scheme import LagrangianISPH
+
+    m = LagrangianISPH(n, ra, 0.71)
+    for _ in range(steps):  # compile the pair loops, leave the start-up transient
+        m.step(m.time_step()[0])
+    return m
+
+
+@pytest.mark.parametrize("n", [40, 80])
+def test_bench_time_step(benchmark, n):
+    """One full step at Ra = 1e5 after 100 steps (particles already moving)."""
+    from cavitybench_solvers.lagrangian_isph.scheme import Timings
+
+    m = _warm_model(n)
+    m.timings = Timings()
+    dt = m.time_step()[0]
+    benchmark.pedantic(m.step, args=(dt,), rounds=20, iterations=1, warmup_rounds=2)
+    per = m.timings.per_particle_step_us(m.n)
+    benchmark.extra_info.update({"particles": m.n, **{f"us_per_particle_step_{k}": v
+                                                     for k, v in per.items()},
+                                 "ppe_iterations_per_step":
+                                 m.timings.ppe_iterations / m.timings.steps})
+    assert np.all(np.isfinite(m.u))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ra,n", [(1e3, 40), (1e5, 80)])
+def test_bench_to_steady(benchmark, ra, n):
+    """From the seed's initial state to the windowed steady state."""
+    def run():
+        return solve_case(Case("lagrangian-isph", Scene(ra=ra), n))
+
+    sol, peak = benchmark.pedantic(run, rounds=1, iterations=1)
+    ref = reference.primary(ra, "nu_hot_mean")
+    benchmark.extra_info.update({"nu_hot_mean": sol.nu_hot_mean, "steps": sol.run.steps,
+                                 "nu_rel_error": sol.nu_hot_mean / ref.value - 1,
+                                 "peak_memory_mb": peak})
+    assert sol.status.value == "converged"
