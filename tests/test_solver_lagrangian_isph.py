@@ -112,3 +112,26 @@ def test_unstable_time_step_is_a_reported_failure():
     sol = solve(1e5, 12, {"dt_safety": 20.0})
     assert sol.status == Status.DIVERGED
     assert "step" in sol.run.reason
+
+
+def _taylor_green_rate(n, nu=0.1, t_end=0.1):
+    """Kinetic-energy decay rate of the Taylor-Green vortex in a periodic box (exact:
+    16 pi^2 nu for u = (-cos 2pi x sin 2pi y, sin 2pi x cos 2pi y) e^{-8 pi^2 nu t})."""
+    m = LagrangianISPH(n, 0.0, nu, periodic=True)
+    x, y = m.pos[:, 0], m.pos[:, 1]
+    m.u = -np.cos(2 * np.pi * x) * np.sin(2 * np.pi * y)
+    m.v = np.sin(2 * np.pi * x) * np.cos(2 * np.pi * y)
+    t, E = [], []
+    while m.t < t_end:
+        m.step(m.time_step()[0])
+        t.append(m.t)
+        E.append(np.sum(m.u**2 + m.v**2))
+    rate = -np.polyfit(t, np.log(E), 1)[0]
+    return rate / (16 * np.pi**2 * nu) - 1
+
+
+def test_taylor_green_decay_rate():
+    """Measured: -2.4 % at 20^2, -0.75 % at 40^2 (Re = 10, t = 0.1, shifting on)."""
+    e20, e40 = _taylor_green_rate(20), _taylor_green_rate(40)
+    assert abs(e20) < 0.035 and abs(e40) < 0.012
+    assert abs(e40) < 0.5 * abs(e20)  # converges

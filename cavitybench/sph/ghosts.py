@@ -177,3 +177,27 @@ def make_ghosts(positions: np.ndarray, box: Box, reach: float, tol: float = 1e-1
     source = np.concatenate(out_src).astype(int)
     return GhostSet(np.concatenate(out_pos), source, np.concatenate(out_walls).astype(int), n,
                     positions[source])
+
+
+def periodic_ghosts(positions: np.ndarray, box: Box, reach: float) -> GhostSet:
+    """Periodic images (both directions) of every particle within ``reach`` of a side.
+
+    The images carry no wall flags, so every mirror map copies the source value unchanged
+    (velocity, temperature; the buoyant pressure rule needs Ra = 0 in a periodic box).
+    """
+    x, y = positions[:, 0], positions[:, 1]
+    Lx, Ly = box.x1 - box.x0, box.y1 - box.y0
+    idx = np.arange(positions.shape[0])
+    shifts_x = {0.0: np.ones_like(x, bool), Lx: x - box.x0 < reach, -Lx: box.x1 - x < reach}
+    shifts_y = {0.0: np.ones_like(y, bool), Ly: y - box.y0 < reach, -Ly: box.y1 - y < reach}
+    out_pos, out_src = [], []
+    for sx, mx in shifts_x.items():
+        for sy, my in shifts_y.items():
+            if sx == 0.0 and sy == 0.0:
+                continue
+            sel = mx & my
+            out_pos.append(np.column_stack([x[sel] + sx, y[sel] + sy]))
+            out_src.append(idx[sel])
+    source = np.concatenate(out_src).astype(int)
+    return GhostSet(np.concatenate(out_pos), source, np.zeros(source.size, int),
+                    positions.shape[0], positions[source])

@@ -38,7 +38,7 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from cavitybench.sph import Box, QuinticSpline, make_ghosts
-from cavitybench.sph.ghosts import BOTTOM, LEFT, RIGHT, TOP
+from cavitybench.sph.ghosts import BOTTOM, LEFT, RIGHT, TOP, periodic_ghosts
 from cavitybench.sph.interpolation import moment_corrected
 from cavitybench.sph.neighbours import cell_pair_list
 from cavitybench.sph.operators import (apply_correction, cleary_monaghan_weights,
@@ -116,8 +116,12 @@ class LagrangianISPH:
 
     def __init__(self, n: int, ra: float, pr: float, horizontal_walls: str = "adiabatic",
                  settings: Settings | None = None, aspect: float = 1.0,
-                 wall_temperature=None):
+                 wall_temperature=None, periodic: bool = False):
         self.s = s = settings or Settings()
+        # test configuration: a periodic box instead of walls (Taylor-Green vortex; Ra = 0)
+        self.periodic = bool(periodic)
+        if self.periodic and ra != 0:
+            raise ValueError("the periodic box has no walls to carry buoyancy: Ra must be 0")
         self.N = n
         self.dx = 1.0 / n
         self.ny = max(2, int(round(n * aspect)))
@@ -156,7 +160,7 @@ class LagrangianISPH:
         """Mirror images, pairs and pair weights at the current positions."""
         timings = self.timings if timed else Timings()
         t0 = time.perf_counter()
-        ghosts = make_ghosts(self.pos, self.box, self.kernel.support)
+        ghosts = self._ghosts()
         sources = np.vstack([self.pos, ghosts.positions])
         pairs = cell_pair_list(self.pos, sources, self.kernel.support)
         t1 = time.perf_counter()
@@ -186,6 +190,11 @@ class LagrangianISPH:
                                   plain_sum(indptr, wL * pairs.dy))}
         timings.assembly += time.perf_counter() - t1
         return st
+
+    def _ghosts(self):
+        if self.periodic:
+            return periodic_ghosts(self.pos, self.box, self.kernel.support)
+        return make_ghosts(self.pos, self.box, self.kernel.support)
 
     # ------------------------------------------------------------------ mirror values
     @staticmethod
@@ -363,6 +372,10 @@ class LagrangianISPH:
         return {"nu_hot": flux_hot / H, "nu_cold": flux_cold / H}
 
     def _check_inside(self):
+        if self.periodic:
+            self.pos[:, 0] %= 1.0
+            self.pos[:, 1] %= self.aspect
+            return
         x, y = self.pos[:, 0], self.pos[:, 1]
         out = (x <= 0) | (x >= 1) | (y <= 0) | (y >= self.aspect)
         if np.any(out):
@@ -394,7 +407,7 @@ class LagrangianISPH:
 
     def sample(self, points) -> dict:
         """Moment-corrected (linear MLS) u, v, T, p at ``points``: name -> (f, f_x, f_y)."""
-        ghosts = make_ghosts(self.pos, self.box, self.kernel.support)
+        ghosts = self._ghosts()
         sources = np.vstack([self.pos, ghosts.positions])
         st = Stencil(ghosts, None, None, None, None, None, None, None, None, None, None,
                      _vel_sign(ghosts), ghosts.temperature_map(self.tw, self.box),
