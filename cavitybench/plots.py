@@ -9,7 +9,8 @@ its figures and re-renders them from the store without running anything:
 - :func:`convergence`: |error| against h_eff per metric, log-log, with slope guides;
 - :func:`pareto`: error against wall time (or memory), Pareto front marked;
 - :func:`status_map`: a stability map, one coloured cell per run;
-- :func:`histories`: Nu_m(t) on both walls per solver (seed Fig. 4).
+- :func:`histories`: Nu_m(t) on both walls per solver (seed Fig. 4);
+- :func:`wall_nusselt`: the local Nu(y) on the hot wall per run (seed Figs. 5-8).
 """
 
 from __future__ import annotations
@@ -61,7 +62,11 @@ def field_pictures(entries: list[tuple[str, dict]], title: str) -> Figure | None
                                             ("picture_T", "coolwarm"))):
             ax = axes[row, k]
             Z = a[name].T
-            levels = 11 if name == "picture_T" else 12
+            if name == "picture_T":
+                levels = np.linspace(0.05, 0.95, 10)
+            else:  # psi: 10 levels inside, none at the wall value 0 (integration noise)
+                ext = Z.flat[np.argmax(np.abs(Z))]
+                levels = np.sort(ext * np.linspace(0.05, 0.95, 10)) if ext else 10
             ax.contour(x, y, Z, levels=levels, cmap=cmap, linewidths=0.8)
             ax.set_aspect("equal")
             ax.set_xticks([])
@@ -71,8 +76,9 @@ def field_pictures(entries: list[tuple[str, dict]], title: str) -> Figure | None
         axes[0, 0].set_ylabel("streamlines", fontsize=8)
         axes[1, 0].set_ylabel("isotherms", fontsize=8)
     fig.suptitle(title, fontsize=9)
-    return Figure(title, _png(fig), "Contours of the stream function (top) and of the "
-                  "temperature (bottom, 0.1 apart), from each run's stored picture grid.")
+    return Figure(title, _png(fig), "Contours of the stream function (top; 5 % to 95 % of "
+                  "its extreme) and of the temperature (bottom; 0.05 to 0.95), from each run's "
+                  "stored picture grid.")
 
 
 def profiles(entries: list[tuple[str, dict]], title: str) -> Figure | None:
@@ -211,6 +217,23 @@ def histories(entries: list[tuple[str, dict]], title: str) -> Figure | None:
                 label=f"{label} cold")
     ax.set_xlabel("t (L^2/alpha)")
     ax.set_ylabel("Nu_m")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    return Figure(title, _png(fig))
+
+
+def wall_nusselt(entries: list[tuple[str, dict]], title: str) -> Figure | None:
+    """Local Nu(y) on the hot wall per run (seed Figs. 5-8, right panels)."""
+    entries = [(lab, a) for lab, a in entries if "wall_nu_hot" in a]
+    if not entries:
+        return None
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(4.5, 3.4))
+    for label, a in entries:
+        ax.plot(a["wall_nu_hot"], a["wall_nu_hot_y"], label=label, lw=1)
+    ax.set_xlabel("Nu(y), hot wall")
+    ax.set_ylabel("y")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title(title, fontsize=9)

@@ -17,7 +17,7 @@ from .report import write_text_atomic
 
 @dataclass
 class StudyRecord:
-    kind: str  # "sweep" | "tradeoff" | "stability" | "refine"
+    kind: str  # "sweep" | "tradeoff" | "stability" | "refine" | "transient"
     stem: str  # report file stem
     params: dict = field(default_factory=dict)
     keys: list = field(default_factory=list)
@@ -50,6 +50,10 @@ def build(record: StudyRecord, store):
         from .stability import build_stability_report
 
         return build_stability_report(df, record, store.arrays)
+    if record.kind == "transient":
+        from .transient import build_transient_report
+
+        return build_transient_report(df, record, store.arrays)
     if record.kind == "refine":
         from .refine import build_refine_report
 

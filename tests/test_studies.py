@@ -122,3 +122,25 @@ def test_dashboard_without_history_is_an_input_error(tmp_path):
     with pytest.raises(SystemExit) as exc:
         main(["dashboard", "--history", str(tmp_path / "none")])
     assert exc.value.code == 2
+
+
+def test_transient_study(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    main(["transient", "--ra", "1e4", "--solvers", "fd,grid-isph", "--resolution", "13",
+          "--t-end", "0.03", "--snapshots", "0.01,0.03", "--history-interval", "0.002"])
+    md = (tmp_path / "reports" / "transient-ra10000.md").read_text()
+    assert "Nu_m(t) on both walls" in md and "t = 0.01: streamlines and isotherms" in md
+    assert md.count("| converged |") == 2
+    # the time-step check ran: a refined-dt row exists for both solvers
+    df = ResultStore(tmp_path / "results").load()
+    assert len(df) == 2 * 3  # main, refined dt, one snapshot (t = 0.03 is the main run)
+
+
+def test_time_to_steady():
+    from cavitybench.transient import time_to_steady
+
+    t = np.linspace(0, 1, 1001)
+    nu = 2 + np.exp(-t / 0.05)
+    ts = time_to_steady(t, nu)
+    assert ts == pytest.approx(0.05 * np.log(0.5 / 0.01 * 1), abs=0.01)  # |e^{-t/tau}| < 1 % of 2
+    assert time_to_steady(t, 2 + t) is None  # still drifting
