@@ -582,6 +582,24 @@ def report_cmd(store, out):
         click.echo(f"wrote {md} and {html}")
 
 
+@cli.command("export")
+@click.argument("key")
+@click.option("--store", type=click.Path(file_okay=False), default=DEFAULT_STORE,
+              show_default=True)
+@click.option("--out", "out_path", type=click.Path(dir_okay=False), default=None,
+              help="Output file (default KEY.vtu); the suffix picks the format.")
+def export_cmd(key, store, out_path):
+    """Export a stored run's fields to VTK (meshio) for ParaView."""
+    from .export import export_vtk
+    from .store import ResultStore
+
+    st = ResultStore(store)
+    if st.get(key) is None:
+        raise InputError("KEY", key, f"a run key in {store} (see the runs tables)")
+    path = export_vtk(st.arrays(key), Path(out_path or f"{key}.vtu"))
+    click.echo(f"wrote {path}")
+
+
 @cli.command("dashboard")
 @click.option("--history", type=click.Path(file_okay=False), default=".benchmarks",
               show_default=True, help="pytest-benchmark storage folder (--benchmark-save).")

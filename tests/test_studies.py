@@ -144,3 +144,19 @@ def test_time_to_steady():
     ts = time_to_steady(t, nu)
     assert ts == pytest.approx(0.05 * np.log(0.5 / 0.01 * 1), abs=0.01)  # |e^{-t/tau}| < 1 % of 2
     assert time_to_steady(t, 2 + t) is None  # still drifting
+
+
+def test_export_vtk_round_trip(tmp_path, monkeypatch):
+    import meshio
+
+    from cavitybench.compare import scene_for_ra
+    from cavitybench.runner import Case, run_case
+
+    store = ResultStore(tmp_path / "results")
+    row, _, _ = run_case(Case("fd", scene_for_ra(1e3), 11), store)
+    monkeypatch.chdir(tmp_path)
+    main(["export", row["key"], "--out", "f.vtu"])
+    mesh = meshio.read(tmp_path / "f.vtu")
+    assert mesh.points.shape[0] == 41 * 41 and {"psi", "T"} <= set(mesh.point_data)
+    assert np.allclose(mesh.point_data["T"].reshape(41, 41),
+                       store.arrays(row["key"])["picture_T"])
