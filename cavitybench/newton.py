@@ -82,12 +82,15 @@ def ra_schedule(ra: float, factor: float, start: float = 1e3) -> list[float]:
 
 def continuation(solve_at: Callable[[float, Any], Any], ra: float, factor: float,
                  start: float = 1e3, min_ratio: float = 1.02,
-                 on_stage: Callable[[float], None] | None = None) -> tuple[Any, list[float]]:
+                 on_stage: Callable[[float], None] | None = None,
+                 first_floor: float | None = None) -> tuple[Any, list[float]]:
     """Continuation in Ra: ``state = solve_at(r, previous_state)`` along :func:`ra_schedule`.
 
     A stage that raises NewtonFailure is retried half-way (in log Ra) from the last converged
     stage; once the step ratio falls below ``min_ratio`` the continuation has stalled.
-    ``solve_at`` gets ``None`` as the previous state at the first stage.
+    ``solve_at`` gets ``None`` as the previous state at the first stage. If the first stage
+    fails and ``first_floor`` is given, the first stage is retried half-way (in log Ra)
+    between ``first_floor`` and it (a bolder ``start`` with a safe fallback).
 
     Returns
     -------
@@ -103,6 +106,9 @@ def continuation(solve_at: Callable[[float, Any], Any], ra: float, factor: float
             if str(exc) == "timeout":
                 raise
             if prev is None:
+                if first_floor is not None and r / first_floor >= min_ratio:
+                    todo.insert(0, math.sqrt(r * first_floor))
+                    continue
                 raise NewtonFailure(f"{exc} at Ra = {r:.4g}") from None
             mid = math.sqrt(r * prev)
             if mid / prev < min_ratio:

@@ -52,3 +52,17 @@ def test_continuation_stall_is_reported():
     with pytest.raises(NewtonFailure, match="continuation stall at Ra = 19") as err:
         continuation(solve_at, 1e4, 10.0)
     assert "no convergence" in str(err.value)  # the last converged Ra is just below 2e3
+
+
+def test_continuation_first_stage_falls_back_towards_the_floor():
+    from cavitybench.newton import NewtonFailure, continuation
+
+    def solve_at(r, state):
+        if state is None and r > 2e3:  # only close to the floor does the cold start work
+            raise NewtonFailure("no convergence")
+        return r
+
+    state, stages = continuation(solve_at, 1e5, 10.0, start=1e4, first_floor=1e3)
+    assert state == 1e5 and stages[0] < 2e3 and stages[-1] == 1e5
+    with pytest.raises(NewtonFailure):
+        continuation(solve_at, 1e5, 10.0, start=1e4)  # without the floor: reported failure

@@ -33,6 +33,11 @@ class FiniteElementSolver(Solver):
                    maximum=1e-3),
         OptionSpec("continuation_factor", 10.0, "Ra ratio between continuation stages",
                    minimum=1.05, maximum=1e4),
+        # Newton converges from the conduction state up to Ra = 1e4 (measured: 4 iterations at
+        # 32^2); starting there instead of 1e3 saves a stage (16 -> 13 factorisations at
+        # Ra = 1e6). A failing first stage falls back towards 1e3.
+        OptionSpec("continuation_start", 1e4, "first Ra of the continuation (solved from the "
+                   "conduction state)", minimum=1.0, maximum=1e8),
         OptionSpec("max_newton", 25, "Newton iterations per stage", minimum=1, maximum=200),
         OptionSpec("dt", 1e-3, "time step of the BDF2 march (transient mode)", minimum=1e-7,
                    maximum=1.0),
@@ -63,7 +68,7 @@ class FiniteElementSolver(Solver):
         t1 = time.perf_counter()
 
         def stage(r, z):
-            m = model if r == scene.ra else make(r)
+            m = model if r == scene.ra else model.with_ra(r)
             if z is None:
                 z = m.conduction_state()
             tol = options["newton_tol"] if r == scene.ra else max(options["stage_tol"],
@@ -75,6 +80,7 @@ class FiniteElementSolver(Solver):
 
         try:
             z, stages = continuation(stage, scene.ra, options["continuation_factor"],
+                                     start=options["continuation_start"], first_floor=1e3,
                                      on_stage=lambda r: progress.update(None, f"Ra = {r:.3g}"))
         except NewtonFailure as exc:
             status = Status.TIMEOUT if str(exc) == "timeout" else Status.DIVERGED
@@ -85,7 +91,9 @@ class FiniteElementSolver(Solver):
                       residual=last["res"], residual_kind="newton", setup_s=setup,
                       solve_s=t2 - t1,
                       extra={"continuation": [float(r) for r in stages],
-                             "dofs": int(model.basis.N)})
+                             "dofs": int(model.basis.N),
+                             **{k: model._linear_solver[k] for k in
+                                ("factorisations", "reused", "gmres_iterations")}})
         sol = self._finish(model, z, run, common)
         run.extra["post_s"] = time.perf_counter() - t2
         return sol

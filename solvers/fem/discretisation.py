@@ -27,6 +27,10 @@ import skfem as fem
 from skfem.helpers import ddot, div, dot, grad
 
 
+def _relative(dz, z) -> float:
+    return float(np.linalg.norm(dz) / max(np.linalg.norm(z), 1e-300))
+
+
 def graded_points(n: int, grading: float, length: float = 1.0) -> np.ndarray:
     s = np.linspace(0.0, 1.0, n + 1)
     return length * ((1 - grading) * s + grading * (1 - np.cos(np.pi * s)) / 2)
@@ -39,6 +43,7 @@ def _conv(gradU, U):
 
 @fem.BilinearForm
 def _jacobian(u, p, T, v, q, s, w):
+    """The whole Jacobian in one form (reference for the split assembly; tests)."""
     U, TT = w["U"], w["TT"]
     pr, b = w["pr"], w["b"]
     return (dot(_conv(grad(u), U) + _conv(grad(U), u), v) + pr * ddot(grad(u), grad(v))
@@ -48,11 +53,59 @@ def _jacobian(u, p, T, v, q, s, w):
 
 @fem.LinearForm
 def _residual(v, q, s, w):
+    """The whole residual in one form (reference for the split assembly; tests)."""
     U, P, TT = w["U"], w["P"], w["TT"]
     pr, b = w["pr"], w["b"]
     return (dot(_conv(grad(U), U), v) + pr * ddot(grad(U), grad(v)) - P * div(v)
             - b * (TT - 0.5) * v[1] - q * div(U)
             + dot(U, grad(TT)) * s + dot(grad(TT), grad(s)))
+
+
+# The split assembly: the linear part (Stokes with viscosity Pr, continuity, conduction) and
+# the buoyancy coupling are assembled once per mesh; a Newton step assembles only the
+# convective terms, on the velocity and temperature sub-bases (12 and 6 local DOFs instead of
+# the composite element's 21: a quarter of the work per term).
+@fem.BilinearForm
+def _linear(u, p, T, v, q, s, w):
+    return (w["pr"] * ddot(grad(u), grad(v)) - p * div(v) - q * div(u)
+            + dot(grad(T), grad(s)))
+
+
+@fem.BilinearForm
+def _buoyancy(u, p, T, v, q, s, w):
+    return T * v[1]
+
+
+@fem.LinearForm
+def _buoyancy_offset(v, q, s, w):
+    return 0.5 * v[1]
+
+
+@fem.BilinearForm
+def _conv_uu(u, v, w):
+    U = w["U"]
+    return dot(_conv(grad(u), U) + _conv(grad(U), u), v)
+
+
+@fem.BilinearForm
+def _conv_Tu(u, s, w):  # trial velocity, test temperature
+    return dot(u, grad(w["TT"])) * s
+
+
+@fem.BilinearForm
+def _conv_TT(T, s, w):
+    return dot(w["U"], grad(T)) * s
+
+
+@fem.LinearForm
+def _conv_u(v, w):
+    U = w["U"]
+    return dot(_conv(grad(U), U), v)
+
+
+@fem.LinearForm
+def _conv_T(s, w):
+    return dot(w["U"], grad(w["TT"])) * s
 
 
 @fem.LinearForm
@@ -102,6 +155,27 @@ class TaylorHood:
             self._forcing_vector = _forcing.assemble(self.basis, fu=fu, fT=fT)
         self._x2 = np.unique(self.bT.doflocs[0])
         self._y2 = np.unique(self.bT.doflocs[1])
+        # Ra-independent parts, shared by the copies of :meth:`with_ra`
+        self._K = _linear.assemble(self.basis, pr=self.pr).tocsr()
+        self._B = _buoyancy.assemble(self.basis).tocsr()
+        self._f_half = _buoyancy_offset.assemble(self.basis)
+        self._grid_probes = None
+        # Newton's linear solver state, shared by the copies of :meth:`with_ra`
+        self._linear_solver = {"free": np.setdiff1d(np.arange(self.basis.N), self.dirichlet),
+                               "lu": None, "rtol": 1e-10, "max_its": 12, "factorisations": 0,
+                               "last_update": np.inf, "reuse_below": 1e-2,
+                               "reused": 0, "gmres_iterations": 0}
+        # the vector P2 basis stores (u, v) per node interleaved (scikit-fem ElementVector)
+        xu = self.bu.doflocs
+        self._u_interleaved = bool(np.allclose(xu[:, 0::2], xu[:, 1::2]))
+
+    def with_ra(self, ra: float) -> "TaylorHood":
+        """The same mesh, bases and Ra-independent matrices at another Ra (continuation)."""
+        import copy
+
+        other = copy.copy(self)
+        other.ra = float(ra)
+        return other
 
     def conduction_state(self) -> np.ndarray:
         z = np.zeros(self.basis.N)
@@ -112,22 +186,81 @@ class TaylorHood:
         U, P, TT = self.basis.interpolate(z)
         return dict(U=U, P=P, TT=TT, pr=self.pr, b=self.ra * self.pr)
 
+    def _sub_fields(self, z):
+        return self.bu.interpolate(z[self.iu]), self.bT.interpolate(z[self.iT])
+
     def residual(self, z):
-        R = _residual.assemble(self.basis, **self._fields(z))
+        """R(z) = K z - b (B z - f_1/2) + convection(z) (+ forcing), b = Ra Pr."""
+        b = self.ra * self.pr
+        U, TT = self._sub_fields(z)
+        R = self._K @ z - b * (self._B @ z - self._f_half)
+        R[self.iu] += _conv_u.assemble(self.bu, U=U)
+        R[self.iT] += _conv_T.assemble(self.bT, U=U, TT=TT)
         if self._forcing_vector is not None:
             R = R + self._forcing_vector
         return R
 
     def jacobian(self, z):
+        """J(z) = K - b B + the linearised convection (three blocks on the sub-bases)."""
+        U, TT = self._sub_fields(z)
+        N = self.basis.N
+        blocks = ((_conv_uu.assemble(self.bu, U=U).tocoo(), self.iu, self.iu),
+                  (_conv_Tu.assemble(self.bu, self.bT, TT=TT).tocoo(), self.iT, self.iu),
+                  (_conv_TT.assemble(self.bT, U=U).tocoo(), self.iT, self.iT))
+        rows = np.concatenate([ri[A.row] for A, ri, _ in blocks])
+        cols = np.concatenate([ci[A.col] for A, _, ci in blocks])
+        vals = np.concatenate([A.data for A, _, _ in blocks])
+        C = sp.csr_matrix((vals, (rows, cols)), shape=(N, N))
+        return self._K - (self.ra * self.pr) * self._B + C
+
+    def jacobian_monolithic(self, z):
+        """The Jacobian assembled in one form on the composite basis (the reference)."""
         return _jacobian.assemble(self.basis, **self._fields(z))
 
+    def residual_monolithic(self, z):
+        R = _residual.assemble(self.basis, **self._fields(z))
+        if self._forcing_vector is not None:
+            R = R + self._forcing_vector
+        return R
+
     def newton_update(self, z, R):
-        """Solve J dz = R with dz = 0 on the Dirichlet DOFs (SuperLU, default COLAMD)."""
+        """Solve J dz = R with dz = 0 on the Dirichlet DOFs.
+
+        The LU factorisation (SuperLU, default COLAMD: 1/40 of the time of MMD_AT_PLUS_A on
+        this saddle-point matrix) dominates a Newton step. It is reused, across iterations
+        and continuation stages, as the preconditioner of GMRES on the current Jacobian;
+        when GMRES needs more than ``reuse_max_iterations`` (or fails), the current Jacobian
+        is factorised instead and solved directly.
+        """
+        lin = self._linear_solver
         J = self.jacobian(z)
-        dz = np.zeros_like(z)
-        free = np.setdiff1d(np.arange(z.size), self.dirichlet)
+        free = lin["free"]
         A = J[free][:, free].tocsc()
-        dz[free] = sp.linalg.splu(A).solve(R[free])
+        b = R[free]
+        dz = np.zeros_like(z)
+        lu = lin["lu"]
+        # reuse only near convergence (the last update small): earlier, the Jacobian moves
+        # too much between iterations for the old factors to precondition it
+        if lu is not None and lin["last_update"] < lin["reuse_below"]:
+            count = [0]
+
+            def cb(_):
+                count[0] += 1
+            M = sp.linalg.LinearOperator(A.shape, lu.solve)
+            x, info = sp.linalg.gmres(A, b, M=M, rtol=lin["rtol"], atol=0.0,
+                                      restart=lin["max_its"], maxiter=1, callback=cb,
+                                      callback_type="pr_norm")
+            lin["gmres_iterations"] += count[0]
+            if info == 0 and np.all(np.isfinite(x)):
+                dz[free] = x
+                lin["reused"] += 1
+                lin["last_update"] = _relative(dz, z)
+                return dz
+        lu = sp.linalg.splu(A)
+        lin["lu"] = lu
+        lin["factorisations"] += 1
+        dz[free] = lu.solve(b)
+        lin["last_update"] = _relative(dz, z)
         return dz
 
     def reduced_residual(self, z):
@@ -164,23 +297,41 @@ class TaylorHood:
         return self._x2, self._y2
 
     def fields_on_grid(self, z):
-        """u, v, T, p, psi, qx on the P2 node grid (arrays [i, j])."""
+        """u, v, T, p, psi, qx on the P2 node grid (arrays [i, j]).
+
+        On the triangulated tensor mesh the P2 nodes (vertices, edge midpoints and the
+        midpoints of the diagonals, which are the rectangle centres) are exactly the tensor
+        grid x2 x y2: P2 fields are read off their DOFs; only p (P1) and dT/dx are evaluated
+        by point location.
+        """
         x2, y2 = self._x2, self._y2
         X, Y = np.meshgrid(x2, y2, indexing="ij")
         pts = np.vstack([X.ravel(), Y.ravel()])
         shape = X.shape
         zu, zp, zT = z[self.iu], z[self.ip], z[self.iT]
-        uv = self.bu.probes(pts) @ zu
-        npt = pts.shape[1]
-        u, v = uv[:npt].reshape(shape), uv[npt:].reshape(shape)
-        T = (self.bT.probes(pts) @ zT).reshape(shape)
-        p = (self.bp.probes(pts) @ zp).reshape(shape)
-        psi_dofs = self.streamfunction(zu)
-        psi = (self.bT.probes(pts) @ psi_dofs).reshape(shape)
-        # T_x from the P2 field: probe the gradient through a P1 projection would smear;
-        # instead differentiate the P2 interpolant exactly at the points
+        if self._grid_probes is None:
+            self._grid_probes = (self._grid_order(self.bT), self.bp.probes(pts))
+        order, Pp = self._grid_probes
+        T = zT[order]
+        u = zu[0::2][order] if self._u_interleaved else zu[:zu.size // 2][order]
+        v = zu[1::2][order] if self._u_interleaved else zu[zu.size // 2:][order]
+        p = (Pp @ zp).reshape(shape)
+        psi = self.streamfunction(zu)[order]
+        # T_x from the P2 field: differentiate the P2 interpolant exactly at the points
         Tx = self._probe_dx(zT, pts).reshape(shape)
         return {"u": u, "v": v, "T": T, "p": p, "psi": psi, "qx": u * T - Tx}
+
+    def _grid_order(self, b):
+        """(nx2, ny2) array of the DOF index of basis ``b`` at each grid node."""
+        xd, yd = b.doflocs
+        i = np.searchsorted(self._x2, xd)
+        j = np.searchsorted(self._y2, yd)
+        order = np.full((self._x2.size, self._y2.size), -1)
+        order[i, j] = np.arange(xd.size)
+        if np.any(order < 0) or not (np.allclose(self._x2[i], xd) and
+                                     np.allclose(self._y2[j], yd)):
+            raise RuntimeError("P2 nodes are not a tensor grid")
+        return order
 
     def _probe_dx(self, zT, pts):
         b = self.bT
