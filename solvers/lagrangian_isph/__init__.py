@@ -73,6 +73,12 @@ class LagrangianISPHSolver(Solver):
                    "heat terms: plain eq. (37) (conservative) or, experimental, eq. (37) on the "
                    "Taylor remainder (exact for linear fields on disordered particles)",
                    choices=("cleary_monaghan", "corrected")),
+        # Measured without it: at Ra = 1e4 on 80^2 a particle crossed the bottom wall next to
+        # the hot corner at t = 0.163 (step 6653). The reflections are counted and reported.
+        OptionSpec("wall_guard", "reflect", "a particle closer than 1e-3 dx to a wall is "
+                   "reflected back (counted in run.extra['wall_reflections']), or none: a "
+                   "particle past a wall ends the run as diverged",
+                   choices=("reflect", "none")),
         OptionSpec("steady_window", 0.05, "window of the steady criterion (dimensionless "
                    "time)", minimum=1e-4, maximum=10.0),
         OptionSpec("steady_change", 1e-3, "relative change of consecutive window means of "
@@ -94,7 +100,7 @@ class LagrangianISPHSolver(Solver):
         settings = Settings(**{k: options[k] for k in (
             "h_ratio", "eta", "kernel_gradient_correction", "dt_safety", "shifting",
             "shift_coefficient", "shift_cap", "shift_floor", "ppe_preconditioner", "ppe_tol",
-            "amg_reuse", "pressure_mirror", "diffusion_laplacian")})
+            "amg_reuse", "pressure_mirror", "diffusion_laplacian", "wall_guard")})
         model = LagrangianISPH(resolution, scene.ra, scene.pr, scene.horizontal_walls,
                                settings, scene.aspect)
         grid = _OutputGrid(model)
@@ -137,9 +143,11 @@ class LagrangianISPHSolver(Solver):
             except ParticleEscape as exc:
                 status, reason = Status.DIVERGED, f"step {step + 1}: {exc}"
                 break
-            except FloatingPointError as exc:
+            except (FloatingPointError, np.linalg.LinAlgError) as exc:
+                # a failed PPE solve, or a singular kernel-gradient correction (particles
+                # collapsed onto a line): the run has blown up
                 status, reason = Status.DIVERGED, (f"step {step + 1}, t = {model.t:.6g}: "
-                                                   f"{exc}")
+                                                   f"{type(exc).__name__}: {exc}")
                 break
             step += 1
             t = model.t
@@ -154,7 +162,12 @@ class LagrangianISPHSolver(Solver):
                         f"t = {t:.6g}")
                     break
             if t >= next_history - 1e-12:
-                record(last)
+                try:
+                    record(last)
+                except np.linalg.LinAlgError as exc:
+                    status, reason = Status.DIVERGED, (f"step {step}, t = {t:.6g}: "
+                                                       f"LinAlgError: {exc}")
+                    break
                 next_history += scene.history_interval
             if not transient:
                 if t >= next_sample - 1e-12:
@@ -182,6 +195,7 @@ class LagrangianISPHSolver(Solver):
         tm = model.timings
         extra = {
             "n_particles": model.n,
+            "wall_reflections": model.wall_reflections,
             "dt_limiting_steps": dt_limits,
             "cost_us_per_particle_step": tm.per_particle_step_us(model.n),
             "ppe_iterations_per_step": tm.ppe_iterations / max(tm.steps, 1),
@@ -193,7 +207,7 @@ class LagrangianISPHSolver(Solver):
             "final_disorder": {k: hist[k][-1] for k in ("nn_spread", "nn_min",
                                                          "volume_drift")},
         }
-        if hist["t"][-1] < model.t:
+        if hist["t"][-1] < model.t and status != Status.DIVERGED:
             record(last)
         history = History(**{k: np.asarray(hist[k], float) for k in
                              ("t", "nu_hot", "nu_cold", "kinetic_energy", "max_div")},

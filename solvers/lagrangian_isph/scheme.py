@@ -66,6 +66,7 @@ class Settings:
     amg_reuse: int = 20
     pressure_mirror: str = "buoyant_midpoint"
     diffusion_laplacian: str = "cleary_monaghan"
+    wall_guard: str = "reflect"
 
 
 @dataclass
@@ -153,6 +154,7 @@ class LagrangianISPH:
         self._amg = None
         self._amg_age = 0
         self._amg_iterations = None
+        self.wall_reflections = 0
         self.pin = 0  # the particle whose pressure is fixed at 0 (a fixed label: reproducible)
 
     # ------------------------------------------------------------------ stencil
@@ -371,11 +373,32 @@ class LagrangianISPH:
         H = self.aspect
         return {"nu_hot": flux_hot / H, "nu_cold": flux_cold / H}
 
+    #: Distance from a wall (in dx) below which ``wall_guard = "reflect"`` acts.
+    GUARD = 1e-3
+
     def _check_inside(self):
+        """Keep particles in the cavity, or report the first that left it.
+
+        ``wall_guard = "reflect"``: a particle closer to a wall than 1e-3 dx (or past it) is
+        reflected about that line and its normal velocity set to 0; every such event is
+        counted (``wall_reflections``) and reported with the run. ``"none"``: a particle past
+        a wall raises ParticleEscape (the run is reported as diverged).
+        """
         if self.periodic:
             self.pos[:, 0] %= 1.0
             self.pos[:, 1] %= self.aspect
             return
+        if self.s.wall_guard == "reflect":
+            g = self.GUARD * self.dx
+            for axis, lo, hi, vel in ((0, 0.0, 1.0, self.u), (1, 0.0, self.aspect, self.v)):
+                c = self.pos[:, axis]
+                low, high = c < lo + g, c > hi - g
+                hit = low | high
+                if np.any(hit):
+                    c[low] = 2 * (lo + g) - c[low]
+                    c[high] = 2 * (hi - g) - c[high]
+                    vel[hit] = 0.0
+                    self.wall_reflections += int(hit.sum())
         x, y = self.pos[:, 0], self.pos[:, 1]
         out = (x <= 0) | (x >= 1) | (y <= 0) | (y >= self.aspect)
         if np.any(out):
