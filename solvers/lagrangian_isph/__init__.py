@@ -73,7 +73,7 @@ class LagrangianISPHSolver(Solver):
                    "heat terms: plain eq. (37) (conservative) or, experimental, eq. (37) on the "
                    "Taylor remainder (exact for linear fields on disordered particles)",
                    choices=("cleary_monaghan", "corrected")),
-        # Measured without it: at Ra = 1e4 on 80^2 a particle crossed the bottom wall next to
+        # Measured without it: at Ra = 1e6 on 40^2 a particle crossed the bottom wall next to
         # the hot corner at t = 0.163 (step 6653). The reflections are counted and reported.
         OptionSpec("wall_guard", "reflect", "a particle closer than 1e-3 dx to a wall is "
                    "reflected back (counted in run.extra['wall_reflections']), or none: a "
