@@ -27,6 +27,9 @@ import pandas as pd
 from . import reference, registry
 from .convergence import three_grid
 
+#: Safety factor of the grid convergence index for three grids (Roache 1997).
+SAFETY_FACTOR = 1.25
+
 #: Metrics a plan guarantees for a steady scene (the Table 1 headline quantities).
 PLAN_METRICS = ("nu_hot_mean", "u_max", "v_max")
 
@@ -58,8 +61,10 @@ class Plan:
                        + (f" {c.note}" if c.note else ""))
         if self.chosen:
             out.append(f"chosen: {self.chosen.solver} at resolution {self.chosen.resolution} "
-                       f"(measured {self.chosen.wall_s:.3g} s, the cheapest meeting the "
-                       "tolerance)")
+                       f"(measured {self.chosen.wall_s:.3g} s)")
+            out.append("why: of the stored resolutions, the coarsest-cost one whose GCI-based "
+                       "error estimate meets the tolerance for every metric; of the solvers, "
+                       "the one with the least measured wall time")
         out.append(self.advice)
         return out
 
@@ -93,8 +98,9 @@ def _same_scene_rows(df: pd.DataFrame, scene, solver: str) -> list[dict]:
 def estimate_errors(rows: list[dict], metrics=PLAN_METRICS) -> dict[int, dict] | None:
     """Error estimate of every run (rows sorted coarse to fine), from the finest three.
 
-    Monotone convergence: |f - f_ext| / |f_ext| with the Richardson value f_ext (Celik et al.
-    2008). Oscillatory convergence has no order; the half range of the three solutions is
+    Monotone convergence: the GCI-style estimate Fs |f - f_ext| / |f_ext| with the Richardson
+    value f_ext and the safety factor Fs = 1.25 of the three-grid procedure (Roache 1997;
+    Celik et al. 2008). Oscillatory convergence has no order; the half range of the three solutions is
     taken as the uncertainty of the finest (Stern et al. 2001), and a coarser run's estimate
     is its distance from the finest plus that half range. None when any metric is missing.
     """
@@ -110,7 +116,7 @@ def estimate_errors(rows: list[dict], metrics=PLAN_METRICS) -> dict[int, dict] |
         ext = res.extrapolated
         if res.behaviour == "monotone" and ext is not None and math.isfinite(ext):
             for r in rows:
-                out[int(r["resolution"])][m] = abs(r[m] - ext) / abs(ext)
+                out[int(r["resolution"])][m] = SAFETY_FACTOR * abs(r[m] - ext) / abs(ext)
         elif res.behaviour in ("oscillatory", "converged"):
             finest = vals[-1]
             half = 0.5 * (max(vals) - min(vals))

@@ -52,8 +52,8 @@ def test_error_estimates_from_richardson():
     rows = [{"resolution": k, "h_eff": hk, "nu_hot_mean": 2 + hk**2, "u_max": 1 + hk**2,
              "v_max": 3 - hk**2} for k, hk in enumerate(h)]
     est = estimate_errors(rows)
-    assert est[2]["nu_hot_mean"] == pytest.approx(0.025**2 / 2, rel=1e-6)
-    assert est[0]["v_max"] == pytest.approx(0.01 / 3, rel=1e-6)
+    assert est[2]["nu_hot_mean"] == pytest.approx(1.25 * 0.025**2 / 2, rel=1e-6)
+    assert est[0]["v_max"] == pytest.approx(1.25 * 0.01 / 3, rel=1e-6)
 
 
 def test_sweep_tradeoff_stability_reports_and_rerender(tmp_path, monkeypatch):
