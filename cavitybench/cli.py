@@ -435,8 +435,10 @@ def stability_cmd(solver_list, x_axis, y_axis, ra_text, pr_text, resolutions, dt
 @click.option("--solvers", "solver_list", default=None, help="Comma-separated solver names.")
 @click.option("--resolution", default=None, help="One value or per solver: fd=41,fem=16.")
 @click.option("--t-end", type=float, default=0.3, show_default=True)
-@click.option("--snapshots", default="0.01,0.05,0.1", show_default=True,
-              help="Times of the field snapshots (each its own run).")
+@click.option("--snapshots", default="auto", show_default=True,
+              help="Times of the field snapshots (each its own run), or 'auto': the seed's "
+                   "instants from each solver's history (before the first Nu peak, at it, at "
+                   "the minimum after it, at the end).")
 @click.option("--history-interval", type=float, default=0.002, show_default=True)
 @click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT, show_default=True)
 @with_execution
@@ -449,7 +451,7 @@ def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_in
     from .runner import Case
     from .store import ResultStore
     from .studies import StudyRecord, build, parse_range
-    from .transient import refined_time_step_options
+    from .transient import characteristic_times, refined_time_step_options
 
     ra = parse_ras((ra_text,))
     if len(ra) != 1:
@@ -457,29 +459,44 @@ def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_in
     solvers = [s for s in _solver_list(solver_list)
                if "transient" in registry.get_solver_class(s).capabilities.modes]
     res = parse_resolution(resolution, solvers)
-    times = parse_range(snapshots, "--snapshots")
+    auto = snapshots.strip() == "auto"
+    times = [] if auto else parse_range(snapshots, "--snapshots")
     if any(not 0 < t <= t_end for t in times):
-        raise InputError("--snapshots", snapshots, f"times in (0, t_end = {t_end:g}]")
+        raise InputError("--snapshots", snapshots, f"'auto' or times in (0, t_end = {t_end:g}]")
     base = scene_for_ra(ra[0]).with_(mode="transient", t_end=t_end,
                                      history_interval=history_interval)
-    cases, roles = [], {}
+    cases, roles, mains = [], {}, {}
     for s in solvers:
         main_case = Case(s, base, res[s])
         cases.append(main_case)
+        mains[s] = main_case
         roles[main_case.key] = {"solver": s, "role": "main", "t": t_end}
         refined = refined_time_step_options(registry.get_solver_class(s))
         if refined:
             c = Case(s, base, res[s], refined)
             cases.append(c)
             roles[c.key] = {"solver": s, "role": "refined", "t": t_end}
-        for t in times:
-            c = Case(s, base.with_(t_end=t, history_interval=min(history_interval, t)), res[s])
-            cases.append(c)
-            roles.setdefault(c.key, {"solver": s, "role": "snapshot", "t": t})
     ex.run(cases, "transient")
     st = ResultStore(ex.store)
+    snaps, snapshot_roles = [], []
+    for s in solvers:
+        if auto:  # the seed's instants, from this solver's own history
+            a = st.arrays(mains[s].key)
+            if "history_t" not in a:
+                continue
+            marks = characteristic_times(a["history_t"], a["history_nu_hot"])
+        else:
+            marks = {t: t for t in times}
+        for label, t in marks.items():
+            c = Case(s, base.with_(t_end=t, history_interval=min(history_interval, t)), res[s])
+            snaps.append(c)
+            snapshot_roles.append({"key": c.key, "solver": s, "t": t, "label": label})
+    ex.run(snaps, "snapshots")
+    cases += snaps
+    st = ResultStore(ex.store)
     rec = StudyRecord("transient", f"transient-ra{ra[0]:g}",
-                      {"ra": ra[0], "t_end": t_end, "snapshots": times, "roles": roles},
+                      {"ra": ra[0], "t_end": t_end, "roles": roles,
+                       "snapshot_roles": snapshot_roles},
                       [c.key for c in cases])
     rec.save(st.root)
     md, html = write_report(build(rec, st), Path(out), rec.stem)

@@ -54,6 +54,28 @@ def time_to_steady(t, nu, band: float = 0.01) -> float | None:
     return float(t[last + 1]) if last + 1 < t.size else None
 
 
+def characteristic_times(t, nu) -> dict:
+    """The instants the seed's text describes for its Figures 5-8, found from Nu_hot(t):
+    before the first peak (half its time), at the first peak, at the minimum after it, and
+    at the end. A monotone history has only "before", "peak" = None... and "end"."""
+    t, nu = np.asarray(t, float), np.asarray(nu, float)
+    ok = np.isfinite(nu)
+    t, nu = t[ok], nu[ok]
+    out = {"end": float(t[-1])}
+    d = np.diff(nu)
+    peaks = np.flatnonzero((d[:-1] > 0) & (d[1:] <= 0)) + 1
+    if peaks.size:
+        k = int(peaks[0])
+        out["before peak"] = float(0.5 * t[k])
+        out["peak"] = float(t[k])
+        after = np.flatnonzero((d[k:-1] < 0) & (d[k + 1:] >= 0)) + k + 1
+        if after.size:
+            out["minimum after peak"] = float(t[int(after[0])])
+    else:
+        out["before peak"] = float(0.5 * t[-1])
+    return out
+
+
 def history_difference(a: dict, b: dict) -> float | None:
     """Max |Nu_a(t) - Nu_b(t)| / max|Nu_a| on a's times (b interpolated)."""
     if "history_t" not in a or "history_t" not in b:
@@ -72,7 +94,7 @@ def build_transient_report(df: pd.DataFrame, record, arrays) -> Report:
     from . import plots
 
     p = record.params
-    roles = p["roles"]  # key -> {"solver", "role": "main" | "refined" | "snapshot", "t"}
+    roles = p["roles"]  # key -> {"solver", "role": "main" | "refined", "t"}
     df = df[df["key"].isin(record.keys)]
     rows = {r["key"]: {k: (None if isinstance(v, float) and math.isnan(v) else v)
                        for k, v in r.items()} for r in df.to_dict("records")}
@@ -102,14 +124,19 @@ def build_transient_report(df: pd.DataFrame, record, arrays) -> Report:
         notes=["Time to steady: first time after which the hot-wall Nu stays within 1 % of its "
                "value at t final. Refined dt: dt_safety and dt halved, rk_tolerance / 10; the "
                "column is the largest relative difference of Nu_hot(t) between the two runs."]))
-    for t in p["snapshots"]:
-        entries = [(v["solver"], arrays(k)) for k, v in roles.items()
-                   if v["role"] in ("snapshot", "main") and math.isclose(v["t"], t)
-                   and k in rows]
-        fig = plots.field_pictures(entries, f"t = {t:g}: streamlines and isotherms")
+    snaps = p.get("snapshot_roles", [])
+    labels = []
+    for v in snaps:
+        if v["label"] not in labels:
+            labels.append(v["label"])
+    for label in labels:
+        entries = [(f"{v['solver']} (t = {v['t']:.4g})", arrays(v["key"])) for v in snaps
+                   if v["label"] == label and v["key"] in rows]
+        name = label if isinstance(label, str) else f"t = {label:g}"
+        fig = plots.field_pictures(entries, f"{name}: streamlines and isotherms")
         if fig is not None:
             figures.append(fig)
-        fig = plots.wall_nusselt(entries, f"t = {t:g}: local Nu on the hot wall")
+        fig = plots.wall_nusselt(entries, f"{name}: local Nu on the hot wall")
         if fig is not None:
             figures.append(fig)
     return Report(title=f"cavitybench transient: Ra = {p['ra']:g} from the seed's initial state",

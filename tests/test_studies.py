@@ -160,3 +160,26 @@ def test_export_vtk_round_trip(tmp_path, monkeypatch):
     assert mesh.points.shape[0] == 41 * 41 and {"psi", "T"} <= set(mesh.point_data)
     assert np.allclose(mesh.point_data["T"].reshape(41, 41),
                        store.arrays(row["key"])["picture_T"])
+
+
+def test_characteristic_times_of_an_overshooting_history():
+    from cavitybench.transient import characteristic_times
+
+    t = np.linspace(0, 1, 2001)
+    nu = 2 - np.exp(-t / 0.1) * np.cos(2 * np.pi * t / 0.4)  # peak, then a minimum, decaying
+    marks = characteristic_times(t, nu)
+    k = np.argmax(nu[: 1000])
+    assert marks["peak"] == pytest.approx(t[k], abs=1e-3)
+    assert marks["before peak"] == pytest.approx(t[k] / 2, abs=1e-3)
+    assert marks["peak"] < marks["minimum after peak"] < marks["end"] == 1.0
+    mono = characteristic_times(t, 2 - np.exp(-t / 0.1))
+    assert "peak" not in mono and set(mono) == {"before peak", "end"}
+
+
+def test_transient_auto_snapshots(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    main(["transient", "--ra", "1e4", "--solvers", "fd", "--resolution", "13",
+          "--t-end", "0.1", "--history-interval", "0.002"])
+    md = (tmp_path / "reports" / "transient-ra10000.md").read_text()
+    for label in ("before peak", "peak", "end"):
+        assert f"## {label}: streamlines and isotherms" in md
