@@ -59,7 +59,12 @@ class QuinticSpline:
 
     def dwdr(self, r):
         """dW/dr (<= 0)."""
-        return self.sigma / self.h**3 * self._dw(np.asarray(r) / self.h)
+        r = np.asarray(r, dtype=float)
+        if r.ndim == 1 and r.size > 1000:  # pair arrays: the compiled loop, same formula
+            from .pairsum import quintic_dw
+
+            return self.sigma / self.h**3 * quintic_dw(r / self.h)
+        return self.sigma / self.h**3 * self._dw(r / self.h)
 
     def d2wdr2(self, r):
         return self.sigma / self.h**4 * self._d2w(np.asarray(r) / self.h)

@@ -90,18 +90,25 @@ def kernel_gradients(pairs: PairList, kernel: QuinticSpline):
 
 
 def gradient_correction(pairs: PairList, gx, gy, V, n: int) -> np.ndarray:
-    """L_i^{-1}, eq. (59): L_i[a, b] = sum_j V_j d_a W_ij (r_j - r_i)_b (r_j - r_i = -r_ij)."""
-    L = np.zeros((n, 2, 2))
-    for a, ga in enumerate((gx, gy)):
-        for b, db in enumerate((pairs.dx, pairs.dy)):
-            L[:, a, b] = np.bincount(pairs.i, V * ga * (-db), minlength=n)
-    return np.linalg.inv(L)
+    """L_i^{-1}, eq. (59): L_i[a, b] = sum_j V_j d_a W_ij (r_j - r_i)_b (r_j - r_i = -r_ij).
+
+    Raises numpy.linalg.LinAlgError where an L_i is singular (particles on a line).
+    """
+    from .pairsum import correction_inverse
+
+    V = np.broadcast_to(np.asarray(V, float), pairs.r.shape)
+    Linv, bad = correction_inverse(row_pointer(pairs), gx, gy, pairs.dx, pairs.dy,
+                                   np.ascontiguousarray(V))
+    if bad >= 0:
+        raise np.linalg.LinAlgError(f"singular kernel-gradient correction at particle {bad}")
+    return Linv
 
 
 def apply_correction(pairs: PairList, Linv, gx, gy):
     """Eq. (58): grad W~_ij = L_i^{-1} grad_i W_ij."""
-    Li = Linv[pairs.i]
-    return Li[:, 0, 0] * gx + Li[:, 0, 1] * gy, Li[:, 1, 0] * gx + Li[:, 1, 1] * gy
+    from .pairsum import apply_row_matrices
+
+    return apply_row_matrices(row_pointer(pairs), Linv, gx, gy)
 
 
 def cleary_monaghan_weights(pairs: PairList, gx, gy, V, eta_h: float):

@@ -18,6 +18,23 @@ import scipy.sparse as sp
 
 
 @numba.njit(cache=True)
+def quintic_dw(q):
+    """w'(q) of the quintic spline (:class:`cavitybench.sph.kernels.QuinticSpline`), loop form."""
+    out = np.empty(q.size)
+    for k in range(q.size):
+        x = q[k]
+        v = 0.0
+        if x < 3.0:
+            v = (3.0 - x) ** 4
+            if x < 2.0:
+                v -= 6.0 * (2.0 - x) ** 4
+                if x < 1.0:
+                    v += 15.0 * (1.0 - x) ** 4
+        out[k] = -5.0 * v
+    return out
+
+
+@numba.njit(cache=True)
 def difference_sum(indptr, j, w, f_src, f_tgt):
     """out_i = sum_k w_k (f_src[j_k] - f_tgt[i]) over the pairs k of target i."""
     n = indptr.size - 1
@@ -42,6 +59,47 @@ def plain_sum(indptr, w):
             acc += w[k]
         out[i] = acc
     return out
+
+
+@numba.njit(cache=True)
+def correction_inverse(indptr, gx, gy, dx, dy, V):
+    """Eq. (59) per target: L_i^{-1} with L_i[a, b] = sum_j V_j d_a W_ij (r_j - r_i)_b
+    (r_j - r_i = -r_ij), inverted in closed form. Returns (n, 2, 2) and the first target
+    whose L_i is singular or non-finite (-1: none)."""
+    n = indptr.size - 1
+    out = np.empty((n, 2, 2))
+    bad = -1
+    for i in range(n):
+        a00 = a01 = a10 = a11 = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            a00 -= V[k] * gx[k] * dx[k]
+            a01 -= V[k] * gx[k] * dy[k]
+            a10 -= V[k] * gy[k] * dx[k]
+            a11 -= V[k] * gy[k] * dy[k]
+        det = a00 * a11 - a01 * a10
+        if not (np.isfinite(det) and abs(det) > 1e-300):
+            if bad < 0:
+                bad = i
+            det = 1.0
+        out[i, 0, 0] = a11 / det
+        out[i, 0, 1] = -a01 / det
+        out[i, 1, 0] = -a10 / det
+        out[i, 1, 1] = a00 / det
+    return out, bad
+
+
+@numba.njit(cache=True)
+def apply_row_matrices(indptr, M, gx, gy):
+    """(cx, cy)_k = M_i (gx, gy)_k for every pair k of target i."""
+    n = indptr.size - 1
+    cx = np.empty(gx.size)
+    cy = np.empty(gx.size)
+    for i in range(n):
+        m00, m01, m10, m11 = M[i, 0, 0], M[i, 0, 1], M[i, 1, 0], M[i, 1, 1]
+        for k in range(indptr[i], indptr[i + 1]):
+            cx[k] = m00 * gx[k] + m01 * gy[k]
+            cy[k] = m10 * gx[k] + m11 * gy[k]
+    return cx, cy
 
 
 @numba.njit(cache=True)
