@@ -93,7 +93,7 @@ def _failure_row(spec: CaseSpec, status: Status, reason: str, wall: float) -> tu
 
 
 def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
-                 memory_limit_mb: float | None = None) -> dict:
+                 memory_limit_mb: float | None = None, force: bool = False) -> dict:
     """Run ``spec`` in a child process; record a failure row if it dies or overruns.
 
     ``memory_limit_mb`` caps the child's address space (RLIMIT_AS, Linux): an allocation
@@ -101,6 +101,10 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
     """
     store = ResultStore(store_root)
     key = spec.case().key
+    if not force:  # another study may have finished it since this one was planned
+        row = store.get(key)
+        if row is not None:
+            return row
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as fh:
         json.dump(vars(spec), fh)
         path = fh.name
@@ -212,10 +216,10 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
         if not todo:
             pass
         elif executor == "dask":
-            rows.update(_run_dask(todo, specs, store, scheduler, hard_timeout, bar))
+            rows.update(_run_dask(todo, specs, store, scheduler, hard_timeout, bar, force))
         else:
             rows.update(_run_local(todo, specs, store, jobs, hard_timeout, bar,
-                                   memory_limit_mb))
+                                   memory_limit_mb, force))
     finally:
         bar.close()
     return rows
@@ -225,14 +229,15 @@ def _label(spec: CaseSpec) -> str:
     return f"{spec.solver} Ra={spec.scene.get('ra', 0):g} n={spec.resolution}"
 
 
-def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None) -> dict:
+def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None,
+               force=False) -> dict:
     from concurrent.futures import ThreadPoolExecutor, as_completed
 
     # threads only wait on child processes: the work happens in the children
     out = {}
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = {pool.submit(run_in_child, spec, str(store.root), hard_timeout,
-                               memory_limit_mb): case
+                               memory_limit_mb, force): case
                    for case, spec in zip(todo, specs)}
         for fut in as_completed(futures):
             case = futures[fut]
@@ -242,7 +247,7 @@ def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None
     return out
 
 
-def _run_dask(todo, specs, store, scheduler, hard_timeout, bar) -> dict:
+def _run_dask(todo, specs, store, scheduler, hard_timeout, bar, force=False) -> dict:
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -254,7 +259,7 @@ def _run_dask(todo, specs, store, scheduler, hard_timeout, bar) -> dict:
     client = Client(scheduler)
     try:
         futures = {client.submit(run_in_child, spec, str(Path(store.root).resolve()),
-                                 hard_timeout, pure=False): case
+                                 hard_timeout, None, force, pure=False): case
                    for case, spec in zip(todo, specs)}
         for fut in as_completed(list(futures)):
             case = futures[fut]

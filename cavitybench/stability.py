@@ -99,7 +99,7 @@ def build_stability_report(df: pd.DataFrame, record, arrays) -> Report:
             st, detail = classify(r, arrays(r["key"]))
             xv, yv = axis_value(r, xa), axis_value(r, ya)
             cells[(yv, xv)] = st
-            rows.append([f"{xv:g}", f"{yv:g}", st, str(r.get("steps") or ""),
+            rows.append([f"{xv:g}", f"{yv:g}", st, "" if r.get("steps") is None else str(int(r["steps"])),
                          fmt(r.get("t_final"), 4), fmt(r.get("wall_s"), 3),
                          detail or (r.get("reason") or "")])
         xs = sorted({k[1] for k in cells})
