@@ -135,3 +135,22 @@ def test_taylor_green_decay_rate():
     e20, e40 = _taylor_green_rate(20), _taylor_green_rate(40)
     assert abs(e20) < 0.035 and abs(e40) < 0.012
     assert abs(e40) < 0.5 * abs(e20)  # converges
+
+
+@pytest.mark.slow
+def test_lid_driven_cavity_re100_against_ghia():
+    """Re = U L / nu = 100 (nu = Pr = 1, U_lid = 100 in units of alpha/L) on 32^2 particles
+    to t = 0.2 (20 lid passes): u / U on x = 0.5 against Ghia et al. (1982) Table I.
+    Measured: max error 0.016 (of U), 120 wall reflections near the lid corners."""
+    import csv
+    from importlib.resources import files
+
+    text = files("cavitybench_reference_data").joinpath("ghia1982_lid_re100.csv").read_text()
+    rows = list(csv.DictReader(line for line in text.splitlines() if not line.startswith("#")))
+    y = np.array([float(r["y"]) for r in rows])
+    u_ref = np.array([float(r["u"]) for r in rows])
+    m = LagrangianISPH(32, 0.0, 1.0, lid_velocity=100.0)
+    while m.t < 0.2:
+        m.step(m.time_step()[0])
+    u = m.sample(np.column_stack([np.full(y.size, 0.5), y]))["u"][0] / 100.0
+    assert np.max(np.abs(u - u_ref)) < 0.03

@@ -117,10 +117,12 @@ class LagrangianISPH:
 
     def __init__(self, n: int, ra: float, pr: float, horizontal_walls: str = "adiabatic",
                  settings: Settings | None = None, aspect: float = 1.0,
-                 wall_temperature=None, periodic: bool = False):
+                 wall_temperature=None, periodic: bool = False, lid_velocity: float = 0.0):
         self.s = s = settings or Settings()
         # test configuration: a periodic box instead of walls (Taylor-Green vortex; Ra = 0)
         self.periodic = bool(periodic)
+        # test configuration: the top wall moves with u = lid_velocity (lid-driven cavity)
+        self.lid_velocity = float(lid_velocity)
         if self.periodic and ra != 0:
             raise ValueError("the periodic box has no walls to carry buoyancy: Ra must be 0")
         self.N = n
@@ -199,9 +201,14 @@ class LagrangianISPH:
         return make_ghosts(self.pos, self.box, self.kernel.support)
 
     # ------------------------------------------------------------------ mirror values
-    @staticmethod
-    def _vel(st, f):
-        return np.concatenate([f, st.vel_sign * f[st.ghosts.source]])
+    def _vel(self, st, f, component="v"):
+        """Velocity with its mirror images: -u across a wall, +u across a corner; across a
+        moving lid (test configuration) u_ghost = 2 U_lid - u (corner images of the lid
+        take the mean of the two reflection orders, offset 0)."""
+        g = st.vel_sign * f[st.ghosts.source]
+        if component == "u" and self.lid_velocity:
+            g = g + np.where(st.ghosts.walls == TOP, 2.0 * self.lid_velocity, 0.0)
+        return np.concatenate([f, g])
 
     @staticmethod
     def _temp(st, T):
@@ -326,10 +333,10 @@ class LagrangianISPH:
         ind, j = st.indptr, st.j
         pr, B = self.pr, self.buoyancy
         lap = lambda f_src, f: self.diffusion(st, f_src, f)  # noqa: E731
-        uv = u + dt * pr * lap(self._vel(st, u), u)
+        uv = u + dt * pr * lap(self._vel(st, u, "u"), u)
         vv = v + dt * pr * lap(self._vel(st, v), v)
         Tsrc = self._temp(st, T)
-        div_v = difference_sum(ind, j, st.gxV, self._vel(st, uv), uv) + \
+        div_v = difference_sum(ind, j, st.gxV, self._vel(st, uv, "u"), uv) + \
             difference_sum(ind, j, st.gyV, self._vel(st, vv), vv)
         div_f = B * difference_sum(ind, j, st.gyV, Tsrc, T)
         self.timings.rest += time.perf_counter() - t0
@@ -359,7 +366,7 @@ class LagrangianISPH:
                                self.s.shift_floor * self.velocity_scale(),
                                self.s.shift_cap * self.dx)
             # Taylor correction with the gradients of the new values on this step's stencil
-            for name, f, src in (("u", u1, self._vel(st, u1)), ("v", v1, self._vel(st, v1)),
+            for name, f, src in (("u", u1, self._vel(st, u1, "u")), ("v", v1, self._vel(st, v1)),
                                  ("T", T1, self._temp(st, T1))):
                 gx = difference_sum(ind, j, st.gxV, src, f)
                 gy = difference_sum(ind, j, st.gyV, src, f)
@@ -421,7 +428,7 @@ class LagrangianISPH:
         V = self.volume
         C = plain_sum(st.indptr, V * self.kernel.value(st.r)) + V * float(self.kernel.value(0.0))
         u, v = self.u, self.v
-        div = difference_sum(st.indptr, st.j, st.gxV, self._vel(st, u), u) + \
+        div = difference_sum(st.indptr, st.j, st.gxV, self._vel(st, u, "u"), u) + \
             difference_sum(st.indptr, st.j, st.gyV, self._vel(st, v), v)
         return {"nn_spread": float(np.std(rmin)), "nn_min": float(np.min(rmin)),
                 "volume_drift": float(np.sum(V / C) / self.aspect - 1.0),
@@ -435,7 +442,7 @@ class LagrangianISPH:
         st = Stencil(ghosts, None, None, None, None, None, None, None, None, None, None,
                      _vel_sign(ghosts), ghosts.temperature_map(self.tw, self.box),
                      ghosts.positions[:, 1] - ghosts.positions_source[:, 1])
-        vals = {"u": self._vel(st, self.u), "v": self._vel(st, self.v),
+        vals = {"u": self._vel(st, self.u, "u"), "v": self._vel(st, self.v),
                 "T": self._temp(st, self.T),
                 "p": np.concatenate([self.p, self.p[ghosts.source]
                                      + self._pressure_offset(st, self.T)])}
