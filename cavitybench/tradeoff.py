@@ -39,23 +39,25 @@ def pareto_front(points: list[tuple[float, float]]) -> list[tuple[float, float]]
 
 def cost_to_reach(path: list[tuple[float, float]], target: float) -> tuple[float | None, str]:
     """Cost along a refinement path [(cost, error), ...] (ordered by resolution) to reach
-    ``target`` error: log-log interpolation between the bracketing runs.
+    ``target`` error *for good*: the first run from which every finer run stays at or below
+    the target (a coarse run that is accurate by a lucky cancellation does not count when a
+    finer one is worse), log-log interpolated from the run before it.
 
-    Returns (cost, how): how is "interpolated", "coarsest run" (already below target at the
-    coarsest resolution: an upper bound), or "not reached".
+    Returns (cost, how): how is "interpolated", "coarsest run" (the whole path is below the
+    target: the coarsest cost is an upper bound), or "not reached".
     """
-    prev = None
-    for c, e in path:
-        if e <= target:
-            if prev is None:
-                return c, "coarsest run"
-            (c1, e1), (c2, e2) = prev, (c, e)
-            if e1 <= 0 or e2 <= 0 or e1 == e2:
-                return c2, "interpolated"
-            s = (math.log(target) - math.log(e1)) / (math.log(e2) - math.log(e1))
-            return math.exp(math.log(c1) + s * (math.log(c2) - math.log(c1))), "interpolated"
-        prev = (c, e)
-    return None, "not reached"
+    k = len(path)
+    while k > 0 and path[k - 1][1] <= target:
+        k -= 1
+    if k == len(path):
+        return None, "not reached"
+    if k == 0:
+        return path[0][0], "coarsest run"
+    (c1, e1), (c2, e2) = path[k - 1], path[k]
+    if e1 <= 0 or e2 <= 0 or e1 == e2:
+        return c2, "interpolated"
+    s = (math.log(target) - math.log(e1)) / (math.log(e2) - math.log(e1))
+    return math.exp(math.log(c1) + s * (math.log(c2) - math.log(c1))), "interpolated"
 
 
 def _median_rows(df: pd.DataFrame, keys) -> list[dict]:
@@ -83,6 +85,7 @@ def build_tradeoff_report(df: pd.DataFrame, record) -> Report:
     tables, figures = [], []
     for ra in ras:
         here = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] == "converged"]
+        failed = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] != "converged"]
         runs_rows = []
         for r in sorted(here, key=lambda r: (r["solver"], r["resolution"])):
             unknowns = 1.0 / r["h_eff"] ** 2 if r.get("h_eff") else None
@@ -98,6 +101,10 @@ def build_tradeoff_report(df: pd.DataFrame, record) -> Report:
                               fmt(r.get("setup_s"), 3), fmt(r.get("solve_s"), 3),
                               str(r["repeats"]), fmt(r.get("peak_memory_mb"), 4),
                               "—" if thr is None else f"{thr:.3g}"] + errs)
+        for r in sorted(failed, key=lambda r: (r["solver"], r["resolution"])):
+            runs_rows.append([r["solver"], str(r["resolution"]), fmt(r.get("wall_s"), 3), "",
+                              "", "0", fmt(r.get("peak_memory_mb"), 4), "",
+                              f"{r['status']}: {r.get('reason') or ''}", "", ""])
         tables.append(Table(
             f"Ra = {ra:g}: error against cost",
             ["solver", "resolution", "wall s (median)", "setup s", "solve s", "repeats",
@@ -154,8 +161,10 @@ def build_tradeoff_report(df: pd.DataFrame, record) -> Report:
         tables.append(Table(
             f"Ra = {ra:g}: cost to reach an error (interpolated along each refinement path)",
             ["metric", "solver"] + [f"{100 * t:g} %" for t in TARGETS], reach_rows,
-            notes=["0.01 % only for Nu: the velocity references carry 3-4 digits. '≤, "
-                   "coarsest': already below the target on the coarsest run (an upper bound)."]))
+            notes=["0.01 % only for Nu: the velocity references carry 3-4 digits. Reached means "
+                   "for good: from that resolution on every finer run stays below the target "
+                   "(a lucky coarse run does not count). '≤, coarsest': the whole path is "
+                   "below the target (the coarsest cost is an upper bound)."]))
         tables.append(Table(
             f"Ra = {ra:g}: cheapest solver at each accuracy",
             ["metric", "target", "cheapest solver", "cost"],

@@ -35,6 +35,10 @@ def test_pareto_front_and_cost_to_reach():
     assert how == "interpolated" and cost == pytest.approx(math.sqrt(10))
     assert cost_to_reach(path, 0.5) == (1.0, "coarsest run")
     assert cost_to_reach(path, 1e-4) == (None, "not reached")
+    # a lucky coarse run does not count: the target is reached for good only at the end
+    lucky = [(1.0, 0.001), (2.0, 0.05), (4.0, 0.005)]
+    cost, how = cost_to_reach(lucky, 0.01)
+    assert how == "interpolated" and 2.0 < cost < 4.0
 
 
 def test_oscillation_measures_period_and_amplitude():
