@@ -309,16 +309,18 @@ class TaylorHood:
         pts = np.vstack([X.ravel(), Y.ravel()])
         shape = X.shape
         zu, zp, zT = z[self.iu], z[self.ip], z[self.iT]
-        if self._grid_probes is None:
-            self._grid_probes = (self._grid_order(self.bT), self.bp.probes(pts))
-        order, Pp = self._grid_probes
+        if self._grid_probes is None:  # one point location, cached per mesh
+            cells = self.mesh.element_finder()(*pts)
+            loc = self.bT.mapping.invF(pts[:, :, np.newaxis], tind=cells)
+            self._grid_probes = (self._grid_order(self.bT), cells, loc)
+        order, cells, loc = self._grid_probes
         T = zT[order]
         u = zu[0::2][order] if self._u_interleaved else zu[:zu.size // 2][order]
         v = zu[1::2][order] if self._u_interleaved else zu[zu.size // 2:][order]
-        p = (Pp @ zp).reshape(shape)
+        p = self._evaluate(self.bp, zp, cells, loc).reshape(shape)
         psi = self.streamfunction(zu)[order]
         # T_x from the P2 field: differentiate the P2 interpolant exactly at the points
-        Tx = self._probe_dx(zT, pts).reshape(shape)
+        Tx = self._evaluate(self.bT, zT, cells, loc, derivative=0).reshape(shape)
         return {"u": u, "v": v, "T": T, "p": p, "psi": psi, "qx": u * T - Tx}
 
     def _grid_order(self, b):
@@ -333,14 +335,15 @@ class TaylorHood:
             raise RuntimeError("P2 nodes are not a tensor grid")
         return order
 
-    def _probe_dx(self, zT, pts):
-        b = self.bT
-        cells = self.mesh.element_finder()(*pts)
-        loc = b.mapping.invF(pts[:, :, np.newaxis], tind=cells)
-        out = np.zeros(pts.shape[1])
+    @staticmethod
+    def _evaluate(b, zb, cells, loc, derivative=None):
+        """A scalar field of basis ``b`` (DOFs ``zb``) at located points: the value, or its
+        derivative along axis ``derivative``, from the element containing each point."""
+        out = np.zeros(cells.size)
         for k in range(b.Nbfun):
-            g = b.elem.gbasis(b.mapping, loc, k, tind=cells)[0].grad[0][:, 0]
-            out += zT[b.element_dofs[k, cells]] * g
+            phi = b.elem.gbasis(b.mapping, loc, k, tind=cells)[0]
+            g = phi.value[:, 0] if derivative is None else phi.grad[derivative][:, 0]
+            out += zb[b.element_dofs[k, cells]] * g
         return out
 
     def streamfunction(self, zu):
