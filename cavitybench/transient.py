@@ -125,10 +125,10 @@ def build_transient_report(df: pd.DataFrame, record, arrays) -> Report:
                "value at t final. Refined dt: dt_safety and dt halved, rk_tolerance / 10; the "
                "column is the largest relative difference of Nu_hot(t) between the two runs."]))
     snaps = p.get("snapshot_roles", [])
-    labels = []
-    for v in snaps:
-        if v["label"] not in labels:
-            labels.append(v["label"])
+    first_t = {}
+    for v in snaps:  # labels in time order (the earliest instant of each)
+        first_t[v["label"]] = min(first_t.get(v["label"], math.inf), v["t"])
+    labels = sorted(first_t, key=first_t.get)
     for label in labels:
         entries = [(f"{v['solver']} (t = {v['t']:.4g})", arrays(v["key"])) for v in snaps
                    if v["label"] == label and v["key"] in rows]
