@@ -288,7 +288,9 @@ def refine_cmd(solver_name, ra_text, resolutions, out, ex):
     cases = [Case(solver_name, scene, n) for n in ladder]
     st = ResultStore(ex.store)
     ex.run(cases, "refine")
-    stem = f"refine-{solver_name}-ra{scene.ra:g}"
+    from .compare import ra_tag
+
+    stem = f"refine-{solver_name}-ra{ra_tag(scene.ra)}"
     rec = StudyRecord("refine", stem, {"solver": solver_name, "ra": scene.ra},
                       [c.key for c in cases])
     rec.save(st.root)
@@ -494,7 +496,9 @@ def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_in
     ex.run(snaps, "snapshots")
     cases += snaps
     st = ResultStore(ex.store)
-    rec = StudyRecord("transient", f"transient-ra{ra[0]:g}",
+    from .compare import ra_tag
+
+    rec = StudyRecord("transient", f"transient-ra{ra_tag(ra[0])}",
                       {"ra": ra[0], "t_end": t_end, "roles": roles,
                        "snapshot_roles": snapshot_roles},
                       [c.key for c in cases])

@@ -58,6 +58,20 @@ def scene_for_ra(ra: float) -> Scene:
     return Scene(ra=ra, name=f"ra-{ra:g}")
 
 
+def fmt_int(value) -> str:
+    """An integer count from a row (stored as float beside missing values), '' if missing."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return ""
+    return str(int(value))
+
+
+def ra_tag(ra: float) -> str:
+    """Ra for file names: 1e5 for 100000, 2e8, 3.5e4; no '+' signs."""
+    mant, exp = f"{ra:.6e}".split("e")
+    mant = mant.rstrip("0").rstrip(".")
+    return f"{mant}e{int(exp)}" if ra > 0 else "0"
+
+
 def fmt(value, digits: int = 4) -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "—"
@@ -185,7 +199,7 @@ def build_report(df: pd.DataFrame, sel: CompareSelection, arrays=None) -> Report
                 t3.append([s, f"{ra:.0e}", "—", "—", "not run", "", "", "", "", "", "", ""])
                 continue
             t3.append([s, f"{ra:.0e}", str(rec["resolution"]), fmt(rec.get("h_eff"), 3),
-                       rec["status"], rec.get("reason") or "", str(rec.get("steps") or ""),
+                       rec["status"], rec.get("reason") or "", fmt_int(rec.get("steps")),
                        fmt(rec.get("setup_s"), 3), fmt(rec.get("warmup_s"), 3),
                        fmt(rec.get("solve_s"), 3), fmt(rec.get("wall_s"), 3),
                        fmt(rec.get("peak_memory_mb"), 4)])

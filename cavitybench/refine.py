@@ -11,7 +11,7 @@ import math
 import pandas as pd
 
 from . import reference
-from .compare import QUANTITIES, fmt
+from .compare import QUANTITIES, fmt, fmt_int
 from .convergence import three_grid
 from .report import Report, Table
 
@@ -62,7 +62,7 @@ def build_refine_report(df: pd.DataFrame, solver: str, ra: float, keys: list[str
         "convergence (e32/e21 < 0) is reported as such, with no order."])
     cols3 = ["resolution", "h_eff", "status", "reason", "steps", "wall s", "peak MB"]
     rows3 = [[str(r["resolution"]), fmt(r["h_eff"], 3), r["status"], r.get("reason") or "",
-              str(r.get("steps") or ""), fmt(r.get("wall_s"), 3), fmt(r.get("peak_memory_mb"), 4)]
+              fmt_int(r.get("steps")), fmt(r.get("wall_s"), 3), fmt(r.get("peak_memory_mb"), 4)]
              for r in recs]
     t3 = Table("Runs", cols3, rows3)
     from . import plots

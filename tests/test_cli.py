@@ -91,7 +91,7 @@ def test_refine_writes_three_grid_report(tmp_path):
     out = cli("refine", "--solver", "fd", "--ra", "1e4", "--resolutions", "11,21,41",
               "--out", "rep", "--store", "st", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
-    md = (tmp_path / "rep" / "refine-fd-ra10000.md").read_text()
+    md = (tmp_path / "rep" / "refine-fd-ra1e4.md").read_text()
     assert "Three-grid analysis" in md and "| Nu hot mean | 11/21/41 | monotone |" in md
 
 
