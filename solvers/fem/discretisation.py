@@ -342,7 +342,7 @@ class TaylorHood:
         out = np.zeros(cells.size)
         for k in range(b.Nbfun):
             phi = b.elem.gbasis(b.mapping, loc, k, tind=cells)[0]
-            g = phi.value[:, 0] if derivative is None else phi.grad[derivative][:, 0]
+            g = np.asarray(phi)[:, 0] if derivative is None else phi.grad[derivative][:, 0]
             out += zb[b.element_dofs[k, cells]] * g
         return out
 
