@@ -121,6 +121,12 @@ class Execution:
                          force=self.force, desc=desc, memory_limit_mb=self.memory_limit)
 
 
+def _references(store):
+    from .inhouse import load_reference
+
+    return lambda scene_dict: load_reference(store.root, scene_dict)
+
+
 def _solver_list(text):
     from . import registry
 
@@ -237,7 +243,8 @@ def compare_cmd(solver_list, ras, resolution, reference, out, ex):
         counts[row["status"]] = counts.get(row["status"], 0) + 1
     sel = CompareSelection(solvers, ra_values, [c.key for c in cases], reference)
     write_selection(st.root, sel)
-    md, html = write_report(build_report(st.load(), sel, st.arrays), Path(out), "compare")
+    md, html = write_report(build_report(st.load(), sel, st.arrays, _references(st)),
+                            Path(out), "compare")
     _summary(st, sel)
     click.echo(f"runs: {', '.join(f'{v} {k}' for k, v in sorted(counts.items()))}")
     click.echo(f"wrote {md} and {html}")
@@ -507,6 +514,46 @@ def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_in
     click.echo(f"wrote {md} and {html}")
 
 
+@cli.command("reference")
+@click.option("--ra", "ra_text", default="1e5", show_default=True, help="Rayleigh number.")
+@click.option("--solver", "solver_name", default="fem", show_default=True,
+              help="The reference solver.")
+@click.option("--resolutions", default="16,24,32,48", show_default=True,
+              help="Its ladder (the finest three are extrapolated).")
+@click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT, show_default=True)
+@with_execution
+def reference_cmd(ra_text, solver_name, resolutions, out, ex):
+    """Build the in-house reference profiles of a scene and the profile errors of every run."""
+    from .compare import ra_tag, scene_for_ra
+    from .inhouse import build_reference, save_reference
+    from .report import write_report
+    from .runner import Case
+    from .store import ResultStore
+    from .studies import StudyRecord, build
+
+    ra = parse_ras((ra_text,))
+    if len(ra) != 1:
+        raise InputError("--ra", ra_text, "one Rayleigh number")
+    ladder = _int_list(resolutions, "--resolutions")
+    if len(ladder) < 3:
+        raise InputError("--resolutions", resolutions, "at least three resolutions")
+    scene = scene_for_ra(ra[0])
+    cases = [Case(solver_name, scene, n) for n in ladder]
+    rows = ex.run(cases, "reference")
+    st = ResultStore(ex.store)
+    try:
+        ref = build_reference([rows[c.key] for c in cases], st.arrays, scene.key_dict())
+    except ValueError as exc:
+        raise InputError("--resolutions", resolutions, f"a ladder with three converged runs "
+                         f"({exc})") from None
+    save_reference(st.root, scene.key_dict(), ref)
+    rec = StudyRecord("inhouse", f"inhouse-ra{ra_tag(scene.ra)}", {"scene": scene.key_dict()},
+                      [c.key for c in cases])
+    rec.save(st.root)
+    md, html = write_report(build(rec, st), Path(out), rec.stem)
+    click.echo(f"wrote {md} and {html}")
+
+
 @cli.command("plan")
 @click.argument("scene")
 @click.option("--tolerance", default="1%", show_default=True,
@@ -596,7 +643,8 @@ def report_cmd(store, out):
         raise InputError("--store", store, "a store with a comparison or a study (run "
                          "`cavitybench compare` first)")
     if sel is not None:
-        md, html = write_report(build_report(st.load(), sel, st.arrays), Path(out), "compare")
+        md, html = write_report(build_report(st.load(), sel, st.arrays, _references(st)),
+                            Path(out), "compare")
         click.echo(f"wrote {md} and {html}")
     for rec in studies:
         md, html = write_report(build(rec, st), Path(out), rec.stem)

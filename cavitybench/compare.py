@@ -128,8 +128,11 @@ class CompareSelection:
         return cls(**json.loads(text))
 
 
-def build_report(df: pd.DataFrame, sel: CompareSelection, arrays=None) -> Report:
-    """The comparison report; ``arrays(key)`` (the store's) adds the figures."""
+def build_report(df: pd.DataFrame, sel: CompareSelection, arrays=None,
+                 references=None) -> Report:
+    """The comparison report; ``arrays(key)`` (the store's) adds the figures and, with
+    ``references(scene_dict)`` (in-house references, :mod:`cavitybench.inhouse`), the profile
+    errors."""
     rows_by = {}
     if len(df):
         df = df[df["key"].isin(sel.keys)]
@@ -207,6 +210,31 @@ def build_report(df: pd.DataFrame, sel: CompareSelection, arrays=None) -> Report
         "Wall time split into setup (assembly, JIT), warm-up (continuation stages before the "
         "target Ra) and solve. Peak MB is the peak resident memory of the process during the "
         "run (interpreter and libraries included)."])
+    extra_tables = []
+    if arrays is not None and references is not None:
+        from .inhouse import PROFILES, profile_errors
+
+        prow = []
+        for ra in sel.ras:
+            for s in sel.solvers:
+                rec = rows_by.get((s, ra))
+                if rec is None or rec["status"] != "converged":
+                    continue
+                sc = json.loads(rec["scene"]) if isinstance(rec["scene"], str) else rec["scene"]
+                ref = references(sc)
+                if ref is None:
+                    continue
+                errs = profile_errors(arrays(rec["key"]), ref)
+                prow.append([f"{ra:.0e}", s] + [
+                    "—" if lab not in errs else
+                    f"{100 * errs[lab][0]:.3g} / {100 * errs[lab][1]:.3g}"
+                    for lab, _, _ in PROFILES])
+        if prow:
+            extra_tables.append(Table(
+                "Profile errors against the in-house reference (relative L2 / max, %)",
+                ["Ra", "solver"] + [lab for lab, _, _ in PROFILES], prow,
+                notes=["In-house references (`cavitybench reference --ra RA`): the finest FEM "
+                       "ladder, Richardson-extrapolated; Ra values without one are not listed."]))
     figures = []
     if arrays is not None:
         from . import plots
@@ -227,7 +255,7 @@ def build_report(df: pd.DataFrame, sel: CompareSelection, arrays=None) -> Report
         intro=["Hot wall x = 0 (T = 1), cold wall x = 1 (T = 0), adiabatic top and bottom, "
                "Boussinesq; velocities in units of alpha/L. Re-render from the store with "
                "`cavitybench report`."],
-        tables=[table1, table2, table3])
+        tables=[table1, table2, *extra_tables, table3])
 
 
 def write_selection(store_root: Path, sel: CompareSelection) -> Path:

@@ -54,6 +54,10 @@ def build(record: StudyRecord, store):
         from .transient import build_transient_report
 
         return build_transient_report(df, record, store.arrays)
+    if record.kind == "inhouse":
+        from .inhouse import build_inhouse_report
+
+        return build_inhouse_report(df, record, store.arrays, store.root)
     if record.kind == "refine":
         from .refine import build_refine_report
 
