@@ -211,3 +211,15 @@ def test_inhouse_reference_and_profile_errors(tmp_path, monkeypatch):
             for r in df[df.solver == "fd"].itertuples()}
     for label in ("u(y) at x = 0.5", "T(x) at y = 0.5", "Nu(y) hot wall"):
         assert errs[41][label][0] < 0.5 * errs[21][label][0]  # L2 error falls with refinement
+
+
+def test_stability_over_time_step_and_prandtl(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    main(["stability", "--solvers", "lagrangian-isph", "--x", "dt_safety", "--y", "resolution",
+          "--ra", "1e4", "--resolutions", "12", "--dt-safety", "1,30", "--hard-timeout", "120"])
+    md = (tmp_path / "reports" / "stability-dt_safety-resolution.md").read_text()
+    assert "| 1 | 12 | stable |" in md and "| 30 | 12 | diverged |" in md
+    main(["stability", "--solvers", "fd", "--x", "pr", "--y", "ra", "--ra", "1e3,1e5",
+          "--pr", "0.01,0.71,1000", "--resolutions", "11"])
+    md = (tmp_path / "reports" / "stability-pr-ra.md").read_text()
+    assert md.count("| stable |") + md.count("| diverged |") == 6
