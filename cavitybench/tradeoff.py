@@ -141,8 +141,13 @@ def build_tradeoff_report(df: pd.DataFrame, record) -> Report:
                 front = pareto_front([(c, e) for c_, e_, _ in points.values()
                                       for c, e in zip(c_, e_)])
                 if metric == "nu_hot_mean":
-                    figures.append(plots.pareto(points, front,
-                                                f"Ra = {ra:g}: {label} error against wall time"))
+                    fig = plots.pareto(points, front,
+                                       f"Ra = {ra:g}: {label} error against wall time")
+                    fig.caption = ("Each point one run (labels: resolution). A coarse run can "
+                                   "be accurate by a cancellation of errors; the front shows it "
+                                   "as measured, the cost table counts an accuracy only where "
+                                   "every finer run keeps it.")
+                    figures.append(fig)
                     mem = {}
                     for s in points:
                         mine = sorted([r for r in here if r["solver"] == s
