@@ -68,3 +68,20 @@ def test_bdf2_temporal_order():
     nu = [_transient(1e4, 6, dt, 0.08).nu_hot_mean for dt in (4e-3, 2e-3, 1e-3)]
     p = np.log2(abs(nu[0] - nu[1]) / abs(nu[1] - nu[2]))
     assert 1.8 < p < 2.3, (nu, p)
+
+
+def test_split_assembly_equals_the_one_form_assembly():
+    """Residual and Jacobian assembled as linear part + convection on the sub-bases equal the
+    single composite form; a with_ra copy equals a model built at that Ra."""
+    import numpy as np
+
+    from cavitybench_solvers.fem.discretisation import TaylorHood
+
+    m = TaylorHood(6, 1e5, 0.71)
+    z = m.conduction_state() + 0.1 * np.random.default_rng(0).standard_normal(m.basis.N)
+    R0, J0 = m.residual_monolithic(z), m.jacobian_monolithic(z)
+    assert np.abs(m.residual(z) - R0).max() <= 1e-12 * np.abs(R0).max()
+    assert abs(m.jacobian(z) - J0).max() <= 1e-12 * abs(J0).max()
+    other = TaylorHood(6, 1e3, 0.71)
+    assert np.abs(m.with_ra(1e3).residual(z) - other.residual_monolithic(z)).max() <= \
+        1e-12 * np.abs(R0).max()
