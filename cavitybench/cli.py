@@ -44,6 +44,14 @@ def parse_resolution(text: str | None, solvers: list[str]) -> dict[str, int | No
     return out
 
 
+def one_ra(text: str) -> float:
+    """``--ra`` of the commands that take a single Rayleigh number."""
+    ras = parse_ras((text,))
+    if len(ras) != 1:
+        raise InputError("--ra", text, "one Rayleigh number")
+    return ras[0]
+
+
 def parse_options(pairs: tuple[str, ...]) -> dict[str, str]:
     out = {}
     for pair in pairs:
@@ -284,10 +292,8 @@ def refine_cmd(solver_name, ra_text, resolutions, out, ex):
     from .studies import StudyRecord, build
 
     cls = registry.get_solver_class(solver_name)
-    ra = parse_ras((ra_text,))
-    if len(ra) != 1:
-        raise InputError("--ra", ra_text, "one Rayleigh number")
-    scene = scene_for_ra(ra[0])
+    ra = one_ra(ra_text)
+    scene = scene_for_ra(ra)
     ladder = _int_list(resolutions, "--resolutions") if resolutions else \
         list(cls.refinement_ladder)
     if len(ladder) < 3:
@@ -462,9 +468,7 @@ def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_in
     from .studies import StudyRecord, build, parse_range
     from .transient import characteristic_times, refined_time_step_options
 
-    ra = parse_ras((ra_text,))
-    if len(ra) != 1:
-        raise InputError("--ra", ra_text, "one Rayleigh number")
+    ra = one_ra(ra_text)
     solvers = [s for s in _solver_list(solver_list)
                if "transient" in registry.get_solver_class(s).capabilities.modes]
     res = parse_resolution(resolution, solvers)
@@ -472,7 +476,7 @@ def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_in
     times = [] if auto else parse_range(snapshots, "--snapshots")
     if any(not 0 < t <= t_end for t in times):
         raise InputError("--snapshots", snapshots, f"'auto' or times in (0, t_end = {t_end:g}]")
-    base = scene_for_ra(ra[0]).with_(mode="transient", t_end=t_end,
+    base = scene_for_ra(ra).with_(mode="transient", t_end=t_end,
                                      history_interval=history_interval)
     cases, roles, mains = [], {}, {}
     for s in solvers:
@@ -505,8 +509,8 @@ def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_in
     st = ResultStore(ex.store)
     from .compare import ra_tag
 
-    rec = StudyRecord("transient", f"transient-ra{ra_tag(ra[0])}",
-                      {"ra": ra[0], "t_end": t_end, "roles": roles,
+    rec = StudyRecord("transient", f"transient-ra{ra_tag(ra)}",
+                      {"ra": ra, "t_end": t_end, "roles": roles,
                        "snapshot_roles": snapshot_roles},
                       [c.key for c in cases])
     rec.save(st.root)
@@ -531,13 +535,11 @@ def reference_cmd(ra_text, solver_name, resolutions, out, ex):
     from .store import ResultStore
     from .studies import StudyRecord, build
 
-    ra = parse_ras((ra_text,))
-    if len(ra) != 1:
-        raise InputError("--ra", ra_text, "one Rayleigh number")
+    ra = one_ra(ra_text)
     ladder = _int_list(resolutions, "--resolutions")
     if len(ladder) < 3:
         raise InputError("--resolutions", resolutions, "at least three resolutions")
-    scene = scene_for_ra(ra[0])
+    scene = scene_for_ra(ra)
     cases = [Case(solver_name, scene, n) for n in ladder]
     rows = ex.run(cases, "reference")
     st = ResultStore(ex.store)
@@ -567,7 +569,7 @@ def plan_cmd(scene, tolerance, do_run, explore, ex):
     from . import registry
     from .plan import (
         PLAN_METRICS,
-        _same_scene_rows,
+        same_scene_rows,
         check_against_reference,
         estimate_errors,
         make_plan,
@@ -606,7 +608,7 @@ def plan_cmd(scene, tolerance, do_run, explore, ex):
     row = rows[case.key]
     click.echo(f"result of {case.solver_name} at {case.resolution}: {row['status']} in "
                f"{row['wall_s']:.3g} s")
-    rows_all = _same_scene_rows(st.load(), sc, case.solver_name)
+    rows_all = same_scene_rows(st.load(), sc, case.solver_name)
     est = estimate_errors(rows_all) or {}
     mine = est.get(case.resolution, {})
     for m in PLAN_METRICS:

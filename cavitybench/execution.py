@@ -213,11 +213,9 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
                                      progress=Progress(time_budget=time_budget))
                 rows[case.key] = row
                 bar.update()
-        if not todo:
-            pass
-        elif executor == "dask":
+        if todo and executor == "dask":
             rows.update(_run_dask(todo, specs, store, scheduler, hard_timeout, bar, force))
-        else:
+        elif todo:
             rows.update(_run_local(todo, specs, store, jobs, hard_timeout, bar,
                                    memory_limit_mb, force))
     finally:

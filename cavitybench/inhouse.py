@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .convergence import three_grid
+from .scene import physical_part
 
 #: (name, stored array, its coordinate array): the compared profiles.
 PROFILES = (("u(y) at x = 0.5", "profile_x0.5_u", "profile_x0.5_u_s"),
@@ -37,7 +38,7 @@ POINTS = 201
 
 
 def _physics_key(scene_dict: dict) -> str:
-    keep = {k: scene_dict.get(k) for k in ("ra", "pr", "aspect", "horizontal_walls")}
+    keep = physical_part(scene_dict)
     return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -66,8 +67,7 @@ def build_reference(rows: list[dict], arrays, scene_dict: dict) -> dict:
     aspect = float(scene_dict.get("aspect", 1.0))
     ref = {"meta": {"solver": fine3[0]["solver"], "resolutions": [int(r["resolution"]) for r in fine3],
                     "order": trip.order, "extrapolated": bool(extrapolate),
-                    "scene": {k: scene_dict.get(k) for k in ("ra", "pr", "aspect",
-                                                             "horizontal_walls")}},
+                    "scene": physical_part(scene_dict)},
            "arrays": {}, "scalars": {}}
     for label, name, coord in PROFILES:
         length = aspect if coord in ("profile_x0.5_u_s", "wall_nu_hot_y") else 1.0

@@ -26,6 +26,7 @@ import pandas as pd
 
 from . import reference, registry
 from .convergence import three_grid
+from .scene import physical_part
 
 #: Safety factor of the grid convergence index for three grids (Roache 1997).
 SAFETY_FACTOR = 1.25
@@ -70,12 +71,12 @@ class Plan:
 
 
 def _physics(scene_dict: dict) -> dict:
-    """What the spatial accuracy depends on (a transient scene uses its steady runs' data)."""
-    return {k: scene_dict.get(k) for k in ("ra", "pr", "aspect", "horizontal_walls",
-                                           "steady_tol")}
+    """What the spatial accuracy depends on (a transient scene uses its steady runs' data):
+    the physical fields and the steady tolerance of the marching solvers."""
+    return physical_part(scene_dict, ("steady_tol",))
 
 
-def _same_scene_rows(df: pd.DataFrame, scene, solver: str) -> list[dict]:
+def same_scene_rows(df: pd.DataFrame, scene, solver: str) -> list[dict]:
     if not len(df):
         return []
     want = _physics(scene.key_dict())
@@ -137,7 +138,7 @@ def make_plan(df: pd.DataFrame, scene, tolerance: float) -> Plan:
         if why:
             candidates.append(Candidate(s, None, None, note=f"cannot: {why}"))
             continue
-        rows = _same_scene_rows(df, scene, s)
+        rows = same_scene_rows(df, scene, s)
         est = estimate_errors(rows)
         if est is None:
             candidates.append(Candidate(s, None, None, note=(

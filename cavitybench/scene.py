@@ -177,6 +177,16 @@ def _as_output_list(value):
 
 
 # ---------------------------------------------------------------------- presets and files
+#: The fields that define the physical problem (what a steady solution depends on besides the
+#: numerics); the rest (mode, t_end, history_interval, outputs, steady_tol) say what to compute.
+PHYSICAL_KEYS = ("ra", "pr", "aspect", "horizontal_walls")
+
+
+def physical_part(scene_dict: dict, extra: tuple = ()) -> dict:
+    """The physical fields of a scene mapping (:data:`PHYSICAL_KEYS`, plus ``extra``)."""
+    return {k: scene_dict.get(k) for k in PHYSICAL_KEYS + tuple(extra)}
+
+
 def preset_names() -> list[str]:
     """Names of the built-in presets, in Ra order."""
     files = resources.files("cavitybench") / "presets"

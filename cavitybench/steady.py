@@ -129,3 +129,16 @@ class WindowMeanMonitor:
     @property
     def is_steady(self) -> bool:
         return bool(np.isfinite(self.change) and self.change < self.tol)
+
+
+def blowup_reason(u, v, T, velocity_limit: float, step: int, t: float) -> str | None:
+    """Why a march has blown up, or None: non-finite values, or |u| + |v| (max norms) beyond
+    ``velocity_limit`` (marching solvers set it at 100x their a-priori velocity scale, far above
+    any physical velocity: a time step above the stability limit)."""
+    umax = float(np.max(np.abs(u)) + np.max(np.abs(v)))
+    if not (np.isfinite(umax) and np.all(np.isfinite(T))):
+        return f"non-finite values at step {step}, t = {t:.6g}"
+    if umax > velocity_limit:
+        return (f"velocity {umax:.3g} beyond 100x the a-priori scale at step {step}, "
+                f"t = {t:.6g} (time step above the stability limit)")
+    return None

@@ -65,14 +65,18 @@ class GhostSet:
         return sp.csr_matrix((np.broadcast_to(signs, (m,)).astype(float),
                               (np.arange(m), self.source)), shape=(m, self.n_particles))
 
+    def velocity_signs(self) -> np.ndarray:
+        """(-1)^(walls crossed) per ghost: the no-slip factor of :meth:`velocity_map`."""
+        crossings = sum(((self.walls & w) != 0).astype(int) for w in (LEFT, RIGHT, BOTTOM, TOP))
+        return (-1.0) ** crossings
+
     def velocity_map(self) -> MirrorMap:
         """No slip: each reflection negates the velocity, u_ghost = -u_source across one wall.
 
         A corner ghost is reflected across two walls, so it carries +u_source: the odd-odd
         extension, smooth across both walls (a plain -u there puts a kink into the corner).
         """
-        crossings = np.array([bin(w).count("1") for w in self.walls])
-        return MirrorMap(self._selection((-1.0) ** crossings), np.zeros(self.size))
+        return MirrorMap(self._selection(self.velocity_signs()), np.zeros(self.size))
 
     def temperature_map(self, wall_temperature: dict, box: "Box | None" = None) -> MirrorMap:
         """T across each wall crossed: Dirichlet 2 T_w - T, adiabatic T.

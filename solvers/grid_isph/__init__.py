@@ -115,7 +115,7 @@ class GridISPHSolver(Solver):
         return self._march(model, scene, dt, options, progress, deadline, setup, extra, common)
 
     def _march(self, model, scene, dt, options, progress, deadline, setup, extra, common):
-        from cavitybench.steady import SteadyStateMonitor
+        from cavitybench.steady import SteadyStateMonitor, blowup_reason
 
         t1 = time.perf_counter()
         u, v, T = model.initial_state()
@@ -149,14 +149,9 @@ class GridISPHSolver(Solver):
             step += 1
             t = step * dt
             if step % check_every == 0 or t >= t_end - 1e-12:
-                umax = float(np.max(np.abs(u)) + np.max(np.abs(v)))
-                if not (np.isfinite(umax) and np.all(np.isfinite(T))):
-                    status, reason = Status.DIVERGED, f"non-finite values at step {step}, t = {t:.6g}"
-                    break
-                if umax > u_limit:
-                    status, reason = Status.DIVERGED, (
-                        f"velocity {umax:.3g} beyond 100x the a-priori scale at step {step}, "
-                        f"t = {t:.6g} (time step above the stability limit)")
+                why = blowup_reason(u, v, T, u_limit, step, t)
+                if why:
+                    status, reason = Status.DIVERGED, why
                     break
                 hot, _ = model.wall_nusselt(T)
                 steady = monitor.update(t, np.concatenate([u, v]), T,

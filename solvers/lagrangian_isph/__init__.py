@@ -92,7 +92,7 @@ class LagrangianISPHSolver(Solver):
         return 1.0 / resolution
 
     def solve(self, scene, resolution, options, progress):
-        from cavitybench.steady import WindowMeanMonitor
+        from cavitybench.steady import WindowMeanMonitor, blowup_reason
 
         from .scheme import LagrangianISPH, ParticleEscape, Settings
 
@@ -152,14 +152,9 @@ class LagrangianISPHSolver(Solver):
             step += 1
             t = model.t
             if step % 20 == 0:
-                umax = float(np.max(np.abs(model.u)) + np.max(np.abs(model.v)))
-                if not (np.isfinite(umax) and np.all(np.isfinite(model.T))):
-                    status, reason = Status.DIVERGED, f"non-finite values at step {step}, t = {t:.6g}"
-                    break
-                if umax > u_limit:
-                    status, reason = Status.DIVERGED, (
-                        f"velocity {umax:.3g} beyond 100x the a-priori scale at step {step}, "
-                        f"t = {t:.6g}")
+                why = blowup_reason(model.u, model.v, model.T, u_limit, step, t)
+                if why:
+                    status, reason = Status.DIVERGED, why
                     break
             if t >= next_history - 1e-12:
                 try:

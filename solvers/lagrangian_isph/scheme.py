@@ -187,7 +187,7 @@ class LagrangianISPH:
         wL_cold = np.where((walls & RIGHT) != 0, wL, 0.0)
         column = np.concatenate([np.arange(n), ghosts.source])
         st = Stencil(ghosts, indptr, pairs.j, gxV, gyV, gxp, gyp, wL, wL_hot, wL_cold, column,
-                     _vel_sign(ghosts), ghosts.temperature_map(self.tw, self.box),
+                     ghosts.velocity_signs(), ghosts.temperature_map(self.tw, self.box),
                      ghosts.positions[:, 1] - ghosts.positions_source[:, 1], pairs.r)
         if self.s.diffusion_laplacian == "corrected":
             st.moments = {"all": (plain_sum(indptr, wL * pairs.dx),
@@ -437,22 +437,15 @@ class LagrangianISPH:
 
     def sample(self, points) -> dict:
         """Moment-corrected (linear MLS) u, v, T, p at ``points``: name -> (f, f_x, f_y)."""
-        ghosts = self._ghosts()
+        st = self.stencil(timed=False)  # the mirror images and their value rules
+        ghosts = st.ghosts
         sources = np.vstack([self.pos, ghosts.positions])
-        st = Stencil(ghosts, None, None, None, None, None, None, None, None, None, None,
-                     _vel_sign(ghosts), ghosts.temperature_map(self.tw, self.box),
-                     ghosts.positions[:, 1] - ghosts.positions_source[:, 1])
         vals = {"u": self._vel(st, self.u, "u"), "v": self._vel(st, self.v),
                 "T": self._temp(st, self.T),
                 "p": np.concatenate([self.p, self.p[ghosts.source]
                                      + self._pressure_offset(st, self.T)])}
         vol = np.full(sources.shape[0], self.volume)
         return moment_corrected(np.asarray(points, float), sources, vol, self.kernel, vals)
-
-
-def _vel_sign(ghosts):
-    crossings = sum(((ghosts.walls & w) != 0).astype(int) for w in (LEFT, RIGHT, BOTTOM, TOP))
-    return (-1.0) ** crossings
 
 
 def _row_min(indptr, r):
