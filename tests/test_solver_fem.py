@@ -85,3 +85,22 @@ def test_split_assembly_equals_the_one_form_assembly():
     other = TaylorHood(6, 1e3, 0.71)
     assert np.abs(m.with_ra(1e3).residual(z) - other.residual_monolithic(z)).max() <= \
         1e-12 * np.abs(R0).max()
+
+
+@pytest.mark.parametrize("grading", [0.0, 1.0])
+def test_locate_agrees_with_the_general_element_finder(grading):
+    """The tensor-mesh point location finds a triangle containing each point, with the
+    reference coordinates of scikit-fem's own inverse mapping (random points and the P2 node
+    grid, whose points lie on edges and vertices)."""
+    from cavitybench_solvers.fem.discretisation import TaylorHood
+
+    m = TaylorHood(7, 1e4, 0.71, grading=grading)
+    rng = np.random.default_rng(3)
+    X, Y = np.meshgrid(m._x2, m._y2, indexing="ij")
+    for pts in (rng.random((2, 400)), np.vstack([X.ravel(), Y.ravel()])):
+        cells, loc = m.locate(pts)
+        ref = m.bT.mapping.invF(pts[:, :, np.newaxis], tind=cells)[:, :, 0]
+        np.testing.assert_allclose(loc, ref, atol=1e-12)
+        assert np.all(loc >= -1e-10) and np.all(loc.sum(axis=0) <= 1 + 1e-10)
+    interior = rng.random((2, 400))
+    np.testing.assert_array_equal(m.locate(interior)[0], m.mesh.element_finder()(*interior))

@@ -162,7 +162,8 @@ class TaylorHood:
         self._grid_probes = None
         # Newton's linear solver state, shared by the copies of :meth:`with_ra`
         self._linear_solver = {"free": np.setdiff1d(np.arange(self.basis.N), self.dirichlet),
-                               "lu": None, "rtol": 1e-10, "max_its": 12, "factorisations": 0,
+                               "lu": None, "lu_ra": None, "rtol": 1e-10, "max_its": 12,
+                               "factorisations": 0,
                                "last_update": np.inf, "reuse_below": 1e-2,
                                "reused": 0, "gmres_iterations": 0}
         # the vector P2 basis stores (u, v) per node interleaved (scikit-fem ElementVector)
@@ -239,9 +240,12 @@ class TaylorHood:
         b = R[free]
         dz = np.zeros_like(z)
         lu = lin["lu"]
-        # reuse only near convergence (the last update small): earlier, the Jacobian moves
-        # too much between iterations for the old factors to precondition it
-        if lu is not None and lin["last_update"] < lin["reuse_below"]:
+        # reuse only near convergence (the last update small) and at the Ra the factors were
+        # computed for: earlier in a stage, or across a continuation step, the Jacobian moves
+        # too much for the old factors to precondition it (measured at 32^2: GMRES failed
+        # after 12 iterations at both stage starts of the continuation to 1e6)
+        if (lu is not None and lin["last_update"] < lin["reuse_below"]
+                and lin["lu_ra"] == self.ra):
             count = [0]
 
             def cb(_):
@@ -257,7 +261,7 @@ class TaylorHood:
                 lin["last_update"] = _relative(dz, z)
                 return dz
         lu = sp.linalg.splu(A)
-        lin["lu"] = lu
+        lin["lu"], lin["lu_ra"] = lu, self.ra
         lin["factorisations"] += 1
         dz[free] = lu.solve(b)
         lin["last_update"] = _relative(dz, z)
@@ -310,9 +314,8 @@ class TaylorHood:
         shape = X.shape
         zu, zp, zT = z[self.iu], z[self.ip], z[self.iT]
         if self._grid_probes is None:  # one point location, cached per mesh
-            cells = self.mesh.element_finder()(*pts)
-            loc = self.bT.mapping.invF(pts[:, :, np.newaxis], tind=cells)
-            self._grid_probes = (self._grid_order(self.bT), cells, loc)
+            cells, loc = self.locate(pts)
+            self._grid_probes = (self._grid_order(self.bT), cells, loc[:, :, np.newaxis])
         order, cells, loc = self._grid_probes
         T = zT[order]
         u = zu[0::2][order] if self._u_interleaved else zu[:zu.size // 2][order]
@@ -322,6 +325,38 @@ class TaylorHood:
         # T_x from the P2 field: differentiate the P2 interpolant exactly at the points
         Tx = self._evaluate(self.bT, zT, cells, loc, derivative=0).reshape(shape)
         return {"u": u, "v": v, "T": T, "p": p, "psi": psi, "qx": u * T - Tx}
+
+    def locate(self, pts):
+        """Triangle containing each point and its reference coordinates (2, n).
+
+        The mesh is a tensor mesh, each rectangle split into two triangles, so the rectangle
+        of a point is found by bisection on the 1D coordinates and the triangle by the sign of
+        its reference coordinates: no search tree (scikit-fem's general element finder took
+        0.4 s of a 6 s solve at 32^2). A point on an edge goes to one of its triangles.
+        """
+        mapping = self.bT.mapping
+        invA, b = mapping.invA, mapping.b
+        nx, ny = self.x.size - 1, self.y.size - 1
+        centre = self.mesh.p[:, self.mesh.t].mean(axis=1)
+        rect = (np.searchsorted(self.x, centre[0]) - 1) * ny + np.searchsorted(self.y,
+                                                                              centre[1]) - 1
+        by_rect = np.argsort(rect, kind="stable").reshape(nx * ny, 2)  # two per rectangle
+        i = np.clip(np.searchsorted(self.x, pts[0]) - 1, 0, nx - 1)
+        j = np.clip(np.searchsorted(self.y, pts[1]) - 1, 0, ny - 1)
+        cells = by_rect[i * ny + j, 0]
+        best = None
+        for k in (1, 0):  # the first triangle wins where a point is on the diagonal
+            c = by_rect[i * ny + j, k]
+            d = pts - b[:, c]
+            loc_k = np.einsum("abn,bn->an", invA[:, :, c], d)
+            inside = np.minimum(loc_k.min(axis=0), 1.0 - loc_k.sum(axis=0)) >= -1e-10
+            if best is None:
+                best, cells = loc_k, c
+            best = np.where(inside, loc_k, best)
+            cells = np.where(inside, c, cells)
+        if np.any(np.minimum(best.min(axis=0), 1.0 - best.sum(axis=0)) < -1e-10):
+            raise ValueError("point outside the mesh")
+        return cells, best
 
     def _grid_order(self, b):
         """(nx2, ny2) array of the DOF index of basis ``b`` at each grid node."""
