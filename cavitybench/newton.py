@@ -72,6 +72,59 @@ def newton_solve(residual: Callable[[np.ndarray], np.ndarray],
     raise NewtonFailure(f"no convergence in {max_iter} Newton iterations (residual {r:.3e})")
 
 
+class ReusedFactorisation:
+    """Newton's linear solves J dx = r with an LU reused as the preconditioner of GMRES.
+
+    The sparse LU dominates a Newton step of the monolithic solvers. Near convergence the
+    Jacobian moves little between iterations, so the last factors precondition GMRES on the
+    current Jacobian well (a few iterations); earlier in a stage, or at another value of the
+    continuation parameter (``key``), they do not, and a failed GMRES costs more than it
+    saves. The rule: reuse when the factors belong to the same ``key`` and the last update was
+    below ``reuse_below`` relative to the iterate (2-norms); otherwise, or when GMRES does not
+    reach ``rtol`` within ``max_its`` iterations, factorise the current Jacobian.
+
+    Attributes ``factorisations``, ``reused`` and ``gmres_iterations`` count the work.
+    """
+
+    def __init__(self, rtol: float = 1e-10, max_its: int = 12, reuse_below: float = 1e-2,
+                 factorise: Callable | None = None):
+        import scipy.sparse.linalg as spla
+
+        self.rtol, self.max_its, self.reuse_below = rtol, max_its, reuse_below
+        self._factorise = factorise or spla.splu
+        self.lu, self.key, self.last_update = None, None, math.inf
+        self.factorisations = self.reused = self.gmres_iterations = 0
+
+    def counters(self) -> dict:
+        return {"factorisations": self.factorisations, "reused": self.reused,
+                "gmres_iterations": self.gmres_iterations}
+
+    def solve(self, A, b: np.ndarray, key, iterate_norm: float) -> np.ndarray:
+        """x with A x = b (A in CSC); ``iterate_norm`` is |x_k| for the relative update."""
+        import scipy.sparse.linalg as spla
+
+        x = None
+        if (self.lu is not None and self.key == key
+                and self.last_update < self.reuse_below):
+            count = [0]
+
+            def cb(_):
+                count[0] += 1
+            M = spla.LinearOperator(A.shape, self.lu.solve)
+            xg, info = spla.gmres(A, b, M=M, rtol=self.rtol, atol=0.0, restart=self.max_its,
+                                  maxiter=1, callback=cb, callback_type="pr_norm")
+            self.gmres_iterations += count[0]
+            if info == 0 and np.all(np.isfinite(xg)):
+                self.reused += 1
+                x = xg
+        if x is None:
+            self.lu, self.key = self._factorise(A), key
+            self.factorisations += 1
+            x = self.lu.solve(b)
+        self.last_update = float(np.linalg.norm(x)) / max(iterate_norm, 1e-300)
+        return x
+
+
 def ra_schedule(ra: float, factor: float, start: float = 1e3) -> list[float]:
     """Ra values from ``start`` up to ``ra``, geometric with ratio at most ``factor``."""
     if ra <= start:

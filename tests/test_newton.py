@@ -1,7 +1,15 @@
 import numpy as np
 import pytest
 
-from cavitybench.newton import NewtonFailure, continuation, newton_solve, ra_schedule
+import scipy.sparse as sp
+
+from cavitybench.newton import (
+    NewtonFailure,
+    ReusedFactorisation,
+    continuation,
+    newton_solve,
+    ra_schedule,
+)
 
 
 def test_newton_converges_quadratically_on_a_small_system():
@@ -66,3 +74,39 @@ def test_continuation_first_stage_falls_back_towards_the_floor():
     assert state == 1e5 and stages[0] < 2e3 and stages[-1] == 1e5
     with pytest.raises(NewtonFailure):
         continuation(solve_at, 1e5, 10.0, start=1e4)  # without the floor: reported failure
+
+
+def _matrix(n, shift, seed=0):
+    rng = np.random.default_rng(seed)
+    A = sp.diags([-1.0, 4.0 + shift, -1.0], [-1, 0, 1], shape=(n, n)).tolil()
+    A[0, n - 1] = rng.random()
+    return A.tocsc()
+
+
+def test_reused_factorisation_reuses_only_at_its_key_and_near_convergence():
+    """Old factors precondition GMRES on a nearby matrix at the same key once the last update
+    was small; a new key, a large last update or a failing GMRES factorise; every answer solves
+    the current system."""
+    n = 200
+    b = np.ones(n)
+    lin = ReusedFactorisation(rtol=1e-12, max_its=20, reuse_below=1e-2)
+    x = lin.solve(_matrix(n, 0.0), b, key=1.0, iterate_norm=1.0)      # no factors yet
+    assert lin.counters() == {"factorisations": 1, "reused": 0, "gmres_iterations": 0}
+    lin.last_update = 1e-3                                             # near convergence
+    A = _matrix(n, 1e-3)
+    x = lin.solve(A, b, key=1.0, iterate_norm=1.0)
+    assert lin.reused == 1 and lin.factorisations == 1 and lin.gmres_iterations > 0
+    assert np.linalg.norm(A @ x - b) <= 1e-10 * np.linalg.norm(b)
+    lin.last_update = 1e-3
+    lin.solve(A, b, key=2.0, iterate_norm=1.0)                         # another stage
+    assert lin.factorisations == 2
+    lin.last_update = 0.5                                              # far from converged
+    lin.solve(A, b, key=2.0, iterate_norm=1.0)
+    assert lin.factorisations == 3
+    lin.last_update = 1e-3
+    rng = np.random.default_rng(5)                                     # GMRES cannot make it
+    far = (sp.random(n, n, density=0.05, random_state=rng) * 3 + sp.identity(n)).tocsc()
+    x = lin.solve(far, b, key=2.0, iterate_norm=1.0)
+    assert lin.factorisations == 4 and lin.reused == 1
+    assert np.linalg.norm(far @ x - b) <= 1e-10 * np.linalg.norm(b)
+    assert lin.last_update == pytest.approx(np.linalg.norm(x))

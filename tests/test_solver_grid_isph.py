@@ -75,7 +75,7 @@ def test_newton_steady_state_matches_the_march():
     march = solve(1e4, 13, {"steady_method": "march"}, steady_tol=1e-11)
     assert newton.status == march.status == Status.CONVERGED
     assert march.run.extra["dt"] == newton.run.extra["dt"]
-    for name in ("u", "v", "T"):
+    for name in ("u", "v", "T", "p"):  # p: the pinned Newton system returns mean-zero p
         a, b = newton.fields[name], march.fields[name]
         assert np.max(np.abs(a - b)) <= 1e-8 * np.max(np.abs(a))
     assert march.nu_hot_mean == pytest.approx(newton.nu_hot_mean, rel=1e-8)
@@ -113,3 +113,4 @@ def test_time_step_limits():
     dt, info = m.time_step()
     assert 3.7 < info["lambda_max"] * m.dx**2 < 4.0
     assert dt == pytest.approx(min(info["limits"].values()))
+

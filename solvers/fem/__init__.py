@@ -92,8 +92,7 @@ class FiniteElementSolver(Solver):
                       solve_s=t2 - t1,
                       extra={"continuation": [float(r) for r in stages],
                              "dofs": int(model.basis.N),
-                             **{k: model._linear_solver[k] for k in
-                                ("factorisations", "reused", "gmres_iterations")}})
+                             **model.linear_solver.counters()})
         sol = self._finish(model, z, run, common)
         run.extra["post_s"] = time.perf_counter() - t2
         return sol

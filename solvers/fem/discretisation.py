@@ -26,9 +26,7 @@ import scipy.sparse as sp
 import skfem as fem
 from skfem.helpers import ddot, div, dot, grad
 
-
-def _relative(dz, z) -> float:
-    return float(np.linalg.norm(dz) / max(np.linalg.norm(z), 1e-300))
+from cavitybench.newton import ReusedFactorisation
 
 
 def graded_points(n: int, grading: float, length: float = 1.0) -> np.ndarray:
@@ -160,12 +158,10 @@ class TaylorHood:
         self._B = _buoyancy.assemble(self.basis).tocsr()
         self._f_half = _buoyancy_offset.assemble(self.basis)
         self._grid_probes = None
-        # Newton's linear solver state, shared by the copies of :meth:`with_ra`
-        self._linear_solver = {"free": np.setdiff1d(np.arange(self.basis.N), self.dirichlet),
-                               "lu": None, "lu_ra": None, "rtol": 1e-10, "max_its": 12,
-                               "factorisations": 0,
-                               "last_update": np.inf, "reuse_below": 1e-2,
-                               "reused": 0, "gmres_iterations": 0}
+        # Newton's linear solver (factors reused across iterations), shared by the copies of
+        # :meth:`with_ra`; the Ra of the factors is its reuse key
+        self._free = np.setdiff1d(np.arange(self.basis.N), self.dirichlet)
+        self.linear_solver = ReusedFactorisation(rtol=1e-10, max_its=12, reuse_below=1e-2)
         # the vector P2 basis stores (u, v) per node interleaved (scikit-fem ElementVector)
         xu = self.bu.doflocs
         self._u_interleaved = bool(np.allclose(xu[:, 0::2], xu[:, 1::2]))
@@ -228,43 +224,16 @@ class TaylorHood:
         """Solve J dz = R with dz = 0 on the Dirichlet DOFs.
 
         The LU factorisation (SuperLU, default COLAMD: 1/40 of the time of MMD_AT_PLUS_A on
-        this saddle-point matrix) dominates a Newton step. It is reused, across iterations
-        and continuation stages, as the preconditioner of GMRES on the current Jacobian;
-        when GMRES needs more than ``reuse_max_iterations`` (or fails), the current Jacobian
-        is factorised instead and solved directly.
+        this saddle-point matrix) dominates a Newton step; it is reused as the preconditioner
+        of GMRES near convergence at the same Ra (:class:`cavitybench.newton.
+        ReusedFactorisation`; measured at 32^2: across a continuation step GMRES failed after
+        12 iterations at both stage starts of the continuation to 1e6).
         """
-        lin = self._linear_solver
         J = self.jacobian(z)
-        free = lin["free"]
-        A = J[free][:, free].tocsc()
-        b = R[free]
+        free = self._free
         dz = np.zeros_like(z)
-        lu = lin["lu"]
-        # reuse only near convergence (the last update small) and at the Ra the factors were
-        # computed for: earlier in a stage, or across a continuation step, the Jacobian moves
-        # too much for the old factors to precondition it (measured at 32^2: GMRES failed
-        # after 12 iterations at both stage starts of the continuation to 1e6)
-        if (lu is not None and lin["last_update"] < lin["reuse_below"]
-                and lin["lu_ra"] == self.ra):
-            count = [0]
-
-            def cb(_):
-                count[0] += 1
-            M = sp.linalg.LinearOperator(A.shape, lu.solve)
-            x, info = sp.linalg.gmres(A, b, M=M, rtol=lin["rtol"], atol=0.0,
-                                      restart=lin["max_its"], maxiter=1, callback=cb,
-                                      callback_type="pr_norm")
-            lin["gmres_iterations"] += count[0]
-            if info == 0 and np.all(np.isfinite(x)):
-                dz[free] = x
-                lin["reused"] += 1
-                lin["last_update"] = _relative(dz, z)
-                return dz
-        lu = sp.linalg.splu(A)
-        lin["lu"], lin["lu_ra"] = lu, self.ra
-        lin["factorisations"] += 1
-        dz[free] = lu.solve(b)
-        lin["last_update"] = _relative(dz, z)
+        dz[free] = self.linear_solver.solve(J[free][:, free].tocsc(), R[free], self.ra,
+                                            float(np.linalg.norm(z)))
         return dz
 
     def reduced_residual(self, z):

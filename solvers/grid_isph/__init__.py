@@ -99,7 +99,7 @@ class GridISPHSolver(Solver):
 
             t1 = time.perf_counter()
             try:
-                model, system, z, its, res = solve_steady(
+                model, system, z, its, res, counters = solve_steady(
                     make, scene.ra, dt, options["newton_tol"], options["continuation_factor"],
                     25, deadline, progress=lambda r: progress.update(None, f"Ra = {r:.3g}"))
             except NewtonFailure as exc:
@@ -108,6 +108,7 @@ class GridISPHSolver(Solver):
                                        setup_s=setup, solve_s=time.perf_counter() - t1,
                                        extra=extra)
             u, v, p, _, T = system.split(z)
+            extra.update(counters)
             run = RunInfo(Status.CONVERGED, "Newton converged", steps=its, residual=res,
                           residual_kind="newton", setup_s=setup,
                           solve_s=time.perf_counter() - t1, extra=extra)

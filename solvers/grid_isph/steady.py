@@ -4,22 +4,27 @@ At a fixed point of (63)-(69) with time step dt (u^{n+1} = u^n = u, T^{n+1} = T^
 
     F(u, T) - G(p, T) = 0                           on fluid nodes (u = 0 on wall nodes)
     D u - dt [L p + L_T T + b_L + lambda - D M_f G(p, T)] = 0    on every node
-    sum(p) = 0                                       (the bordered null-space constraint)
+    p[k] = 0                                         (fixes the constant null space)
     R(T, u) = 0                                      on nodes where T evolves
 
 where G(p, T) is the pressure gradient with the buoyant mirror rule, M_f the fluid mask and
 lambda the multiplier of the bordered PPE. The approximate projection (the SPH Laplacian L is
 not D G) makes the marched steady state depend on dt, and this system carries that same dt, so
 it reproduces the time march's steady state. Continuation in Ra as in the FD solver.
+
+The march fixes the pressure's constant by its mean (the bordered PPE); here one node is
+pinned instead and the mean is subtracted afterwards (every other row is blind to a constant
+in p: the gradient and the Laplacian with the buoyant mirror annihilate it). A dense row
+sum(p) in the Jacobian had cost SuperLU 2.5 times the fill (41^2: 14.3M against 5.8M nonzeros
+in L + U, 7.4 s against 1.7 s).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from cavitybench.newton import NewtonFailure, continuation, newton_solve
+from cavitybench.newton import NewtonFailure, ReusedFactorisation, continuation, newton_solve
 
 from .scheme import GridISPH
 
@@ -50,6 +55,7 @@ class SteadySystem:
                                        + model.Gy_u @ (self.fluid * model.by_p))
                          - 0.5 * b * (model.Gy_u @ self.fluid) - b * model.by_T)
         self.sizes = (n, n, n, 1, n)
+        self.pin = int(np.flatnonzero(model.fluid)[model.fluid.sum() // 2])  # a central node
 
     def split(self, z):
         n = self.n
@@ -66,7 +72,7 @@ class SteadySystem:
         ru = np.where(m.fluid, fu - gx, u)
         rv = np.where(m.fluid, fv - gy, v)
         rp = self.D @ np.concatenate([u, v]) + self.C_p @ p + self.C_T @ T + self.c0 - self.dt * lam
-        rl = np.array([p.sum()])
+        rl = np.array([p[self.pin]])
         rT = np.where(m.T_evolves, m.thermal_rate(T, u, v), T - m.T_wall)
         return np.concatenate([ru, rv, rp, rl, rT])
 
@@ -97,13 +103,13 @@ class SteadySystem:
         J_Tu = -(Me @ _diag(Tx))
         J_Tv = -(Me @ _diag(Ty))
         J_TT = Me @ (m.L_T - _diag(u) @ m.Gx_T - _diag(v) @ m.Gy_T) + Md
-        ones = sp.csr_matrix(np.ones((1, n)))
+        pin = sp.csr_matrix(([1.0], ([0], [self.pin])), shape=(1, n))
         col = sp.csr_matrix(-self.dt * np.ones((n, 1)))
         return sp.bmat([
             [J_uu, J_uv, J_up, None, J_uT],
             [J_vu, J_vv, J_vp, None, J_vT],
             [self.D[:, :n], self.D[:, n:], self.C_p, col, self.C_T],
-            [None, None, ones, None, None],
+            [None, None, pin, None, None],
             [J_Tu, J_Tv, None, None, J_TT],
         ], format="csc")
 
@@ -111,9 +117,13 @@ class SteadySystem:
 def solve_steady(make_model, ra, dt, tol, factor, max_iter, deadline=None, progress=None):
     """Continuation from Ra = 1e3 (or the target if lower), dt fixed (the target's).
 
-    Returns model, system, z, total Newton iterations, final residual.
+    The LU of the Jacobian is reused as the GMRES preconditioner near convergence within a
+    stage (:class:`cavitybench.newton.ReusedFactorisation`).
+
+    Returns model, system, z, total Newton iterations, final residual, linear-solver counters.
     """
     last = {"its": 0}
+    linear = ReusedFactorisation()
 
     def stage(r, z_prev):
         model = make_model(r)
@@ -121,11 +131,16 @@ def solve_steady(make_model, ra, dt, tol, factor, max_iter, deadline=None, progr
         if z_prev is None:
             u, v, T = model.initial_state()
             z_prev = system.join(u, v, np.zeros(model.n), 0.0, T)
-        res = newton_solve(system.residual,
-                           lambda z, F: spla.splu(system.jacobian(z)).solve(F),
-                           z_prev, tol, max_iter, deadline)
+
+        def update(z, F):
+            return linear.solve(system.jacobian(z), F, r, float(np.linalg.norm(z)))
+
+        res = newton_solve(system.residual, update, z_prev, tol, max_iter, deadline)
         last.update(model=model, system=system, res=res.residual, its=last["its"] + res.iterations)
         return res.x
 
     z, _ = continuation(stage, ra, factor, on_stage=progress)
-    return last["model"], last["system"], z, last["its"], last["res"]
+    system = last["system"]
+    u, v, p, lam, T = system.split(z)
+    z = system.join(u, v, p - p.mean(), lam, T)  # the march's convention: mean pressure 0
+    return last["model"], system, z, last["its"], last["res"], linear.counters()
