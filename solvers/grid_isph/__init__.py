@@ -46,8 +46,10 @@ class GridISPHSolver(Solver):
                    minimum=1e-3, maximum=100.0),
         # Both methods reach the same fixed point (tested to 1e-8); they differ in cost only.
         # SuperLU's factorisation of the Newton Jacobian (the continuity rows couple nodes
-        # 6h apart) grows fast: 14M nonzeros and ~3 s at 41^2, 95M and ~25 s at 81^2, while a
-        # march step at 81^2 costs ~4 ms. "auto" therefore takes Newton up to 25^2 only.
+        # 4 dx apart) grows fast: 5.8M nonzeros in L + U at 41^2, 44M (~10 s) at 81^2, while a
+        # march step at 81^2 costs ~4 ms. Measured at 41^2 (Ra 1e3, 1e4, 1e5, 1e6; second
+        # core busy): Newton 5.2, 8.7, 15.5, 20.6 s, the march 4.4, 3.0, 4.9, 39.2 s. "auto"
+        # therefore takes Newton up to 25^2 only.
         OptionSpec("steady_method", "auto", "steady scenes: Newton on the fixed point of the "
                    "marched scheme, the march itself to the steady criterion, or auto (Newton "
                    "up to 25 nodes per side)", choices=("auto", "newton", "march")),
