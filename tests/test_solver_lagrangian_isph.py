@@ -70,6 +70,25 @@ def test_discrete_energy_balance_without_shifting():
         assert abs(gain - dt * (f["nu_hot"] - f["nu_cold"])) < 1e-12 * dt * f["nu_hot"] + 1e-15
 
 
+@pytest.mark.parametrize("gamma", [0.0, 0.05])
+def test_density_invariance_evens_out_a_disordered_lattice(gamma):
+    """Particles displaced at random (up to 0.15 dx), at rest, no buoyancy, no shifting: the
+    divergence-free PPE alone leaves them where they are (u stays 0), the density-invariance
+    term moves them towards uniform density (measured: kernel-sum spread 0.045 -> 0.009 in
+    100 steps at gamma = 0.05, -> 0.025 at 0.01)."""
+    m = LagrangianISPH(16, 0.0, 0.71, settings=Settings(density_invariance=gamma,
+                                                        shifting=False))
+    m.pos += np.random.default_rng(0).uniform(-0.15, 0.15, m.pos.shape) * m.dx
+    spread0 = np.std(m.number_density(m.stencil(timed=False)) / m.C0)
+    for _ in range(100):
+        m.step(m.time_step()[0])
+    spread = np.std(m.number_density(m.stencil(timed=False)) / m.C0)
+    if gamma == 0:
+        assert np.max(np.abs(m.u)) == 0.0 and spread == pytest.approx(spread0, rel=1e-12)
+    else:
+        assert spread < 0.5 * spread0
+
+
 def test_flow_starts_from_rest_and_keeps_centro_symmetry():
     m = LagrangianISPH(16, 1e3, 0.71)
     for _ in range(100):

@@ -79,6 +79,9 @@ class LagrangianISPHSolver(Solver):
                    "reflected back (counted in run.extra['wall_reflections']), or none: a "
                    "particle past a wall ends the run as diverged",
                    choices=("reflect", "none")),
+        OptionSpec("density_invariance", 0.0, "gamma of the density-invariance term "
+                   "gamma (C0 - C_i) / (C0 dt^2) added to the PPE source (C_i the kernel sum; "
+                   "0: the divergence-free PPE alone)", minimum=0.0, maximum=1.0),
         OptionSpec("steady_window", 0.05, "window of the steady criterion (dimensionless "
                    "time)", minimum=1e-4, maximum=10.0),
         OptionSpec("steady_change", 1e-3, "relative change of consecutive window means of "
@@ -100,7 +103,8 @@ class LagrangianISPHSolver(Solver):
         settings = Settings(**{k: options[k] for k in (
             "h_ratio", "eta", "kernel_gradient_correction", "dt_safety", "shifting",
             "shift_coefficient", "shift_cap", "shift_floor", "ppe_preconditioner", "ppe_tol",
-            "amg_reuse", "pressure_mirror", "diffusion_laplacian", "wall_guard")})
+            "amg_reuse", "pressure_mirror", "diffusion_laplacian", "wall_guard",
+            "density_invariance")})
         model = LagrangianISPH(resolution, scene.ra, scene.pr, scene.horizontal_walls,
                                settings, scene.aspect)
         grid = _OutputGrid(model)

@@ -18,6 +18,9 @@ walls, corners included, regenerated from the current positions):
 5. move  r^{n+1} = r^n + dt (u^n + u^{n+1}) / 2
 6. Fickian shifting (:mod:`cavitybench.sph.shifting`) with a Taylor correction of u and T.
 
+Option: a small density-invariance term in the PPE (Shao & Lo 2003, as a relaxation in the
+manner of Asai et al. 2012), gamma (C0 - C_i) / (C0 dt^2) with C_i the kernel sum.
+
 The PPE matrix changes every step: it is assembled from the pairs straight into CSR
 (:func:`cavitybench.sph.pairsum.negative_laplacian_matrix`), pinned at one particle (p = 0 there;
 symmetric positive definite), and solved by CG preconditioned with smoothed-aggregation AMG
@@ -67,6 +70,7 @@ class Settings:
     pressure_mirror: str = "buoyant_midpoint"
     diffusion_laplacian: str = "cleary_monaghan"
     wall_guard: str = "reflect"
+    density_invariance: float = 0.0
 
 
 @dataclass
@@ -158,6 +162,9 @@ class LagrangianISPH:
         self._amg_iterations = None
         self.wall_reflections = 0
         self.pin = 0  # the particle whose pressure is fixed at 0 (a fixed label: reproducible)
+        # the kernel sum of the initial lattice (mirror images complete it: the same at every
+        # particle), the reference of the density-invariance term
+        self.C0 = float(np.mean(self.number_density(self.stencil(timed=False))))
 
     # ------------------------------------------------------------------ stencil
     def stencil(self, timed: bool = True) -> Stencil:
@@ -340,7 +347,14 @@ class LagrangianISPH:
             difference_sum(ind, j, st.gyV, self._vel(st, vv), vv)
         div_f = B * difference_sum(ind, j, st.gyV, Tsrc, T)
         self.timings.rest += time.perf_counter() - t0
-        p, off = self._solve_ppe(st, div_v / dt + div_f, T)
+        rhs = div_v / dt + div_f
+        if self.s.density_invariance > 0:
+            # Shao & Lo (2003) density invariance, as a small relaxation of the divergence-
+            # free PPE (Asai et al. 2012): lap p += gamma (C0 - C_i) / (C0 dt^2) pushes
+            # particles out of crowded regions; gamma = 0 is the pure Cummins-Rudman PPE
+            C = self.number_density(st)
+            rhs = rhs + self.s.density_invariance * (self.C0 - C) / (self.C0 * dt * dt)
+        p, off = self._solve_ppe(st, rhs, T)
         t1 = time.perf_counter()
         psrc = np.concatenate([p, p[st.ghosts.source] + off])
         gpx = difference_sum(ind, j, st.gxV, psrc, p)
@@ -426,7 +440,7 @@ class LagrangianISPH:
         st = self.stencil(timed=False)
         rmin = _row_min(st.indptr, st.r) / self.dx
         V = self.volume
-        C = plain_sum(st.indptr, V * self.kernel.value(st.r)) + V * float(self.kernel.value(0.0))
+        C = self.number_density(st)
         u, v = self.u, self.v
         div = difference_sum(st.indptr, st.j, st.gxV, self._vel(st, u, "u"), u) + \
             difference_sum(st.indptr, st.j, st.gyV, self._vel(st, v), v)
@@ -434,6 +448,13 @@ class LagrangianISPH:
                 "volume_drift": float(np.sum(V / C) / self.aspect - 1.0),
                 "kinetic_energy": float(0.5 * V * np.sum(u**2 + v**2)),
                 "max_div": float(np.max(np.abs(div)))}
+
+    def number_density(self, st) -> np.ndarray:
+        """C_i = sum_j V W_ij over the particle itself, its neighbours and mirror images
+        (1 on the initial lattice to 6e-5): the SPH density relative to the fluid's."""
+        V = self.volume
+        self_term = V * float(self.kernel.value(0.0))
+        return plain_sum(st.indptr, V * self.kernel.value(st.r)) + self_term
 
     def sample(self, points) -> dict:
         """Moment-corrected (linear MLS) u, v, T, p at ``points``: name -> (f, f_x, f_y)."""
