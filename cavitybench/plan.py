@@ -81,12 +81,12 @@ def same_scene_rows(df: pd.DataFrame, scene, solver: str) -> list[dict]:
         return []
     want = _physics(scene.key_dict())
     cls = registry.get_solver_class(solver)
-    defaults = cls.resolve_options({})
+    defaults = json.loads(json.dumps(cls.key_options(cls.resolve_options({}))))
     out = []
     for r in df[(df["solver"] == solver) & (df["status"] == "converged")].to_dict("records"):
         sc = json.loads(r["scene"]) if isinstance(r["scene"], str) else r["scene"]
         opts = json.loads(r["options"]) if isinstance(r["options"], str) else r["options"]
-        if sc.get("mode") == "steady" and _physics(sc) == want and opts == json.loads(json.dumps(defaults)) and not r.get("repeat"):
+        if sc.get("mode") == "steady" and _physics(sc) == want and cls.key_options(opts) == defaults and not r.get("repeat"):
             out.append({k: (None if isinstance(v, float) and math.isnan(v) else v)
                         for k, v in r.items()})
     # one row per resolution (the first)

@@ -90,8 +90,8 @@ class Case:
             cls.default_resolution if resolution is None else resolution)
         self.options = cls.resolve_options(options)
         self.repeat = int(repeat)
-        self.key = run_key(solver, cls.version, self.resolution, self.options, scene.key(),
-                           self.repeat)
+        self.key = run_key(solver, cls.version, self.resolution, cls.key_options(self.options),
+                           scene.key(), self.repeat)
 
 
 def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, float | None]:

@@ -91,6 +91,10 @@ class OptionSpec:
         The allowed values, for enumerated options.
     minimum, maximum : float, optional
         Bounds (inclusive) for numeric options.
+    added_in : str, optional
+        The solver version that introduced the option, when its default reproduces what the
+        solver did before: at its default it is then left out of run keys, so the runs stored
+        before it stay valid (:meth:`Solver.key_options`).
     """
 
     name: str
@@ -99,6 +103,7 @@ class OptionSpec:
     choices: tuple | None = None
     minimum: float | None = None
     maximum: float | None = None
+    added_in: str | None = None
 
     @property
     def kind(self) -> type:
@@ -333,6 +338,15 @@ class Solver(ABC):
                                  f"one of {sorted(specs)}" if specs else "no options")
         return {k: (spec.parse(given[k]) if k in given else spec.default)
                 for k, spec in specs.items()}
+
+    @classmethod
+    def key_options(cls, options: dict) -> dict:
+        """The options that identify a run: all of them, except options added later
+        (``OptionSpec.added_in``) while they are at their default."""
+        specs = cls.option_specs()
+        return {k: v for k, v in options.items()
+                if not (k in specs and specs[k].added_in is not None
+                        and v == specs[k].default)}
 
     @classmethod
     def check_resolution(cls, resolution) -> int:

@@ -33,6 +33,37 @@ def test_key_is_content_hash():
     assert a != run_key("fd", "2", 41, {"x": 1}, '{"ra": 1000.0}')
 
 
+
+def test_option_added_later_keeps_earlier_keys_at_its_default():
+    """An option with ``added_in`` is left out of the key at its default (the stored runs from
+    before it stay valid); any other value, or an ordinary option, changes the key."""
+    from cavitybench import registry
+    from cavitybench.runner import Case
+    from cavitybench.scene import Scene
+    from cavitybench.solver import OptionSpec
+    from cavitybench_solvers.fd import FiniteDifferenceSolver as FD
+
+    class Later(FD):
+        options = FD.options + (OptionSpec("new_term", 0.0, "a later addition", added_in="2"),)
+
+    class Ordinary(FD):
+        options = FD.options + (OptionSpec("new_term", 0.0, "an ordinary option"),)
+
+    before = FD.resolve_options({})
+    assert Later.key_options(Later.resolve_options({})) == before
+    assert Later.key_options(Later.resolve_options({"new_term": 0.5}))["new_term"] == 0.5
+    assert "new_term" in Ordinary.key_options(Ordinary.resolve_options({}))
+    registry.register_solver(Later, name="fd-later")
+    try:
+        scene = Scene(ra=1e3)
+        assert Case("fd-later", scene, 21).key == run_key("fd-later", FD.version, 21, before,
+                                                           scene.key())
+        assert Case("fd-later", scene, 21, {"new_term": 0.5}).key != Case("fd-later", scene,
+                                                                          21).key
+    finally:
+        registry.unregister_solver("fd-later")
+
+
 KILLED_WRITER = textwrap.dedent("""
     import os, sys, time
     from cavitybench import store

@@ -81,7 +81,7 @@ class LagrangianISPHSolver(Solver):
                    choices=("reflect", "none")),
         OptionSpec("density_invariance", 0.0, "gamma of the density-invariance term "
                    "gamma (C0 - C_i) / (C0 dt^2) added to the PPE source (C_i the kernel sum; "
-                   "0: the divergence-free PPE alone)", minimum=0.0, maximum=1.0),
+                   "0: the divergence-free PPE alone)", minimum=0.0, maximum=1.0, added_in="1"),
         OptionSpec("steady_window", 0.05, "window of the steady criterion (dimensionless "
                    "time)", minimum=1e-4, maximum=10.0),
         OptionSpec("steady_change", 1e-3, "relative change of consecutive window means of "
