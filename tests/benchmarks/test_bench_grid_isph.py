@@ -44,3 +44,20 @@ def test_bench_seed_march_to_steady_81(benchmark, ra):
                                  "nu_rel_error": sol.nu_hot_mean / ref.value - 1,
                                  "peak_memory_mb": peak})
     assert sol.status.value == "converged"
+
+
+@pytest.mark.parametrize("ra", [1e3, 1e4, 1e5, 1e6])
+@pytest.mark.parametrize("n", [25, pytest.param(41, marks=pytest.mark.slow)])
+def test_bench_steady_newton(benchmark, n, ra):
+    """The steady mode: Newton on the marched scheme's fixed point, continuation from 1e3,
+    LU reused as the GMRES preconditioner near convergence (the issue's goal is at 81^2)."""
+    def run():
+        return solve_case(Case("grid-isph", Scene(ra=ra), n, {"steady_method": "newton"}))
+
+    sol, peak = benchmark.pedantic(run, rounds=1, iterations=1)
+    extra = sol.run.extra
+    benchmark.extra_info.update({"nu_hot_mean": sol.nu_hot_mean, "newton_iterations":
+                                 sol.run.steps, "peak_memory_mb": peak,
+                                 **{k: extra[k] for k in ("factorisations", "reused",
+                                                          "gmres_iterations")}})
+    assert sol.status.value == "converged"
