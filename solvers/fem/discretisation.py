@@ -300,8 +300,9 @@ class TaylorHood:
 
         The mesh is a tensor mesh, each rectangle split into two triangles, so the rectangle
         of a point is found by bisection on the 1D coordinates and the triangle by the sign of
-        its reference coordinates: no search tree (scikit-fem's general element finder took
-        0.4 s of a 6 s solve at 32^2). A point on an edge goes to one of its triangles.
+        its reference coordinates: no search tree (measured on the 4225 node-grid points of 32^2:
+        1.3 ms, against 0.58 s for scikit-fem's general element finder and inverse mapping).
+        A point on an edge goes to one of its triangles.
         """
         mapping = self.bT.mapping
         invA, b = mapping.invA, mapping.b
@@ -312,20 +313,18 @@ class TaylorHood:
         by_rect = np.argsort(rect, kind="stable").reshape(nx * ny, 2)  # two per rectangle
         i = np.clip(np.searchsorted(self.x, pts[0]) - 1, 0, nx - 1)
         j = np.clip(np.searchsorted(self.y, pts[1]) - 1, 0, ny - 1)
-        cells = by_rect[i * ny + j, 0]
-        best = None
-        for k in (1, 0):  # the first triangle wins where a point is on the diagonal
-            c = by_rect[i * ny + j, k]
-            d = pts - b[:, c]
-            loc_k = np.einsum("abn,bn->an", invA[:, :, c], d)
-            inside = np.minimum(loc_k.min(axis=0), 1.0 - loc_k.sum(axis=0)) >= -1e-10
-            if best is None:
-                best, cells = loc_k, c
-            best = np.where(inside, loc_k, best)
-            cells = np.where(inside, c, cells)
-        if np.any(np.minimum(best.min(axis=0), 1.0 - best.sum(axis=0)) < -1e-10):
+        pair = by_rect[i * ny + j]  # the two candidate triangles of each point
+
+        def reference(c):
+            loc = np.einsum("abn,bn->an", invA[:, :, c], pts - b[:, c])
+            return loc, np.minimum(loc.min(axis=0), 1.0 - loc.sum(axis=0)) >= -1e-10
+
+        loc0, in0 = reference(pair[:, 0])
+        loc1, in1 = reference(pair[:, 1])
+        if not np.all(in0 | in1):
             raise ValueError("point outside the mesh")
-        return cells, best
+        # on the shared diagonal both contain the point: the first one is taken
+        return np.where(in0, pair[:, 0], pair[:, 1]), np.where(in0, loc0, loc1)
 
     def _grid_order(self, b):
         """(nx2, ny2) array of the DOF index of basis ``b`` at each grid node."""
