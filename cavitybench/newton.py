@@ -86,12 +86,8 @@ class ReusedFactorisation:
     Attributes ``factorisations``, ``reused`` and ``gmres_iterations`` count the work.
     """
 
-    def __init__(self, rtol: float = 1e-10, max_its: int = 12, reuse_below: float = 1e-2,
-                 factorise: Callable | None = None):
-        import scipy.sparse.linalg as spla
-
+    def __init__(self, rtol: float = 1e-10, max_its: int = 12, reuse_below: float = 1e-2):
         self.rtol, self.max_its, self.reuse_below = rtol, max_its, reuse_below
-        self._factorise = factorise or spla.splu
         self.lu, self.key, self.last_update = None, None, math.inf
         self.factorisations = self.reused = self.gmres_iterations = 0
 
@@ -118,7 +114,7 @@ class ReusedFactorisation:
                 self.reused += 1
                 x = xg
         if x is None:
-            self.lu, self.key = self._factorise(A), key
+            self.lu, self.key = spla.splu(A), key  # SuperLU, default COLAMD ordering
             self.factorisations += 1
             x = self.lu.solve(b)
         self.last_update = float(np.linalg.norm(x)) / max(iterate_norm, 1e-300)
