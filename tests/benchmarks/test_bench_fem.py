@@ -21,15 +21,20 @@ def test_bench_jacobian_assembly(benchmark, n):
     benchmark.extra_info.update({"dofs": int(z.size), "jacobian_nnz": int(J.nnz)})
 
 
-@pytest.mark.parametrize("n", [16, pytest.param(32, marks=pytest.mark.slow)])
-def test_bench_steady_ra1e6(benchmark, n):
-    """Cold start to Ra = 1e6 by continuation (the issue's 6 s goal is for 32^2)."""
+@pytest.mark.parametrize("n,grading", [
+    (16, 1.0), pytest.param(29, 0.8, marks=pytest.mark.slow),
+    pytest.param(32, 1.0, marks=pytest.mark.slow)])
+def test_bench_steady_ra1e6(benchmark, n, grading):
+    """Cold start to Ra = 1e6 by continuation. The issue's 6 s goal is for the coarsest mesh
+    with Nu within 0.01 %: 29^2 at grading 0.8 (tests/validation/test_fem_targets.py); 32^2
+    at the default grading is the coarsest that also meets the 0.1 % velocity target."""
     def run():
-        return solve_case(Case("fem", Scene(ra=1e6), n))
+        return solve_case(Case("fem", Scene(ra=1e6), n, {"grading": grading}))
 
     sol, peak = benchmark.pedantic(run, rounds=1, iterations=1)
     ref = reference.primary(1e6, "nu_hot_mean")
     benchmark.extra_info.update({"nu_hot_mean": sol.nu_hot_mean,
                                  "nu_rel_error": sol.nu_hot_mean / ref.value - 1,
+                                 "factorisations": sol.run.extra["factorisations"],
                                  "peak_memory_mb": peak})
     assert np.isfinite(sol.nu_hot_mean)
