@@ -121,6 +121,96 @@ class ReusedFactorisation:
         return x
 
 
+class ApproximateFactorisation:
+    """Newton's linear solves J dx = r by GMRES, preconditioned with the LU of a sparser
+    approximation of J.
+
+    Where the exact LU fills badly (the wide SPH stencils of the grid-ISPH Jacobian: at 81^2
+    44M nonzeros in L + U, ~10 s a factorisation), the LU of a compact-stencil approximation
+    costs an order of magnitude less and still preconditions well: the idea of the low-order
+    preconditioners of spectral methods (Orszag 1980, J. Comput. Phys. 37, 70-92; Deville &
+    Mund 1985). ``approximate(A)`` returns the matrix to factorise. The factors are kept across
+    Newton iterations and continuation stages while GMRES converges in at most
+    ``refresh_above`` iterations; after a solve that took more, the next one factorises the
+    current approximation; a GMRES that fails factorises at once and retries, and a second
+    failure raises :class:`NewtonFailure`.
+
+    GMRES (restarted every ``restart`` iterations, at most three cycles) stops on the true
+    residual ``rtol |b|``: its inner test is on the preconditioned residual, and one cycle can
+    end there with the true residual still above ``rtol``. With ``forcing`` the tolerance is
+    Eisenstat & Walker's (1996, SIAM J. Sci. Comput. 17, 16-32) choice 2, eta_k =
+    0.9 (|b_k| / |b_{k-1}|)^2 with their safeguard, between ``rtol`` and 0.1: loose while
+    Newton is far from the root (successive right-hand sides are Newton residuals), tight as
+    it converges, so the final iterates are those of exact Newton to ``rtol``.
+
+    Attributes ``factorisations``, ``reused`` and ``gmres_iterations`` count the work, as in
+    :class:`ReusedFactorisation`, whose ``solve`` signature this shares.
+    """
+
+    def __init__(self, approximate: Callable, rtol: float = 1e-10, restart: int = 100,
+                 refresh_above: int = 30, forcing: bool = False):
+        self.approximate, self.rtol = approximate, rtol
+        self.restart, self.refresh_above, self.forcing = restart, refresh_above, forcing
+        self.lu, self.stale = None, True
+        self._b_norm, self._eta = None, 0.1
+        self.factorisations = self.reused = self.gmres_iterations = 0
+
+    def counters(self) -> dict:
+        return {"factorisations": self.factorisations, "reused": self.reused,
+                "gmres_iterations": self.gmres_iterations}
+
+    def _factorise(self, A):
+        import scipy.sparse.linalg as spla
+
+        self.lu = spla.splu(self.approximate(A).tocsc())  # SuperLU, default COLAMD
+        self.factorisations += 1
+        self.stale = False
+
+    def solve(self, A, b: np.ndarray, key=None, iterate_norm: float | None = None) -> np.ndarray:
+        """x with A x = b; ``key`` and ``iterate_norm`` are accepted and unused (the
+        approximate factors serve every stage)."""
+        import scipy.sparse.linalg as spla
+
+        A = A.tocsr()
+        rtol = self._tolerance(float(np.linalg.norm(b)))
+        fresh = self.stale or self.lu is None
+        for attempt in range(2):
+            if fresh:
+                self._factorise(A)
+            count = [0]
+
+            def cb(_):
+                count[0] += 1
+            M = spla.LinearOperator(A.shape, self.lu.solve)
+            x, info = spla.gmres(A, b, M=M, rtol=rtol, atol=0.0, restart=self.restart,
+                                 maxiter=3, callback=cb, callback_type="pr_norm")
+            self.gmres_iterations += count[0]
+            if info == 0 and np.all(np.isfinite(x)):
+                self.reused += not fresh
+                self.stale = count[0] > self.refresh_above
+                return x
+            if fresh:
+                break
+            fresh = True
+        raise NewtonFailure(f"GMRES did not reach rtol {rtol:.0e} with fresh "
+                            f"approximate factors")
+
+    def _tolerance(self, b_norm: float) -> float:
+        """The relative GMRES tolerance of this solve (Eisenstat-Walker choice 2)."""
+        if not self.forcing:
+            return self.rtol
+        prev, self._b_norm = self._b_norm, b_norm
+        if prev is None or prev == 0.0 or b_norm >= prev:
+            eta = 0.1  # first solve, or a new continuation stage (the residual jumped)
+        else:
+            eta = 0.9 * (b_norm / prev) ** 2
+            guard = 0.9 * self._eta ** 2
+            if guard > 0.1:
+                eta = max(eta, guard)
+        self._eta = min(0.1, max(eta, self.rtol))
+        return self._eta
+
+
 def ra_schedule(ra: float, factor: float, start: float = 1e3) -> list[float]:
     """Ra values from ``start`` up to ``ra``, geometric with ratio at most ``factor``."""
     if ra <= start:

@@ -4,6 +4,7 @@ import pytest
 import scipy.sparse as sp
 
 from cavitybench.newton import (
+    ApproximateFactorisation,
     NewtonFailure,
     ReusedFactorisation,
     continuation,
@@ -110,3 +111,58 @@ def test_reused_factorisation_reuses_only_at_its_key_and_near_convergence():
     assert lin.factorisations == 4 and lin.reused == 1
     assert np.linalg.norm(far @ x - b) <= 1e-10 * np.linalg.norm(b)
     assert lin.last_update == pytest.approx(np.linalg.norm(x))
+
+
+def _banded(n, seed=0):
+    """A diagonally dominant matrix with a wide band (offsets up to 6)."""
+    rng = np.random.default_rng(seed)
+    offs = [-6, -3, -1, 0, 1, 3, 6]
+    diags = [(-0.4 - 0.2 * rng.random(n - abs(k))) if k else 4.0 + rng.random(n) for k in offs]
+    return sp.diags(diags, offs, shape=(n, n), format="csc")
+
+
+def _tridiagonal_part(A):
+    A = A.tocoo()
+    keep = np.abs(A.row - A.col) <= 1
+    return sp.csc_matrix((A.data[keep], (A.row[keep], A.col[keep])), shape=A.shape)
+
+
+def test_approximate_factorisation_solves_to_rtol_and_keeps_its_factors():
+    n = 300
+    b = np.ones(n)
+    lin = ApproximateFactorisation(_tridiagonal_part, rtol=1e-11, refresh_above=200)
+    A = _banded(n)
+    x = lin.solve(A, b)
+    assert np.linalg.norm(A @ x - b) <= 1e-11 * np.linalg.norm(b)
+    assert lin.factorisations == 1 and lin.reused == 0 and lin.gmres_iterations > 1
+    A2 = _banded(n, seed=1)  # another matrix: the old factors still serve
+    x = lin.solve(A2, b)
+    assert np.linalg.norm(A2 @ x - b) <= 1e-11 * np.linalg.norm(b)
+    assert lin.factorisations == 1 and lin.reused == 1
+    lin.refresh_above = 1  # a solve that needed more iterations refreshes the next one
+    lin.solve(A2, b)
+    lin.solve(A2, b)
+    assert lin.factorisations == 2
+
+
+def test_approximate_factorisation_forcing_is_loose_far_from_the_root_and_tight_near_it():
+    n = 300
+    A = _banded(n)
+    lin = ApproximateFactorisation(_tridiagonal_part, rtol=1e-12, forcing=True)
+    b = np.ones(n)
+    x = lin.solve(A, b)
+    first = np.linalg.norm(A @ x - b) / np.linalg.norm(b)
+    assert 1e-8 < first <= 0.1  # eta = 0.1 at a first solve: no more than needed
+    b2 = 1e-7 * b  # the Newton residual fell by 1e7: eta = 0.9e-14, clipped to rtol
+    x = lin.solve(A, b2)
+    assert np.linalg.norm(A @ x - b2) <= 1e-12 * np.linalg.norm(b2)
+
+
+def test_approximate_factorisation_reports_a_useless_preconditioner():
+    n = 100
+    rng = np.random.default_rng(3)
+    A = (sp.random(n, n, density=0.2, random_state=rng) - 0.5 * sp.identity(n)).tocsc()
+    lin = ApproximateFactorisation(lambda M: sp.identity(n, format="csc"), rtol=1e-12,
+                                   restart=5)
+    with pytest.raises(NewtonFailure, match="GMRES"):
+        lin.solve(A, np.ones(n))

@@ -81,6 +81,45 @@ def test_newton_steady_state_matches_the_march():
     assert march.nu_hot_mean == pytest.approx(newton.nu_hot_mean, rel=1e-8)
 
 
+def test_newton_linear_solvers_give_the_same_steady_state():
+    """GMRES on the compact-stencil preconditioner (default) and the Jacobian's own LU end at
+    the same fixed point; the default factorises less often."""
+    near = solve(1e4, 15, {"steady_method": "newton"})
+    lu = solve(1e4, 15, {"steady_method": "newton", "newton_linear_solver": "lu"})
+    for name in ("u", "v", "T"):
+        a, b = near.fields[name], lu.fields[name]
+        assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a))
+    assert near.run.extra["factorisations"] < lu.run.extra["factorisations"]
+
+
+def test_nearest_stencil_is_compact_and_keeps_the_action_on_constant_fields():
+    from cavitybench_solvers.grid_isph.scheme import GridISPH
+    from cavitybench_solvers.grid_isph.steady import SteadySystem
+
+    m = GridISPH(13, 1e5, 0.71)
+    s = SteadySystem(m, m.time_step()[0])
+    u, v, T = m.initial_state()
+    rng = np.random.default_rng(1)
+    z = s.join(u + rng.random(m.n), v + rng.random(m.n), rng.random(m.n), 0.1, T)
+    J = s.jacobian(z).tocsr()
+    P = s.nearest_stencil(J).tocoo()
+    ni, nj = s.node[P.row], s.node[P.col]
+    nodes = (ni >= 0) & (nj >= 0)
+    gap = np.abs(s.cell[ni[nodes]] - s.cell[nj[nodes]]).max(axis=1)
+    assert gap.max() == 1  # only the 3 x 3 neighbourhood is left
+    wide = J.tocoo()
+    wn = (s.node[wide.row] >= 0) & (s.node[wide.col] >= 0)
+    assert np.abs(s.cell[s.node[wide.row[wn]]] - s.cell[s.node[wide.col[wn]]]).max() >= 3
+    P = P.tocsr()
+    for f in range(5):  # each field constant over the nodes: the same action
+        e = (s.field == f).astype(float)
+        assert np.allclose(P @ e, J @ e, rtol=0, atol=1e-10 * abs(J).max())
+    near = (J - P).tocoo()  # entries within the neighbourhood are untouched off the diagonal
+    off = (s.node[near.row] != s.node[near.col]) & (np.abs(near.data) > 0)
+    kept = np.abs(s.cell[s.node[near.row[off]]] - s.cell[s.node[near.col[off]]]).max(axis=1)
+    assert np.all(kept > 1)
+
+
 def test_hot_and_cold_nu_agree_at_steady_state():
     sol = solve(1e5, 21)
     assert sol.nu_hot_mean == pytest.approx(sol.nu_cold_mean, rel=1e-3)

@@ -20,7 +20,9 @@ class GridISPHSolver(Solver):
     name = "grid-isph"
     description = ("grid ISPH (Danis et al. 2013): SPH operators on a fixed node grid, "
                    "projection; Newton for steady scenes, the seed's explicit march otherwise")
-    version = "1"
+    # 2: steady scenes by Newton at every resolution (1: the march above 25^2), GMRES on the
+    # compact-stencil preconditioner, intermediate continuation stages to stage_tol
+    version = "2"
     capabilities = Capabilities()
     resolution_meaning = "particles (nodes) per side including walls"
     default_resolution = 41
@@ -45,14 +47,15 @@ class GridISPHSolver(Solver):
         OptionSpec("dt_safety", 0.5, "time step = safety x the tightest stability limit",
                    minimum=1e-3, maximum=100.0),
         # Both methods reach the same fixed point (tested to 1e-8); they differ in cost only.
-        # SuperLU's factorisation of the Newton Jacobian (the continuity rows couple nodes
-        # 4 dx apart) grows fast: 5.8M nonzeros in L + U at 41^2, 44M (~10 s) at 81^2, while a
-        # march step at 81^2 costs ~4 ms. Measured at 41^2 (Ra 1e3, 1e4, 1e5, 1e6; second
-        # core busy): Newton 5.2, 8.7, 15.5, 20.6 s, the march 4.4, 3.0, 4.9, 39.2 s. "auto"
-        # therefore takes Newton up to 25^2 only.
-        OptionSpec("steady_method", "auto", "steady scenes: Newton on the fixed point of the "
-                   "marched scheme, the march itself to the steady criterion, or auto (Newton "
-                   "up to 25 nodes per side)", choices=("auto", "newton", "march")),
+        # Version 1 marched above 25^2, when the Newton systems were solved by their own LU
+        # (44M nonzeros, ~10 s a factorisation at 81^2). With GMRES on the compact-stencil
+        # preconditioner (newton_linear_solver), measured (second core busy), Ra 1e3, 1e4,
+        # 1e5, 1e6, cold start each: at 41^2 Newton 1.2, 1.0, 1.4, 1.9 s against the march's
+        # 4.4, 3.0, 4.9, 39.2 s; at 81^2 3.1, 4.4, 7.5, 9.7 s against ~255 s in all. Steady
+        # scenes therefore get Newton, as issue 3 designs it; "march" is the seed's way.
+        OptionSpec("steady_method", "newton", "steady scenes: Newton on the fixed point of the "
+                   "marched scheme, or the march itself to the steady criterion",
+                   choices=("newton", "march")),
         OptionSpec("ppe_solver", "direct", "PPE: factorise once (direct) or BiCGSTAB with ILU",
                    choices=("direct", "bicgstab")),
         OptionSpec("ppe_tol", 1e-10, "BiCGSTAB relative tolerance", minimum=1e-14,
@@ -61,6 +64,14 @@ class GridISPHSolver(Solver):
                    maximum=1e-3),
         OptionSpec("continuation_factor", 10.0, "Ra ratio between continuation stages",
                    minimum=1.05, maximum=1e4),
+        # Both end with the same Newton convergence test, so at the same fixed point; "lu"
+        # was the only one in version 1 (its factorisation is the cost quoted above).
+        OptionSpec("newton_linear_solver", "gmres-nearest", "Newton systems: GMRES "
+                   "preconditioned with the LU of the 3 x 3-node stencil part of the Jacobian, "
+                   "or the Jacobian's own LU", choices=("gmres-nearest", "lu")),
+        OptionSpec("stage_tol", 1e-3, "relative Newton tolerance of the intermediate "
+                   "continuation stages (only starting points for the next stage)",
+                   minimum=1e-14, maximum=0.1),
         OptionSpec("max_steps", 2_000_000, "time-step limit of the march", minimum=1),
     )
 
@@ -93,8 +104,6 @@ class GridISPHSolver(Solver):
                  "lambda_max_dx2": dt_info["lambda_max"] * model.dx**2,
                  "n_ghosts": int(model.ghosts.size)}
         method = options["steady_method"]
-        if method == "auto":
-            method = "newton" if resolution <= 25 else "march"
         extra["steady_method"] = method if scene.mode == "steady" else "march"
         if scene.mode == "steady" and method == "newton":
             from .steady import NewtonFailure, solve_steady
@@ -103,7 +112,9 @@ class GridISPHSolver(Solver):
             try:
                 model, system, z, its, res, counters = solve_steady(
                     make, scene.ra, dt, options["newton_tol"], options["continuation_factor"],
-                    25, deadline, progress=lambda r: progress.update(None, f"Ra = {r:.3g}"))
+                    25, deadline, progress=lambda r: progress.update(None, f"Ra = {r:.3g}"),
+                    linear_solver=options["newton_linear_solver"],
+                    stage_tol=options["stage_tol"])
             except NewtonFailure as exc:
                 status = Status.TIMEOUT if str(exc) == "timeout" else Status.DIVERGED
                 return Solution.failed(**common, status=status, reason=str(exc),

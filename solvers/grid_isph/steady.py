@@ -24,7 +24,13 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from cavitybench.newton import NewtonFailure, ReusedFactorisation, continuation, newton_solve
+from cavitybench.newton import (
+    ApproximateFactorisation,
+    NewtonFailure,
+    ReusedFactorisation,
+    continuation,
+    newton_solve,
+)
 
 from .scheme import GridISPH
 
@@ -56,6 +62,13 @@ class SteadySystem:
                          - 0.5 * b * (model.Gy_u @ self.fluid) - b * model.by_T)
         self.sizes = (n, n, n, 1, n)
         self.pin = int(np.flatnonzero(model.fluid)[model.fluid.sum() // 2])  # a central node
+        # node and field of every unknown (u, v, p: 0-2, the multiplier: 3, T: 4) and the
+        # first unknown of each field, for the compact-stencil preconditioner
+        self.node = np.concatenate([np.arange(n)] * 3 + [[-1], np.arange(n)])
+        self.field = np.repeat([0, 1, 2, 3, 4], self.sizes)
+        self.field_start = np.array([0, n, 2 * n, 3 * n, 3 * n + 1])
+        k = np.arange(n)  # node k = i ny + j (GridISPH.pos): its grid coordinates (i, j)
+        self.cell = np.column_stack([k // model.ny, k % model.ny])
 
     def split(self, z):
         n = self.n
@@ -75,6 +88,28 @@ class SteadySystem:
         rl = np.array([p[self.pin]])
         rT = np.where(m.T_evolves, m.thermal_rate(T, u, v), T - m.T_wall)
         return np.concatenate([ru, rv, rp, rl, rT])
+
+    def nearest_stencil(self, J, radius: float = 1.5):
+        """J with every coupling between nodes more than ``radius`` dx apart moved onto the
+        diagonal node of its block (the compact-stencil approximation that preconditions
+        GMRES, :class:`cavitybench.newton.ApproximateFactorisation`).
+
+        Moving (lumping) rather than dropping keeps the action of every block on a field that
+        is constant over the nodes, so the approximation is consistent for smooth errors.
+        ``radius`` 1.5 keeps the 3 x 3 node neighbourhood. Measured at 81^2 on one Jacobian
+        (Ra = 1e6, a perturbed state): L + U 12M nonzeros (0.9 s) and 41 GMRES iterations to
+        1e-10, against 9M and 192 iterations at radius 1, 21M and 23 at radius 2, and the exact
+        LU's 45M (9.5 s).
+        """
+        J = J.tocoo()
+        r, c, d = J.row, J.col, J.data
+        ni, nj = self.node[r], self.node[c]
+        scalar = (ni < 0) | (nj < 0)  # the multiplier row and column stay as they are
+        gap = self.cell[ni] - self.cell[nj]
+        far = ~scalar & ((gap * gap).sum(axis=1) > radius * radius + 1e-9)
+        cols = c.copy()
+        cols[far] = self.field_start[self.field[c[far]]] + ni[far]
+        return sp.csc_matrix((d, (r, cols)), shape=J.shape)  # duplicates are summed
 
     def jacobian(self, z):
         m = self.m
@@ -114,20 +149,33 @@ class SteadySystem:
         ], format="csc")
 
 
-def solve_steady(make_model, ra, dt, tol, factor, max_iter, deadline=None, progress=None):
+def solve_steady(make_model, ra, dt, tol, factor, max_iter, deadline=None, progress=None,
+                 linear_solver="gmres-nearest", stage_tol=None):
     """Continuation from Ra = 1e3 (or the target if lower), dt fixed (the target's).
 
-    The LU of the Jacobian is reused as the GMRES preconditioner near convergence within a
-    stage (:class:`cavitybench.newton.ReusedFactorisation`).
+    ``linear_solver``: "gmres-nearest" solves each Newton system by GMRES preconditioned with
+    the LU of :meth:`SteadySystem.nearest_stencil`, inexactly far from the root
+    (:class:`cavitybench.newton.ApproximateFactorisation` with the Eisenstat-Walker forcing);
+    "lu" factorises the Jacobian itself and reuses the LU as the GMRES preconditioner near
+    convergence within a stage (:class:`cavitybench.newton.ReusedFactorisation`). Both end
+    with the same Newton convergence test, so the answer is the same to ``tol``.
+    The intermediate stages, only starting points, stop at ``max(stage_tol, tol)``.
 
     Returns model, system, z, total Newton iterations, final residual, linear-solver counters.
     """
     last = {"its": 0}
-    linear = ReusedFactorisation()
+    if linear_solver == "lu":
+        linear = ReusedFactorisation()
+    else:
+        # measured at 81^2, Ra = 1e6 (second core busy): 433 GMRES iterations, 14.9 s with a
+        # fixed rtol 1e-10; 273 and 9.7 s with the Eisenstat-Walker forcing (the same 21
+        # Newton iterations, the same Nu to 7 digits)
+        linear = ApproximateFactorisation(lambda J: last["system"].nearest_stencil(J),
+                                          forcing=True)
 
     def stage(r, z_prev):
         model = make_model(r)
-        system = SteadySystem(model, dt)
+        system = last["system"] = SteadySystem(model, dt)
         if z_prev is None:
             u, v, T = model.initial_state()
             z_prev = system.join(u, v, np.zeros(model.n), 0.0, T)
@@ -135,8 +183,9 @@ def solve_steady(make_model, ra, dt, tol, factor, max_iter, deadline=None, progr
         def update(z, F):
             return linear.solve(system.jacobian(z), F, r, float(np.linalg.norm(z)))
 
-        res = newton_solve(system.residual, update, z_prev, tol, max_iter, deadline)
-        last.update(model=model, system=system, res=res.residual, its=last["its"] + res.iterations)
+        stol = tol if (r == ra or stage_tol is None) else max(stage_tol, tol)
+        res = newton_solve(system.residual, update, z_prev, stol, max_iter, deadline)
+        last.update(model=model, res=res.residual, its=last["its"] + res.iterations)
         return res.x
 
     z, _ = continuation(stage, ra, factor, on_stage=progress)

@@ -47,12 +47,19 @@ def test_bench_seed_march_to_steady_81(benchmark, ra):
 
 
 @pytest.mark.parametrize("ra", [1e3, 1e4, 1e5, 1e6])
-@pytest.mark.parametrize("n", [25, pytest.param(41, marks=pytest.mark.slow)])
-def test_bench_steady_newton(benchmark, n, ra):
+@pytest.mark.parametrize("n", [25, pytest.param(41, marks=pytest.mark.slow),
+                               pytest.param(81, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("linear", ["gmres-nearest", pytest.param("lu", marks=pytest.mark.slow)])
+def test_bench_steady_newton(benchmark, n, ra, linear):
     """The steady mode: Newton on the marched scheme's fixed point, continuation from 1e3,
-    LU reused as the GMRES preconditioner near convergence (the issue's goal is at 81^2)."""
+    GMRES on the compact-stencil preconditioner (or the Jacobian's own LU, reused near
+    convergence). The issue's goal: the four Ra at 81^2 in at most 30 s."""
+    if n == 81 and linear == "lu":
+        pytest.skip("the Jacobian's own LU at 81^2: ~10 s a factorisation, minutes per Ra")
+
     def run():
-        return solve_case(Case("grid-isph", Scene(ra=ra), n, {"steady_method": "newton"}))
+        return solve_case(Case("grid-isph", Scene(ra=ra), n, {"steady_method": "newton",
+                                                              "newton_linear_solver": linear}))
 
     sol, peak = benchmark.pedantic(run, rounds=1, iterations=1)
     extra = sol.run.extra
