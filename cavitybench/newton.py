@@ -81,7 +81,10 @@ class ReusedFactorisation:
     continuation parameter (``key``), they do not, and a failed GMRES costs more than it
     saves. The rule: reuse when the factors belong to the same ``key`` and the last update was
     below ``reuse_below`` relative to the iterate (2-norms); otherwise, or when GMRES does not
-    reach ``rtol`` within ``max_its`` iterations, factorise the current Jacobian.
+    reach ``rtol`` within two cycles of ``max_its`` iterations, factorise the current Jacobian.
+    (Two cycles, because a cycle ends on the preconditioned residual and can leave the true one
+    just above ``rtol``: measured on the FEM continuation to Ra = 1e6 at 29^2, one cycle
+    failed once after 8 iterations and cost a factorisation, 13 against 12.)
 
     Attributes ``factorisations``, ``reused`` and ``gmres_iterations`` count the work.
     """
@@ -108,7 +111,7 @@ class ReusedFactorisation:
                 count[0] += 1
             M = spla.LinearOperator(A.shape, self.lu.solve)
             xg, info = spla.gmres(A, b, M=M, rtol=self.rtol, atol=0.0, restart=self.max_its,
-                                  maxiter=1, callback=cb, callback_type="pr_norm")
+                                  maxiter=2, callback=cb, callback_type="pr_norm")
             self.gmres_iterations += count[0]
             if info == 0 and np.all(np.isfinite(xg)):
                 self.reused += 1
