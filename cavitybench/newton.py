@@ -146,13 +146,19 @@ class ApproximateFactorisation:
     Newton is far from the root (successive right-hand sides are Newton residuals), tight as
     it converges, so the final iterates are those of exact Newton to ``rtol``.
 
+    ``ordering``, a permutation of the unknowns, replaces SuperLU's COLAMD column ordering:
+    the factors are then of the symmetrically permuted matrix, with SuperLU in symmetric mode
+    (diagonal pivots preferred, threshold 0.01). A geometric nested dissection suits a compact
+    stencil on a grid (:func:`cavitybench_solvers.grid_isph.steady.grid_nested_dissection`).
+
     Attributes ``factorisations``, ``reused`` and ``gmres_iterations`` count the work, as in
     :class:`ReusedFactorisation`, whose ``solve`` signature this shares.
     """
 
     def __init__(self, approximate: Callable, rtol: float = 1e-10, restart: int = 100,
-                 refresh_above: int = 30, forcing: bool = False):
-        self.approximate, self.rtol = approximate, rtol
+                 refresh_above: int = 30, forcing: bool = False,
+                 ordering: np.ndarray | None = None):
+        self.approximate, self.rtol, self.ordering = approximate, rtol, ordering
         self.restart, self.refresh_above, self.forcing = restart, refresh_above, forcing
         self.lu, self.stale = None, True
         self._b_norm, self._eta = None, 0.1
@@ -165,7 +171,21 @@ class ApproximateFactorisation:
     def _factorise(self, A):
         import scipy.sparse.linalg as spla
 
-        self.lu = spla.splu(self.approximate(A).tocsc())  # SuperLU, default COLAMD
+        B = self.approximate(A)
+        if self.ordering is None:
+            lu = spla.splu(B.tocsc())  # SuperLU, default COLAMD
+            self._apply = lu.solve
+        else:
+            perm = self.ordering
+            lu = spla.splu(B.tocsr()[perm][:, perm].tocsc(), permc_spec="NATURAL",
+                           diag_pivot_thresh=0.01, options={"SymmetricMode": True})
+
+            def apply(v):
+                out = np.empty_like(v)
+                out[perm] = lu.solve(v[perm])
+                return out
+            self._apply = apply
+        self.lu = lu
         self.factorisations += 1
         self.stale = False
 
@@ -184,7 +204,7 @@ class ApproximateFactorisation:
 
             def cb(_):
                 count[0] += 1
-            M = spla.LinearOperator(A.shape, self.lu.solve)
+            M = spla.LinearOperator(A.shape, self._apply)
             x, info = spla.gmres(A, b, M=M, rtol=rtol, atol=0.0, restart=self.restart,
                                  maxiter=3, callback=cb, callback_type="pr_norm")
             self.gmres_iterations += count[0]

@@ -166,3 +166,14 @@ def test_approximate_factorisation_reports_a_useless_preconditioner():
                                    restart=5)
     with pytest.raises(NewtonFailure, match="GMRES"):
         lin.solve(A, np.ones(n))
+
+
+def test_approximate_factorisation_with_an_ordering_gives_the_same_solution():
+    n = 300
+    A, b = _banded(n), np.linspace(1.0, 2.0, n)
+    perm = np.random.default_rng(4).permutation(n)
+    plain = ApproximateFactorisation(_tridiagonal_part, rtol=1e-12)
+    ordered = ApproximateFactorisation(_tridiagonal_part, rtol=1e-12, ordering=perm)
+    x1, x2 = plain.solve(A, b), ordered.solve(A, b)
+    assert np.linalg.norm(A @ x2 - b) <= 1e-12 * np.linalg.norm(b)
+    assert np.allclose(x1, x2, rtol=0, atol=1e-10 * np.abs(x1).max())

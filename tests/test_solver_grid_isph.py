@@ -120,6 +120,29 @@ def test_nearest_stencil_is_compact_and_keeps_the_action_on_constant_fields():
     assert np.all(kept > 1)
 
 
+def test_grid_nested_dissection_orders_every_node_once_and_cuts_the_fill():
+    import scipy.sparse.linalg as spla
+
+    from cavitybench_solvers.grid_isph.scheme import GridISPH
+    from cavitybench_solvers.grid_isph.steady import SteadySystem, grid_nested_dissection
+
+    for nx, ny in ((7, 5), (41, 41), (33, 65)):
+        order = grid_nested_dissection(nx, ny)
+        assert np.array_equal(np.sort(order), np.arange(nx * ny))
+    m = GridISPH(41, 1e5, 0.71)
+    s = SteadySystem(m, m.time_step()[0])
+    u, v, T = m.initial_state()
+    rng = np.random.default_rng(2)
+    z = s.join(u + rng.random(m.n), v + rng.random(m.n), rng.random(m.n), 0.0, T)
+    P = s.nearest_stencil(s.jacobian(z)).tocsr()
+    perm = s.nested_dissection()
+    assert np.array_equal(np.sort(perm), np.arange(P.shape[0]))
+    colamd = spla.splu(P.tocsc())
+    nd = spla.splu(P[perm][:, perm].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.01,
+                   options={"SymmetricMode": True})
+    assert nd.L.nnz + nd.U.nnz < 0.95 * (colamd.L.nnz + colamd.U.nnz)
+
+
 def test_hot_and_cold_nu_agree_at_steady_state():
     sol = solve(1e5, 21)
     assert sol.nu_hot_mean == pytest.approx(sol.nu_cold_mean, rel=1e-3)

@@ -37,6 +37,41 @@ from .scheme import GridISPH
 __all__ = ["NewtonFailure", "SteadySystem", "solve_steady"]
 
 
+def grid_nested_dissection(nx: int, ny: int, width: int = 2, leaf: int = 16) -> np.ndarray:
+    """Node order of an nx x ny grid (node i ny + j) by geometric nested dissection.
+
+    The grid is bisected across its longer side by a separator ``width`` node lines wide,
+    each half ordered recursively, the separator last; blocks of at most ``leaf`` nodes are
+    taken whole (George 1973, SIAM J. Numer. Anal. 10, 345-363). Measured on the grid-ISPH
+    compact-stencil preconditioner (fields interleaved per node, SuperLU in symmetric mode):
+    at 81^2 10.0M nonzeros in L + U against COLAMD's 12.4M, at 161^2 44.6M against 66.4M
+    (3.0 s against 6.1 s a factorisation); separators one node wide gave 34M at 81^2.
+    """
+    out = []
+
+    def block(i0, i1, j0, j1):
+        i, j = np.meshgrid(np.arange(i0, i1), np.arange(j0, j1), indexing="ij")
+        out.append((i * ny + j).ravel())
+
+    def split(i0, i1, j0, j1):
+        ni, nj = i1 - i0, j1 - j0
+        if ni * nj <= leaf or max(ni, nj) <= width + 2:
+            block(i0, i1, j0, j1)
+        elif ni >= nj:
+            m = i0 + (ni - width) // 2
+            split(i0, m, j0, j1)
+            split(m + width, i1, j0, j1)
+            block(m, m + width, j0, j1)
+        else:
+            m = j0 + (nj - width) // 2
+            split(i0, i1, j0, m)
+            split(i0, i1, m + width, j1)
+            block(i0, i1, m, m + width)
+
+    split(0, nx, 0, ny)
+    return np.concatenate(out)
+
+
 def _diag(a):
     return sp.diags(a, format="csr")
 
@@ -88,6 +123,13 @@ class SteadySystem:
         rl = np.array([p[self.pin]])
         rT = np.where(m.T_evolves, m.thermal_rate(T, u, v), T - m.T_wall)
         return np.concatenate([ru, rv, rp, rl, rT])
+
+    def nested_dissection(self) -> np.ndarray:
+        """Unknowns ordered node by node (u, v, p, T of a node together) along
+        :func:`grid_nested_dissection`, the multiplier last."""
+        nodes = grid_nested_dissection(self.m.N, self.m.ny)
+        starts = self.field_start[[0, 1, 2, 4]]
+        return np.concatenate([(nodes[:, None] + starts[None, :]).ravel(), [3 * self.n]])
 
     def nearest_stencil(self, J, radius: float = 1.5):
         """J with every coupling between nodes more than ``radius`` dx apart moved onto the
@@ -176,6 +218,8 @@ def solve_steady(make_model, ra, dt, tol, factor, max_iter, deadline=None, progr
     def stage(r, z_prev):
         model = make_model(r)
         system = last["system"] = SteadySystem(model, dt)
+        if linear_solver != "lu" and linear.ordering is None:
+            linear.ordering = system.nested_dissection()
         if z_prev is None:
             u, v, T = model.initial_state()
             z_prev = system.join(u, v, np.zeros(model.n), 0.0, T)
