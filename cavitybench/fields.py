@@ -59,6 +59,16 @@ class FieldSet(ABC):
         """Raw arrays for storage; subclasses that can, override."""
         return {}
 
+    def line_function(self, name: str, axis: str, at: float):
+        """The solver's own field along a line between its points, as a callable
+        ``f(s) -> values`` (``s`` an array of positions along the line), or None.
+
+        Only a solver whose field is defined between its points (finite elements) provides
+        it; the metrics then refine extrema on it exactly instead of by a parabola through
+        three points (:func:`cavitybench.metrics.line_extremum`). None by default.
+        """
+        return None
+
 
 def trapezoid_weights(s: np.ndarray) -> np.ndarray:
     """Trapezoidal-rule weights on the (possibly non-uniform) points ``s``."""

@@ -13,8 +13,9 @@ The set follows de Vahl Davis (1983) and the seed's Table 1:
 - ``psi_mid``: |psi| at the centre; ``psi_max``: max |psi| over the cavity, with its location.
 
 Extrema are given twice: at the solver's own points (suffix ``_node``; as the seed reports them,
-"no interpolation is made") and refined by a quadratic fit through the nodal extremum and its
-neighbours, the refined value being the default.
+"no interpolation is made") and refined, the refined value being the default: by a quadratic fit
+through the nodal extremum and its neighbours, or, where the solver gives its field between its
+points (``FieldSet.line_function``: the finite elements), by maximising that field itself.
 """
 
 from __future__ import annotations
@@ -73,11 +74,16 @@ def parabola_vertex(s: np.ndarray, f: np.ndarray) -> tuple[float, float]:
     return float(s_star), float(f_star)
 
 
-def line_extremum(s, f, kind: str = "max") -> Extremum:
-    """Nodal and quadratically refined extremum of samples ``f`` at increasing points ``s``.
+def line_extremum(s, f, kind: str = "max", evaluate=None) -> Extremum:
+    """Nodal and refined extremum of samples ``f`` at increasing points ``s``.
 
-    An extremum at an end point (Nu_min at the top corner, say) is not refined: the refined
-    value is the nodal one.
+    Refined by the parabola through the nodal extremum and its two neighbours; or, when
+    ``evaluate`` (the solver's field along the line, ``evaluate(array) -> array``) is given, by
+    a bounded Brent search of that field between the two neighbours, so that the refined value
+    is the extremum of the discrete solution itself (for P2 elements at Ra = 1e6 on 32^2 the
+    parabola through three P2 nodes was off by +0.04 % in u_max and -0.05 % in v_max). An
+    extremum at an end point (Nu_min at the top corner, say) is not refined: the refined value
+    is the nodal one.
     """
     s = np.asarray(s, dtype=float)
     f = np.asarray(f, dtype=float)
@@ -86,10 +92,32 @@ def line_extremum(s, f, kind: str = "max") -> Extremum:
         return Extremum(nan, nan, nan, nan)
     k = int(np.argmax(f) if kind == "max" else np.argmin(f))
     node = (float(f[k]), float(s[k]))
+    if 0 < k < s.size - 1 and evaluate is not None:
+        return _refine_on(evaluate, s[k - 1], s[k + 1], kind, node)
     if 0 < k < s.size - 1:
         s_star, f_star = parabola_vertex(s[k - 1:k + 2], f[k - 1:k + 2])
         if s[k - 1] <= s_star <= s[k + 1]:
             return Extremum(f_star, s_star, *node)
+    return Extremum(node[0], node[1], *node)
+
+
+def _refine_on(evaluate, a: float, b: float, kind: str, node) -> Extremum:
+    """The extremum of ``evaluate`` on [a, b]: the best of 65 samples, then a bounded Brent
+    search within one sample spacing of it. Sampling first, because the field is smooth only
+    piecewise (element by element: kinks at the nodes and where the line crosses an element
+    edge), so one Brent search over [a, b] can settle on a kink."""
+    from scipy.optimize import minimize_scalar
+
+    sign = -1.0 if kind == "max" else 1.0
+    t = np.linspace(a, b, 65)
+    vals = sign * np.asarray(evaluate(t), dtype=float)
+    j = int(np.argmin(vals))
+    lo, hi = t[max(j - 1, 0)], t[min(j + 1, t.size - 1)]
+    res = minimize_scalar(lambda r: sign * float(evaluate(np.array([r]))[0]), bounds=(lo, hi),
+                          method="bounded", options={"xatol": 1e-12})
+    best_s, best = (float(res.x), float(res.fun)) if res.fun < vals[j] else (t[j], vals[j])
+    if best < sign * node[0]:  # never worse than the node
+        return Extremum(float(sign * best), float(best_s), *node)
     return Extremum(node[0], node[1], *node)
 
 
@@ -162,11 +190,13 @@ def compute_metrics(solution, aspect: float = 1.0) -> dict[str, float | None]:
         if "qx" in names:
             out["nu_bar"] = fields.integrate("qx") / aspect
         if "u" in names:
-            e = line_extremum(*fields.line("u", "y", 0.5), "max")
+            e = line_extremum(*fields.line("u", "y", 0.5), "max",
+                              fields.line_function("u", "y", 0.5))
             out["u_max"], out["u_max_y"] = e.value, e.location
             out["u_max_node"], out["u_max_y_node"] = e.value_node, e.location_node
         if "v" in names:
-            e = line_extremum(*fields.line("v", "x", aspect / 2), "max")
+            e = line_extremum(*fields.line("v", "x", aspect / 2), "max",
+                              fields.line_function("v", "x", aspect / 2))
             out["v_max"], out["v_max_x"] = e.value, e.location
             out["v_max_node"], out["v_max_x_node"] = e.value_node, e.location_node
         if "psi" in names:

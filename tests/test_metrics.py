@@ -24,6 +24,24 @@ def test_line_extremum_between_nodes_refined_beats_nodal():
     assert abs(e.value - 1) < 1e-5 and abs(e.value_node - 1) > 1e-3
 
 
+def test_line_extremum_on_the_solvers_own_function_finds_a_maximum_beside_a_kink():
+    """Piecewise quadratic with a kink at the nodal maximum s = 0.5 and its true maximum at
+    s = 0.47 inside the left piece: the parabola through three nodes misses it, the search on
+    the function itself finds it to 1e-9."""
+    def f(s):
+        s = np.asarray(s, dtype=float)
+        return np.where(s < 0.5, 1.0 - 40.0 * (s - 0.47) ** 2, 0.964 - 2.0 * (s - 0.5))
+    s = np.linspace(0.0, 1.0, 11)
+    plain = line_extremum(s, f(s))
+    exact = line_extremum(s, f(s), evaluate=f)
+    assert exact.value == pytest.approx(1.0, abs=1e-9)
+    assert exact.location == pytest.approx(0.47, abs=1e-5)
+    assert abs(plain.value - 1.0) > 1e-2
+    assert exact.value_node == plain.value_node == pytest.approx(0.964)
+    mins = line_extremum(s, -f(s), "min", evaluate=lambda t: -f(t))
+    assert mins.value == pytest.approx(-1.0, abs=1e-9)
+
+
 def test_line_extremum_at_end_point_is_not_refined():
     s = np.linspace(0, 1, 11)
     e = line_extremum(s, 1 + s, "min")

@@ -104,3 +104,19 @@ def test_locate_agrees_with_the_general_element_finder(grading):
         assert np.all(loc >= -1e-10) and np.all(loc.sum(axis=0) <= 1 + 1e-10)
     interior = rng.random((2, 400))
     np.testing.assert_array_equal(m.locate(interior)[0], m.mesh.element_finder()(*interior))
+
+
+def test_velocity_maxima_are_those_of_the_p2_field():
+    """The refined u_max and v_max are the maxima of the P2 velocity along the mid-lines
+    (dense evaluation through the solver's own line function), not of a parabola fit."""
+    from cavitybench.metrics import compute_metrics
+
+    sol, _ = solve_case(Case("fem", Scene(ra=1e5), 12))
+    m = compute_metrics(sol)
+    for name, axis in (("u", "y"), ("v", "x")):
+        f = sol.fields.line_function(name, axis, 0.5)
+        s, nodal = sol.fields.line(name, axis, 0.5)
+        assert np.allclose(f(s), nodal, rtol=0, atol=1e-10 * np.abs(nodal).max())
+        dense = f(np.linspace(0.0, 1.0, 20001)).max()
+        assert m[f"{name}_max"] == pytest.approx(dense, rel=1e-7)
+        assert m[f"{name}_max"] >= dense - 1e-12 * dense

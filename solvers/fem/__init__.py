@@ -19,7 +19,9 @@ class FiniteElementSolver(Solver):
     name = "fem"
     description = ("scikit-fem Taylor-Hood P2/P1 + P2 temperature on a graded mesh; "
                    "monolithic Newton with continuation (steady), BDF2 (transient)")
-    version = "1"
+    # 2: the mid-line velocity maxima are refined on the P2 field itself (metrics.line_extremum
+    # with FieldSet.line_function), no longer by a parabola through three P2 nodes
+    version = "2"
     capabilities = Capabilities()
     resolution_meaning = "elements per side (each square split into two triangles)"
     default_resolution = 24
@@ -126,13 +128,16 @@ class FiniteElementSolver(Solver):
         hot, cold = model.nusselt(z, R)
         (yh, nh), (yc, nc) = model.local_nusselt(z, R)
         x2, y2 = model.sample_grid()
-        fields = _FEFields(x2, y2, model.fields_on_grid(z), {"qx": model.integral_qx(z)})
+        fields = _FEFields(x2, y2, model.fields_on_grid(z), {"qx": model.integral_qx(z)},
+                           model.bu.interpolator(z[model.iu]))
         return Solution(**common, run=run, nu_hot_mean=hot, nu_cold_mean=cold,
                         wall_nu={"hot": (yh, nh), "cold": (yc, nc)}, fields=fields)
 
 
-def _FEFields(x, y, arrays, integrals):
-    """Fields on the P2 node grid, with cavity integrals from the element quadrature."""
+def _FEFields(x, y, arrays, integrals, velocity):
+    """Fields on the P2 node grid, with cavity integrals from the element quadrature and the
+    P2 velocity itself along lines (``velocity``: scikit-fem's interpolator, points (2, n) ->
+    (u, v)), on which the metrics refine the mid-line maxima."""
     from cavitybench.fields import TensorGridFields
 
     class FEFields(TensorGridFields):
@@ -140,5 +145,17 @@ def _FEFields(x, y, arrays, integrals):
             if name in integrals:
                 return integrals[name]
             return super().integrate(name)
+
+        def line_function(self, name, axis, at):
+            if name not in ("u", "v"):
+                return None
+            comp = 0 if name == "u" else 1
+
+            def along(s):
+                s = np.asarray(s, dtype=float)
+                fixed = np.full_like(s, at)
+                pts = np.vstack([fixed, s] if axis == "y" else [s, fixed])
+                return np.asarray(velocity(pts))[comp]
+            return along
 
     return FEFields(x, y, arrays)
