@@ -132,7 +132,8 @@ class ApproximateFactorisation:
     44M nonzeros in L + U, ~10 s a factorisation), the LU of a compact-stencil approximation
     costs an order of magnitude less and still preconditions well: the idea of the low-order
     preconditioners of spectral methods (Orszag 1980, J. Comput. Phys. 37, 70-92; Deville &
-    Mund 1985). ``approximate(A)`` returns the matrix to factorise. The factors are kept across
+    Mund 1985, J. Comput. Phys. 60, 517-533). ``approximate(A)`` returns the matrix to
+    factorise. The factors are kept across
     Newton iterations and continuation stages while GMRES converges in at most
     ``refresh_above`` iterations; after a solve that took more, the next one factorises the
     current approximation; a GMRES that fails factorises at once and retries, and a second
