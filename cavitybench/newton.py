@@ -117,6 +117,7 @@ class ReusedFactorisation:
                 self.reused += 1
                 x = xg
         if x is None:
+            self.lu = None  # free the old factors before the new ones exist (peak memory)
             self.lu, self.key = spla.splu(A), key  # SuperLU, default COLAMD ordering
             self.factorisations += 1
             x = self.lu.solve(b)
@@ -172,6 +173,7 @@ class ApproximateFactorisation:
     def _factorise(self, A):
         import scipy.sparse.linalg as spla
 
+        self.lu = self._apply = None  # free the old factors first: they are the peak memory
         B = self.approximate(A)
         if self.ordering is None:
             lu = spla.splu(B.tocsc())  # SuperLU, default COLAMD
