@@ -52,7 +52,7 @@ class GridISPHSolver(Solver):
         # preconditioner (newton_linear_solver), measured (second core busy), Ra 1e3, 1e4,
         # 1e5, 1e6, cold start each: at 41^2 Newton 1.2, 1.0, 1.4, 1.9 s against the march's
         # 4.4, 3.0, 4.9, 39.2 s; at 81^2 3.6, 3.9, 6.4, 10.1 s against ~255 s in all; at 161^2,
-        # Ra 1e6, 46 s and 1.8 GB peak against 584 s and 0.56 GB. Steady scenes therefore get
+        # Ra 1e6, 46-53 s and 1.45 GB peak against 584 s and 0.56 GB. Steady scenes therefore get
         # Newton, as issue 3 designs it; "march" is the seed's way, and the leaner in memory.
         OptionSpec("steady_method", "newton", "steady scenes: Newton on the fixed point of the "
                    "marched scheme, or the march itself to the steady criterion",
