@@ -72,6 +72,25 @@ def newton_solve(residual: Callable[[np.ndarray], np.ndarray],
     raise NewtonFailure(f"no convergence in {max_iter} Newton iterations (residual {r:.3e})")
 
 
+def _gmres(A, b, precondition, rtol: float, restart: int, cycles: int):
+    """Left-preconditioned GMRES (SciPy) from zero: (x, converged, inner iterations).
+
+    ``precondition(v)`` applies the preconditioner. SciPy ends a cycle on the preconditioned
+    residual and checks the true one ``rtol |b|`` only then, so ``cycles`` > 1 lets a cycle
+    that stopped just short be finished.
+    """
+    import scipy.sparse.linalg as spla
+
+    count = [0]
+
+    def cb(_):
+        count[0] += 1
+    M = spla.LinearOperator(A.shape, precondition)
+    x, info = spla.gmres(A, b, M=M, rtol=rtol, atol=0.0, restart=restart, maxiter=cycles,
+                         callback=cb, callback_type="pr_norm")
+    return x, bool(info == 0 and np.all(np.isfinite(x))), count[0]
+
+
 class ReusedFactorisation:
     """Newton's linear solves J dx = r with an LU reused as the preconditioner of GMRES.
 
@@ -105,15 +124,9 @@ class ReusedFactorisation:
         x = None
         if (self.lu is not None and self.key == key
                 and self.last_update < self.reuse_below):
-            count = [0]
-
-            def cb(_):
-                count[0] += 1
-            M = spla.LinearOperator(A.shape, self.lu.solve)
-            xg, info = spla.gmres(A, b, M=M, rtol=self.rtol, atol=0.0, restart=self.max_its,
-                                  maxiter=2, callback=cb, callback_type="pr_norm")
-            self.gmres_iterations += count[0]
-            if info == 0 and np.all(np.isfinite(xg)):
+            xg, ok, its = _gmres(A, b, self.lu.solve, self.rtol, self.max_its, cycles=2)
+            self.gmres_iterations += its
+            if ok:
                 self.reused += 1
                 x = xg
         if x is None:
@@ -162,7 +175,7 @@ class ApproximateFactorisation:
                  ordering: np.ndarray | None = None):
         self.approximate, self.rtol, self.ordering = approximate, rtol, ordering
         self.restart, self.refresh_above, self.forcing = restart, refresh_above, forcing
-        self.lu, self.stale = None, True
+        self._apply, self.stale = None, True  # the preconditioner: solve with the factors
         self._b_norm, self._eta = None, 0.1
         self.factorisations = self.reused = self.gmres_iterations = 0
 
@@ -173,7 +186,7 @@ class ApproximateFactorisation:
     def _factorise(self, A):
         import scipy.sparse.linalg as spla
 
-        self.lu = self._apply = None  # free the old factors first: they are the peak memory
+        self._apply = None  # free the old factors first: they are the peak memory
         B = self.approximate(A)
         if self.ordering is None:
             lu = spla.splu(B.tocsc())  # SuperLU, default COLAMD
@@ -188,38 +201,30 @@ class ApproximateFactorisation:
                 out[perm] = lu.solve(v[perm])
                 return out
             self._apply = apply
-        self.lu = lu
         self.factorisations += 1
         self.stale = False
 
     def solve(self, A, b: np.ndarray, key=None, iterate_norm: float | None = None) -> np.ndarray:
         """x with A x = b; ``key`` and ``iterate_norm`` are accepted and unused (the
         approximate factors serve every stage)."""
-        import scipy.sparse.linalg as spla
 
-        A = A.tocsr()
         rtol = self._tolerance(float(np.linalg.norm(b)))
-        fresh = self.stale or self.lu is None
-        for attempt in range(2):
-            if fresh:
-                self._factorise(A)
-            count = [0]
-
-            def cb(_):
-                count[0] += 1
-            M = spla.LinearOperator(A.shape, self._apply)
-            x, info = spla.gmres(A, b, M=M, rtol=rtol, atol=0.0, restart=self.restart,
-                                 maxiter=3, callback=cb, callback_type="pr_norm")
-            self.gmres_iterations += count[0]
-            if info == 0 and np.all(np.isfinite(x)):
-                self.reused += not fresh
-                self.stale = count[0] > self.refresh_above
-                return x
-            if fresh:
-                break
+        fresh = self.stale or self._apply is None
+        if fresh:
+            self._factorise(A)
+        x, ok, its = _gmres(A, b, self._apply, rtol, self.restart, cycles=3)
+        self.gmres_iterations += its
+        if not ok and not fresh:  # the kept factors no longer serve: refresh them, retry
             fresh = True
-        raise NewtonFailure(f"GMRES did not reach rtol {rtol:.0e} with fresh "
-                            f"approximate factors")
+            self._factorise(A)
+            x, ok, its = _gmres(A, b, self._apply, rtol, self.restart, cycles=3)
+            self.gmres_iterations += its
+        if not ok:
+            raise NewtonFailure(f"GMRES did not reach rtol {rtol:.0e} with fresh "
+                                f"approximate factors")
+        self.reused += not fresh
+        self.stale = its > self.refresh_above
+        return x
 
     def _tolerance(self, b_norm: float) -> float:
         """The relative GMRES tolerance of this solve (Eisenstat-Walker choice 2)."""

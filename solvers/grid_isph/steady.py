@@ -205,21 +205,20 @@ def solve_steady(make_model, ra, dt, tol, factor, max_iter, deadline=None, progr
 
     Returns model, system, z, total Newton iterations, final residual, linear-solver counters.
     """
-    last = {"its": 0}
-    if linear_solver == "lu":
-        linear = ReusedFactorisation()
-    else:
-        # measured at 81^2, Ra = 1e6 (second core busy): 433 GMRES iterations, 14.9 s with a
-        # fixed rtol 1e-10; 273 and 9.7 s with the Eisenstat-Walker forcing (the same 21
-        # Newton iterations, the same Nu to 7 digits)
-        linear = ApproximateFactorisation(lambda J: last["system"].nearest_stencil(J),
-                                          forcing=True)
+    last = {"its": 0, "linear": ReusedFactorisation() if linear_solver == "lu" else None}
 
     def stage(r, z_prev):
         model = make_model(r)
         system = last["system"] = SteadySystem(model, dt)
-        if linear_solver != "lu" and linear.ordering is None:
-            linear.ordering = system.nested_dissection()
+        if last["linear"] is None:
+            # the stencil and its ordering depend on the grid only (the current stage's system
+            # is used, so that no old model is kept alive). Measured at 81^2, Ra = 1e6 (second core busy): 433 GMRES iterations, 14.9 s with
+            # a fixed rtol 1e-10; 273 and 9.7 s with the Eisenstat-Walker forcing (the same 21
+            # Newton iterations, the same Nu to 7 digits)
+            last["linear"] = ApproximateFactorisation(
+                lambda J: last["system"].nearest_stencil(J), forcing=True,
+                ordering=system.nested_dissection())
+        linear = last["linear"]
         if z_prev is None:
             u, v, T = model.initial_state()
             z_prev = system.join(u, v, np.zeros(model.n), 0.0, T)
@@ -236,4 +235,4 @@ def solve_steady(make_model, ra, dt, tol, factor, max_iter, deadline=None, progr
     system = last["system"]
     u, v, p, lam, T = system.split(z)
     z = system.join(u, v, p - p.mean(), lam, T)  # the march's convention: mean pressure 0
-    return last["model"], system, z, last["its"], last["res"], linear.counters()
+    return last["model"], system, z, last["its"], last["res"], last["linear"].counters()
