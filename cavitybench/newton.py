@@ -207,7 +207,6 @@ class ApproximateFactorisation:
     def solve(self, A, b: np.ndarray, key=None, iterate_norm: float | None = None) -> np.ndarray:
         """x with A x = b; ``key`` and ``iterate_norm`` are accepted and unused (the
         approximate factors serve every stage)."""
-
         rtol = self._tolerance(float(np.linalg.norm(b)))
         fresh = self.stale or self._apply is None
         if fresh:
