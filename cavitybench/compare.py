@@ -1,27 +1,28 @@
 """`cavitybench compare`: solvers side by side against the literature, Table 1 style.
 
-Three tables, all built from stored rows (so ``cavitybench report`` re-renders them without
-running anything):
+Tables, all built from stored rows (so ``cavitybench report`` re-renders them without running
+anything):
 
 1. Table 1 style: rows Ra x quantity, cells "value (location)", one column per solver and per
    literature source;
 2. relative errors against the primary reference of each (Ra, quantity)
    (:func:`cavitybench.reference.primary`);
-3. per run: resolution, h_eff, status, reason, wall time, peak memory.
+3. profile errors against the in-house reference, where one is stored
+   (:mod:`cavitybench.profiles`);
+4. per run: resolution, h_eff, status, reason, wall time, peak memory.
 """
 
 from __future__ import annotations
 
-import json
-import math
-from dataclasses import dataclass
-from pathlib import Path
-
-import pandas as pd
+import dataclasses
 
 from . import reference
+from .errors import InputError
+from .formatting import fmt, fmt_error, fmt_int
+from .metrics import QUANTITIES
 from .report import Report, Table
-from .scene import Scene, load_scene, preset_names
+from .scene import scene_for_ra
+from .study import Study
 
 #: Default Ra values of `compare` (sized so that all four solvers finish within 10 minutes).
 DEFAULT_RAS = (1e3, 1e4, 1e5, 1e6)
@@ -35,63 +36,13 @@ LITERATURE_COLUMNS = (
     ("seed grid ISPH 81²", "Danis2013_grid_ISPH_81x81"),
 )
 
-#: (label, metric, location keys) rows of Table 1.
-QUANTITIES = (
-    ("Nu hot mean", "nu_hot_mean", ()),
-    ("Nu cold mean", "nu_cold_mean", ()),
-    ("Nu bar (cavity)", "nu_bar", ()),
-    ("Nu_max (y)", "nu_max", ("y",)),
-    ("Nu_min (y)", "nu_min", ("y",)),
-    ("u_max (y) at x=0.5", "u_max", ("y",)),
-    ("v_max (x) at y=0.5", "v_max", ("x",)),
-    ("|psi| mid", "psi_mid", ()),
-    ("|psi|_max (x, y)", "psi_max", ("x", "y")),
-)
 
-
-def scene_for_ra(ra: float) -> Scene:
-    """The named preset for a benchmark Ra, else a default scene at that Ra."""
-    for name in preset_names():
-        scene = load_scene(name)
-        if math.isclose(scene.ra, ra, rel_tol=1e-12):
-            return scene
-    return Scene(ra=ra, name=f"ra-{ra:g}")
-
-
-def fmt_int(value) -> str:
-    """An integer count from a row (stored as float beside missing values), '' if missing."""
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return ""
-    return str(int(value))
-
-
-def ra_tag(ra: float) -> str:
-    """Ra for file names: 1e5 for 100000, 2e8, 3.5e4; no '+' signs."""
-    mant, exp = f"{ra:.6e}".split("e")
-    mant = mant.rstrip("0").rstrip(".")
-    return f"{mant}e{int(exp)}" if ra > 0 else "0"
-
-
-def fmt(value, digits: int = 4) -> str:
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return "—"
-    value = float(value)
-    if value == 0:
-        return "0"
-    mag = math.floor(math.log10(abs(value)))
-    decimals = max(0, digits - 1 - mag) if abs(value) < 1e5 else 0
-    return f"{value:.{min(decimals, 6)}f}"
-
-
-def _cell_from_row(row: dict, metric: str, locs: tuple) -> str:
+def _cell_from_row(row: dict | None, metric: str, locs: tuple) -> str:
     if row is None:
         return "not run"
-    if row.get("status") not in ("converged",):
-        if row.get(metric) is None:
-            return row.get("status", "—")
     value = row.get(metric)
     if value is None:
-        return "—"
+        return row.get("status", "—") if row.get("status") != "converged" else "—"
     text = fmt(value, 5)
     if locs:
         text += " (" + ", ".join(fmt(row.get(f"{metric}_{c}"), 3) for c in locs) + ")"
@@ -111,163 +62,173 @@ def _cell_from_ref(ref, locs: tuple) -> str:
     return text
 
 
-@dataclass
-class CompareSelection:
-    """Which rows a comparison shows: stored with the report so it re-renders alike."""
-
-    solvers: list[str]
-    ras: list[float]
-    keys: list[str]
-    reference: str | None = None
-
-    def to_json(self) -> str:
-        return json.dumps(vars(self), indent=1)
-
-    @classmethod
-    def from_json(cls, text: str) -> "CompareSelection":
-        return cls(**json.loads(text))
-
-
-def build_report(df: pd.DataFrame, sel: CompareSelection, arrays=None,
-                 references=None) -> Report:
-    """The comparison report; ``arrays(key)`` (the store's) adds the figures and, with
-    ``references(scene_dict)`` (in-house references, :mod:`cavitybench.inhouse`), the profile
-    errors."""
-    rows_by = {}
-    if len(df):
-        df = df[df["key"].isin(sel.keys)]
-        for rec in df.to_dict("records"):
-            rec = {k: (None if isinstance(v, float) and math.isnan(v) else v)
-                   for k, v in rec.items()}
-            rows_by[(rec["solver"], float(rec["ra"]))] = rec
-
-    def solver_label(s):
-        rec = next((r for (sv, _), r in rows_by.items() if sv == s), None)
+def _table1(solvers, ras, by) -> Table:
+    def label(s):
+        rec = next((r for (sv, _), r in by.items() if sv == s), None)
         return f"{s} ({rec['resolution']})" if rec else s
 
-    # 1. Table 1 style
-    columns = ["Ra", "quantity"] + [solver_label(s) for s in sel.solvers] + \
-        [label for label, _ in LITERATURE_COLUMNS]
-    t1 = []
-    for ra in sel.ras:
-        for label, metric, locs in QUANTITIES:
-            line = [f"{ra:.0e}", label]
-            line += [_cell_from_row(rows_by.get((s, ra)), metric, locs) for s in sel.solvers]
-            line += [_cell_from_ref(reference.get(src, ra, metric), locs)
-                     for _, src in LITERATURE_COLUMNS]
-            t1.append(line)
-    table1 = Table("Table 1: solvers and literature", columns, t1, notes=[
+    columns = ["Ra", "quantity"] + [label(s) for s in solvers] + \
+        [lab for lab, _ in LITERATURE_COLUMNS]
+    rows = [[f"{ra:.0e}", lab]
+            + [_cell_from_row(by.get((s, ra)), metric, locs) for s in solvers]
+            + [_cell_from_ref(reference.get(src, ra, metric), locs)
+               for _, src in LITERATURE_COLUMNS]
+            for ra in ras for lab, metric, locs in QUANTITIES]
+    return Table("Table 1: solvers and literature", columns, rows, notes=[
         "Cells: value (location). Extrema refined by a quadratic fit through the nodal "
         "extremum and its neighbours; the nodal values are in the stored rows (suffix _node).",
         "Literature values with their sources and verification status: reference_data/. "
         "'[unverified]' values are shown, never used as a criterion.",
     ])
 
-    # 2. Relative errors against the primary reference
-    columns2 = ["Ra", "quantity", "primary reference", "value"] + \
-        [f"{s} error %" for s in sel.solvers]
-    t2 = []
-    for ra in sel.ras:
-        for label, metric, _ in QUANTITIES:
-            ref = reference.primary(ra, metric, override=sel.reference)
+
+def _error_cell(rec: dict | None, metric: str, ref) -> str:
+    if rec is None:
+        return "—"
+    if rec.get(metric) is None:
+        return rec.get("status", "—")
+    return fmt_error(rec[metric], ref.value)
+
+
+def _error_table(solvers, ras, by, override) -> Table:
+    rows = []
+    for ra in ras:
+        for lab, metric, _ in QUANTITIES:
+            ref = reference.primary(ra, metric, override=override)
             if ref is None:
                 continue
-            line = [f"{ra:.0e}", label, ref.source + (" [unverified]" if
-                                                     ref.status == "UNVERIFIED" else ""),
-                    f"{ref.value:.6g}"]
-            for s in sel.solvers:
-                rec = rows_by.get((s, ra))
-                val = None if rec is None else rec.get(metric)
-                if val is None:
-                    line.append("—" if rec is None else rec.get("status", "—"))
-                else:
-                    line.append(f"{100 * (val / ref.value - 1):+.3f}")
-            t2.append(line)
-    table2 = Table("Relative error against the primary reference", columns2, t2, notes=[
+            source = ref.source + (" [unverified]" if ref.status == "UNVERIFIED" else "")
+            rows.append([f"{ra:.0e}", lab, source, f"{ref.value:.6g}"]
+                        + [_error_cell(by.get((s, ra)), metric, ref) for s in solvers])
+    return Table("Relative error against the primary reference",
+                 ["Ra", "quantity", "primary reference", "value"]
+                 + [f"{s} error %" for s in solvers], rows, notes=[
         "Primary references per (Ra, quantity): reference_data/primary.csv (Nu: de Vahl Davis "
         "1e3, Hortmann 1990 1e4-1e6, Le Quéré 1991 1e7-1e8; velocities and local-Nu extrema: "
         "de Vahl Davis 1e3-1e5, Le Quéré 1e6-1e8)."
-        + (f" Overridden by --reference {sel.reference} where it gives a value."
-           if sel.reference else ""),
+        + (f" Overridden by --reference {override} where it gives a value." if override
+           else ""),
     ])
 
-    # 3. Runs
-    columns3 = ["solver", "Ra", "resolution", "h_eff", "status", "reason", "steps",
-                "setup s", "warm-up s", "solve s", "wall s", "peak MB"]
-    t3 = []
-    for s in sel.solvers:
-        for ra in sel.ras:
-            rec = rows_by.get((s, ra))
+
+def _runs_table(solvers, ras, by) -> Table:
+    rows = []
+    for s in solvers:
+        for ra in ras:
+            rec = by.get((s, ra))
             if rec is None:
-                t3.append([s, f"{ra:.0e}", "—", "—", "not run", "", "", "", "", "", "", ""])
+                rows.append([s, f"{ra:.0e}", "—", "—", "not run", "", "", "", "", "", "", ""])
                 continue
-            t3.append([s, f"{ra:.0e}", str(rec["resolution"]), fmt(rec.get("h_eff"), 3),
-                       rec["status"], rec.get("reason") or "", fmt_int(rec.get("steps")),
-                       fmt(rec.get("setup_s"), 3), fmt(rec.get("warmup_s"), 3),
-                       fmt(rec.get("solve_s"), 3), fmt(rec.get("wall_s"), 3),
-                       fmt(rec.get("peak_memory_mb"), 4)])
-    table3 = Table("Runs", columns3, t3, notes=[
+            rows.append([s, f"{ra:.0e}", str(rec["resolution"]), fmt(rec.get("h_eff"), 3),
+                         rec["status"], rec.get("reason") or "", fmt_int(rec.get("steps")),
+                         fmt(rec.get("setup_s"), 3), fmt(rec.get("warmup_s"), 3),
+                         fmt(rec.get("solve_s"), 3), fmt(rec.get("wall_s"), 3),
+                         fmt(rec.get("peak_memory_mb"), 4)])
+    return Table("Runs", ["solver", "Ra", "resolution", "h_eff", "status", "reason", "steps",
+                          "setup s", "warm-up s", "solve s", "wall s", "peak MB"], rows, notes=[
         "Wall time split into setup (assembly, JIT), warm-up (continuation stages before the "
         "target Ra) and solve. Peak MB is the peak resident memory of the process during the "
         "run (interpreter and libraries included)."])
-    extra_tables = []
-    if arrays is not None and references is not None:
-        from .inhouse import PROFILES, profile_errors
 
-        prow = []
-        for ra in sel.ras:
-            for s in sel.solvers:
-                rec = rows_by.get((s, ra))
-                if rec is None or rec["status"] != "converged":
-                    continue
-                sc = json.loads(rec["scene"]) if isinstance(rec["scene"], str) else rec["scene"]
-                ref = references(sc)
-                if ref is None:
-                    continue
-                errs = profile_errors(arrays(rec["key"]), ref)
-                prow.append([f"{ra:.0e}", s] + [
-                    "—" if lab not in errs else
-                    f"{100 * errs[lab][0]:.3g} / {100 * errs[lab][1]:.3g}"
-                    for lab, _, _ in PROFILES])
-        if prow:
-            extra_tables.append(Table(
-                "Profile errors against the in-house reference (relative L2 / max, %)",
-                ["Ra", "solver"] + [lab for lab, _, _ in PROFILES], prow,
-                notes=["In-house references (`cavitybench reference --ra RA`): the finest FEM "
-                       "ladder, Richardson-extrapolated; Ra values without one are not listed."]))
+
+def _profile_table(solvers, ras, by, store) -> list[Table]:
+    from .profiles import PROFILES, load_reference, profile_errors
+
+    rows = []
+    for ra in ras:
+        for s in solvers:
+            rec = by.get((s, ra))
+            ref = None if rec is None or rec["status"] != "converged" else \
+                load_reference(store.root, rec["scene"])
+            if ref is None:
+                continue
+            errs = profile_errors(store.arrays(rec["key"]), ref)
+            rows.append([f"{ra:.0e}", s] + [
+                "—" if lab not in errs else f"{100 * errs[lab][0]:.3g} / {100 * errs[lab][1]:.3g}"
+                for lab, _, _ in PROFILES])
+    if not rows:
+        return []
+    return [Table("Profile errors against the in-house reference (relative L2 / max, %)",
+                  ["Ra", "solver"] + [lab for lab, _, _ in PROFILES], rows,
+                  notes=["In-house references (`cavitybench reference --ra RA`): the finest FEM "
+                         "ladder, Richardson-extrapolated; Ra values without one are not "
+                         "listed."])]
+
+
+def _figures(solvers, ras, by, store) -> list:
+    from . import plots
+
     figures = []
-    if arrays is not None:
-        from . import plots
-
-        for ra in sel.ras:
-            entries = []
-            for s in sel.solvers:
-                rec = rows_by.get((s, ra))
-                if rec is not None and rec["status"] == "converged":
-                    entries.append((f"{s} ({rec['resolution']})", arrays(rec["key"])))
-            for fig in (plots.field_pictures(entries, f"Ra = {ra:g}: streamlines and isotherms"),
-                        plots.profiles(entries, f"Ra = {ra:g}: mid-line profiles")):
-                if fig is not None:
-                    figures.append(fig)
-    return Report(
-        figures=figures,
-        title="cavitybench compare: differentially heated square cavity, Pr = 0.71",
-        intro=["Hot wall x = 0 (T = 1), cold wall x = 1 (T = 0), adiabatic top and bottom, "
-               "Boussinesq; velocities in units of alpha/L. Re-render from the store with "
-               "`cavitybench report`."],
-        tables=[table1, table2, *extra_tables, table3])
+    for ra in ras:
+        entries = [(f"{s} ({by[(s, ra)]['resolution']})", store.arrays(by[(s, ra)]["key"]))
+                   for s in solvers
+                   if (s, ra) in by and by[(s, ra)]["status"] == "converged"]
+        for fig in (plots.field_pictures(entries, f"Ra = {ra:g}: streamlines and isotherms"),
+                    plots.profiles(entries, f"Ra = {ra:g}: mid-line profiles")):
+            if fig is not None:
+                figures.append(fig)
+    return figures
 
 
-def write_selection(store_root: Path, sel: CompareSelection) -> Path:
-    from .report import write_text_atomic
+@dataclasses.dataclass
+class CompareStudy(Study):
+    """Every solver at one resolution each over a list of Ra, against the literature.
 
-    path = Path(store_root) / "compare_selection.json"
-    write_text_atomic(path, sel.to_json())
-    return path
+    Parameters
+    ----------
+    solvers : list of str
+    ras : list of float
+    resolutions : dict, optional
+        Solver -> resolution (absent or None: the solver's default).
+    reference : str, optional
+        A reference source that overrides the primary table where it gives a value.
+    """
+
+    solvers: list
+    ras: list = dataclasses.field(default_factory=lambda: list(DEFAULT_RAS))
+    resolutions: dict = dataclasses.field(default_factory=dict)
+    reference: str | None = None
+
+    kind = "compare"
+
+    def __post_init__(self):
+        if self.reference is not None and self.reference not in reference.sources():
+            raise InputError("--reference", self.reference, f"one of {reference.sources()}")
+
+    def cases(self) -> list:
+        from .runner import Case
+
+        return [Case(s, scene_for_ra(ra), self.resolutions.get(s)) for s in self.solvers
+                for ra in self.ras]
+
+    @classmethod
+    def render(cls, record, store) -> Report:
+        p = record.params
+        by = {(r["solver"], float(r["ra"])): r for r in store.records(record.keys)}
+        solvers, ras = p["solvers"], p["ras"]
+        return Report(
+            title="cavitybench compare: differentially heated square cavity, Pr = 0.71",
+            intro=["Hot wall x = 0 (T = 1), cold wall x = 1 (T = 0), adiabatic top and bottom, "
+                   "Boussinesq; velocities in units of alpha/L. Re-render from the store with "
+                   "`cavitybench report`."],
+            tables=[_table1(solvers, ras, by), _error_table(solvers, ras, by, p.get("reference")),
+                    *_profile_table(solvers, ras, by, store), _runs_table(solvers, ras, by)],
+            figures=_figures(solvers, ras, by, store))
 
 
-def read_selection(store_root: Path) -> CompareSelection | None:
-    path = Path(store_root) / "compare_selection.json"
-    if not path.exists():
-        return None
-    return CompareSelection.from_json(path.read_text())
+def summary_lines(record, store) -> list[str]:
+    """The console summary of a comparison: one line per run with its Nu error."""
+    lines = [f"{'solver':<10} {'Ra':>6} {'res':>5} {'status':<10} {'Nu hot':>9} "
+             f"{'err %':>7} {'wall s':>8}"]
+    recs = sorted(store.records(record.keys), key=lambda r: (r["solver"], r["ra"]))
+    for rec in recs:
+        ref = reference.primary(rec["ra"], "nu_hot_mean", override=record.params.get("reference"))
+        nu = rec.get("nu_hot_mean")
+        err = fmt_error(nu, ref.value) if ref is not None else "—"
+        lines.append(f"{rec['solver']:<10} {rec['ra']:>6.0e} {rec['resolution']:>5} "
+                     f"{rec['status']:<10} {fmt(nu, 6):>9} {err:>7} {fmt(rec['wall_s'], 3):>8}")
+    counts: dict = {}
+    for rec in recs:
+        counts[rec["status"]] = counts.get(rec["status"], 0) + 1
+    lines.append(f"runs: {', '.join(f'{v} {k}' for k, v in sorted(counts.items()))}")
+    return lines

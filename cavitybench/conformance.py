@@ -9,8 +9,10 @@ Call :func:`check_solver` from a plugin's own tests::
 It checks, in order: the interface shape (declared metadata of the right types, consistent
 resolutions, options whose defaults pass their own validation); a tiny smoke run at Ra = 1e3;
 bitwise determinism of two identical runs (run it with one thread: OMP_NUM_THREADS=1);
-metric sanity (pure conduction, Ra = 0, gives Nu = 1 on both walls); refusal of bad options and
-of a resolution below the minimum. Each failure raises AssertionError saying what is wrong.
+metric sanity (pure conduction, Ra = 0, gives Nu = 1 on both walls, to the solver's declared
+``conduction_tol``); performance knobs (options of role ``performance``) that leave the answer
+within their declared ``invariance_tol`` (devito's rule); refusal of bad options and of a
+resolution below the minimum. Each failure raises AssertionError saying what is wrong.
 """
 
 from __future__ import annotations
@@ -23,7 +25,10 @@ from . import registry
 from .errors import InputError
 from .metrics import compute_metrics
 from .scene import Scene
-from .solver import Capabilities, Progress, Solution, Solver, Status
+from .solver import PERFORMANCE, TIME_STEP, Capabilities, Progress, Solution, Solver, Status
+
+#: The metrics a performance knob must leave unchanged.
+INVARIANT_METRICS = ("nu_hot_mean", "nu_cold_mean", "u_max", "v_max")
 
 
 def _resolve(solver) -> type[Solver]:
@@ -51,16 +56,41 @@ def check_interface(cls: type[Solver]) -> None:
     assert len(names) == len(set(names)), "duplicate option names"
     for spec in cls.options:
         assert spec.parse(spec.default) == spec.default, f"default of {spec.name} fails its check"
+        if spec.role == PERFORMANCE:
+            for value in spec.probe_values():
+                spec.parse(value)  # a probe must be an allowed value
     assert cls.resolve_options({}) == {o.name: o.default for o in cls.options}
+    assert len(cls.options_with_role(TIME_STEP)) <= 1, "at most one time-step option"
+    assert isinstance(cls.conduction_tol, float) and cls.conduction_tol > 0
 
 
-def _run(cls, scene, resolution) -> Solution:
-    sol = cls().solve(scene, resolution, cls.resolve_options({}), Progress())
+def _run(cls, scene, resolution, options: dict | None = None) -> Solution:
+    sol = cls().solve(scene, resolution, cls.resolve_options(options), Progress())
     assert isinstance(sol, Solution), "solve() must return a Solution"
     return sol
 
 
-def check_solver(solver, resolution: int | None = None, conduction_tol: float = 1e-8) -> dict:
+def check_performance_knobs(cls, scene: Scene, resolution: int, baseline: dict) -> None:
+    """Every performance knob at each of its probe values gives the default run's metrics
+    to the knob's ``invariance_tol`` (relative)."""
+    for spec in cls.options_with_role(PERFORMANCE):
+        for value in spec.probe_values():
+            sol = _run(cls, scene, resolution, {spec.name: value})
+            assert sol.status == Status.CONVERGED, \
+                f"{spec.name}={value!r}: {sol.status} ({sol.run.reason})"
+            metrics = compute_metrics(sol, scene.aspect)
+            for key in INVARIANT_METRICS:
+                a, b = baseline.get(key), metrics.get(key)
+                if a is None and b is None:
+                    continue
+                change = abs(b - a) / max(abs(a), 1e-300)
+                assert change <= spec.invariance_tol, (
+                    f"performance knob {spec.name}={value!r} moves {key} by {change:.2e} "
+                    f"(declared invariance_tol {spec.invariance_tol:g})")
+
+
+def check_solver(solver, resolution: int | None = None,
+                 conduction_tol: float | None = None) -> dict:
     """Run the whole conformance check; returns the smoke run's metrics.
 
     Parameters
@@ -68,17 +98,19 @@ def check_solver(solver, resolution: int | None = None, conduction_tol: float = 
     solver : str or Solver subclass
     resolution : int, optional
         Tiny resolution for the runs (default: the solver's ``smoke_resolution`` or minimum).
-    conduction_tol : float
-        Allowed |Nu - 1| for pure conduction.
+    conduction_tol : float, optional
+        Allowed |Nu - 1| for pure conduction (default: the solver's ``conduction_tol``).
     """
     cls = _resolve(solver)
     check_interface(cls)
+    conduction_tol = cls.conduction_tol if conduction_tol is None else conduction_tol
     n = resolution or cls.smoke_resolution or cls.min_resolution
     mode = "steady" if "steady" in cls.capabilities.modes else "transient"
     scene = Scene(ra=1e3, mode=mode, t_end=0.5, history_interval=0.05, name="conformance")
     first = _run(cls, scene, n)
     assert first.status == Status.CONVERGED, f"smoke run: {first.status} ({first.run.reason})"
-    assert first.h_eff is not None and first.h_eff > 0, "h_eff must be positive"
+    assert isinstance(first.unknowns, int) and first.unknowns > 0, \
+        "Solution.unknowns (per scalar field) must be a positive int"
     metrics = compute_metrics(first)
     for key in ("nu_hot_mean", "nu_cold_mean"):
         assert metrics[key] is not None and math.isfinite(metrics[key]), f"{key} missing"
@@ -91,6 +123,7 @@ def check_solver(solver, resolution: int | None = None, conduction_tol: float = 
         for name in first.fields.names:
             a, b = first.fields.points(name)[2], second.fields.points(name)[2]
             assert np.array_equal(a, b), f"two identical runs differ in field {name}"
+    check_performance_knobs(cls, scene, n, metrics)
     # conduction
     cond = _run(cls, scene.with_(ra=0.0), n)
     assert cond.status == Status.CONVERGED, f"conduction run: {cond.status}"

@@ -49,32 +49,36 @@ def _accuracy(extra: dict) -> str:
                      for k in keys) or "—"
 
 
-def build_dashboard(runs: list[BenchRun], threshold: float) -> Report:
-    from . import plots  # noqa: F401 - matplotlib backend set once
+def _benchmark_rows(name: str, mine: list, threshold: float) -> tuple[list, list, int]:
+    """Rows of one benchmark across the runs of one machine, its medians, its flags."""
+    rows, medians, flags, prev = [], [], 0, None
+    for r in mine:
+        b = next((b for b in r.benchmarks if b["name"] == name), None)
+        if b is None:
+            continue
+        med = b["stats"]["median"]
+        ratio = None if prev is None else med / prev
+        flag = ratio is not None and ratio > threshold
+        flags += flag
+        rows.append([name, r.datetime[:19], r.commit, f"{med:.4g}", f"{b['stats']['min']:.4g}",
+                     str(b["stats"]["rounds"]), "—" if ratio is None else f"{ratio:.2f}",
+                     "REGRESSION" if flag else "", _accuracy(b.get("extra_info", {}))])
+        medians.append(med)
+        prev = med
+    return rows, medians, flags
 
+
+def build_dashboard(runs: list[BenchRun], threshold: float) -> Report:
+    """Per machine: every benchmark's median across the saved runs, with regression flags."""
     tables, figures = [], []
     flags = 0
     for machine in sorted({r.machine for r in runs}):
         mine = [r for r in runs if r.machine == machine]
-        names = sorted({b["name"] for r in mine for b in r.benchmarks})
-        rows = []
-        series = {}
-        for name in names:
-            prev = None
-            for r in mine:
-                b = next((b for b in r.benchmarks if b["name"] == name), None)
-                if b is None:
-                    continue
-                med = b["stats"]["median"]
-                ratio = None if prev is None else med / prev
-                flag = ratio is not None and ratio > threshold
-                flags += flag
-                rows.append([name, r.datetime[:19], r.commit, f"{med:.4g}",
-                             f"{b['stats']['min']:.4g}", str(b["stats"]["rounds"]),
-                             "—" if ratio is None else f"{ratio:.2f}",
-                             "REGRESSION" if flag else "", _accuracy(b.get("extra_info", {}))])
-                series.setdefault(name, []).append(med)
-                prev = med
+        rows, series = [], {}
+        for name in sorted({b["name"] for r in mine for b in r.benchmarks}):
+            these, series[name], n = _benchmark_rows(name, mine, threshold)
+            rows += these
+            flags += n
         tables.append(Table(f"{machine}", ["benchmark", "run", "commit", "median s", "min s",
                                            "rounds", "ratio to previous", "flag", "accuracy"],
                             rows))
@@ -88,10 +92,10 @@ def build_dashboard(runs: list[BenchRun], threshold: float) -> Report:
 
 
 def _trend(series: dict, machine: str):
-    from .plots import _plt, _png
+    from .plots import png, pyplot
     from .report import Figure
 
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.6))
     for name, meds in series.items():
         ax.plot(range(1, len(meds) + 1), meds, "o-", label=name, ms=4, lw=1)
@@ -101,4 +105,4 @@ def _trend(series: dict, machine: str):
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=6)
     ax.set_title(machine, fontsize=9)
-    return Figure(f"Median time per run: {machine}", _png(fig))
+    return Figure(f"Median time per run: {machine}", png(fig))

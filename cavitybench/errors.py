@@ -24,3 +24,27 @@ class InputError(ValueError):
         self.value = value
         self.allowed = allowed
         super().__init__(f"invalid {field}: {value!r}; allowed: {allowed}")
+
+
+class RunFailure(Exception):
+    """A run that cannot finish as designed; :attr:`status` is the status its row gets.
+
+    Raised inside a solver and turned into a failed Solution where the solver catches it
+    (``Solution.failed(..., status=exc.status, reason=str(exc))``); never seen by a user as a
+    traceback.
+    """
+
+    status = "error"
+
+
+class BudgetExpired(RunFailure):
+    """The run's time budget (``Progress.deadline``) ran out: status ``timeout``."""
+
+    status = "timeout"
+
+
+class NewtonFailure(RunFailure, RuntimeError):
+    """A Newton solve or a continuation that did not converge; the message says why:
+    status ``diverged``."""
+
+    status = "diverged"

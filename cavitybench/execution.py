@@ -35,7 +35,7 @@ from pathlib import Path
 from .errors import InputError
 from .scene import Scene
 from .solver import Solution, Status
-from .store import ResultStore
+from .store import ResultStore, normalise_row
 
 #: Seconds between terminate and kill.
 GRACE_S = 5.0
@@ -82,14 +82,15 @@ def _child_main(spec_path: str, store_root: str) -> int:
     return 0
 
 
-def _failure_row(spec: CaseSpec, status: Status, reason: str, wall: float) -> tuple:
+def _failure_row(spec: CaseSpec, status: Status, reason: str, wall: float) -> dict:
+    """The row of a run the harness ended (the solver never returned)."""
     from .runner import make_row
 
     case = spec.case()
     sol = Solution.failed(case.solver_name, case.resolution, status, reason, solve_s=wall)
     row = make_row(case, sol)
     row["parallel_jobs"] = spec.tags.get("parallel_jobs", 1)
-    return case, row
+    return row
 
 
 def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
@@ -120,9 +121,10 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
     wall = time.perf_counter() - t0
     row = store.get(key)
     if status == "timeout":
-        _, row = _failure_row(spec, Status.TIMEOUT, f"hard time limit {hard_timeout:g} s: "
-                              "terminated", wall)
+        row = _failure_row(spec, Status.TIMEOUT, f"hard time limit {hard_timeout:g} s: "
+                           "terminated", wall)
         store.write(row)
+        row = normalise_row(row)
     elif row is None:
         last = err.strip().splitlines()[-1] if err.strip() else ""
         code = proc.returncode
@@ -130,8 +132,9 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
                else f"child exited with code {code}")
         if "MemoryError" in err:
             why += " (MemoryError)"
-        _, row = _failure_row(spec, Status.ERROR, f"{why}: {last}"[:500], wall)
+        row = _failure_row(spec, Status.ERROR, f"{why}: {last}"[:500], wall)
         store.write(row)
+        row = normalise_row(row)
     return row
 
 

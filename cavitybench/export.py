@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import arrays as names
 from .errors import InputError
 
 
@@ -20,10 +21,11 @@ def grid_arrays(arrays: dict) -> tuple[np.ndarray, np.ndarray, dict]:
     if "x" in arrays and any(k.startswith("field_") for k in arrays):
         return arrays["x"], arrays["y"], {k[6:]: v for k, v in arrays.items()
                                           if k.startswith("field_")}
-    if "picture_x" in arrays:
-        return arrays["picture_x"], arrays["picture_y"], {
-            k[8:]: v for k, v in arrays.items() if k.startswith("picture_") and
-            k not in ("picture_x", "picture_y")}
+    if names.PICTURE_X in arrays:
+        prefix = names.picture("")
+        return arrays[names.PICTURE_X], arrays[names.PICTURE_Y], {
+            k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix) and
+            k not in (names.PICTURE_X, names.PICTURE_Y)}
     raise InputError("run", "(no fields)", "a run stored with fields (every run since the "
                      "picture grid was added; full fields with outputs = [..., 'fields'])")
 

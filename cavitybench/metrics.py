@@ -37,6 +37,23 @@ EXTREMA = {
 }
 
 
+#: Labels of the Table 1 quantities, in report order: (label, metric, its location keys).
+QUANTITIES = (
+    ("Nu hot mean", "nu_hot_mean", ()),
+    ("Nu cold mean", "nu_cold_mean", ()),
+    ("Nu bar (cavity)", "nu_bar", ()),
+    ("Nu_max (y)", "nu_max", ("y",)),
+    ("Nu_min (y)", "nu_min", ("y",)),
+    ("u_max (y) at x=0.5", "u_max", ("y",)),
+    ("v_max (x) at y=0.5", "v_max", ("x",)),
+    ("|psi| mid", "psi_mid", ()),
+    ("|psi|_max (x, y)", "psi_max", ("x", "y")),
+)
+
+#: The headline metrics of the trade-off and the plan: (label, metric).
+HEADLINE = (("Nu hot mean", "nu_hot_mean"), ("u_max", "u_max"), ("v_max", "v_max"))
+
+
 def metric_names() -> list[str]:
     """All metric keys, refined then nodal."""
     names = list(SCALARS)

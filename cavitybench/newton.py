@@ -14,12 +14,25 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .errors import BudgetExpired, NewtonFailure
+from .solver import PERFORMANCE, OptionSpec
 
-class NewtonFailure(RuntimeError):
-    """A Newton solve or a continuation that did not converge; the message says why.
+__all__ = ["BudgetExpired", "NewtonFailure", "NewtonResult", "newton_solve", "continuation",
+           "NEWTON_TOL", "MAX_NEWTON", "CONTINUATION_FACTOR", "STAGE_TOL"]
 
-    The message ``"timeout"`` means the time budget ran out.
-    """
+# The options of every Newton solver with continuation, declared once (a solver lists those it
+# uses in its ``options``; tuning them never moves the converged answer beyond newton_tol).
+NEWTON_TOL = OptionSpec("newton_tol", 1e-10, "relative Newton tolerance (update and residual)",
+                        minimum=1e-14, maximum=1e-3)
+MAX_NEWTON = OptionSpec("max_newton", 25, "Newton iterations per continuation stage",
+                        minimum=1, maximum=200)
+CONTINUATION_FACTOR = OptionSpec("continuation_factor", 10.0, "Ra ratio between "
+                                 "continuation stages", minimum=1.05, maximum=1e4,
+                                 role=PERFORMANCE, invariance_tol=1e-8, probe=(3.0,))
+STAGE_TOL = OptionSpec("stage_tol", 1e-3, "relative Newton tolerance of the intermediate "
+                       "continuation stages (only starting points for the next stage)",
+                       minimum=1e-14, maximum=0.1, role=PERFORMANCE, invariance_tol=1e-8,
+                       probe=(1e-8,))
 
 
 @dataclass
@@ -39,8 +52,8 @@ def newton_solve(residual: Callable[[np.ndarray], np.ndarray],
     lam is halved (down to 1/16) until the max-norm of the residual decreases. Converged when
     the update is below ``tol`` max(|x|, 1) and the residual below ``tol`` max(r0, 1) (max
     norms, r0 the initial residual). Raises NewtonFailure on a non-finite step or residual, on
-    growth by 1e3 after six iterations, after ``max_iter`` iterations, or past ``deadline``
-    (``time.perf_counter()`` seconds; message "timeout").
+    growth by 1e3 after six iterations or after ``max_iter`` iterations, and BudgetExpired past
+    ``deadline`` (``time.perf_counter()`` seconds).
     """
     x = np.array(x0, dtype=float, copy=True)
     F = residual(x)
@@ -48,7 +61,7 @@ def newton_solve(residual: Callable[[np.ndarray], np.ndarray],
     history = [r]
     for it in range(1, max_iter + 1):
         if deadline is not None and time.perf_counter() > deadline:
-            raise NewtonFailure("timeout")
+            raise BudgetExpired(f"time budget spent at Newton iteration {it}")
         dx = update(x, F)
         if not np.all(np.isfinite(dx)):
             raise NewtonFailure("non-finite Newton step")
@@ -271,9 +284,7 @@ def continuation(solve_at: Callable[[float, Any], Any], ra: float, factor: float
         r = todo[0]
         try:
             new = solve_at(r, state)
-        except NewtonFailure as exc:
-            if str(exc) == "timeout":
-                raise
+        except NewtonFailure as exc:  # BudgetExpired is no NewtonFailure: it passes through
             if prev is None:
                 if first_floor is not None and r / first_floor >= min_ratio:
                     todo.insert(0, math.sqrt(r * first_floor))

@@ -18,15 +18,13 @@ run first; ``--explore`` runs a small refinement of the cheapest-looking solver 
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
-
-import pandas as pd
 
 from . import reference, registry
 from .convergence import three_grid
 from .scene import physical_part
+from .solver import preferred_solver
 
 #: Safety factor of the grid convergence index for three grids (Roache 1997).
 SAFETY_FACTOR = 1.25
@@ -76,19 +74,16 @@ def _physics(scene_dict: dict) -> dict:
     return physical_part(scene_dict, ("steady_tol",))
 
 
-def same_scene_rows(df: pd.DataFrame, scene, solver: str) -> list[dict]:
-    if not len(df):
-        return []
+def same_scene_rows(records: list[dict], scene, solver: str) -> list[dict]:
+    """The converged steady runs of ``solver`` at its default options on the physics of
+    ``scene``, one per resolution (the first), coarse to fine."""
     want = _physics(scene.key_dict())
     cls = registry.get_solver_class(solver)
-    defaults = json.loads(json.dumps(cls.key_options(cls.resolve_options({}))))
-    out = []
-    for r in df[(df["solver"] == solver) & (df["status"] == "converged")].to_dict("records"):
-        sc = json.loads(r["scene"]) if isinstance(r["scene"], str) else r["scene"]
-        opts = json.loads(r["options"]) if isinstance(r["options"], str) else r["options"]
-        if sc.get("mode") == "steady" and _physics(sc) == want and cls.key_options(opts) == defaults and not r.get("repeat"):
-            out.append({k: (None if isinstance(v, float) and math.isnan(v) else v)
-                        for k, v in r.items()})
+    defaults = cls.key_options(cls.resolve_options({}))
+    out = [r for r in records
+           if r["solver"] == solver and r["status"] == "converged"
+           and r["scene"].get("mode") == "steady" and _physics(r["scene"]) == want
+           and cls.key_options(r["options"]) == defaults and not r.get("repeat")]
     # one row per resolution (the first)
     by = {}
     for r in out:
@@ -128,7 +123,8 @@ def estimate_errors(rows: list[dict], metrics=PLAN_METRICS) -> dict[int, dict] |
     return out
 
 
-def make_plan(df: pd.DataFrame, scene, tolerance: float) -> Plan:
+def make_plan(records: list[dict], scene, tolerance: float) -> Plan:
+    """The plan for ``scene`` at ``tolerance`` from the stored rows ``records``."""
     wants_history = scene.mode == "transient" or "history" in scene.outputs
     candidates, advice = [], ""
     names = [s for s in registry.available_solvers()]
@@ -138,7 +134,7 @@ def make_plan(df: pd.DataFrame, scene, tolerance: float) -> Plan:
         if why:
             candidates.append(Candidate(s, None, None, note=f"cannot: {why}"))
             continue
-        rows = same_scene_rows(df, scene, s)
+        rows = same_scene_rows(records, scene, s)
         est = estimate_errors(rows)
         if est is None:
             candidates.append(Candidate(s, None, None, note=(
@@ -159,7 +155,7 @@ def make_plan(df: pd.DataFrame, scene, tolerance: float) -> Plan:
     chosen = min(meeting, key=lambda c: c.wall_s) if meeting else None
     if chosen is None:
         ladders = {s: registry.get_solver_class(s).refinement_ladder[:3] for s in names}
-        first = "fd" if "fd" in names else names[0]
+        first = preferred_solver("explore", names)
         advice = (f"no stored data meets the tolerance: run a refinement first, e.g. "
                   f"`cavitybench refine --solver {first} --ra {scene.ra:g} --resolutions "
                   f"{','.join(map(str, ladders[first]))}` (or use --explore)")
@@ -178,3 +174,47 @@ def check_against_reference(row: dict, ra: float) -> dict:
         if ref is not None and row.get(m) is not None:
             out[m] = abs(row[m] / ref.value - 1)
     return out
+
+
+def explore_and_plan(scene, tolerance: float, runner, explore: bool, echo=print) -> Plan:
+    """The plan from the runner's store; with ``explore`` and no usable data, first a small
+    refinement (the first three ladder steps) of the first available solver."""
+    from .runner import Case
+
+    store = runner.result_store()
+    plan = make_plan(store.records(), scene, tolerance)
+    if plan.chosen is None and explore:
+        names = registry.available_solvers()
+        first = preferred_solver("explore", names)
+        cls = registry.get_solver_class(first)
+        cases = [Case(first, scene.with_(mode="steady"), n) for n in cls.refinement_ladder[:3]]
+        echo(f"exploring: {first} at {', '.join(str(c.resolution) for c in cases)}")
+        runner(cases, "explore")
+        plan = make_plan(store.records(), scene, tolerance)
+    return plan
+
+
+def run_plan(plan: Plan, scene, tolerance: float, runner) -> list[str]:
+    """Run the chosen case and say what it achieved: lines to print."""
+    from .errors import InputError
+    from .runner import Case
+
+    if plan.chosen is None:
+        raise InputError("plan", scene.name, "a scene with refinement data (use --explore)")
+    case = Case(plan.chosen.solver, scene, plan.chosen.resolution)
+    row = runner([case], "plan")[case.key]
+    lines = [f"result of {case.solver_name} at {case.resolution}: {row['status']} in "
+             f"{row['wall_s']:.3g} s"]
+    est = estimate_errors(same_scene_rows(runner.result_store().records(), scene,
+                                          case.solver_name)) or {}
+    mine = est.get(case.resolution, {})
+    lines += [f"  {m}: estimated error {100 * mine[m]:.3g} % (tolerance {100 * tolerance:g} %)"
+              for m in PLAN_METRICS if m in mine]
+    measured = check_against_reference(row, scene.ra)
+    lines += [f"  {m}: measured error against the primary reference {100 * e:.3g} %"
+              for m, e in measured.items()]
+    if measured:
+        worst = max(measured.values())
+        lines.append("achieved: " + ("within" if worst <= tolerance else "NOT within") +
+                     f" the tolerance (worst measured {100 * worst:.3g} %)")
+    return lines

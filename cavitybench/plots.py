@@ -19,6 +19,7 @@ import io
 
 import numpy as np
 
+from . import arrays as names
 from .report import Figure
 
 STATUS_COLOURS = {"converged": "#4caf50", "steady": "#4caf50", "unsteady": "#ffb300",
@@ -26,7 +27,8 @@ STATUS_COLOURS = {"converged": "#4caf50", "steady": "#4caf50", "unsteady": "#ffb
                   "error": "#424242", "skipped": "#bdbdbd", "not run": "#ffffff"}
 
 
-def _plt():
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (no display needed)."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -35,8 +37,9 @@ def _plt():
     return plt
 
 
-def _png(fig) -> bytes:
-    plt = _plt()
+def png(fig) -> bytes:
+    """The figure as PNG bytes (and closed)."""
+    plt = pyplot()
     buf = io.BytesIO()
     # no timestamp in the PNG metadata: equal inputs give equal bytes
     fig.savefig(buf, format="png", dpi=90, bbox_inches="tight", metadata={"Software": None})
@@ -50,19 +53,19 @@ def field_pictures(entries: list[tuple[str, dict]], title: str) -> Figure | None
     ``entries``: (label, arrays) with ``picture_x``, ``picture_y``, ``picture_psi``,
     ``picture_T`` (the stored picture grid of each run).
     """
-    entries = [(lab, a) for lab, a in entries if "picture_psi" in a]
+    entries = [(lab, a) for lab, a in entries if names.picture("psi") in a]
     if not entries:
         return None
-    plt = _plt()
+    plt = pyplot()
     n = len(entries)
     fig, axes = plt.subplots(2, n, figsize=(2.6 * n, 5.4), squeeze=False)
     for k, (label, a) in enumerate(entries):
-        x, y = a["picture_x"], a["picture_y"]
-        for row, (name, cmap) in enumerate((("picture_psi", "viridis"),
-                                            ("picture_T", "coolwarm"))):
+        x, y = a[names.PICTURE_X], a[names.PICTURE_Y]
+        for row, (name, cmap) in enumerate(((names.picture("psi"), "viridis"),
+                                            (names.picture("T"), "coolwarm"))):
             ax = axes[row, k]
             Z = a[name].T
-            if name == "picture_T":
+            if name == names.picture("T"):
                 levels = np.linspace(0.05, 0.95, 10)
             else:  # psi: 10 levels inside, none at the wall value 0 (integration noise)
                 ext = Z.flat[np.argmax(np.abs(Z))]
@@ -76,19 +79,20 @@ def field_pictures(entries: list[tuple[str, dict]], title: str) -> Figure | None
         axes[0, 0].set_ylabel("streamlines", fontsize=8)
         axes[1, 0].set_ylabel("isotherms", fontsize=8)
     fig.suptitle(title, fontsize=9)
-    return Figure(title, _png(fig), "Contours of the stream function (top; 5 % to 95 % of "
+    return Figure(title, png(fig), "Contours of the stream function (top; 5 % to 95 % of "
                   "its extreme) and of the temperature (bottom; 0.05 to 0.95), from each run's "
                   "stored picture grid.")
 
 
 def profiles(entries: list[tuple[str, dict]], title: str) -> Figure | None:
     """Mid-line profiles: u(y) at x = 0.5, v(x) and T(x) at y = 0.5."""
-    plots = (("profile_x0.5_u", "u at x = 0.5", "y"), ("profile_y0.5_v", "v at y = 0.5", "x"),
-             ("profile_y0.5_T", "T at y = 0.5", "x"))
-    entries = [(lab, a) for lab, a in entries if "profile_x0.5_u" in a]
+    plots = ((names.profile("x0.5", "u")[0], "u at x = 0.5", "y"),
+             (names.profile("y0.5", "v")[0], "v at y = 0.5", "x"),
+             (names.profile("y0.5", "T")[0], "T at y = 0.5", "x"))
+    entries = [(lab, a) for lab, a in entries if names.profile("x0.5", "u")[0] in a]
     if not entries:
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
     for ax, (key, name, coord) in zip(axes, plots):
         for label, a in entries:
@@ -101,12 +105,12 @@ def profiles(entries: list[tuple[str, dict]], title: str) -> Figure | None:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.suptitle(title, fontsize=9)
-    return Figure(title, _png(fig))
+    return Figure(title, png(fig))
 
 
 def metric_against_ra(series: dict, references: dict, metric: str, title: str) -> Figure:
     """``series``: label -> (ra array, values); ``references``: label -> (ra, values)."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for label, (ra, val) in series.items():
         ax.plot(ra, val, "o-", label=label, ms=4, lw=1)
@@ -119,7 +123,7 @@ def metric_against_ra(series: dict, references: dict, metric: str, title: str) -
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
     ax.set_title(title, fontsize=9)
-    return Figure(title, _png(fig))
+    return Figure(title, png(fig))
 
 
 def convergence(series: dict, title: str) -> Figure | None:
@@ -128,7 +132,7 @@ def convergence(series: dict, title: str) -> Figure | None:
               if len(h) and np.any(np.asarray(e) > 0)}
     if not series:
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for label, (h, e) in series.items():
         ok = e > 0
@@ -147,12 +151,12 @@ def convergence(series: dict, title: str) -> Figure | None:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
     ax.set_title(title, fontsize=9)
-    return Figure(title, _png(fig))
+    return Figure(title, png(fig))
 
 
 def pareto(points: dict, front: list, title: str, xlabel: str = "wall time (s)") -> Figure:
     """``points``: solver -> (cost array, error array, resolutions); ``front``: (cost, err)."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.4, 3.8))
     for label, (c, e, res) in points.items():
         c, e = np.asarray(c, float), np.asarray(e, float)
@@ -170,13 +174,13 @@ def pareto(points: dict, front: list, title: str, xlabel: str = "wall time (s)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
     ax.set_title(title, fontsize=9)
-    return Figure(title, _png(fig))
+    return Figure(title, png(fig))
 
 
 def status_map(rows: list, cols: list, cells: dict, title: str, xlabel: str,
                ylabel: str) -> Figure:
     """``cells``: (row value, col value) -> status; one coloured cell each."""
-    plt = _plt()
+    plt = pyplot()
     from matplotlib.patches import Patch
 
     fig, ax = plt.subplots(figsize=(1.0 + 0.7 * len(cols), 1.0 + 0.45 * len(rows)))
@@ -199,42 +203,42 @@ def status_map(rows: list, cols: list, cells: dict, title: str, xlabel: str,
     ax.legend(handles=[Patch(color=STATUS_COLOURS.get(s, "#999"), label=s) for s in used],
               fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1))
     ax.set_title(title, fontsize=9)
-    return Figure(title, _png(fig))
+    return Figure(title, png(fig))
 
 
 def histories(entries: list[tuple[str, dict]], title: str) -> Figure | None:
     """Nu_m(t) on the hot (solid) and cold (dashed) wall per run (seed Fig. 4)."""
-    entries = [(lab, a) for lab, a in entries if "history_t" in a and len(a["history_t"]) > 1]
+    entries = [(lab, a) for lab, a in entries if names.HISTORY_T in a and len(a[names.HISTORY_T]) > 1]
     if not entries:
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.4, 3.6))
     for k, (label, a) in enumerate(entries):
         colour = f"C{k % 10}"
-        ax.plot(a["history_t"], a["history_nu_hot"], "-", color=colour, lw=1,
+        ax.plot(a[names.HISTORY_T], a[names.HISTORY_NU_HOT], "-", color=colour, lw=1,
                 label=f"{label} hot")
-        ax.plot(a["history_t"], a["history_nu_cold"], "--", color=colour, lw=1,
+        ax.plot(a[names.HISTORY_T], a[names.HISTORY_NU_COLD], "--", color=colour, lw=1,
                 label=f"{label} cold")
     ax.set_xlabel("t (L^2/alpha)")
     ax.set_ylabel("Nu_m")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title(title, fontsize=9)
-    return Figure(title, _png(fig))
+    return Figure(title, png(fig))
 
 
 def wall_nusselt(entries: list[tuple[str, dict]], title: str) -> Figure | None:
     """Local Nu(y) on the hot wall per run (seed Figs. 5-8, right panels)."""
-    entries = [(lab, a) for lab, a in entries if "wall_nu_hot" in a]
+    entries = [(lab, a) for lab, a in entries if names.wall_nu("hot")[0] in a]
     if not entries:
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(4.5, 3.4))
     for label, a in entries:
-        ax.plot(a["wall_nu_hot"], a["wall_nu_hot_y"], label=label, lw=1)
+        ax.plot(a[names.wall_nu("hot")[0]], a[names.wall_nu("hot")[1]], label=label, lw=1)
     ax.set_xlabel("Nu(y), hot wall")
     ax.set_ylabel("y")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title(title, fontsize=9)
-    return Figure(title, _png(fig))
+    return Figure(title, png(fig))

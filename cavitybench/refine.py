@@ -6,22 +6,19 @@ Built from stored rows, so it re-renders without running anything.
 
 from __future__ import annotations
 
-import math
-
-import pandas as pd
+import dataclasses
 
 from . import reference
-from .compare import QUANTITIES, fmt, fmt_int
 from .convergence import three_grid
+from .errors import InputError
+from .formatting import fmt, fmt_int, ra_tag
+from .metrics import QUANTITIES
 from .report import Report, Table
+from .scene import scene_for_ra
+from .study import Study
 
 
-def build_refine_report(df: pd.DataFrame, solver: str, ra: float, keys: list[str]) -> Report:
-    df = df[df["key"].isin(keys)].sort_values("h_eff", ascending=False)
-    recs = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}
-            for r in df.to_dict("records")]
-    ok = [r for r in recs if r["status"] == "converged"]
-    # 1. values and errors per grid
+def _values_table(recs, ra) -> Table:
     cols = ["quantity", "reference"] + [f"{r['resolution']} (h_eff {fmt(r['h_eff'], 3)})"
                                         for r in recs]
     rows = []
@@ -37,34 +34,43 @@ def build_refine_report(df: pd.DataFrame, solver: str, ra: float, keys: list[str
             else:
                 line.append(fmt(v, 6))
         rows.append(line)
-    t1 = Table("Values on each grid (error against the primary reference)", cols, rows)
-    # 2. three-grid analysis on consecutive triplets
-    cols2 = ["quantity", "grids", "behaviour", "observed order", "extrapolated",
-             "extrapolated vs reference", "GCI fine", "asymptotic ratio"]
-    rows2 = []
+    return Table("Values on each grid (error against the primary reference)", cols, rows)
+
+
+def _triplet_row(label, trip, ref) -> list[str]:
+    res = three_grid([p[0] for p in trip], [p[1] for p in trip])
+    ext = res.extrapolated
+    return [label, "/".join(str(p[2]) for p in trip), res.behaviour, fmt(res.order, 3),
+            fmt(ext, 6),
+            "—" if ext is None or ref is None else f"{100 * (ext / ref.value - 1):+.4f} %",
+            "—" if res.gci_fine is None else f"{100 * res.gci_fine:.4f} %",
+            fmt(res.asymptotic_ratio, 3)]
+
+
+def _three_grid_table(ok, ra) -> Table:
+    rows = []
     for label, metric, _ in QUANTITIES:
         ref = reference.primary(ra, metric)
         pts = [(r["h_eff"], r[metric], r["resolution"]) for r in ok if r.get(metric) is not None]
-        for k in range(len(pts) - 2):
-            trip = pts[k:k + 3]
-            res = three_grid([p[0] for p in trip], [p[1] for p in trip])
-            ext = res.extrapolated
-            rows2.append([
-                label, "/".join(str(p[2]) for p in trip), res.behaviour,
-                fmt(res.order, 3), fmt(ext, 6),
-                "—" if ext is None or ref is None else f"{100 * (ext / ref.value - 1):+.4f} %",
-                "—" if res.gci_fine is None else f"{100 * res.gci_fine:.4f} %",
-                fmt(res.asymptotic_ratio, 3)])
-    t2 = Table("Three-grid analysis (Celik et al. 2008)", cols2, rows2, notes=[
+        rows += [_triplet_row(label, pts[k:k + 3], ref) for k in range(len(pts) - 2)]
+    return Table("Three-grid analysis (Celik et al. 2008)",
+                 ["quantity", "grids", "behaviour", "observed order", "extrapolated",
+                  "extrapolated vs reference", "GCI fine", "asymptotic ratio"], rows, notes=[
         "Observed order p from the fixed-point iteration for unequal refinement ratios; "
         "extrapolated value (r21^p f1 - f2)/(r21^p - 1); GCI fine = 1.25 |e21/f1| / (r21^p - 1); "
         "asymptotic ratio GCI32 / (r21^p GCI21), near 1 in the asymptotic range. Oscillatory "
         "convergence (e32/e21 < 0) is reported as such, with no order."])
-    cols3 = ["resolution", "h_eff", "status", "reason", "steps", "wall s", "peak MB"]
-    rows3 = [[str(r["resolution"]), fmt(r["h_eff"], 3), r["status"], r.get("reason") or "",
-              fmt_int(r.get("steps")), fmt(r.get("wall_s"), 3), fmt(r.get("peak_memory_mb"), 4)]
-             for r in recs]
-    t3 = Table("Runs", cols3, rows3)
+
+
+def _runs_table(recs) -> Table:
+    rows = [[str(r["resolution"]), fmt(r["h_eff"], 3), r["status"], r.get("reason") or "",
+             fmt_int(r.get("steps")), fmt(r.get("wall_s"), 3), fmt(r.get("peak_memory_mb"), 4)]
+            for r in recs]
+    return Table("Runs", ["resolution", "h_eff", "status", "reason", "steps", "wall s",
+                          "peak MB"], rows)
+
+
+def _figure(ok, solver, ra):
     from . import plots
 
     series = {}
@@ -74,10 +80,50 @@ def build_refine_report(df: pd.DataFrame, solver: str, ra: float, keys: list[str
                if ref is not None and r.get(metric) is not None]
         if len(pts) >= 2:
             series[label] = ([p[0] for p in pts], [p[1] for p in pts])
-    fig = plots.convergence(series, f"{solver}, Ra = {ra:g}: error against the primary "
-                            "reference")
+    return plots.convergence(series, f"{solver}, Ra = {ra:g}: error against the primary "
+                             "reference")
+
+
+def build_refine_report(recs: list[dict], solver: str, ra: float) -> Report:
+    """The refinement report of one solver's stored runs at one Ra (any order given)."""
+    recs = sorted(recs, key=lambda r: -(r["h_eff"] or 0.0))
+    ok = [r for r in recs if r["status"] == "converged"]
+    fig = _figure(ok, solver, ra)
     return Report(
-        figures=[fig] if fig is not None else [],title=f"cavitybench refine: {solver} at Ra = {ra:g}",
-                  intro=["Grid refinement along the solver's ladder; h_eff = 1/sqrt(unknowns per "
-                         "scalar field) puts solvers on one axis."],
-                  tables=[t1, t2, t3])
+        figures=[fig] if fig is not None else [],
+        title=f"cavitybench refine: {solver} at Ra = {ra:g}",
+        intro=["Grid refinement along the solver's ladder; h_eff = 1/sqrt(unknowns per "
+               "scalar field) puts solvers on one axis."],
+        tables=[_values_table(recs, ra), _three_grid_table(ok, ra), _runs_table(recs)])
+
+
+@dataclasses.dataclass
+class RefineStudy(Study):
+    """One solver along a ladder of resolutions at one Ra (at least three resolutions)."""
+
+    solver: str
+    ra: float = 1e5
+    resolutions: list | None = None
+
+    kind = "refine"
+
+    def __post_init__(self):
+        from . import registry
+
+        if self.resolutions is None:
+            self.resolutions = list(registry.get_solver_class(self.solver).refinement_ladder)
+        if len(self.resolutions) < 3:
+            raise InputError("--resolutions", self.resolutions, "at least three resolutions")
+
+    def stem(self) -> str:
+        return f"refine-{self.solver}-ra{ra_tag(self.ra)}"
+
+    def cases(self) -> list:
+        from .runner import Case
+
+        return [Case(self.solver, scene_for_ra(self.ra), n) for n in self.resolutions]
+
+    @classmethod
+    def render(cls, record, store) -> Report:
+        return build_refine_report(store.records(record.keys), record.params["solver"],
+                                   record.params["ra"])

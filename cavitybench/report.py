@@ -9,12 +9,12 @@ side files). Markdown links the same figures written beside it as PNG files.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import jinja2
+
+from .atomic import write_bytes, write_text
 
 
 @dataclass
@@ -88,29 +88,13 @@ def to_html(report: Report) -> str:
     return _env.get_template("report.html").render(report=report)
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
-def write_bytes_atomic(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
-    with os.fdopen(fd, "wb") as fh:
-        fh.write(data)
-    os.replace(tmp, path)
-
-
 def write_report(report: Report, out_dir: Path, stem: str) -> tuple[Path, Path]:
     """Write ``stem.md`` (with its PNG figures) and ``stem.html`` into ``out_dir``, each file
     atomically."""
     out_dir = Path(out_dir)
     md, html = out_dir / f"{stem}.md", out_dir / f"{stem}.html"
     for k, fig in enumerate(report.figures):
-        write_bytes_atomic(out_dir / figure_file(stem, k), fig.png)
-    write_text_atomic(md, to_markdown(report, stem))
-    write_text_atomic(html, to_html(report))
+        write_bytes(out_dir / figure_file(stem, k), fig.png)
+    write_text(md, to_markdown(report, stem))
+    write_text(html, to_html(report))
     return md, html

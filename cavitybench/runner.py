@@ -8,7 +8,6 @@ Bad input (unknown solver, resolution below the minimum, bad options) does raise
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import platform
@@ -22,7 +21,8 @@ from . import __version__, registry
 from .metrics import compute_metrics, metric_names
 from .scene import Scene
 from .solver import Progress, Solution, Status
-from .store import SCHEMA_VERSION, ResultStore, run_key
+from .arrays import solution_arrays
+from .store import ROW_LAYOUT_VERSION, ResultStore, normalise_row, plain, run_key
 
 
 def _peak_rss_reset() -> bool:
@@ -119,12 +119,13 @@ def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, 
     return solution, solution.run.peak_memory_mb
 
 
-def _none_if_nan(v):
-    if v is None:
+def h_eff(unknowns: int | None, aspect: float) -> float | None:
+    """The effective mesh size sqrt(A / N) of a run with N unknowns per scalar field in a
+    cavity of aspect ratio A: the spacing of a uniform grid with as many points, so that
+    refinement studies put every solver on one axis (1 / sqrt(N) in the square)."""
+    if not unknowns:
         return None
-    if isinstance(v, (float, np.floating)) and not math.isfinite(float(v)):
-        return None
-    return v.item() if isinstance(v, np.generic) else v
+    return math.sqrt(aspect / unknowns)
 
 
 def make_row(case: Case, solution: Solution) -> dict:
@@ -134,12 +135,13 @@ def make_row(case: Case, solution: Solution) -> dict:
     run = solution.run
     row = {
         "key": case.key,
-        "schema_version": SCHEMA_VERSION,
+        "schema_version": ROW_LAYOUT_VERSION,
         "cavitybench_version": __version__,
         "solver": case.solver_name,
         "solver_version": case.cls.version,
         "resolution": case.resolution,
-        "h_eff": _none_if_nan(solution.h_eff),
+        "unknowns": solution.unknowns,
+        "h_eff": h_eff(solution.unknowns, case.scene.aspect),
         "options": case.options,
         "repeat": case.repeat,
         "scene_name": case.scene.name,
@@ -152,55 +154,20 @@ def make_row(case: Case, solution: Solution) -> dict:
         "status": Status(run.status).value,
         "reason": run.reason,
         "steps": run.steps,
-        "residual": _none_if_nan(run.residual),
+        "residual": plain(run.residual),
         "residual_kind": run.residual_kind,
-        "t_final": _none_if_nan(run.t_final),
+        "t_final": plain(run.t_final),
         "setup_s": run.setup_s,
         "warmup_s": run.warmup_s,
         "solve_s": run.solve_s,
         "wall_s": run.setup_s + run.warmup_s + run.solve_s,
-        "peak_memory_mb": _none_if_nan(run.peak_memory_mb),
+        "peak_memory_mb": plain(run.peak_memory_mb),
         "run_extra": run.extra,
         "timestamp": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
-    row.update({k: _none_if_nan(v) for k, v in metrics.items()})
+    row.update({k: plain(v) for k, v in metrics.items()})
     row.update(machine_info())
     return row
-
-
-#: Points per side of the stored picture grid.
-PICTURE_POINTS = 41
-
-
-def solution_arrays(case: Case, solution: Solution) -> dict:
-    """Arrays stored beside the row: mid-line profiles, wall Nu, history, fields if asked."""
-    out = {}
-    for wall, (y, nu) in (solution.wall_nu or {}).items():
-        out[f"wall_nu_{wall}_y"], out[f"wall_nu_{wall}"] = y, nu
-    f = solution.fields
-    if f is not None and "profiles" in case.scene.outputs:
-        for name in ("u", "v", "T"):
-            if name in f.names:
-                s, val = f.line(name, "y", 0.5)
-                out[f"profile_x0.5_{name}_s"], out[f"profile_x0.5_{name}"] = s, val
-                s, val = f.line(name, "x", case.scene.aspect / 2)
-                out[f"profile_y0.5_{name}_s"], out[f"profile_y0.5_{name}"] = s, val
-    if f is not None and {"psi", "T"} <= set(f.names):
-        # a small uniform picture grid for the report figures (streamlines, isotherms), kept
-        # with every run so that the pictures re-render from the store
-        aspect = case.scene.aspect
-        px = np.linspace(0.0, 1.0, PICTURE_POINTS)
-        py = np.linspace(0.0, aspect, max(2, int(round((PICTURE_POINTS - 1) * aspect)) + 1))
-        X, Y = np.meshgrid(px, py, indexing="ij")
-        out["picture_x"], out["picture_y"] = px, py
-        for name in ("psi", "T"):
-            out[f"picture_{name}"] = np.asarray(f.sample(name, X.ravel(), Y.ravel()),
-                                                float).reshape(X.shape)
-    if f is not None and "fields" in case.scene.outputs:
-        out.update(f.arrays())
-    if solution.history is not None:
-        out.update({f"history_{k}": v for k, v in solution.history.to_dict().items()})
-    return out
 
 
 def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
@@ -221,34 +188,27 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
     row = make_row(case, solution)
     row.update(row_extra or {})
     if store is not None:
-        store.write(row, solution_arrays(case, solution))
-    return row, solution, False
+        store.write(row, solution_arrays(case.scene, solution))
+    return normalise_row(row), solution, False
 
 
 def row_to_json(row: dict) -> dict:
-    """The ``run --json`` object: solver, resolution, h_eff, scene, status, metrics, timing."""
-    def decode(v):
-        if isinstance(v, str) and v[:1] in "{[":
-            try:
-                return json.loads(v)
-            except ValueError:
-                return v
-        return v
-
+    """The ``run --json`` object of a (decoded) row: solver, resolution, h_eff, scene,
+    status, metrics, timing."""
     return {
         "solver": row["solver"],
         "resolution": row["resolution"],
         "h_eff": row["h_eff"],
-        "scene": {"name": row["scene_name"], **decode(row["scene"])},
-        "options": decode(row["options"]),
+        "scene": {"name": row["scene_name"], **row["scene"]},
+        "options": row["options"],
         "status": row["status"],
         "reason": row["reason"],
         "steps": row["steps"],
         "residual": row["residual"],
         "residual_kind": row["residual_kind"],
-        "metrics": {k: _none_if_nan(row.get(k)) for k in metric_names()},
+        "metrics": {k: plain(row.get(k)) for k in metric_names()},
         "timing": {"setup_s": row["setup_s"], "warmup_s": row["warmup_s"],
                    "solve_s": row["solve_s"]},
-        "peak_memory_mb": _none_if_nan(row["peak_memory_mb"]),
+        "peak_memory_mb": plain(row["peak_memory_mb"]),
         "key": row["key"],
     }

@@ -194,6 +194,15 @@ def preset_names() -> list[str]:
     return sorted(names, key=lambda n: (float(n.split("-")[1]), n))
 
 
+def scene_for_ra(ra: float) -> Scene:
+    """The named preset for a benchmark Ra, else a default scene at that Ra."""
+    for name in preset_names():
+        scene = load_scene(name)
+        if math.isclose(scene.ra, ra, rel_tol=1e-12):
+            return scene
+    return Scene(ra=ra, name=f"ra-{ra:g}")
+
+
 def _parse_toml(text: str, where: str) -> dict:
     try:
         return tomllib.loads(text)

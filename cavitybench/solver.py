@@ -10,6 +10,7 @@ method, :meth:`Solver.solve`, that turns a :class:`~cavitybench.scene.Scene` int
 from __future__ import annotations
 
 import enum
+import math
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -75,9 +76,18 @@ class Capabilities:
         }
 
 
+#: Option role: the option sets the time step (the stability study's time-step axis and the
+#: transient study's refined-step run find it by this role).
+TIME_STEP = "time_step"
+#: Option role: a performance knob, which must not change the answer beyond the option's
+#: ``invariance_tol`` (the conformance kit checks it for every registered solver).
+PERFORMANCE = "performance"
+ROLES = (TIME_STEP, PERFORMANCE)
+
+
 @dataclass(frozen=True)
 class OptionSpec:
-    """One solver option: its type, default and allowed values.
+    """One solver option: its type, default, allowed values and role.
 
     Parameters
     ----------
@@ -95,6 +105,18 @@ class OptionSpec:
         The solver version that introduced the option, when its default reproduces what the
         solver did before: at its default it is then left out of run keys, so the runs stored
         before it stay valid (:meth:`Solver.key_options`).
+    role : str, optional
+        What the option is to the harness: :data:`TIME_STEP` or :data:`PERFORMANCE`; None for
+        an option that changes the discretisation or the model (the answer moves by design).
+    refine_factor : float, optional
+        For a time-step option: the factor on its value that halves the time step (0.5 for a
+        step or a safety factor; 0.1 for the error tolerance of an adaptive integrator).
+    invariance_tol : float, optional
+        For a performance knob: the largest relative change of the Table 1 metrics it may
+        cause (devito's rule: performance knobs never change answers beyond this).
+    probe : tuple, optional
+        For a performance knob: the values the conformance kit compares with the default
+        (default: every other choice, or the other boolean).
     """
 
     name: str
@@ -104,10 +126,40 @@ class OptionSpec:
     minimum: float | None = None
     maximum: float | None = None
     added_in: str | None = None
+    role: str | None = None
+    refine_factor: float | None = None
+    invariance_tol: float | None = None
+    probe: tuple = ()
+
+    def __post_init__(self):
+        if self.role is not None and self.role not in ROLES:
+            raise ValueError(f"option {self.name}: role {self.role!r} is not one of {ROLES}")
+        if self.role == TIME_STEP and not (self.refine_factor and 0 < self.refine_factor < 1):
+            raise ValueError(f"time-step option {self.name} needs a refine_factor in (0, 1)")
+        if self.role == PERFORMANCE and self.invariance_tol is None:
+            raise ValueError(f"performance option {self.name} needs an invariance_tol")
 
     @property
     def kind(self) -> type:
         return type(self.default)
+
+    def time_step_value(self, factor: float):
+        """The value of this time-step option that multiplies the time step by ``factor``
+        (1 gives the default), from :attr:`refine_factor`: value = default x
+        refine_factor^(-log2 factor)."""
+        if self.role != TIME_STEP:
+            raise ValueError(f"option {self.name} does not set the time step")
+        return self.parse(self.default * self.refine_factor ** (-math.log2(factor)))
+
+    def probe_values(self) -> tuple:
+        """The values a performance check compares with the default."""
+        if self.probe:
+            return tuple(self.probe)
+        if self.choices is not None:
+            return tuple(c for c in self.choices if c != self.default)
+        if self.kind is bool:
+            return (not self.default,)
+        return ()
 
     def allowed(self) -> str:
         if self.choices is not None:
@@ -170,6 +222,7 @@ class OptionSpec:
             "default": self.default,
             "description": self.description,
             "allowed": self.allowed(),
+            "role": self.role,
         }
 
 
@@ -257,9 +310,10 @@ class Solution:
     ----------
     solver, resolution :
         Who made it and at which resolution.
-    h_eff : float
-        Effective mesh size ``1 / sqrt(unknowns per scalar field)``, so that refinement studies
-        can put different solvers on one axis.
+    unknowns : int or None
+        Unknowns per scalar field (nodes, particles, degrees of freedom of the temperature):
+        the harness derives the effective mesh size h_eff from it
+        (:func:`cavitybench.runner.h_eff`).
     run : RunInfo
         Status, steps, residual, timings.
     nu_hot_mean, nu_cold_mean : float or None
@@ -277,7 +331,7 @@ class Solution:
 
     solver: str
     resolution: int
-    h_eff: float | None
+    unknowns: int | None
     run: RunInfo
     nu_hot_mean: float | None = None
     nu_cold_mean: float | None = None
@@ -291,9 +345,10 @@ class Solution:
 
     @classmethod
     def failed(cls, solver: str, resolution: int, status: Status, reason: str,
-               h_eff: float | None = None, **run_kwargs) -> "Solution":
-        """A solution that carries only the reason it has no values."""
-        return cls(solver=solver, resolution=resolution, h_eff=h_eff,
+               unknowns: int | None = None, **run_kwargs) -> "Solution":
+        """A solution that carries only the reason it has no values (the one way to build a
+        failed Solution)."""
+        return cls(solver=solver, resolution=resolution, unknowns=unknowns,
                    run=RunInfo(status=Status(status), reason=reason, **run_kwargs))
 
 
@@ -301,7 +356,7 @@ class Solver(ABC):
     """Base class of every solver (ours and third parties').
 
     Subclasses set the class attributes below and implement :meth:`solve`. They may override
-    :meth:`h_eff` and :meth:`why_not` (for scene restrictions beyond :class:`Capabilities`).
+    :meth:`why_not` (for scene restrictions beyond :class:`Capabilities`).
     """
 
     #: Registry name (what ``--solver`` takes).
@@ -321,11 +376,29 @@ class Solver(ABC):
     options: ClassVar[tuple[OptionSpec, ...]] = ()
     #: A resolution small enough for smoke tests (conformance check).
     smoke_resolution: ClassVar[int | None] = None
+    #: Jobs of the harness this solver is the preferred one for, where no solver is named:
+    #: "reference" (the in-house reference of ``cavitybench reference``), "explore" (the
+    #: cheap first refinement of ``cavitybench plan --explore``). See :func:`preferred_solver`.
+    preferred_for: ClassVar[tuple[str, ...]] = ()
+    #: Largest |Nu - 1| the solver promises for pure conduction (Ra = 0) at its smoke
+    #: resolution (conformance check): round-off for a consistent discretisation.
+    conduction_tol: ClassVar[float] = 1e-8
 
     # ------------------------------------------------------------------ helpers
     @classmethod
     def option_specs(cls) -> dict[str, OptionSpec]:
         return {spec.name: spec for spec in cls.options}
+
+    @classmethod
+    def options_with_role(cls, role: str) -> list[OptionSpec]:
+        """The solver's options of one role (:data:`TIME_STEP`, :data:`PERFORMANCE`)."""
+        return [spec for spec in cls.options if spec.role == role]
+
+    @classmethod
+    def time_step_option(cls) -> OptionSpec | None:
+        """The option that sets the time step, or None (a solver without a march)."""
+        specs = cls.options_with_role(TIME_STEP)
+        return specs[0] if specs else None
 
     @classmethod
     def resolve_options(cls, given: dict | None = None) -> dict:
@@ -387,3 +460,16 @@ class Solver(ABC):
         :meth:`check_resolution`, and the scene through :meth:`why_not`. A run that fails
         numerically returns a Solution with the matching status and reason; it does not raise.
         """
+
+
+def preferred_solver(job: str, available: list[str]) -> str:
+    """The first available solver that declares itself preferred for ``job``
+    (:attr:`Solver.preferred_for`), else the first available solver."""
+    from . import registry
+
+    for name in available:
+        if job in registry.get_solver_class(name).preferred_for:
+            return name
+    if not available:
+        raise InputError("solvers", available, "at least one available solver")
+    return available[0]

@@ -1,8 +1,9 @@
 """`cavitybench stability`: maps of where each solver runs, fails, or finds no steady state.
 
-A map has two axes chosen from Ra, Pr, resolution and the time-step safety factor (an option
-of the marching solvers); every cell is one run in a child process with a hard time limit, so
-each ends with a status and the map never hangs or crashes:
+A map has two axes chosen from Ra, Pr, resolution and the time step (a factor on each
+solver's time-step option, the option whose role is ``time_step``: 2 doubles the step); every
+cell is one run in a child process with a hard time limit, so each ends with a status and the
+map never hangs or crashes:
 
 - ``stable``: converged;
 - ``diverged``: with the step, time and reason the solver gave (CFL, non-finite values,
@@ -18,15 +19,19 @@ may still converge there (to the unstable steady branch), a marching one should 
 
 from __future__ import annotations
 
-import math
+import dataclasses
 
 import numpy as np
-import pandas as pd
 
-from .compare import fmt
+from . import arrays as names
+from .errors import InputError
+from .formatting import fmt
 from .report import Report, Table
+from .scene import scene_for_ra
+from .study import Study
 
-AXES = ("ra", "pr", "resolution", "dt_safety")
+#: The axes a map can have.
+AXES = ("ra", "pr", "resolution", "time_step")
 
 
 def oscillation(t: np.ndarray, nu: np.ndarray) -> dict | None:
@@ -64,54 +69,143 @@ def classify(row: dict, arrays: dict | None) -> tuple[str, str]:
     status = row["status"]
     if status == "converged":
         return "stable", ""
-    if status in ("max_steps", "timeout") and arrays and "history_t" in arrays:
-        osc = oscillation(arrays["history_t"], arrays["history_nu_hot"])
+    if status in ("max_steps", "timeout") and arrays and names.HISTORY_T in arrays:
+        osc = oscillation(arrays[names.HISTORY_T], arrays[names.HISTORY_NU_HOT])
         if osc is not None:
             return "unsteady", (f"period {osc['period']:.4g}, amplitude {osc['amplitude']:.3g}, "
                                 f"mean Nu {osc['mean']:.5g} over {osc['periods']} periods")
     return status, row.get("reason") or ""
 
 
-def axis_value(row: dict, axis: str):
+def axis_value(row: dict, axis: str, factors: dict):
+    """The value of a run on one axis of the map (``factors``: run key -> time-step factor)."""
     if axis == "resolution":
         return int(row["resolution"])
-    if axis == "dt_safety":
-        import json
-
-        opts = row.get("options")
-        opts = json.loads(opts) if isinstance(opts, str) else (opts or {})
-        return float(opts.get("dt_safety", float("nan")))
+    if axis == "time_step":
+        return float(factors.get(row["key"], 1.0))
+    if axis == "dt_safety":  # the axis of stability records stored before option roles
+        return float(row["options"].get("dt_safety", float("nan")))
     return float(row[axis])
 
 
-def build_stability_report(df: pd.DataFrame, record, arrays) -> Report:
+def _solver_section(solver: str, recs: list, store, p: dict) -> tuple:
     from . import plots
 
-    p = record.params
     xa, ya = p["x_axis"], p["y_axis"]
-    df = df[df["key"].isin(record.keys)]
+    factors = p.get("time_step_factors", {})
+    cells, rows = {}, []
+    for r in recs:
+        st, detail = classify(r, store.arrays(r["key"]))
+        xv, yv = axis_value(r, xa, factors), axis_value(r, ya, factors)
+        cells[(yv, xv)] = st
+        rows.append([f"{xv:g}", f"{yv:g}", st,
+                     "" if r.get("steps") is None else str(int(r["steps"])),
+                     fmt(r.get("t_final"), 4), fmt(r.get("wall_s"), 3),
+                     detail or (r.get("reason") or "")])
+    xs, ys = sorted({k[1] for k in cells}), sorted({k[0] for k in cells})
+    fig = plots.status_map(ys, xs, cells, f"{solver}: {ya} against {xa}", xa, ya)
+    rows.sort(key=lambda r: (float(r[1]), float(r[0])))
+    table = Table(f"{solver}: every cell", [xa, ya, "status", "steps", "t final", "wall s",
+                                             "reason / oscillation"], rows)
+    return table, fig
+
+
+def build_stability_report(recs: list[dict], p: dict, store) -> Report:
+    """Maps and cell tables of a stored stability study (``p``: its parameters)."""
     tables, figures = [], []
     for solver in p["solvers"]:
-        recs = [{k: (None if isinstance(v, float) and math.isnan(v) else v)
-                 for k, v in r.items()} for r in df[df["solver"] == solver].to_dict("records")]
-        cells, rows = {}, []
-        for r in recs:
-            st, detail = classify(r, arrays(r["key"]))
-            xv, yv = axis_value(r, xa), axis_value(r, ya)
-            cells[(yv, xv)] = st
-            rows.append([f"{xv:g}", f"{yv:g}", st, "" if r.get("steps") is None else str(int(r["steps"])),
-                         fmt(r.get("t_final"), 4), fmt(r.get("wall_s"), 3),
-                         detail or (r.get("reason") or "")])
-        xs = sorted({k[1] for k in cells})
-        ys = sorted({k[0] for k in cells})
-        figures.append(plots.status_map(ys, xs, cells, f"{solver}: {ya} against {xa}", xa, ya))
-        rows.sort(key=lambda r: (float(r[1]), float(r[0])))
-        tables.append(Table(f"{solver}: every cell", [xa, ya, "status", "steps", "t final",
-                                                       "wall s", "reason / oscillation"], rows))
+        table, fig = _solver_section(solver, [r for r in recs if r["solver"] == solver],
+                                     store, p)
+        tables.append(table)
+        figures.append(fig)
     return Report(title="cavitybench stability map", intro=[
-        f"Axes: {xa} (x) and {ya} (y); fixed: " + ", ".join(
+        f"Axes: {p['x_axis']} (x) and {p['y_axis']} (y); fixed: " + ", ".join(
             f"{k} = {v}" for k, v in p.get("fixed", {}).items()) + ". Each cell ran in a "
         f"child process with a hard limit of {p.get('hard_timeout')} s.",
         "Statuses: stable (converged), diverged (reason), unsteady (no steady state, Nu "
         "oscillating: period and amplitude measured from the history), timeout, error."],
         tables=tables, figures=figures)
+
+
+def _scene(ra: float, pr: float):
+    scene = scene_for_ra(ra).with_(pr=pr) if ra > 0 else \
+        scene_for_ra(1e3).with_(ra=0.0, pr=pr, name="conduction")
+    return scene.with_(name=f"{scene.name}-pr{pr:g}") if pr != 0.71 else scene
+
+
+@dataclasses.dataclass
+class StabilityStudy(Study):
+    """A map over two of :data:`AXES`; the other axes take their first value.
+
+    ``resolutions`` None: each solver's minimum and first two ladder steps. ``time_steps``
+    None: each solver's default time step; otherwise factors on it, for every solver with a
+    time-step option.
+    """
+
+    solvers: list
+    x_axis: str = "ra"
+    y_axis: str = "resolution"
+    ras: list = dataclasses.field(default_factory=lambda: [1e3, 1e4, 1e5, 1e6])
+    prs: list = dataclasses.field(default_factory=lambda: [0.71])
+    resolutions: list | None = None
+    time_steps: list | None = None
+    hard_timeout: float | None = None
+
+    kind = "stability"
+
+    def __post_init__(self):
+        for axis, name in ((self.x_axis, "--x"), (self.y_axis, "--y")):
+            if axis not in AXES:
+                raise InputError(name, axis, f"one of {list(AXES)}")
+        if self.x_axis == self.y_axis:
+            raise InputError("--y", self.y_axis, f"an axis other than --x ({self.x_axis})")
+        if any(v < 0 for v in self.ras) or any(v <= 0 for v in self.prs):
+            raise InputError("--ra/--pr", (self.ras, self.prs), "Ra >= 0, Pr > 0")
+        if self.time_steps is not None:
+            from . import registry
+
+            for s in self.solvers:
+                if registry.get_solver_class(s).time_step_option() is None:
+                    raise InputError("--time-step", self.time_steps,
+                                     f"solvers with a time-step option ({s} has none)")
+
+    def stem(self) -> str:
+        return f"stability-{self.x_axis}-{self.y_axis}"
+
+    def _solver_cases(self, s: str) -> list:
+        from . import registry
+        from .runner import Case
+
+        cls = registry.get_solver_class(s)
+        ress = self.resolutions or sorted({cls.min_resolution, *cls.refinement_ladder[:2]})
+        spec = cls.time_step_option()
+        steps = [(None, {})] if self.time_steps is None else \
+            [(f, {spec.name: spec.time_step_value(f)}) for f in self.time_steps]
+        out = []
+        for ra in self.ras:
+            for pr in self.prs:
+                for n in ress:
+                    out += [(f, Case(s, _scene(ra, pr), n, opts)) for f, opts in steps]
+        return out
+
+    def cases(self) -> list:
+        self._factors = {}
+        cases = []
+        for s in self.solvers:
+            for f, case in self._solver_cases(s):
+                if f is not None:
+                    self._factors[case.key] = f
+                cases.append(case)
+        return cases
+
+    def params(self) -> dict:
+        p = super().params()
+        values = {"ra": self.ras, "pr": self.prs, "time_step": self.time_steps or [None]}
+        p["fixed"] = {k: v[0] for k, v in values.items()
+                      if k not in (self.x_axis, self.y_axis) and v != [None]}
+        p["time_step_factors"] = getattr(self, "_factors", {})
+        return p
+
+    @classmethod
+    def render(cls, record, store) -> Report:
+        return build_stability_report(store.records(record.keys), record.params, store)

@@ -3,14 +3,20 @@
 Layout of a store directory::
 
     runs/<key>.parquet   one row (the commit marker of a run)
-    runs/<key>.npz       the run's arrays (profiles, wall Nu, history, fields if asked)
+    runs/<key>.npz       the run's arrays (:mod:`cavitybench.arrays`)
+    studies/<stem>.json  stored studies (:mod:`cavitybench.study`)
 
 ``key`` is a content hash of what determines the run (solver, solver version, resolution,
-options, scene, schema version), so a repeated command finds finished runs and reuses them.
-Each file is written to a temporary name in the same directory and moved into place with
-``os.replace`` (atomic on POSIX): a reader sees a row whole or not at all, a writer killed
-half-way leaves only a temporary file that readers ignore, and concurrent writers never touch
-each other's files (two writers of the same key write the same content).
+options, scene), so a repeated command finds finished runs and reuses them. Every file goes
+through the one atomic writer (:mod:`cavitybench.atomic`): a reader sees a row whole or not at
+all, a writer killed half-way leaves only a temporary file that readers ignore, and concurrent
+writers never touch each other's files (two writers of the same key write the same content).
+
+Rows have one shape, whichever way they come (fresh from a run or read back): the row codec
+(:func:`encode_row`, :func:`decode_row`) stores dicts and lists as JSON text, flattens the
+options into ``option_<name>`` columns a pandas user can filter on, and decodes to plain Python
+values with None where a value does not exist (never NaN). Rows written by an older layout
+(:data:`ROW_LAYOUT_VERSION`) are migrated when read.
 """
 
 from __future__ import annotations
@@ -18,15 +24,26 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
-#: Bumped when the row layout changes.
-SCHEMA_VERSION = 1
+from .atomic import write_bytes
+
+#: Version of the row layout, stored in every row as ``schema_version``. Not part of run
+#: keys: a layout change migrates old rows on read and never invalidates a run.
+ROW_LAYOUT_VERSION = 2
+
+#: Version of what a run key hashes; bumping it would orphan every stored run.
+KEY_VERSION = 1
+
+#: Row fields stored as JSON text.
+JSON_COLUMNS = ("scene", "options", "run_extra")
+
+#: Prefix of the flattened option columns.
+OPTION_PREFIX = "option_"
 
 
 def run_key(solver: str, solver_version: str, resolution: int, options: dict,
@@ -38,27 +55,65 @@ def run_key(solver: str, solver_version: str, resolution: int, options: dict,
     """
     data = {"solver": solver, "solver_version": solver_version,
             "resolution": int(resolution), "options": options,
-            "scene": json.loads(scene_key), "schema": SCHEMA_VERSION}
+            "scene": json.loads(scene_key), "schema": KEY_VERSION}
     if repeat:
         data["repeat"] = int(repeat)
     payload = json.dumps(data, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:20]
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=path.suffix, dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+# ---------------------------------------------------------------------------- the row codec
+def plain(value):
+    """A stored value as plain Python: numpy scalars unwrapped, NaN and inf as None."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def encode_row(row: dict) -> dict:
+    """The flat, Parquet-ready form of a row: JSON text for dicts and lists, one
+    ``option_<name>`` column per option."""
+    flat = {}
+    for k, v in row.items():
+        if isinstance(v, (dict, list, tuple)):
+            flat[k] = json.dumps(v, sort_keys=True, default=float)
+        else:
+            flat[k] = plain(v)
+    for name, value in (row.get("options") or {}).items():
+        if isinstance(value, (bool, int, float, str)):
+            flat[OPTION_PREFIX + name] = value
+    return flat
+
+
+def decode_row(flat: dict) -> dict:
+    """A row as plain Python values (JSON columns parsed, None for missing), whatever layout
+    it was written with."""
+    out = {k: plain(v) for k, v in flat.items()}
+    for k in JSON_COLUMNS:
+        if isinstance(out.get(k), str):
+            out[k] = json.loads(out[k])
+    for name, value in (out.get("options") or {}).items():  # layout 1 had no option columns
+        out.setdefault(OPTION_PREFIX + name, value)
+    return out
+
+
+def normalise_row(row: dict) -> dict:
+    """A fresh row in the shape a stored one is read back in."""
+    return decode_row(encode_row(row))
+
+
+def _row_frame(row: dict):
+    import pandas as pd
+
+    flat = encode_row(row)
+    frame = pd.DataFrame([flat])
+    # All-None columns get an explicit dtype so every file has a concrete schema.
+    for k, v in flat.items():
+        if v is None:
+            frame[k] = frame[k].astype("float64") if not k.endswith(("reason", "kind")) else ""
+    return frame
 
 
 class ResultStore:
@@ -81,16 +136,26 @@ class ResultStore:
         if arrays:
             buf = io.BytesIO()
             np.savez_compressed(buf, **{k: np.asarray(v) for k, v in arrays.items()})
-            _atomic_write_bytes(self.runs / f"{key}.npz", buf.getvalue())
+            write_bytes(self.runs / f"{key}.npz", buf.getvalue())
         buf = io.BytesIO()
         _row_frame(row).to_parquet(buf, index=False)
-        _atomic_write_bytes(self._row_path(key), buf.getvalue())
+        write_bytes(self._row_path(key), buf.getvalue())
+
+    def _read_flat(self, key: str) -> dict:
+        import pandas as pd
+
+        return pd.read_parquet(self._row_path(key)).iloc[0].to_dict()
 
     def get(self, key: str) -> dict | None:
-        path = self._row_path(key)
-        if not path.exists():
+        """The decoded row of ``key``, or None."""
+        if not self.has(key):
             return None
-        return _clean(pd.read_parquet(path).iloc[0].to_dict())
+        return decode_row(self._read_flat(key))
+
+    def records(self, keys=None) -> list[dict]:
+        """Decoded rows: of ``keys`` (in their order, missing ones left out), or of every run."""
+        keys = self.keys() if keys is None else list(dict.fromkeys(keys))
+        return [row for row in map(self.get, keys) if row is not None]
 
     def arrays(self, key: str) -> dict[str, np.ndarray]:
         path = self.runs / f"{key}.npz"
@@ -102,39 +167,10 @@ class ResultStore:
     def keys(self) -> list[str]:
         return sorted(p.stem for p in self.runs.glob("*.parquet") if not p.name.startswith("."))
 
-    def load(self) -> pd.DataFrame:
-        """Every finished run as one tidy DataFrame (temporary files ignored)."""
-        frames = [pd.read_parquet(self._row_path(k)) for k in self.keys()]
-        frames = [f.dropna(axis=1, how="all") for f in frames]
-        if not frames:
-            return pd.DataFrame()
-        return pd.concat(frames, ignore_index=True, sort=False)
+    def load(self):
+        """Every finished run as one tidy DataFrame: one row per run, options as
+        ``option_<name>`` columns, JSON columns as text (temporary files ignored)."""
+        import pandas as pd
 
-
-def _row_frame(row: dict) -> pd.DataFrame:
-    flat = {}
-    for k, v in row.items():
-        if isinstance(v, (dict, list, tuple)):
-            flat[k] = json.dumps(v, sort_keys=True, default=float)
-        elif isinstance(v, np.generic):
-            flat[k] = v.item()
-        else:
-            flat[k] = v
-    frame = pd.DataFrame([flat])
-    # All-None columns get an explicit dtype so every file has a concrete schema.
-    for k, v in flat.items():
-        if v is None:
-            frame[k] = frame[k].astype("float64") if not k.endswith(("reason", "kind")) else ""
-    return frame
-
-
-def _clean(d: dict) -> dict:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, float) and np.isnan(v):
-            out[k] = None
-        elif isinstance(v, np.generic):
-            out[k] = v.item()
-        else:
-            out[k] = v
-    return out
+        flat = [encode_row(r) for r in self.records()]
+        return pd.DataFrame(flat) if flat else pd.DataFrame()

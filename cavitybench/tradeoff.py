@@ -14,16 +14,17 @@ and BLAS are in every row; throughput is unknowns x steps per second of solve ti
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
-import pandas as pd
-
 from . import reference
-from .compare import fmt
+from .formatting import fmt
+from .metrics import HEADLINE as METRICS
 from .report import Report, Table
+from .scene import scene_for_ra
+from .study import Study
 
 TARGETS = (0.1, 0.01, 0.001, 0.0001)
-METRICS = (("Nu hot mean", "nu_hot_mean"), ("u_max", "u_max"), ("v_max", "v_max"))
 
 
 def pareto_front(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -60,147 +61,189 @@ def cost_to_reach(path: list[tuple[float, float]], target: float) -> tuple[float
     return math.exp(math.log(c1) + s * (math.log(c2) - math.log(c1))), "interpolated"
 
 
-def _median_rows(df: pd.DataFrame, keys) -> list[dict]:
+def _median_rows(recs: list[dict]) -> list[dict]:
     """One record per (solver, ra, resolution): the first row's metrics, median timings."""
-    df = df[df["key"].isin(keys)]
+    import statistics
+
+    groups: dict = {}
+    for r in recs:
+        groups.setdefault((r["solver"], r["ra"], r["resolution"]), []).append(r)
     out = []
-    for _, g in df.groupby(["solver", "ra", "resolution"]):
-        rec = {k: (None if isinstance(v, float) and math.isnan(v) else v)
-               for k, v in g.iloc[0].to_dict().items()}
-        ok = g[g["status"] == "converged"]
-        if len(ok):
-            rec["wall_s"] = float(ok["wall_s"].median())
-            rec["solve_s"] = float(ok["solve_s"].median())
+    for key in sorted(groups):
+        g = groups[key]
+        rec = dict(g[0])
+        ok = [r for r in g if r["status"] == "converged"]
+        if ok:
+            rec["wall_s"] = float(statistics.median(r["wall_s"] for r in ok))
+            rec["solve_s"] = float(statistics.median(r["solve_s"] for r in ok))
             rec["status"] = "converged"
-        rec["repeats"] = int(len(ok))
+        rec["repeats"] = len(ok)
         out.append(rec)
     return out
 
 
-def build_tradeoff_report(df: pd.DataFrame, record) -> Report:
+def _targets(metric: str) -> tuple:
+    # 0.01 % only for Nu: the velocity references carry 3-4 digits
+    return TARGETS if metric == "nu_hot_mean" else TARGETS[:3]
+
+
+def _error(r: dict, metric: str, ref) -> float:
+    return abs(r[metric] / ref.value - 1)
+
+
+def _run_line(r: dict, ra: float) -> list[str]:
+    unknowns = 1.0 / r["h_eff"] ** 2 if r.get("h_eff") else None
+    thr = (unknowns * max(r.get("steps") or 1, 1) / r["solve_s"]
+           if unknowns and r.get("solve_s") else None)
+    errs = []
+    for _, metric in METRICS:
+        ref = reference.primary(ra, metric)
+        v = r.get(metric)
+        errs.append("—" if ref is None or v is None else f"{100 * (v / ref.value - 1):+.4f}")
+    return [r["solver"], str(r["resolution"]), fmt(r["wall_s"], 3), fmt(r.get("setup_s"), 3),
+            fmt(r.get("solve_s"), 3), str(r["repeats"]), fmt(r.get("peak_memory_mb"), 4),
+            "—" if thr is None else f"{thr:.3g}"] + errs
+
+
+def _runs_table(ra: float, here: list, failed: list) -> Table:
+    order = lambda r: (r["solver"], r["resolution"])  # noqa: E731
+    rows = [_run_line(r, ra) for r in sorted(here, key=order)]
+    rows += [[r["solver"], str(r["resolution"]), fmt(r.get("wall_s"), 3), "", "", "0",
+              fmt(r.get("peak_memory_mb"), 4), "", f"{r['status']}: {r.get('reason') or ''}",
+              "", ""] for r in sorted(failed, key=order)]
+    return Table(f"Ra = {ra:g}: error against cost",
+                 ["solver", "resolution", "wall s (median)", "setup s", "solve s", "repeats",
+                  "peak MB", "unknowns x steps / s"] + [f"{lab} error %" for lab, _ in METRICS],
+                 rows)
+
+
+def _paths(here: list, solvers: list, metric: str, ref, cost: str) -> dict:
+    """solver -> (costs, errors, resolutions) along its refinement path, coarse to fine."""
+    out = {}
+    for s in solvers:
+        mine = sorted([r for r in here if r["solver"] == s and r.get(metric) is not None
+                       and r.get(cost)], key=lambda r: r["resolution"])
+        if mine:
+            out[s] = ([r[cost] for r in mine], [_error(r, metric, ref) for r in mine],
+                      [r["resolution"] for r in mine])
+    return out
+
+
+def _reach_line(label: str, metric: str, s: str, path, cheapest: dict) -> list[str]:
+    line = [label, s]
+    for t in _targets(metric):
+        cost, how = cost_to_reach(path, t)
+        line.append("not reached" if cost is None else
+                    f"{cost:.3g} s" + (" (≤, coarsest)" if how == "coarsest run" else ""))
+        if cost is not None and ((t, metric) not in cheapest or cost < cheapest[(t, metric)][1]):
+            cheapest[(t, metric)] = (s, cost)
+    return line + ["—"] * (len(TARGETS) - len(_targets(metric)))
+
+
+def _pareto_figures(label: str, ra: float, points: dict, memory: dict) -> list:
     from . import plots
 
-    recs = _median_rows(df, record.keys)
-    solvers, ras = record.params["solvers"], record.params["ras"]
-    tables, figures = [], []
-    for ra in ras:
-        here = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] == "converged"]
-        failed = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] != "converged"]
-        runs_rows = []
-        for r in sorted(here, key=lambda r: (r["solver"], r["resolution"])):
-            unknowns = 1.0 / r["h_eff"] ** 2 if r.get("h_eff") else None
-            thr = (unknowns * max(r.get("steps") or 1, 1) / r["solve_s"]
-                   if unknowns and r.get("solve_s") else None)
-            errs = []
-            for _, metric in METRICS:
-                ref = reference.primary(ra, metric)
-                v = r.get(metric)
-                errs.append("—" if ref is None or v is None else
-                            f"{100 * (v / ref.value - 1):+.4f}")
-            runs_rows.append([r["solver"], str(r["resolution"]), fmt(r["wall_s"], 3),
-                              fmt(r.get("setup_s"), 3), fmt(r.get("solve_s"), 3),
-                              str(r["repeats"]), fmt(r.get("peak_memory_mb"), 4),
-                              "—" if thr is None else f"{thr:.3g}"] + errs)
-        for r in sorted(failed, key=lambda r: (r["solver"], r["resolution"])):
-            runs_rows.append([r["solver"], str(r["resolution"]), fmt(r.get("wall_s"), 3), "",
-                              "", "0", fmt(r.get("peak_memory_mb"), 4), "",
-                              f"{r['status']}: {r.get('reason') or ''}", "", ""])
-        tables.append(Table(
-            f"Ra = {ra:g}: error against cost",
-            ["solver", "resolution", "wall s (median)", "setup s", "solve s", "repeats",
-             "peak MB", "unknowns x steps / s"] + [f"{lab} error %" for lab, _ in METRICS],
-            runs_rows))
-        reach_rows = []
-        cheapest = {}
-        for label, metric in METRICS:
-            ref = reference.primary(ra, metric)
-            if ref is None:
-                continue
-            targets = TARGETS if metric == "nu_hot_mean" else TARGETS[:3]
-            points = {}
-            for s in solvers:
-                mine = sorted([r for r in here if r["solver"] == s and r.get(metric) is not None],
-                              key=lambda r: r["resolution"])
-                if not mine:
-                    continue
-                path = [(r["wall_s"], abs(r[metric] / ref.value - 1)) for r in mine]
-                points[s] = ([p[0] for p in path], [p[1] for p in path],
-                             [r["resolution"] for r in mine])
-                line = [label, s]
-                for t in targets:
-                    cost, how = cost_to_reach(path, t)
-                    line.append("not reached" if cost is None else
-                                f"{cost:.3g} s" + (" (≤, coarsest)" if how == "coarsest run"
-                                                   else ""))
-                    if cost is not None and ((t, metric) not in cheapest
-                                             or cost < cheapest[(t, metric)][1]):
-                        cheapest[(t, metric)] = (s, cost)
-                line += ["—"] * (len(TARGETS) - len(targets))
-                reach_rows.append(line)
-            if points:
-                front = pareto_front([(c, e) for c_, e_, _ in points.values()
-                                      for c, e in zip(c_, e_)])
-                if metric == "nu_hot_mean":
-                    fig = plots.pareto(points, front,
-                                       f"Ra = {ra:g}: {label} error against wall time")
-                    fig.caption = ("Each point one run (labels: resolution). A coarse run can "
-                                   "be accurate by a cancellation of errors; the front shows it "
-                                   "as measured, the cost table counts an accuracy only where "
-                                   "every finer run keeps it.")
-                    figures.append(fig)
-                    mem = {}
-                    for s in points:
-                        mine = sorted([r for r in here if r["solver"] == s
-                                       and r.get(metric) is not None
-                                       and r.get("peak_memory_mb")],
-                                      key=lambda r: r["resolution"])
-                        if mine:
-                            mem[s] = ([r["peak_memory_mb"] for r in mine],
-                                      [abs(r[metric] / ref.value - 1) for r in mine],
-                                      [r["resolution"] for r in mine])
-                    if mem:
-                        mfront = pareto_front([(c, e) for c_, e_, _ in mem.values()
-                                               for c, e in zip(c_, e_)])
-                        figures.append(plots.pareto(mem, mfront, f"Ra = {ra:g}: {label} error "
-                                                    "against peak memory", "peak memory (MB)"))
-        tables.append(Table(
-            f"Ra = {ra:g}: cost to reach an error (interpolated along each refinement path)",
-            ["metric", "solver"] + [f"{100 * t:g} %" for t in TARGETS], reach_rows,
-            notes=["0.01 % only for Nu: the velocity references carry 3-4 digits. Reached means "
-                   "for good: from that resolution on every finer run stays below the target "
-                   "(a lucky coarse run does not count). '≤, coarsest': the whole path is "
-                   "below the target (the coarsest cost is an upper bound)."]))
-        tables.append(Table(
-            f"Ra = {ra:g}: cheapest solver at each accuracy",
-            ["metric", "target", "cheapest solver", "cost"],
-            [[lab, f"{100 * t:g} %", *((cheapest[(t, m)][0], f"{cheapest[(t, m)][1]:.3g} s")
-                                        if (t, m) in cheapest else ("none reached", "—"))]
-             for lab, m in METRICS for t in (TARGETS if m == "nu_hot_mean" else TARGETS[:3])]))
+    def front(pts):
+        return pareto_front([(c, e) for c_, e_, _ in pts.values() for c, e in zip(c_, e_)])
+
+    fig = plots.pareto(points, front(points), f"Ra = {ra:g}: {label} error against wall time")
+    fig.caption = ("Each point one run (labels: resolution). A coarse run can be accurate by a "
+                   "cancellation of errors; the front shows it as measured, the cost table "
+                   "counts an accuracy only where every finer run keeps it.")
+    figures = [fig]
+    if memory:
+        figures.append(plots.pareto(memory, front(memory), f"Ra = {ra:g}: {label} error "
+                                    "against peak memory", "peak memory (MB)"))
+    return figures
+
+
+def _cheapest_table(ra: float, cheapest: dict) -> Table:
+    rows = [[lab, f"{100 * t:g} %", *((cheapest[(t, m)][0], f"{cheapest[(t, m)][1]:.3g} s")
+                                      if (t, m) in cheapest else ("none reached", "—"))]
+            for lab, m in METRICS for t in _targets(m)]
+    return Table(f"Ra = {ra:g}: cheapest solver at each accuracy",
+                 ["metric", "target", "cheapest solver", "cost"], rows)
+
+
+def _ra_section(ra: float, recs: list, solvers: list) -> tuple[list, list]:
+    """Tables and figures of one Ra."""
+    here = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] == "converged"]
+    failed = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] != "converged"]
+    reach_rows, cheapest, figures = [], {}, []
+    for label, metric in METRICS:
+        ref = reference.primary(ra, metric)
+        if ref is None:
+            continue
+        points = _paths(here, solvers, metric, ref, "wall_s")
+        for s, (costs, errs, _) in points.items():
+            reach_rows.append(_reach_line(label, metric, s, list(zip(costs, errs)), cheapest))
+        if points and metric == "nu_hot_mean":
+            figures += _pareto_figures(label, ra, points,
+                                       _paths(here, list(points), metric, ref, "peak_memory_mb"))
+    tables = [_runs_table(ra, here, failed), Table(
+        f"Ra = {ra:g}: cost to reach an error (interpolated along each refinement path)",
+        ["metric", "solver"] + [f"{100 * t:g} %" for t in TARGETS], reach_rows,
+        notes=["0.01 % only for Nu: the velocity references carry 3-4 digits. Reached means "
+               "for good: from that resolution on every finer run stays below the target "
+               "(a lucky coarse run does not count). '≤, coarsest': the whole path is "
+               "below the target (the coarsest cost is an upper bound)."]),
+        _cheapest_table(ra, cheapest)]
+    return tables, figures
+
+
+def _intro(recs: list) -> list[str]:
     machine = sorted({str(r.get("machine")) for r in recs})
-    par = sorted({int(r.get("parallel_jobs") or 1) for r in recs
-                  if r.get("parallel_jobs") == r.get("parallel_jobs")})
     intro = ["Every converged run of each solver's refinement path; errors against the primary "
              "reference. Machines: " + ", ".join(machine) + "; BLAS and thread settings are in "
              "every stored row."]
-    if any(p > 1 for p in par):
+    if any((r.get("parallel_jobs") or 1) > 1 for r in recs):
         intro.append("Some runs were timed with several runs in parallel (--jobs > 1): those "
                      "timings share the machine and are not comparable to serial ones.")
-    return Report(title="cavitybench tradeoff: error against cost", intro=intro, tables=tables,
-                  figures=figures)
+    return intro
 
 
-def refinement_cases(solvers: list[str], ras: list[float], resolutions: dict, repeats: int):
-    """The cases of a trade-off study: each solver along its ladder at each Ra."""
-    from . import registry
-    from .compare import scene_for_ra
-    from .runner import Case
+def build_tradeoff_report(recs: list[dict], solvers: list[str], ras: list[float]) -> Report:
+    """The trade-off report of stored refinement runs (repeats folded into median timings)."""
+    recs = _median_rows(recs)
+    tables, figures = [], []
+    for ra in ras:
+        t, f = _ra_section(ra, recs, solvers)
+        tables += t
+        figures += f
+    return Report(title="cavitybench tradeoff: error against cost", intro=_intro(recs),
+                  tables=tables, figures=figures)
 
-    cases = []
-    for s in solvers:
-        cls = registry.get_solver_class(s)
-        ladder = resolutions.get(s) or list(cls.refinement_ladder)
-        for ra in ras:
-            for n in ladder:
-                for k in range(repeats):
-                    cases.append(Case(s, scene_for_ra(ra), n, repeat=k))
-    return cases
+
+@dataclasses.dataclass
+class TradeoffStudy(Study):
+    """Each solver along its ladder at each Ra, ``repeats`` times (median timings)."""
+
+    solvers: list
+    ras: list = dataclasses.field(default_factory=lambda: [1e5, 1e6])
+    ladders: dict = dataclasses.field(default_factory=dict)
+    repeats: int = 1
+
+    kind = "tradeoff"
+
+    def __post_init__(self):
+        from .errors import InputError
+
+        if isinstance(self.repeats, bool) or not isinstance(self.repeats, int) or \
+                self.repeats < 1:
+            raise InputError("--repeats", self.repeats, "an integer >= 1")
+
+    def cases(self) -> list:
+        from . import registry
+        from .runner import Case
+
+        cases = []
+        for s in self.solvers:
+            ladder = self.ladders.get(s) or list(registry.get_solver_class(s).refinement_ladder)
+            cases += [Case(s, scene_for_ra(ra), n, repeat=k) for ra in self.ras for n in ladder
+                      for k in range(self.repeats)]
+        return cases
+
+    @classmethod
+    def render(cls, record, store) -> Report:
+        return build_tradeoff_report(store.records(record.keys), record.params["solvers"],
+                                     record.params["ras"])

@@ -31,7 +31,7 @@ def test_fd_nu_at_ra_1e4_is_second_order_with_gci():
     from cavitybench.scene import Scene
 
     sols = [solve_case(Case("fd", Scene(ra=1e4), n))[0] for n in (41, 81, 161)]
-    r = three_grid([s.h_eff for s in sols], [s.nu_hot_mean for s in sols])
+    r = three_grid([1 / s.unknowns**0.5 for s in sols], [s.nu_hot_mean for s in sols])
     assert r.behaviour == "monotone" and 1.8 < r.order < 2.2
     assert abs(r.extrapolated / 2.2448 - 1) < 2e-4  # Hortmann 1990 within its digits
     assert r.gci_fine < 1e-3

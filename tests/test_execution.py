@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from cavitybench.compare import scene_for_ra
+from cavitybench.scene import scene_for_ra
 from cavitybench.execution import run_cases
 from cavitybench.runner import Case
 from cavitybench.store import ResultStore

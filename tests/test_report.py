@@ -32,7 +32,7 @@ class _Exploding(Solver):
         if scene.ra >= 1e4:
             raise ZeroDivisionError("boom")
         return Solution.failed(self.name, resolution, Status.DIVERGED, "NaN at step 12, t = 0.3",
-                               h_eff=0.2, steps=12)
+                               unknowns=25, steps=12)
 
 
 @pytest.fixture

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from cavitybench import reference
-from cavitybench.conformance import check_solver
 from cavitybench.runner import Case, solve_case
 from cavitybench.scene import Scene
 from cavitybench.solver import Progress, Status
@@ -18,8 +17,6 @@ def solve(ra, n, **scene_kw):
     return sol
 
 
-def test_conformance():
-    check_solver("fd", conduction_tol=1e-12)
 
 
 @pytest.mark.parametrize("walls", ["adiabatic", "conducting"])

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from cavitybench import reference
-from cavitybench.conformance import check_solver
 from cavitybench.runner import Case, solve_case
 from cavitybench.scene import Scene
 from cavitybench.solver import Status
@@ -15,8 +14,6 @@ def solve(ra, n, options=None, **kw):
     return sol
 
 
-def test_conformance():
-    check_solver("fem", conduction_tol=1e-12)
 
 
 @pytest.mark.parametrize("walls", ["adiabatic", "conducting"])

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from cavitybench.conformance import check_solver
 from cavitybench.runner import Case, solve_case
 from cavitybench.scene import Scene
 from cavitybench.solver import Status
@@ -15,8 +14,6 @@ def solve(ra, n, options=None, **scene_kw):
     return sol
 
 
-def test_conformance():
-    check_solver("grid-isph", conduction_tol=1e-12)
 
 
 def test_conduction_stays_linear_and_nu_is_one():

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from cavitybench import reference
-from cavitybench.conformance import check_solver
 from cavitybench.metrics import compute_metrics
 from cavitybench.runner import Case, solve_case
 from cavitybench.scene import Scene
@@ -22,10 +21,6 @@ def solve(ra, n, options=None, **scene_kw):
     return sol
 
 
-def test_conformance():
-    # conduction gives the lattice factor of the Cleary-Monaghan wall exchange, 1 + 8e-4 at
-    # h = dx (nothing moves at Ra = 0, so the lattice stays perfect)
-    check_solver("lagrangian-isph", conduction_tol=2e-3)
 
 
 def _stratified_speed(steps=200, **settings):

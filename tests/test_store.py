@@ -116,3 +116,43 @@ def test_two_concurrent_writers_lose_nothing(tmp_path):
     df = ResultStore(tmp_path).load()
     assert len(df) == 51
     assert set(df["key"]) == {f"{t}-{i}" for t in "ab" for i in range(25)} | {"shared"}
+
+
+def test_one_row_shape_options_as_columns_and_layout_1_migrated(tmp_path):
+    """A fresh row and its stored copy decode alike (no NaN, JSON columns parsed); options
+    are columns of the DataFrame; a row of layout 1 (no option columns) reads the same."""
+    import pandas as pd
+
+    from cavitybench.runner import Case, run_case
+    from cavitybench.scene import Scene
+    from cavitybench.store import decode_row
+
+    st = ResultStore(tmp_path)
+    fresh, _, _ = run_case(Case("fd", Scene(ra=1e3), 11), st)
+    stored = st.get(fresh["key"])
+    assert stored == fresh
+    assert isinstance(stored["options"], dict) and isinstance(stored["scene"], dict)
+    assert stored["option_wall_flux"] == "two_point"
+    assert not any(isinstance(v, float) and v != v for v in stored.values())  # no NaN
+    df = st.load()
+    assert list(df[df.option_wall_flux == "two_point"].key) == [fresh["key"]]
+    # layout 1: options only as JSON text, no option columns
+    path = st.runs / f"{fresh['key']}.parquet"
+    old = pd.read_parquet(path)
+    old = old.drop(columns=[c for c in old.columns if c.startswith("option_")])
+    old["schema_version"] = 1
+    old.to_parquet(path, index=False)
+    migrated = st.get(fresh["key"])
+    assert migrated["option_wall_flux"] == "two_point" and migrated["options"] == fresh["options"]
+
+
+def test_files_follow_the_umask(tmp_path):
+    st = ResultStore(tmp_path)
+    st.write(_row("k1"), {"a": [1]})
+    old = os.umask(0o022)
+    try:
+        st.write(_row("k2"), {"a": [1]})
+    finally:
+        os.umask(old)
+    assert (st.runs / "k2.parquet").stat().st_mode & 0o777 == 0o644
+    assert (st.runs / "k2.npz").stat().st_mode & 0o777 == 0o644

@@ -11,7 +11,9 @@ import time
 
 import numpy as np
 
-from cavitybench.solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
+from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, NEWTON_TOL
+from cavitybench.solver import (TIME_STEP, Capabilities, OptionSpec, RunInfo, Solution, Solver,
+                                Status)
 
 
 class FiniteDifferenceSolver(Solver):
@@ -30,6 +32,8 @@ class FiniteDifferenceSolver(Solver):
     default_resolution = 81
     min_resolution = 5
     refinement_ladder = (21, 41, 81, 161)
+    conduction_tol = 1e-12
+    preferred_for = ("explore",)  # the cheapest steady refinement of the registry
     smoke_resolution = 11
     options = (
         OptionSpec("wall_vorticity", "thom", "wall vorticity from psi: Thom (1st-order local, "
@@ -39,25 +43,25 @@ class FiniteDifferenceSolver(Solver):
         # 1.94 at Ra = 1e4 on 41/81/161 where one_sided mixes error terms (apparent 2.58).
         OptionSpec("wall_flux", "two_point", "wall heat flux: 2-point difference (T0 - T1)/h or "
                    "3-point one-sided difference", choices=("two_point", "one_sided")),
-        OptionSpec("newton_tol", 1e-10, "relative Newton tolerance (update and residual)",
-                   minimum=1e-14, maximum=1e-3),
-        OptionSpec("max_newton", 25, "Newton iterations per continuation stage",
-                   minimum=1, maximum=200),
-        OptionSpec("continuation_factor", 10.0, "Ra ratio between continuation stages",
-                   minimum=1.05, maximum=1e4),
+        NEWTON_TOL,
+        MAX_NEWTON,
+        CONTINUATION_FACTOR,
+        # a tenth of the tolerance roughly halves the adaptive step of the 4(5) pair
         OptionSpec("rk_tolerance", 1e-6, "error tolerance of the adaptive Runge-Kutta march "
-                   "(transient mode)", minimum=1e-12, maximum=1e-1),
+                   "(transient mode)", minimum=1e-12, maximum=1e-1, role=TIME_STEP,
+                   refine_factor=0.1),
     )
 
     def solve(self, scene, resolution, options, progress):
         from .discretisation import Grid, VorticityStreamfunctionFD
-        from .newton import NewtonFailure, solve_steady
+        from cavitybench.errors import RunFailure
+
+        from .newton import solve_steady
 
         t0 = time.perf_counter()
         grid = Grid.square_spacing(resolution, scene.aspect)
-        h_eff = 1.0 / np.sqrt(grid.size)
         deadline = progress.deadline
-        common = dict(solver=self.name, resolution=resolution, h_eff=h_eff)
+        common = dict(solver=self.name, resolution=resolution, unknowns=int(grid.size))
 
         if scene.mode == "steady":
             t_setup = time.perf_counter() - t0
@@ -73,9 +77,8 @@ class FiniteDifferenceSolver(Solver):
                     grid, scene.ra, scene.pr, scene.horizontal_walls, options["wall_vorticity"],
                     options["newton_tol"], options["continuation_factor"],
                     options["max_newton"], deadline=deadline, progress=on_stage)
-            except NewtonFailure as exc:
-                status = Status.TIMEOUT if str(exc) == "timeout" else Status.DIVERGED
-                return Solution.failed(**common, status=status, reason=str(exc),
+            except RunFailure as exc:
+                return Solution.failed(**common, status=exc.status, reason=str(exc),
                                        setup_s=t_setup, solve_s=time.perf_counter() - t1)
             t2 = time.perf_counter()
             last_start = stage_times[-2] if len(stage_times) >= 2 else t1
@@ -92,21 +95,19 @@ class FiniteDifferenceSolver(Solver):
             return self._solution(op, X[:n], omega, T, options, run, common)
 
         # transient
+        from cavitybench.march import MarchControl
+
         from .transient import march
 
         op = VorticityStreamfunctionFD(grid, scene.ra, scene.pr, scene.horizontal_walls,
                                        options["wall_vorticity"])
         t_setup = time.perf_counter() - t0
         t1 = time.perf_counter()
-        out = march(op, scene, options["rk_tolerance"], options["wall_flux"],
-                    progress=lambda t: progress.update(t / scene.t_end, f"t = {t:.4g}"),
-                    deadline=deadline)
-        run = RunInfo(status=Status(out["status"]), reason=out["reason"], steps=out["steps"],
-                      residual=float(out["steady_rate"]), residual_kind="steady_change_rate",
-                      t_final=out["t_final"], setup_s=t_setup, solve_s=time.perf_counter() - t1)
-        from cavitybench.solver import History
-
-        hist = History(**{k: np.asarray(v, dtype=float) for k, v in out["history"].items()})
+        ctl = MarchControl(scene, progress)
+        out = march(op, scene, options["rk_tolerance"], options["wall_flux"], ctl)
+        run = ctl.run_info(out["steps"], out["t_final"], t_setup, time.perf_counter() - t1,
+                           float(out["steady_rate"]), "steady_change_rate")
+        hist = ctl.history_object()
         if out["omega"] is None or run.status == Status.DIVERGED:
             sol = Solution.failed(**common, status=run.status, reason=run.reason)
             sol.run = run

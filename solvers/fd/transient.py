@@ -15,8 +15,6 @@ The wall entries of omega in the state are overwritten by the wall formula befor
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import scipy.sparse.linalg as spla
 
@@ -72,15 +70,16 @@ class VorticityPDE:
         }
 
 
-def march(op: VorticityStreamfunctionFD, scene, tolerance: float, flux: str,
-          progress=None, deadline: float | None = None, stop_when_steady: bool = True):
-    """March from the seed's initial state (rest, T = 1 - x) with py-pde.
+def march(op: VorticityStreamfunctionFD, scene, tolerance: float, flux: str, ctl,
+          stop_when_steady: bool = True):
+    """March from the seed's initial state (rest, T = 1 - x) with py-pde; ``ctl`` (a
+    :class:`~cavitybench.march.MarchControl`) keeps the run control and the history, and ends
+    with status converged when steady (``stop_when_steady``) or at t_end, timeout or diverged.
 
     Returns
     -------
-    dict with the final ``omega``, ``T`` (flat), the history arrays, ``t_final``, ``steps``,
-    ``status`` ("converged" when steady or at t_end, "timeout", "diverged"), ``reason`` and the
-    final steady-state measure ``steady_rate``.
+    dict with the final ``omega``, ``T`` (flat; None after a failure), ``t_final``, ``steps``
+    and the final steady-state measure ``steady_rate``.
     """
     import pde  # heavy: imported only when a transient run is asked for
     from pde.trackers.base import FinishedSimulation, TrackerBase
@@ -107,8 +106,6 @@ def march(op: VorticityStreamfunctionFD, scene, tolerance: float, flux: str,
             return out
 
     monitor = SteadyStateMonitor(scene.steady_tol)
-    history = {k: [] for k in ("t", "nu_hot", "nu_cold", "kinetic_energy", "max_div")}
-    outcome = {"status": "converged", "reason": "reached t_end"}
 
     class _Tracker(TrackerBase):
         """Records the history, applies the common steady criterion and the time budget."""
@@ -116,19 +113,16 @@ def march(op: VorticityStreamfunctionFD, scene, tolerance: float, flux: str,
         def handle(self, field, t):
             omega, T = field[0].data.ravel(), field[1].data.ravel()
             if not (np.all(np.isfinite(omega)) and np.all(np.isfinite(T))):
-                outcome.update(status="diverged", reason=f"non-finite values at t = {t:.6g}")
+                ctl.diverged(f"non-finite values at t = {t:.6g}")
                 raise FinishedSimulation("diverged")
             d = rhs.diagnostics(omega, T, flux)
-            for key in history:
-                history[key].append(t if key == "t" else d[key])
+            ctl.record(t=t, **{k: d[k] for k in ctl.series if k != "t"})
             steady = monitor.update(t, np.concatenate([d["u"], d["v"]]), T, d["nu_hot"])
-            if progress is not None:
-                progress(t)
-            if steady and stop_when_steady:
-                outcome.update(status="converged", reason=f"steady at t = {t:.6g}")
+            ctl.report(t)
+            if steady and stop_when_steady:  # a transient scene too: its history ends there
+                ctl.stop("converged", f"steady at t = {t:.6g}")
                 raise FinishedSimulation("steady")
-            if deadline is not None and time.perf_counter() > deadline:
-                outcome.update(status="timeout", reason=f"time budget spent at t = {t:.6g}")
+            if ctl.out_of_time(None, t):
                 raise FinishedSimulation("timeout")
 
     eq = _Equations()
@@ -136,19 +130,21 @@ def march(op: VorticityStreamfunctionFD, scene, tolerance: float, flux: str,
                                           tolerance=tolerance)
     controller = pde.Controller(solver, t_range=scene.t_end,
                                 tracker=[_Tracker(interrupts=scene.history_interval)])
+    times = ctl.history["t"]
     try:
         final = controller.run(state, dt=1e-6)
         if final is None:
             final = state
     except (FloatingPointError, RuntimeError, ValueError) as exc:
-        return {"status": "diverged", "reason": f"{type(exc).__name__}: {exc}",
-                "history": history, "t_final": history["t"][-1] if history["t"] else 0.0,
+        ctl.diverged(f"{type(exc).__name__}: {exc}")
+        return {"t_final": times[-1] if times else 0.0,
                 "steps": int(solver.info.get("steps", 0)), "omega": None, "T": None,
                 "steady_rate": monitor.rate}
+    if ctl.status == "max_steps":  # no tracker stopped it: py-pde reached t_end
+        ctl.stop("converged", "reached t_end")
     omega, T = final[0].data.ravel().copy(), final[1].data.ravel().copy()
     if not (np.all(np.isfinite(omega)) and np.all(np.isfinite(T))):
-        outcome.update(status="diverged", reason="non-finite values")
-    return {"status": outcome["status"], "reason": outcome["reason"], "history": history,
-            "t_final": history["t"][-1] if history["t"] else 0.0,
+        ctl.diverged("non-finite values")
+    return {"t_final": times[-1] if times else 0.0,
             "steps": int(solver.info.get("steps", 0)), "omega": omega, "T": T,
             "steady_rate": monitor.rate}

@@ -10,7 +10,9 @@ import time
 
 import numpy as np
 
-from cavitybench.solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
+from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, NEWTON_TOL, STAGE_TOL
+from cavitybench.solver import (PERFORMANCE, TIME_STEP, Capabilities, OptionSpec, RunInfo,
+                                Solution, Solver, Status)
 
 
 class FiniteElementSolver(Solver):
@@ -19,37 +21,35 @@ class FiniteElementSolver(Solver):
     name = "fem"
     description = ("scikit-fem Taylor-Hood P2/P1 + P2 temperature on a graded mesh; "
                    "monolithic Newton with continuation (steady), BDF2 (transient)")
-    # 2: the mid-line velocity maxima are refined on the P2 field itself (metrics.line_extremum
-    # with FieldSet.line_function), no longer by a parabola through three P2 nodes
+    # bumped whenever stored results change; the git log says what changed
     version = "2"
     capabilities = Capabilities()
     resolution_meaning = "elements per side (each square split into two triangles)"
     default_resolution = 24
     min_resolution = 2
     refinement_ladder = (8, 16, 32, 64)
+    conduction_tol = 1e-12
+    preferred_for = ("reference",)  # the accurate anchor: clean observed orders on a ladder
     smoke_resolution = 4
     options = (
         OptionSpec("grading", 1.0, "cosine clustering towards the walls: 0 uniform, 1 full "
                    "cosine", minimum=0.0, maximum=1.0),
-        OptionSpec("newton_tol", 1e-10, "relative Newton tolerance", minimum=1e-14,
-                   maximum=1e-3),
-        OptionSpec("continuation_factor", 10.0, "Ra ratio between continuation stages",
-                   minimum=1.05, maximum=1e4),
-        # Newton converges from the conduction state up to Ra = 1e4 (measured: 4 iterations at
-        # 32^2); starting there instead of 1e3 saves a stage (16 -> 13 factorisations at
-        # Ra = 1e6). A failing first stage falls back towards 1e3.
+        NEWTON_TOL,
+        CONTINUATION_FACTOR,
+        # Newton converges from the conduction state up to Ra = 1e4, so starting there saves a
+        # continuation stage; a failing first stage falls back towards 1e3.
         OptionSpec("continuation_start", 1e4, "first Ra of the continuation (solved from the "
-                   "conduction state)", minimum=1.0, maximum=1e8),
-        OptionSpec("max_newton", 25, "Newton iterations per stage", minimum=1, maximum=200),
+                   "conduction state)", minimum=1.0, maximum=1e8, role=PERFORMANCE,
+                   invariance_tol=1e-8, probe=(1e3,)),
+        MAX_NEWTON,
         OptionSpec("dt", 1e-3, "time step of the BDF2 march (transient mode)", minimum=1e-7,
-                   maximum=1.0),
-        OptionSpec("stage_tol", 1e-3, "relative Newton tolerance of the intermediate "
-                   "continuation stages (only starting points for the next stage)",
-                   minimum=1e-14, maximum=0.1),
+                   maximum=1.0, role=TIME_STEP, refine_factor=0.5),
+        STAGE_TOL,
     )
 
     def solve(self, scene, resolution, options, progress):
-        from cavitybench.newton import NewtonFailure, continuation, newton_solve
+        from cavitybench.errors import RunFailure
+        from cavitybench.newton import continuation, newton_solve
 
         from .discretisation import TaylorHood
 
@@ -62,8 +62,8 @@ class FiniteElementSolver(Solver):
 
         model = make(scene.ra)
         setup = time.perf_counter() - t0
-        h_eff = 1.0 / np.sqrt(model.n_unknowns["T"])
-        common = dict(solver=self.name, resolution=resolution, h_eff=h_eff)
+        common = dict(solver=self.name, resolution=resolution,
+                      unknowns=int(model.n_unknowns["T"]))
         if scene.mode == "transient":
             return self._transient(model, scene, options, progress, deadline, setup, common)
         last = {"its": 0}
@@ -84,9 +84,8 @@ class FiniteElementSolver(Solver):
             z, stages = continuation(stage, scene.ra, options["continuation_factor"],
                                      start=options["continuation_start"], first_floor=1e3,
                                      on_stage=lambda r: progress.update(None, f"Ra = {r:.3g}"))
-        except NewtonFailure as exc:
-            status = Status.TIMEOUT if str(exc) == "timeout" else Status.DIVERGED
-            return Solution.failed(**common, status=status, reason=str(exc), setup_s=setup,
+        except RunFailure as exc:
+            return Solution.failed(**common, status=exc.status, reason=str(exc), setup_s=setup,
                                    solve_s=time.perf_counter() - t1)
         t2 = time.perf_counter()
         run = RunInfo(Status.CONVERGED, "Newton converged", steps=last["its"],
@@ -101,19 +100,17 @@ class FiniteElementSolver(Solver):
 
 
     def _transient(self, model, scene, options, progress, deadline, setup, common):
-        from cavitybench.solver import History
+        from cavitybench.march import MarchControl
 
         from .transient import march
 
         t1 = time.perf_counter()
-        out = march(model, scene, options["dt"], True, deadline,
-                    lambda t: progress.update(t / scene.t_end, f"t = {t:.4g}"),
-                    options["newton_tol"])
-        run = RunInfo(Status(out["status"]), out["reason"], steps=out["steps"],
-                      residual=float(out["steady_rate"]), residual_kind="steady_change_rate",
-                      t_final=out["t_final"], setup_s=setup, solve_s=time.perf_counter() - t1,
-                      extra={"factorisations": out["factorisations"], "dt": options["dt"]})
-        history = History(**{k: np.asarray(v, dtype=float) for k, v in out["history"].items()})
+        ctl = MarchControl(scene, progress, max_steps=10_000_000)
+        out = march(model, scene, options["dt"], ctl, options["newton_tol"])
+        run = ctl.run_info(out["steps"], out["t_final"], setup, time.perf_counter() - t1,
+                           float(out["steady_rate"]), "steady_change_rate",
+                           {"factorisations": out["factorisations"], "dt": options["dt"]})
+        history = ctl.history_object()
         if run.status == Status.DIVERGED:
             sol = Solution.failed(**common, status=run.status, reason=run.reason)
             sol.run, sol.history = run, history

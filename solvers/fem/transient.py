@@ -5,12 +5,10 @@ Each step solves  M (3 z^{n+1} - 4 z^n + z^{n-1}) / (2 dt) + R(z^{n+1}) = 0  (M 
 temperature mass matrices; the pressure is algebraic) by a chord Newton iteration: the matrix
 a M + J is factorised at a step's start and reused while the iteration contracts fast, and
 refactorised when it does not. Stops at t_end, or earlier for a steady scene once the common
-steady-state criterion holds.
+steady-state criterion holds (run control: :class:`cavitybench.march.MarchControl`).
 """
 
 from __future__ import annotations
-
-import time
 
 import numpy as np
 import scipy.sparse as sp
@@ -25,29 +23,28 @@ def _mass(u, p, T, v, q, s, w):
     return dot(u, v) + T * s
 
 
-def march(model, scene, dt: float, transient: bool, deadline=None, progress=None,
-          newton_tol: float = 1e-10, max_iter: int = 12):
+def march(model, scene, dt: float, ctl, newton_tol: float = 1e-10, max_iter: int = 12):
+    """March from the conduction state; ``ctl`` (a MarchControl) keeps the run control and
+    the history. Returns the final state, the step count, the factorisations and the final
+    steady-state measure."""
     M = _mass.assemble(model.basis).tocsr()
     free = np.setdiff1d(np.arange(model.basis.N), model.dirichlet)
     z = model.conduction_state()
     z_old = None
     t, step = 0.0, 0
     monitor = SteadyStateMonitor(scene.steady_tol)
-    hist = {k: [] for k in ("t", "nu_hot", "nu_cold", "kinetic_energy", "max_div")}
-    t_end = scene.t_end if transient else np.inf
     hist_every = max(1, int(round(scene.history_interval / dt)))
-    lu, factorisations, status, reason = None, 0, "max_steps", ""
+    lu, factorisations = None, 0
 
     def record(z, R):
         hot, cold = model.nusselt(z, R)
-        hist["t"].append(t)
-        hist["nu_hot"].append(hot)
-        hist["nu_cold"].append(cold)
-        hist["kinetic_energy"].append(0.5 * float(z[model.iu] @ (M[model.iu][:, model.iu] @ z[model.iu])))
-        hist["max_div"].append(float(np.max(np.abs(R[model.ip]))))
+        ctl.record(t=t, nu_hot=hot, nu_cold=cold,
+                   kinetic_energy=0.5 * float(z[model.iu] @ (M[model.iu][:, model.iu]
+                                                             @ z[model.iu])),
+                   max_div=float(np.max(np.abs(R[model.ip]))))
 
     record(z, model.residual(z))
-    while step < 10_000_000:
+    while ctl.steps_left(step):
         bdf2 = z_old is not None
         a = 1.5 / dt if bdf2 else 1.0 / dt
         rhs_hist = (2.0 * z - 0.5 * z_old) / dt if bdf2 else z / dt
@@ -77,7 +74,7 @@ def march(model, scene, dt: float, transient: bool, deadline=None, progress=None
             if converged:
                 break
         if not converged:
-            status, reason = "diverged", f"Newton failed at step {step + 1}, t = {t + dt:.6g}"
+            ctl.diverged(f"Newton failed at step {step + 1}, t = {t + dt:.6g}")
             break
         z_old, z = z, z_new
         step += 1
@@ -87,16 +84,8 @@ def march(model, scene, dt: float, transient: bool, deadline=None, progress=None
         steady = monitor.update(t, z[model.iu], z[model.iT], hot)
         if step % hist_every == 0:
             record(z, R)
-        if progress is not None:
-            progress(t)
-        if steady and not transient:
-            status, reason = "converged", f"steady at t = {t:.6g} (step {step})"
+        ctl.report(t)
+        if ctl.steady(steady, t, step) or ctl.at_end(t) or ctl.out_of_time(step, t):
             break
-        if transient and t >= t_end - 1e-12:
-            status, reason = "converged", f"reached t_end = {t_end:g}"
-            break
-        if deadline is not None and time.perf_counter() > deadline:
-            status, reason = "timeout", f"time budget spent at step {step}, t = {t:.6g}"
-            break
-    return {"z": z, "status": status, "reason": reason, "steps": step, "t_final": t,
-            "history": hist, "factorisations": factorisations, "steady_rate": monitor.rate}
+    return {"z": z, "steps": step, "t_final": t, "factorisations": factorisations,
+            "steady_rate": monitor.rate}

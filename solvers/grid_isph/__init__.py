@@ -10,8 +10,9 @@ import time
 
 import numpy as np
 
-from cavitybench.solver import (Capabilities, History, OptionSpec, RunInfo, Solution, Solver,
-                                Status)
+from cavitybench.newton import CONTINUATION_FACTOR, NEWTON_TOL, STAGE_TOL
+from cavitybench.solver import (PERFORMANCE, TIME_STEP, Capabilities, OptionSpec, RunInfo,
+                                Solution, Solver, Status)
 
 
 class GridISPHSolver(Solver):
@@ -20,14 +21,14 @@ class GridISPHSolver(Solver):
     name = "grid-isph"
     description = ("grid ISPH (Danis et al. 2013): SPH operators on a fixed node grid, "
                    "projection; Newton for steady scenes, the seed's explicit march otherwise")
-    # 2: steady scenes by Newton at every resolution (1: the march above 25^2), GMRES on the
-    # compact-stencil preconditioner, intermediate continuation stages to stage_tol
+    # bumped whenever stored results change; the git log says what changed
     version = "2"
     capabilities = Capabilities()
     resolution_meaning = "particles (nodes) per side including walls"
     default_resolution = 41
     min_resolution = 9
     refinement_ladder = (21, 41, 81, 161)
+    conduction_tol = 1e-12
     smoke_resolution = 13
     options = (
         OptionSpec("h_ratio", 1.0, "smoothing length h / dx (not stated in the seed)",
@@ -44,35 +45,28 @@ class GridISPHSolver(Solver):
         OptionSpec("pressure_mirror", "buoyant_midpoint", "ghost pressure: p_s + f . dr with f "
                    "at the midpoint (exact hydrostatics for linear T), at the source, or a plain "
                    "Neumann copy", choices=("buoyant_midpoint", "buoyant_source", "neumann")),
+        # The steady state depends on it too, through the approximate projection.
         OptionSpec("dt_safety", 0.5, "time step = safety x the tightest stability limit",
-                   minimum=1e-3, maximum=100.0),
-        # Both methods reach the same fixed point (tested to 1e-8); they differ in cost only.
-        # Version 1 marched above 25^2, when the Newton systems were solved by their own LU
-        # (44M nonzeros, ~10 s a factorisation at 81^2). With GMRES on the compact-stencil
-        # preconditioner (newton_linear_solver), measured (second core busy), Ra 1e3, 1e4,
-        # 1e5, 1e6, cold start each: at 41^2 Newton 1.2, 1.0, 1.4, 1.9 s against the march's
-        # 4.4, 3.0, 4.9, 39.2 s; at 81^2 3.6, 3.9, 6.4, 10.1 s against ~255 s in all; at 161^2,
-        # Ra 1e6, 46-53 s and 1.45 GB peak against 584 s and 0.56 GB. Steady scenes therefore get
-        # Newton, as issue 3 designs it; "march" is the seed's way, and the leaner in memory.
+                   minimum=1e-3, maximum=100.0, role=TIME_STEP, refine_factor=0.5),
+        # Both reach the same fixed point (tested to 1e-8); the march stops at the common
+        # steady criterion, a little short of it. Newton is the far cheaper (the measurements
+        # are in the commit that made it the default); "march" is the seed's way, and the
+        # leaner in memory.
         OptionSpec("steady_method", "newton", "steady scenes: Newton on the fixed point of the "
                    "marched scheme, or the march itself to the steady criterion",
-                   choices=("newton", "march")),
+                   choices=("newton", "march"), role=PERFORMANCE, invariance_tol=1e-4),
         OptionSpec("ppe_solver", "direct", "PPE: factorise once (direct) or BiCGSTAB with ILU",
-                   choices=("direct", "bicgstab")),
+                   choices=("direct", "bicgstab"), role=PERFORMANCE, invariance_tol=1e-6),
         OptionSpec("ppe_tol", 1e-10, "BiCGSTAB relative tolerance", minimum=1e-14,
                    maximum=1e-3),
-        OptionSpec("newton_tol", 1e-10, "relative Newton tolerance", minimum=1e-14,
-                   maximum=1e-3),
-        OptionSpec("continuation_factor", 10.0, "Ra ratio between continuation stages",
-                   minimum=1.05, maximum=1e4),
-        # Both end with the same Newton convergence test, so at the same fixed point; "lu"
-        # was the only one in version 1 (its factorisation is the cost quoted above).
+        NEWTON_TOL,
+        CONTINUATION_FACTOR,
+        # Both end with the same Newton convergence test, so at the same fixed point.
         OptionSpec("newton_linear_solver", "gmres-nearest", "Newton systems: GMRES "
                    "preconditioned with the LU of the 3 x 3-node stencil part of the Jacobian, "
-                   "or the Jacobian's own LU", choices=("gmres-nearest", "lu")),
-        OptionSpec("stage_tol", 1e-3, "relative Newton tolerance of the intermediate "
-                   "continuation stages (only starting points for the next stage)",
-                   minimum=1e-14, maximum=0.1),
+                   "or the Jacobian's own LU", choices=("gmres-nearest", "lu"),
+                   role=PERFORMANCE, invariance_tol=1e-8),
+        STAGE_TOL,
         OptionSpec("max_steps", 2_000_000, "time-step limit of the march", minimum=1),
     )
 
@@ -100,14 +94,16 @@ class GridISPHSolver(Solver):
         setup = time.perf_counter() - t0
         deadline = progress.deadline
         common = dict(solver=self.name, resolution=resolution,
-                      h_eff=1.0 / np.sqrt(model.n))
+                      unknowns=int(model.n))
         extra = {"dt": dt, "dt_limiting": dt_info["limiting"],
                  "lambda_max_dx2": dt_info["lambda_max"] * model.dx**2,
                  "n_ghosts": int(model.ghosts.size)}
         method = options["steady_method"]
         extra["steady_method"] = method if scene.mode == "steady" else "march"
         if scene.mode == "steady" and method == "newton":
-            from .steady import NewtonFailure, solve_steady
+            from cavitybench.errors import RunFailure
+
+            from .steady import solve_steady
 
             t1 = time.perf_counter()
             try:
@@ -116,9 +112,8 @@ class GridISPHSolver(Solver):
                     25, deadline, progress=lambda r: progress.update(None, f"Ra = {r:.3g}"),
                     linear_solver=options["newton_linear_solver"],
                     stage_tol=options["stage_tol"])
-            except NewtonFailure as exc:
-                status = Status.TIMEOUT if str(exc) == "timeout" else Status.DIVERGED
-                return Solution.failed(**common, status=status, reason=str(exc),
+            except RunFailure as exc:
+                return Solution.failed(**common, status=exc.status, reason=str(exc),
                                        setup_s=setup, solve_s=time.perf_counter() - t1,
                                        extra=extra)
             u, v, p, _, T = system.split(z)
@@ -130,68 +125,54 @@ class GridISPHSolver(Solver):
         return self._march(model, scene, dt, options, progress, deadline, setup, extra, common)
 
     def _march(self, model, scene, dt, options, progress, deadline, setup, extra, common):
-        from cavitybench.steady import SteadyStateMonitor, blowup_reason
+        from cavitybench.march import MarchControl
+        from cavitybench.steady import SteadyStateMonitor
 
         t1 = time.perf_counter()
         u, v, T = model.initial_state()
         p = np.zeros(model.n)
-        transient = scene.mode == "transient"
-        t_end = scene.t_end if transient else np.inf
+        ctl = MarchControl(scene, progress, options["max_steps"], 100.0 * model.velocity_scale())
         monitor = SteadyStateMonitor(scene.steady_tol)
         check_every = max(1, int(round(0.001 / dt)))
         hist_every = max(1, int(round(scene.history_interval / dt)))
-        hist = {k: [] for k in ("t", "nu_hot", "nu_cold", "kinetic_energy", "max_div")}
         wy = _trapezoid(model.y)
         wx = _trapezoid(model.x)
         W = np.outer(wx, wy).ravel()
-        u_limit = 100.0 * model.velocity_scale()
-        status, reason = Status.MAX_STEPS, f"max_steps = {options['max_steps']} reached"
         step, t = 0, 0.0
         ppe_iterations = 0
 
         def record():
             hot, cold = model.wall_nusselt(T)
-            hist["t"].append(t)
-            hist["nu_hot"].append(float(wy @ hot) / model.aspect)
-            hist["nu_cold"].append(float(wy @ cold) / model.aspect)
-            hist["kinetic_energy"].append(float(0.5 * W @ (u * u + v * v)))
-            hist["max_div"].append(float(np.max(np.abs(model.divergence(u, v)[model.fluid]))))
+            ctl.record(t=t, nu_hot=float(wy @ hot) / model.aspect,
+                       nu_cold=float(wy @ cold) / model.aspect,
+                       kinetic_energy=float(0.5 * W @ (u * u + v * v)),
+                       max_div=float(np.max(np.abs(model.divergence(u, v)[model.fluid]))))
 
         record()
-        while step < options["max_steps"]:
+        while ctl.steps_left(step):
             u, v, T, p, its = model.step(u, v, T, dt, options["ppe_solver"], options["ppe_tol"])
             ppe_iterations += its
             step += 1
             t = step * dt
-            if step % check_every == 0 or t >= t_end - 1e-12:
-                why = blowup_reason(u, v, T, u_limit, step, t)
-                if why:
-                    status, reason = Status.DIVERGED, why
+            if step % check_every == 0 or t >= ctl.t_end - 1e-12:
+                if ctl.blown_up(u, v, T, step, t):
                     break
                 hot, _ = model.wall_nusselt(T)
                 steady = monitor.update(t, np.concatenate([u, v]), T,
                                         float(wy @ hot) / model.aspect)
-                if steady and not transient:
-                    status, reason = Status.CONVERGED, f"steady at t = {t:.6g} (step {step})"
+                if ctl.steady(steady, t, step) or ctl.out_of_time(step, t):
                     break
-                if deadline is not None and time.perf_counter() > deadline:
-                    status, reason = Status.TIMEOUT, f"time budget spent at step {step}, t = {t:.6g}"
-                    break
-                progress.update(min(1.0, t / t_end) if transient else None, f"t = {t:.4g}")
+                ctl.report(t)
             if step % hist_every == 0:
                 record()
-            if transient and t >= t_end - 1e-12:
-                status, reason = Status.CONVERGED, f"reached t_end = {t_end:g}"
-                if monitor.is_steady:
-                    reason += " (steady)"
+            if ctl.at_end(t, monitor.is_steady):
                 break
         extra["ppe_iterations"] = ppe_iterations
-        run = RunInfo(status, reason, steps=step, residual=float(monitor.rate),
-                      residual_kind="steady_change_rate", t_final=t, setup_s=setup,
-                      solve_s=time.perf_counter() - t1, extra=extra)
-        history = History(**{k: np.asarray(val, dtype=float) for k, val in hist.items()})
-        if status == Status.DIVERGED:
-            sol = Solution.failed(**common, status=status, reason=reason)
+        run = ctl.run_info(step, t, setup, time.perf_counter() - t1, float(monitor.rate),
+                           "steady_change_rate", extra)
+        history = ctl.history_object()
+        if ctl.status == Status.DIVERGED:
+            sol = Solution.failed(**common, status=ctl.status, reason=ctl.reason)
             sol.run, sol.history = run, history
             return sol
         sol = self._solution(model, u, v, T, p, run, common)

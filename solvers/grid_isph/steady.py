@@ -26,7 +26,7 @@ import scipy.sparse as sp
 
 from cavitybench.newton import (
     ApproximateFactorisation,
-    NewtonFailure,
+    NewtonFailure,  # re-exported for the tests of this solver
     ReusedFactorisation,
     continuation,
     newton_solve,

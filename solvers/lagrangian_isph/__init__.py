@@ -17,8 +17,8 @@ import time
 
 import numpy as np
 
-from cavitybench.solver import (Capabilities, History, OptionSpec, RunInfo, Solution, Solver,
-                                Status)
+from cavitybench.solver import (PERFORMANCE, TIME_STEP, Capabilities, OptionSpec, Solution,
+                                Solver, Status)
 
 
 class LagrangianISPHSolver(Solver):
@@ -34,6 +34,9 @@ class LagrangianISPHSolver(Solver):
     min_resolution = 8
     refinement_ladder = (20, 40, 80, 160)
     smoke_resolution = 12
+    # conduction gives the lattice factor of the Cleary-Monaghan wall exchange, 1 + 8e-4 at
+    # h = dx (nothing moves at Ra = 0, so the lattice stays perfect)
+    conduction_tol = 2e-3
     options = (
         OptionSpec("h_ratio", 1.0, "smoothing length h / dx", minimum=0.8, maximum=2.0),
         OptionSpec("eta", 1e-3, "eta / h in the Cleary-Monaghan Laplacian (37)", minimum=0.0,
@@ -44,7 +47,8 @@ class LagrangianISPHSolver(Solver):
         OptionSpec("kernel_gradient_correction", True, "eqs. (58)-(59) on the gradient and "
                    "divergence (the PPE Laplacian stays uncorrected: symmetric)"),
         OptionSpec("dt_safety", 1.0, "safety factor on dt = min(0.25 h/U, 0.125 h^2/Pr, "
-                   "0.125 h^2, 0.25 sqrt(h/|f|))", minimum=1e-3, maximum=100.0),
+                   "0.125 h^2, 0.25 sqrt(h/|f|))", minimum=1e-3, maximum=100.0,
+                   role=TIME_STEP, refine_factor=0.5),
         OptionSpec("shifting", True, "Fickian particle shifting with Taylor correction"),
         # Defaults chosen on Ra = 1e3 (t in [0.4, 0.5], Nu std over that span, mean
         # nearest-neighbour spread / dx): on 12^2 A = 2, floor 0.1 blew up at t = 0.37; on
@@ -57,12 +61,15 @@ class LagrangianISPHSolver(Solver):
         OptionSpec("shift_floor", 0.3, "velocity floor of the shifting coefficient, as a "
                    "fraction of the a-priori velocity scale 0.35 sqrt(Ra Pr)", minimum=0.0,
                    maximum=10.0),
+        # performance knobs: the PPE is solved to ppe_tol whichever way (on the conformance
+        # case the metrics agree to ~1e-10)
         OptionSpec("ppe_preconditioner", "amg", "CG preconditioner for the PPE",
-                   choices=("amg", "jacobi", "none")),
+                   choices=("amg", "jacobi", "none"), role=PERFORMANCE, invariance_tol=1e-8),
         OptionSpec("ppe_tol", 1e-8, "relative CG tolerance of the PPE", minimum=1e-14,
                    maximum=1e-3),
         OptionSpec("amg_reuse", 20, "steps an AMG hierarchy is reused (rebuilt earlier when "
-                   "CG needs more than twice its first iteration count)", minimum=1),
+                   "CG needs more than twice its first iteration count)", minimum=1,
+                   role=PERFORMANCE, invariance_tol=1e-8, probe=(1,)),
         OptionSpec("pressure_mirror", "buoyant_midpoint", "ghost pressure: p_s + f . dr with "
                    "f at the midpoint, at the source, or a plain Neumann copy",
                    choices=("buoyant_midpoint", "buoyant_source", "neumann")),
@@ -91,11 +98,9 @@ class LagrangianISPHSolver(Solver):
         OptionSpec("max_steps", 2_000_000, "time-step limit", minimum=1),
     )
 
-    def h_eff(self, scene, resolution: int) -> float:
-        return 1.0 / resolution
-
     def solve(self, scene, resolution, options, progress):
-        from cavitybench.steady import WindowMeanMonitor, blowup_reason
+        from cavitybench.march import MarchControl
+        from cavitybench.steady import WindowMeanMonitor
 
         from .scheme import LagrangianISPH, ParticleEscape, Settings
 
@@ -109,35 +114,31 @@ class LagrangianISPHSolver(Solver):
                                settings, scene.aspect)
         grid = _OutputGrid(model)
         setup = time.perf_counter() - t0
-        common = dict(solver=self.name, resolution=resolution, h_eff=model.dx)
-        deadline = progress.deadline
-        transient = scene.mode == "transient"
-        t_end = scene.t_end if transient else np.inf
+        common = dict(solver=self.name, resolution=resolution, unknowns=int(model.n))
+        ctl = MarchControl(scene, progress, options["max_steps"],
+                           100.0 * model.velocity_scale(),
+                           extra_series=("nn_spread", "nn_min", "volume_drift"))
+        transient, t_end = ctl.transient, ctl.t_end
         window = options["steady_window"]
         hot_monitor = WindowMeanMonitor(window, options["steady_change"])
         cold_monitor = WindowMeanMonitor(window, options["steady_change"])
         sample_every = window / options["samples_per_window"]
         next_sample = sample_every
         next_history = scene.history_interval
-        hist = {k: [] for k in ("t", "nu_hot", "nu_cold", "kinetic_energy", "max_div",
-                                "nn_spread", "nn_min", "volume_drift")}
-        u_limit = 100.0 * model.velocity_scale()
-        status, reason = Status.MAX_STEPS, f"max_steps = {options['max_steps']} reached"
         last = {"nu_hot": None, "nu_cold": None}
         dt_limits: dict[str, int] = {}
         t1 = time.perf_counter()
 
         def record(nu):
             d = model.diagnostics()
-            hist["t"].append(model.t)
-            for k in ("nu_hot", "nu_cold"):
-                hist[k].append(np.nan if nu[k] is None else float(nu[k]))
-            for k in ("kinetic_energy", "max_div", "nn_spread", "nn_min", "volume_drift"):
-                hist[k].append(d[k])
+            ctl.record(t=model.t, **{k: np.nan if nu[k] is None else float(nu[k])
+                                     for k in ("nu_hot", "nu_cold")},
+                       **{k: d[k] for k in ("kinetic_energy", "max_div", "nn_spread", "nn_min",
+                                            "volume_drift")})
 
         record(last)
         step = 0
-        while step < options["max_steps"]:
+        while ctl.steps_left(step):
             dt, limiting = model.time_step()
             if transient:
                 dt = min(dt, t_end - model.t)
@@ -145,27 +146,22 @@ class LagrangianISPHSolver(Solver):
             try:
                 last = model.step(dt)
             except ParticleEscape as exc:
-                status, reason = Status.DIVERGED, f"step {step + 1}: {exc}"
+                ctl.diverged(f"step {step + 1}: {exc}")
                 break
             except (FloatingPointError, np.linalg.LinAlgError) as exc:
                 # a failed PPE solve, or a singular kernel-gradient correction (particles
                 # collapsed onto a line): the run has blown up
-                status, reason = Status.DIVERGED, (f"step {step + 1}, t = {model.t:.6g}: "
-                                                   f"{type(exc).__name__}: {exc}")
+                ctl.diverged(f"step {step + 1}, t = {model.t:.6g}: {type(exc).__name__}: {exc}")
                 break
             step += 1
             t = model.t
-            if step % 20 == 0:
-                why = blowup_reason(model.u, model.v, model.T, u_limit, step, t)
-                if why:
-                    status, reason = Status.DIVERGED, why
-                    break
+            if step % 20 == 0 and ctl.blown_up(model.u, model.v, model.T, step, t):
+                break
             if t >= next_history - 1e-12:
                 try:
                     record(last)
                 except np.linalg.LinAlgError as exc:
-                    status, reason = Status.DIVERGED, (f"step {step}, t = {t:.6g}: "
-                                                       f"LinAlgError: {exc}")
+                    ctl.diverged(f"step {step}, t = {t:.6g}: LinAlgError: {exc}")
                     break
                 next_history += scene.history_interval
             if not transient:
@@ -175,21 +171,17 @@ class LagrangianISPHSolver(Solver):
                 cold_monitor.add(t, dt, last["nu_cold"])
                 if hot_monitor.add(t, dt, last["nu_hot"]):
                     grid.close_window()
-                    if hot_monitor.is_steady:
-                        status, reason = Status.CONVERGED, (
-                            f"steady at t = {t:.6g} (step {step}): window means of Nu_hot "
-                            f"changed by {hot_monitor.change:.2e}")
+                    if ctl.steady(hot_monitor.is_steady, t, step, ": window means of Nu_hot "
+                                  f"changed by {hot_monitor.change:.2e}"):
                         break
-                    progress.update(None, f"t = {t:.4g}, Nu = {hot_monitor.means[-1]:.5g}")
-            elif t >= t_end - 1e-12:
-                status, reason = Status.CONVERGED, f"reached t_end = {t_end:g}"
+                    ctl.report(t, f"t = {t:.4g}, Nu = {hot_monitor.means[-1]:.5g}")
+            elif ctl.at_end(t):
                 break
             if step % 50 == 0:
-                if deadline is not None and time.perf_counter() > deadline:
-                    status, reason = Status.TIMEOUT, f"time budget spent at step {step}, t = {t:.6g}"
+                if ctl.out_of_time(step, t):
                     break
                 if transient:
-                    progress.update(min(1.0, t / t_end), f"t = {t:.4g}")
+                    ctl.report(t)
         solve_s = time.perf_counter() - t1
         tm = model.timings
         extra = {
@@ -203,21 +195,18 @@ class LagrangianISPHSolver(Solver):
             "window_stds_nu_hot": hot_monitor.stds[-5:],
             "window_means_nu_cold": cold_monitor.means[-5:],
             "window_stds_nu_cold": cold_monitor.stds[-5:],
-            "final_disorder": {k: hist[k][-1] for k in ("nn_spread", "nn_min",
-                                                         "volume_drift")},
+            "final_disorder": {k: ctl.history[k][-1] for k in ("nn_spread", "nn_min",
+                                                                "volume_drift")},
         }
-        if hist["t"][-1] < model.t and status != Status.DIVERGED:
+        if ctl.history["t"][-1] < model.t and ctl.status != Status.DIVERGED:
             record(last)
-        history = History(**{k: np.asarray(hist[k], float) for k in
-                             ("t", "nu_hot", "nu_cold", "kinetic_energy", "max_div")},
-                          extra={k: np.asarray(hist[k], float) for k in
-                                 ("nn_spread", "nn_min", "volume_drift")})
-        run = RunInfo(status, reason, steps=step,
-                      residual=float(hot_monitor.change) if not transient else None,
-                      residual_kind="window_mean_change" if not transient else None,
-                      t_final=model.t, setup_s=setup, solve_s=solve_s, extra=extra)
+        history = ctl.history_object()
+        run = ctl.run_info(step, model.t, setup, solve_s,
+                           float(hot_monitor.change) if not transient else None,
+                           "window_mean_change" if not transient else None, extra)
+        status = run.status
         if status in (Status.DIVERGED,) or last["nu_hot"] is None:
-            sol = Solution.failed(**common, status=status, reason=reason)
+            sol = Solution.failed(**common, status=status, reason=run.reason)
             sol.run, sol.history = run, history
             return sol
         if transient or status != Status.CONVERGED:

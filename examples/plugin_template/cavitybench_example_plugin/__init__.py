@@ -3,7 +3,8 @@
 import numpy as np
 
 from cavitybench.fields import TensorGridFields, trapezoid_weights
-from cavitybench.solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
+from cavitybench.solver import (PERFORMANCE, Capabilities, OptionSpec, RunInfo, Solution, Solver,
+                                Status)
 
 
 class ConductionSolver(Solver):
@@ -15,8 +16,12 @@ class ConductionSolver(Solver):
     min_resolution = 3
     refinement_ladder = (5, 9, 17)
     smoke_resolution = 5
+    conduction_tol = 1e-12  # what the conformance check holds it to at Ra = 0
+    # An option's role tells the harness what it is: this one changes nothing, so it is a
+    # performance knob that must leave the answer exactly as it is (checked by conformance).
+    # The option that sets a time step would be role=TIME_STEP with its refine_factor.
     options = (OptionSpec("scale", 1.0, "multiplies nothing; shows how options are declared",
-                          minimum=0.0),)
+                          minimum=0.0, role=PERFORMANCE, invariance_tol=0.0, probe=(2.0,)),)
 
     def solve(self, scene, resolution, options, progress):
         x = np.linspace(0.0, 1.0, resolution)
@@ -28,7 +33,8 @@ class ConductionSolver(Solver):
                                          "qx": np.ones_like(T)})
         nu = np.ones_like(y)
         mean = float(trapezoid_weights(y) @ nu) / scene.aspect
-        return Solution(solver=self.name, resolution=resolution, h_eff=1.0 / resolution,
+        # unknowns per scalar field: the harness derives h_eff from it
+        return Solution(solver=self.name, resolution=resolution, unknowns=x.size * y.size,
                         run=RunInfo(status=Status.CONVERGED, reason="closed form"),
                         nu_hot_mean=mean, nu_cold_mean=mean,
                         wall_nu={"hot": (y, nu), "cold": (y, nu.copy())}, fields=fields)

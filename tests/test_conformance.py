@@ -1,0 +1,106 @@
+"""The conformance kit over the whole registry: every registered solver, ours or a plugin's,
+passes the same checks with the tolerances it declares (Dedalus's rule: every registered
+scheme tested automatically)."""
+
+import numpy as np
+import pytest
+
+from cavitybench import registry
+from cavitybench.conformance import check_solver
+from cavitybench.fields import TensorGridFields, trapezoid_weights
+from cavitybench.solver import (PERFORMANCE, TIME_STEP, Capabilities, History, OptionSpec,
+                                RunInfo, Solution, Solver, Status)
+
+
+@pytest.mark.parametrize("name", registry.available_solvers())
+def test_every_registered_solver_conforms(name):
+    check_solver(name)
+
+
+class _CourantHeat(Solver):
+    """A third party's marching solver: explicit heat equation (the fluid at rest), whose
+    time-step option has a name of its own (``courant``) and a performance knob (``chunk``)."""
+
+    name = "courant-heat"
+    description = "test plugin: explicit conduction march"
+    capabilities = Capabilities()
+    resolution_meaning = "nodes per side"
+    default_resolution = 9
+    min_resolution = 5
+    refinement_ladder = (5, 9, 17)
+    smoke_resolution = 5
+    conduction_tol = 1e-10
+    options = (OptionSpec("courant", 0.2, "dt h^-2", minimum=0.01, maximum=0.25,
+                          role=TIME_STEP, refine_factor=0.5),
+               OptionSpec("chunk", 1, "steps per vectorised block", minimum=1,
+                          role=PERFORMANCE, invariance_tol=0.0, probe=(3,)))
+
+    def solve(self, scene, resolution, options, progress):
+        x = np.linspace(0, 1, resolution)
+        y = np.linspace(0, scene.aspect, resolution)
+        h = x[1]
+        dt = options["courant"] * h * h
+        T = 1 - np.meshgrid(x, y, indexing="ij")[0] + 0.1 * np.outer(np.sin(np.pi * x),
+                                                                     np.sin(np.pi * y / scene.aspect))
+        t_end = scene.t_end if scene.mode == "transient" else 2.0  # steady: decayed
+        t, hist_t, hist_nu = 0.0, [], []
+        wy = trapezoid_weights(y)
+        while t < t_end - 1e-12:
+            for _ in range(options["chunk"]):  # a performance knob: the same steps
+                T[1:-1, 1:-1] += dt / h**2 * (T[2:, 1:-1] + T[:-2, 1:-1] + T[1:-1, 2:]
+                                              + T[1:-1, :-2] - 4 * T[1:-1, 1:-1])
+                t += dt
+                hist_t.append(t)
+                hist_nu.append(float(wy @ ((T[0] - T[1]) / h)) / scene.aspect)
+                if t >= t_end - 1e-12:
+                    break
+        nu = (T[0] - T[1]) / h
+        zero = np.zeros_like(T)
+        fields = TensorGridFields(x, y, {"u": zero, "v": zero, "T": T, "psi": zero,
+                                         "qx": zero})
+        hist = np.asarray(hist_nu)
+        history = History(np.asarray(hist_t), hist, hist, np.zeros_like(hist),
+                          np.zeros_like(hist))
+        mean = float(wy @ nu) / scene.aspect
+        return Solution(self.name, resolution, T.size, RunInfo(Status.CONVERGED, "t_end"),
+                        nu_hot_mean=mean, nu_cold_mean=mean, wall_nu={"hot": (y, nu)},
+                        fields=fields, history=history)
+
+
+@pytest.fixture
+def courant_heat():
+    registry.register_solver(_CourantHeat)
+    yield _CourantHeat
+    registry.unregister_solver(_CourantHeat.name)
+
+
+def test_a_plugin_time_step_of_its_own_name_gets_the_refined_run(courant_heat, tmp_path):
+    """Neither the transient study nor the stability study names the option: they find it by
+    its role, and the conformance kit checks its performance knob."""
+    from cavitybench.stability import StabilityStudy
+    from cavitybench.study import Runner
+    from cavitybench.transient import TransientStudy
+
+    check_solver(courant_heat.name)  # includes the knob-invariance check of `chunk`
+    study = TransientStudy([courant_heat.name], ra=0.0, t_end=0.05, history_interval=0.01,
+                           snapshots=[0.05])
+    refined = [c for c in study.cases() if c.options["courant"] != 0.2]
+    assert [c.options["courant"] for c in refined] == [0.1]
+    record = study.run(Runner(str(tmp_path / "results")))
+    assert sum(v["role"] == "refined" for v in record.params["roles"].values()) == 1
+    cells = StabilityStudy([courant_heat.name], "time_step", "resolution", ras=[0.0],
+                           resolutions=[5], time_steps=[0.5, 1, 1.25]).cases()
+    assert [c.options["courant"] for c in cells] == pytest.approx([0.1, 0.2, 0.25])
+
+
+def test_a_knob_that_moves_the_answer_fails_the_check(courant_heat):
+    """Break the knob once: a `chunk` that changes the step count must be caught."""
+    class Broken(courant_heat):
+        name = "courant-broken"
+
+        def solve(self, scene, resolution, options, progress):
+            options = dict(options, courant=options["courant"] / options["chunk"])
+            return super().solve(scene, resolution, options, progress)
+
+    with pytest.raises(AssertionError, match="performance knob chunk"):
+        check_solver(Broken)

@@ -1,0 +1,32 @@
+"""The stability study: oscillation measurement and maps over every axis."""
+
+import numpy as np
+import pytest
+
+from cavitybench.cli import main
+from cavitybench.stability import oscillation
+
+
+def test_oscillation_measures_period_and_amplitude():
+    t = np.linspace(0, 2, 2001)
+    nu = 30 + 0.2 * np.sin(2 * np.pi * t / 0.05)
+    osc = oscillation(t, nu)
+    assert osc["period"] == pytest.approx(0.05, rel=1e-3)
+    assert osc["amplitude"] == pytest.approx(0.2, rel=5e-3)  # 50 samples per period
+    assert osc["mean"] == pytest.approx(30, rel=1e-5)
+    assert oscillation(t, 30 + 0.1 * np.exp(-t)) is None  # decaying to steady: no oscillation
+
+
+def test_stability_over_time_step_and_prandtl(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    # the time-step axis is a factor on the solver's time-step option (dt_safety here,
+    # default 1: the factors are its values)
+    main(["stability", "--solvers", "lagrangian-isph", "--x", "time_step", "--y",
+          "resolution", "--ra", "1e4", "--resolutions", "12", "--time-step", "1,30",
+          "--hard-timeout", "120"])
+    md = (tmp_path / "reports" / "stability-time_step-resolution.md").read_text()
+    assert "| 1 | 12 | stable |" in md and "| 30 | 12 | diverged |" in md
+    main(["stability", "--solvers", "fd", "--x", "pr", "--y", "ra", "--ra", "1e3,1e5",
+          "--pr", "0.01,0.71,1000", "--resolutions", "11"])
+    md = (tmp_path / "reports" / "stability-pr-ra.md").read_text()
+    assert md.count("| stable |") + md.count("| diverged |") == 6

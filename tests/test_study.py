@@ -1,0 +1,99 @@
+"""The study layer: every study kind runs, stores its record and re-renders from the store."""
+
+from cavitybench.cli import main
+from cavitybench.store import ResultStore
+
+
+def test_sweep_tradeoff_stability_reports_and_rerender(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    main(["sweep", "--ra", "1e3:1e5:log", "--solvers", "fd", "--resolution", "11"])
+    md = (tmp_path / "reports" / "sweep.md").read_text()
+    assert "Nu hot mean against Ra" in md and "sweep-fig1.png" in md
+    assert (tmp_path / "reports" / "sweep-fig1.png").read_bytes()[:4] == b"\x89PNG"
+    html = (tmp_path / "reports" / "sweep.html").read_text()
+    assert "data:image/png;base64," in html
+    main(["tradeoff", "--ra", "1e4", "--solvers", "fd", "--resolutions", "fd=11/21/41"])
+    md = (tmp_path / "reports" / "tradeoff.md").read_text()
+    assert "cost to reach" in md and "cheapest solver" in md
+    main(["stability", "--solvers", "fd", "--ra", "0,1e3,1e5", "--resolutions", "5,9",
+          "--hard-timeout", "60"])
+    md = (tmp_path / "reports" / "stability-ra-resolution.md").read_text()
+    assert md.count("| stable |") == 6
+    n_rows = len(ResultStore(tmp_path / "results").keys())
+    for f in (tmp_path / "reports").iterdir():
+        f.unlink()
+    main(["report"])  # re-renders every study from the store, running nothing
+    assert len(ResultStore(tmp_path / "results").keys()) == n_rows
+    for stem in ("sweep", "tradeoff", "stability-ra-resolution"):
+        assert (tmp_path / "reports" / f"{stem}.html").exists()
+
+
+def test_a_new_study_is_one_small_class(tmp_path):
+    """A study kind of a user's own: parameters, cases, report; registered by subclassing,
+    run from Python, stored and re-rendered like the built-in ones."""
+    import dataclasses
+
+    from cavitybench.report import Report, Table
+    from cavitybench.runner import Case
+    from cavitybench.scene import Scene
+    from cavitybench.study import Runner, Study, load_records, render, run_study
+
+    @dataclasses.dataclass
+    class PrandtlStudy(Study):
+        """Nu of one solver against Pr at one Ra."""
+
+        prs: list
+        ra: float = 1e4
+        kind = "test-prandtl"
+
+        def cases(self):
+            return [Case("fd", Scene(ra=self.ra, pr=pr), 11) for pr in self.prs]
+
+        @classmethod
+        def render(cls, record, store):
+            rows = [[f"{r['pr']:g}", f"{r['nu_hot_mean']:.5f}"]
+                    for r in store.records(record.keys)]
+            return Report("Nu against Pr", tables=[Table("Nu", ["Pr", "Nu"], rows)])
+
+    assert Study.from_name("test-prandtl") is PrandtlStudy
+    runner = Runner(str(tmp_path / "results"))
+    record, report = run_study(PrandtlStudy([0.1, 0.71, 10.0]), runner)
+    nus = [float(r[1]) for r in report.tables[0].rows]
+    assert len(nus) == 3 and nus[0] < nus[1] < nus[2]  # Nu grows with Pr at fixed Ra
+    stored = [r for r in load_records(tmp_path / "results") if r.kind == "test-prandtl"]
+    assert stored == [record]
+    again = render(stored[0], runner.result_store())
+    assert again.tables[0].rows == report.tables[0].rows
+
+
+def test_a_study_from_python_equals_the_command_line(tmp_path, monkeypatch):
+    from cavitybench.report import to_markdown
+    from cavitybench.study import Runner, run_study
+    from cavitybench.sweep import SweepStudy
+
+    monkeypatch.chdir(tmp_path)
+    main(["sweep", "--ra", "1e3,1e4", "--solvers", "fd", "--resolution", "11"])
+    cli_md = (tmp_path / "reports" / "sweep.md").read_text()
+    _, report = run_study(SweepStudy(["fd"], [1e3, 1e4], {"fd": 11}), Runner("results"))
+    assert to_markdown(report, "sweep") == cli_md
+
+
+def test_a_comparison_stored_before_studies_is_migrated(tmp_path, monkeypatch):
+    """A store written by the layout before the study layer (compare_selection.json) still
+    re-renders its comparison."""
+    import json
+
+    from cavitybench.study import load_records
+
+    monkeypatch.chdir(tmp_path)
+    main(["compare", "--solvers", "fd", "--ra", "1e3", "--resolution", "11"])
+    root = tmp_path / "results"
+    record = json.loads((root / "studies" / "compare.json").read_text())
+    (root / "studies" / "compare.json").unlink()
+    (root / "compare_selection.json").write_text(json.dumps(
+        {"solvers": ["fd"], "ras": [1e3], "keys": record["keys"], "reference": None}))
+    [migrated] = load_records(root)
+    assert migrated.kind == "compare" and migrated.keys == record["keys"]
+    before = (tmp_path / "reports" / "compare.md").read_text()
+    main(["report"])
+    assert (tmp_path / "reports" / "compare.md").read_text() == before
