@@ -23,6 +23,7 @@ from .metrics import QUANTITIES
 from .report import Report, Table
 from .scene import scene_for_ra
 from .study import Study
+from .uncertainty import COVERAGE, combined, ladder_uncertainties, verdict, with_uncertainty
 
 #: Default Ra values of `compare` (sized so that all four solvers finish within 10 minutes).
 DEFAULT_RAS = (1e3, 1e4, 1e5, 1e6)
@@ -37,13 +38,13 @@ LITERATURE_COLUMNS = (
 )
 
 
-def _cell_from_row(row: dict | None, metric: str, locs: tuple) -> str:
+def _cell_from_row(row: dict | None, metric: str, locs: tuple, ladder: dict) -> str:
     if row is None:
         return "not run"
     value = row.get(metric)
     if value is None:
         return row.get("status", "—") if row.get("status") != "converged" else "—"
-    text = fmt(value, 5)
+    text = with_uncertainty(value, combined(row, metric, ladder)[0])
     if locs:
         text += " (" + ", ".join(fmt(row.get(f"{metric}_{c}"), 3) for c in locs) + ")"
     return text
@@ -62,7 +63,7 @@ def _cell_from_ref(ref, locs: tuple) -> str:
     return text
 
 
-def _table1(solvers, ras, by) -> Table:
+def _table1(solvers, ras, by, ladder) -> Table:
     def label(s):
         rec = next((r for (sv, _), r in by.items() if sv == s), None)
         return f"{s} ({rec['resolution']})" if rec else s
@@ -70,27 +71,30 @@ def _table1(solvers, ras, by) -> Table:
     columns = ["Ra", "quantity"] + [label(s) for s in solvers] + \
         [lab for lab, _ in LITERATURE_COLUMNS]
     rows = [[f"{ra:.0e}", lab]
-            + [_cell_from_row(by.get((s, ra)), metric, locs) for s in solvers]
+            + [_cell_from_row(by.get((s, ra)), metric, locs, ladder) for s in solvers]
             + [_cell_from_ref(reference.get(src, ra, metric), locs)
                for _, src in LITERATURE_COLUMNS]
             for ra in ras for lab, metric, locs in QUANTITIES]
     return Table("Table 1: solvers and literature", columns, rows, notes=[
-        "Cells: value (location). Extrema refined by a quadratic fit through the nodal "
+        "Cells: value ± u (location). Extrema refined by a quadratic fit through the nodal "
         "extremum and its neighbours; the nodal values are in the stored rows (suffix _node).",
+        f"u: expanded uncertainty, {COVERAGE}: a time average's batch-means error (noisy "
+        "marches) and the discretisation estimate of a stored ladder of the same solver and "
+        "scene (Fs |f - f_ext|, Celik et al. 2008), in quadrature; no u where neither exists.",
         "Literature values with their sources and verification status: reference_data/. "
         "'[unverified]' values are shown, never used as a criterion.",
     ])
 
 
-def _error_cell(rec: dict | None, metric: str, ref) -> str:
+def _error_cell(rec: dict | None, metric: str, ref, ladder: dict) -> str:
     if rec is None:
         return "—"
     if rec.get(metric) is None:
         return rec.get("status", "—")
-    return fmt_error(rec[metric], ref.value)
+    return verdict(rec[metric], combined(rec, metric, ladder)[0], ref).text()
 
 
-def _error_table(solvers, ras, by, override) -> Table:
+def _error_table(solvers, ras, by, override, ladder) -> Table:
     rows = []
     for ra in ras:
         for lab, metric, _ in QUANTITIES:
@@ -99,7 +103,8 @@ def _error_table(solvers, ras, by, override) -> Table:
                 continue
             source = ref.source + (" [unverified]" if ref.status == "UNVERIFIED" else "")
             rows.append([f"{ra:.0e}", lab, source, f"{ref.value:.6g}"]
-                        + [_error_cell(by.get((s, ra)), metric, ref) for s in solvers])
+                        + [_error_cell(by.get((s, ra)), metric, ref, ladder)
+                           for s in solvers])
     return Table("Relative error against the primary reference",
                  ["Ra", "quantity", "primary reference", "value"]
                  + [f"{s} error %" for s in solvers], rows, notes=[
@@ -108,6 +113,10 @@ def _error_table(solvers, ras, by, override) -> Table:
         "de Vahl Davis 1e3-1e5, Le Quéré 1e6-1e8)."
         + (f" Overridden by --reference {override} where it gives a value." if override
            else ""),
+        "Flags: [> 1 %] and [> 10 %] mark errors beyond 1 % and 10 %; [u < |e|] marks a value "
+        "whose uncertainty does not cover its error, |e| > sqrt(u_run^2 + u_ref^2), u_ref "
+        "half a unit of the reference's last printed digit (runs without u get no such "
+        "mark).",
     ])
 
 
@@ -117,18 +126,33 @@ def _runs_table(solvers, ras, by) -> Table:
         for ra in ras:
             rec = by.get((s, ra))
             if rec is None:
-                rows.append([s, f"{ra:.0e}", "—", "—", "not run", "", "", "", "", "", "", ""])
+                rows.append([s, f"{ra:.0e}", "—", "", "—", "not run", "", "", "", "", "", "",
+                             ""])
                 continue
-            rows.append([s, f"{ra:.0e}", str(rec["resolution"]), fmt(rec.get("h_eff"), 3),
+            rows.append([s, f"{ra:.0e}", str(rec["resolution"]), _knobs(rec),
+                         fmt(rec.get("h_eff"), 3),
                          rec["status"], rec.get("reason") or "", fmt_int(rec.get("steps")),
                          fmt(rec.get("setup_s"), 3), fmt(rec.get("warmup_s"), 3),
                          fmt(rec.get("solve_s"), 3), fmt(rec.get("wall_s"), 3),
                          fmt(rec.get("peak_memory_mb"), 4)])
-    return Table("Runs", ["solver", "Ra", "resolution", "h_eff", "status", "reason", "steps",
-                          "setup s", "warm-up s", "solve s", "wall s", "peak MB"], rows, notes=[
+    return Table("Runs", ["solver", "Ra", "resolution", "knobs that move the answer", "h_eff",
+                          "status", "reason", "steps", "setup s", "warm-up s", "solve s",
+                          "wall s", "peak MB"], rows, notes=[
+        "Knobs that move the answer: options the converged values depend on beyond the "
+        "resolution (grid ISPH's steady state depends on dt_safety through its approximate "
+        "projection), at the values these runs used.",
         "Wall time split into setup (assembly, JIT), warm-up (continuation stages before the "
         "target Ra) and solve. Peak MB is the peak resident memory of the process during the "
         "run (interpreter and libraries included)."])
+
+
+def _knobs(rec: dict) -> str:
+    from . import registry
+
+    try:
+        return registry.get_solver_class(rec["solver"]).answer_knobs(rec["options"])
+    except Exception:  # a plugin no longer installed
+        return ""
 
 
 def _profile_table(solvers, ras, by, store) -> list[Table]:
@@ -205,13 +229,15 @@ class CompareStudy(Study):
     def render(cls, record, store) -> Report:
         p = record.params
         by = {(r["solver"], float(r["ra"])): r for r in store.records(record.keys)}
+        ladder = ladder_uncertainties(store.records(), [m for _, m, _ in QUANTITIES])
         solvers, ras = p["solvers"], p["ras"]
         return Report(
             title="cavitybench compare: differentially heated square cavity, Pr = 0.71",
             intro=["Hot wall x = 0 (T = 1), cold wall x = 1 (T = 0), adiabatic top and bottom, "
                    "Boussinesq; velocities in units of alpha/L. Re-render from the store with "
                    "`cavitybench report`."],
-            tables=[_table1(solvers, ras, by), _error_table(solvers, ras, by, p.get("reference")),
+            tables=[_table1(solvers, ras, by, ladder),
+                    _error_table(solvers, ras, by, p.get("reference"), ladder),
                     *_profile_table(solvers, ras, by, store), _runs_table(solvers, ras, by)],
             figures=_figures(solvers, ras, by, store))
 

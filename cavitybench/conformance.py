@@ -8,7 +8,9 @@ Call :func:`check_solver` from a plugin's own tests::
 
 It checks, in order: the interface shape (declared metadata of the right types, consistent
 resolutions, options whose defaults pass their own validation); a tiny smoke run at Ra = 1e3;
-bitwise determinism of two identical runs (run it with one thread: OMP_NUM_THREADS=1);
+bitwise determinism of two identical runs, on the solver's declared ``determinism_case`` (long
+enough to reach every adaptive path) where it has one, and across two thread counts where it
+declares ``thread_invariant``;
 metric sanity (pure conduction, Ra = 0, gives Nu = 1 on both walls, to the solver's declared
 ``conduction_tol``); performance knobs (options of role ``performance``) that leave the answer
 within their declared ``invariance_tol`` (devito's rule); refusal of bad options and of a
@@ -64,10 +66,71 @@ def check_interface(cls: type[Solver]) -> None:
     assert isinstance(cls.conduction_tol, float) and cls.conduction_tol > 0
 
 
+#: The seed of the conformance runs (the harness seeds every run from its key).
+SEED = 20131015
+
+
 def _run(cls, scene, resolution, options: dict | None = None) -> Solution:
+    from .runner import seed_global_generators
+
+    seed_global_generators(SEED)
     sol = cls().solve(scene, resolution, cls.resolve_options(options), Progress())
     assert isinstance(sol, Solution), "solve() must return a Solution"
     return sol
+
+
+def _fingerprint(sol: Solution) -> dict:
+    """What two identical runs must share bitwise: steps, status, wall means, fields."""
+    out = {"status": sol.run.status, "steps": sol.run.steps, "t_final": sol.run.t_final,
+           "nu_hot_mean": sol.nu_hot_mean, "nu_cold_mean": sol.nu_cold_mean}
+    if sol.fields is not None:
+        out.update({name: sol.fields.points(name)[2].tobytes() for name in sol.fields.names})
+    return out
+
+
+def check_determinism(cls, scene: Scene, resolution: int, first: Solution) -> None:
+    """Two identical runs are bitwise equal: the smoke run repeated, and the solver's declared
+    ``determinism_case`` (a long case through every adaptive path), twice in this process
+    and, for a ``thread_invariant`` solver registered by name, once more in a child process
+    with another thread count."""
+    a, b = _fingerprint(first), _fingerprint(_run(cls, scene, resolution))
+    for key in a:
+        assert a[key] == b[key], f"two identical runs differ in {key}"
+    if cls.determinism_case is None:
+        return
+    ra, n = cls.determinism_case
+    long = scene.with_(ra=ra, name="conformance-determinism")
+    first_long = _run(cls, long, n)
+    a = _fingerprint(first_long)
+    b = _fingerprint(_run(cls, long, n))
+    for key in a:
+        assert a[key] == b[key], f"two identical runs of Ra = {ra:g} at {n} differ in {key}"
+    if cls.thread_invariant and cls.name in registry._entry_points() \
+            and registry.get_solver_class(cls.name) is cls:  # a child process can load it
+        other = _run_in_child(cls.name, long, n, threads=2)
+        mine = {"steps": first_long.run.steps, "nu_hot_mean": first_long.nu_hot_mean}
+        assert other == mine, f"one thread and two threads differ: {mine} against {other}"
+
+
+def _run_in_child(name: str, scene: Scene, resolution: int, threads: int) -> dict:
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = ("import json, sys; from cavitybench import registry; "
+            "from cavitybench.conformance import _run; from cavitybench.scene import Scene; "
+            "d = json.loads(sys.argv[1]); cls = registry.get_solver_class(d['name']); "
+            "s = _run(cls, Scene.from_dict(d['scene']), d['n']); "
+            "print(json.dumps({'steps': s.run.steps, 'nu_hot_mean': s.nu_hot_mean}))")
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads), OPENBLAS_NUM_THREADS=str(threads),
+               MKL_NUM_THREADS=str(threads), NUMBA_NUM_THREADS=str(threads))
+    data = {k: v for k, v in scene.to_dict().items() if k != "name"}
+    arg = json.dumps({"name": name, "scene": data, "n": resolution})
+    out = subprocess.run([sys.executable, "-c", code, arg], capture_output=True, text=True,
+                         env=env)
+    assert out.returncode == 0, f"the run with {threads} threads failed: {out.stderr[-500:]}"
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def check_performance_knobs(cls, scene: Scene, resolution: int, baseline: dict) -> None:
@@ -116,13 +179,7 @@ def check_solver(solver, resolution: int | None = None,
         assert metrics[key] is not None and math.isfinite(metrics[key]), f"{key} missing"
     # sanity, not accuracy: Nu(Ra = 1e3) is 1.118; a sign or scaling slip lands far outside
     assert 0.9 <= metrics["nu_hot_mean"] <= 1.5, f"Ra = 1e3 Nu {metrics['nu_hot_mean']} implausible"
-    # determinism: bitwise equal
-    second = _run(cls, scene, n)
-    assert second.nu_hot_mean == first.nu_hot_mean, "two identical runs differ in Nu"
-    if first.fields is not None:
-        for name in first.fields.names:
-            a, b = first.fields.points(name)[2], second.fields.points(name)[2]
-            assert np.array_equal(a, b), f"two identical runs differ in field {name}"
+    check_determinism(cls, scene, n, first)
     check_performance_knobs(cls, scene, n, metrics)
     # conduction
     cond = _run(cls, scene.with_(ra=0.0), n)

@@ -11,8 +11,15 @@ r32 = h3/h2 (not necessarily equal). With e21 = f2 - f1, e32 = f3 - f2 and s = s
     GCI21 = 1.25 |(f1 - f2)/f1| / (r21^p - 1)
 
 s < 0 means oscillatory convergence: p is then not meaningful and is reported as such; e21 = 0
-or e32 = 0 leaves p undefined. The asymptotic-range check compares GCI32 with r21^p GCI21
-(ratio near 1 in the asymptotic range).
+or e32 = 0 leaves p undefined. A positive order exists only when |e32/e21| > ln r32 / ln r21
+(the limit of the right-hand side as p -> 0); otherwise the differences do not shrink fast
+enough for any order and the sequence is reported as divergent.
+
+The asymptotic-range check (:func:`asymptotic_check`) sets the observed order against the
+formal order the solver declares for the metric: with three grids the sequence is in the
+asymptotic range when |p_obs - p_formal| <= 0.3 p_formal; with four or more the observed orders
+of consecutive triples must also agree within 15 %. (Celik's ratio GCI32 / (r21^p GCI21)
+cannot serve: with p from the same three grids it equals f1/f2 identically.)
 """
 
 from __future__ import annotations
@@ -27,17 +34,11 @@ class ThreeGridResult:
 
     h: tuple[float, float, float]
     f: tuple[float, float, float]
-    behaviour: str  # "monotone", "oscillatory", "converged" (e21 = e32 = 0) or "undefined"
+    #: "monotone", "oscillatory", "divergent", "converged" (e21 = e32 = 0) or "undefined"
+    behaviour: str
     order: float | None
     extrapolated: float | None
     gci_fine: float | None
-    asymptotic_ratio: float | None
-
-    @property
-    def in_asymptotic_range(self) -> bool | None:
-        if self.asymptotic_ratio is None:
-            return None
-        return abs(self.asymptotic_ratio - 1) < 0.1
 
 
 def three_grid(h, f, p_min: float = 0.0, p_max: float = 20.0) -> ThreeGridResult:
@@ -50,13 +51,15 @@ def three_grid(h, f, p_min: float = 0.0, p_max: float = 20.0) -> ThreeGridResult
     e21, e32 = f2 - f1, f3 - f2
     hs, fs = (h1, h2, h3), (f1, f2, f3)
     if e21 == 0 and e32 == 0:
-        return ThreeGridResult(hs, fs, "converged", None, f1, 0.0, None)
+        return ThreeGridResult(hs, fs, "converged", None, f1, 0.0)
     if e21 == 0 or e32 == 0:
-        return ThreeGridResult(hs, fs, "undefined", None, None, None, None)
+        return ThreeGridResult(hs, fs, "undefined", None, None, None)
     ratio = e32 / e21
     s = math.copysign(1.0, ratio)
     if s < 0:
-        return ThreeGridResult(hs, fs, "oscillatory", None, None, None, None)
+        return ThreeGridResult(hs, fs, "oscillatory", None, None, None)
+    if abs(ratio) <= math.log(r32) / math.log(r21):
+        return ThreeGridResult(hs, fs, "divergent", None, None, None)
     p = abs(math.log(abs(ratio))) / math.log(r21)
     for _ in range(200):
         q = math.log((r21**p - s) / (r32**p - s))
@@ -67,10 +70,56 @@ def three_grid(h, f, p_min: float = 0.0, p_max: float = 20.0) -> ThreeGridResult
         p = p_new
     p = min(max(p, p_min), p_max)
     if p == 0:
-        return ThreeGridResult(hs, fs, "undefined", p, None, None, None)
+        return ThreeGridResult(hs, fs, "undefined", p, None, None)
     rp = r21**p
     f_ext = (rp * f1 - f2) / (rp - 1)
     gci21 = 1.25 * abs((f1 - f2) / f1) / (rp - 1) if f1 != 0 else None
-    gci32 = 1.25 * abs((f2 - f3) / f2) / (r32**p - 1) if f2 != 0 else None
-    ratio_a = gci32 / (rp * gci21) if gci21 and gci32 is not None else None
-    return ThreeGridResult(hs, fs, "monotone", p, f_ext, gci21, ratio_a)
+    return ThreeGridResult(hs, fs, "monotone", p, f_ext, gci21)
+
+
+#: Largest |p_obs - p_formal| / p_formal in the asymptotic range.
+ORDER_TOLERANCE = 0.3
+#: Largest relative difference of the observed orders of consecutive triples.
+TRIPLE_AGREEMENT = 0.15
+
+
+@dataclass(frozen=True)
+class AsymptoticCheck:
+    """Whether a refinement sequence is in the asymptotic range of its formal order."""
+
+    in_range: bool
+    verdict: str  #: one line: why
+    triples: tuple  #: the ThreeGridResult of each consecutive triple, coarse to fine
+
+
+def asymptotic_check(h, f, p_formal: float) -> AsymptoticCheck:
+    """The asymptotic-range check of a sequence of at least three grids (any order given).
+
+    In range when the finest triple converges monotonically with |p - p_formal| <=
+    0.3 p_formal and, with four or more grids, the observed orders of consecutive triples
+    agree within 15 % (relative to the larger); an oscillatory, divergent or undefined triple
+    is out of range and named.
+    """
+    pts = sorted(zip(h, f), reverse=True)  # coarse to fine
+    if len(pts) < 3:
+        raise ValueError("an asymptotic check needs at least three grids")
+    triples = tuple(three_grid([p[0] for p in pts[k:k + 3]], [p[1] for p in pts[k:k + 3]])
+                    for k in range(len(pts) - 2))
+    for res in triples:
+        if res.behaviour == "converged":
+            continue
+        if res.behaviour != "monotone":
+            return AsymptoticCheck(False, f"{res.behaviour} on a triple", triples)
+    finest = triples[-1]
+    if finest.behaviour == "converged":
+        return AsymptoticCheck(True, "converged to round-off", triples)
+    p = finest.order
+    if abs(p - p_formal) > ORDER_TOLERANCE * p_formal:
+        return AsymptoticCheck(False, f"observed order {p:.3g} against formal {p_formal:g}",
+                               triples)
+    orders = [t.order for t in triples if t.order is not None]
+    for a, b in zip(orders, orders[1:]):
+        if abs(a - b) > TRIPLE_AGREEMENT * max(a, b):
+            return AsymptoticCheck(False, f"orders of consecutive triples disagree "
+                                          f"({a:.3g}, {b:.3g})", triples)
+    return AsymptoticCheck(True, f"observed order {p:.3g}, formal {p_formal:g}", triples)

@@ -18,16 +18,12 @@ run first; ``--explore`` runs a small refinement of the cheapest-looking solver 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 from . import reference, registry
-from .convergence import three_grid
 from .scene import physical_part
 from .solver import preferred_solver
-
-#: Safety factor of the grid convergence index for three grids (Roache 1997).
-SAFETY_FACTOR = 1.25
+from .uncertainty import estimate_errors  # noqa: F401 - part of the plan API
 
 #: Metrics a plan guarantees for a steady scene (the Table 1 headline quantities).
 PLAN_METRICS = ("nu_hot_mean", "u_max", "v_max")
@@ -89,38 +85,6 @@ def same_scene_rows(records: list[dict], scene, solver: str) -> list[dict]:
     for r in out:
         by.setdefault(int(r["resolution"]), r)
     return [by[k] for k in sorted(by)]
-
-
-def estimate_errors(rows: list[dict], metrics=PLAN_METRICS) -> dict[int, dict] | None:
-    """Error estimate of every run (rows sorted coarse to fine), from the finest three.
-
-    Monotone convergence: the GCI-style estimate Fs |f - f_ext| / |f_ext| with the Richardson
-    value f_ext and the safety factor Fs = 1.25 of the three-grid procedure (Roache 1997;
-    Celik et al. 2008). Oscillatory convergence has no order; the half range of the three solutions is
-    taken as the uncertainty of the finest (Stern et al. 2001), and a coarser run's estimate
-    is its distance from the finest plus that half range. None when any metric is missing.
-    """
-    if len(rows) < 3:
-        return None
-    fine3 = rows[-3:]
-    out: dict[int, dict] = {int(r["resolution"]): {} for r in rows}
-    for m in metrics:
-        vals = [r.get(m) for r in fine3]
-        if any(v is None for v in vals):
-            return None
-        res = three_grid([r["h_eff"] for r in fine3], vals)
-        ext = res.extrapolated
-        if res.behaviour == "monotone" and ext is not None and math.isfinite(ext):
-            for r in rows:
-                out[int(r["resolution"])][m] = SAFETY_FACTOR * abs(r[m] - ext) / abs(ext)
-        elif res.behaviour in ("oscillatory", "converged"):
-            finest = vals[-1]
-            half = 0.5 * (max(vals) - min(vals))
-            for r in rows:
-                out[int(r["resolution"])][m] = (abs(r[m] - finest) + half) / abs(finest)
-        else:
-            return None
-    return out
 
 
 def make_plan(records: list[dict], scene, tolerance: float) -> Plan:

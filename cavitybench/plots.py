@@ -154,14 +154,22 @@ def convergence(series: dict, title: str) -> Figure | None:
     return Figure(title, png(fig))
 
 
-def pareto(points: dict, front: list, title: str, xlabel: str = "wall time (s)") -> Figure:
-    """``points``: solver -> (cost array, error array, resolutions); ``front``: (cost, err)."""
+def pareto(points: dict, front: list, title: str, xlabel: str = "wall time (s)",
+           bars: dict | None = None) -> Figure:
+    """``points``: solver -> (cost array, error array, resolutions); ``front``: (cost, err);
+    ``bars``: solver -> (cost low/high offsets (2, n), error uncertainty (n,)) drawn as error
+    bars on both axes (NaN: none)."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.4, 3.8))
     for label, (c, e, res) in points.items():
         c, e = np.asarray(c, float), np.asarray(e, float)
         ok = e > 0
-        ax.plot(c[ok], e[ok], "o-", label=label, ms=4, lw=1)
+        line, = ax.plot(c[ok], e[ok], "o-", label=label, ms=4, lw=1)
+        if bars and label in bars:
+            xerr, yerr = (np.nan_to_num(np.asarray(b, float))[..., ok] for b in bars[label])
+            # an error bar on a log axis may not reach below zero
+            ax.errorbar(c[ok], e[ok], xerr=xerr, yerr=np.minimum(yerr, 0.999 * e[ok]),
+                        fmt="none", ecolor=line.get_color(), elinewidth=0.8, capsize=2)
         for ci, ei, r in zip(c[ok], e[ok], np.asarray(res)[ok]):
             ax.annotate(str(r), (ci, ei), fontsize=6, xytext=(2, 2), textcoords="offset points")
     if front:

@@ -47,11 +47,27 @@ class ReferenceValue:
     status: str
     seen_in: str
     citation: str
+    #: the value as the source printed it
+    text: str = ""
+
+    @property
+    def uncertainty(self) -> float:
+        """Half a unit of the last printed digit (what a correctly rounded value guarantees)."""
+        return 0.5 * last_digit_unit(self.text or repr(self.value))
 
     @property
     def usable_as_criterion(self) -> bool:
         """UNVERIFIED values are shown but never a pass/fail criterion."""
         return self.status != "UNVERIFIED"
+
+
+def last_digit_unit(text: str) -> float:
+    """The value of one unit in the last printed digit of a decimal number: 0.001 for
+    "1.117", 1 for "64", 10 for "2.2e2"."""
+    text = text.strip().lower()
+    mantissa, _, exponent = text.partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    return 10.0 ** (int(exponent or 0) - decimals)
 
 
 def _data_file(name: str):
@@ -91,7 +107,7 @@ def all_values() -> tuple[ReferenceValue, ...]:
                 quantity=QUANTITY_TO_METRIC.get(row["quantity"], row["quantity"]),
                 value=float(row["value"]), location=_parse_location(row["location"]),
                 status=row["status"], seen_in=row["seen_in"],
-                citation=cites.get(row["source"], "")))
+                citation=cites.get(row["source"], ""), text=row["value"]))
     with _data_file("seed_table1.csv").open(newline="") as fh:
         for row in csv.DictReader(fh):
             values.append(ReferenceValue(
@@ -99,7 +115,7 @@ def all_values() -> tuple[ReferenceValue, ...]:
                 quantity=QUANTITY_TO_METRIC.get(row["quantity"], row["quantity"]),
                 value=float(row["value"]), location=_parse_location(row["location"]),
                 status="SEED", seen_in="seed Table 1" + (f"; {row['note']}" if row["note"] else ""),
-                citation=cites.get(row["column"], "")))
+                citation=cites.get(row["column"], ""), text=row["value"]))
     return tuple(values)
 
 

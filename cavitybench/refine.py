@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 
 from . import reference
-from .convergence import three_grid
+from .convergence import ORDER_TOLERANCE, TRIPLE_AGREEMENT, asymptotic_check, three_grid
 from .errors import InputError
 from .formatting import fmt, fmt_int, ra_tag
 from .metrics import QUANTITIES
@@ -43,11 +43,19 @@ def _triplet_row(label, trip, ref) -> list[str]:
     return [label, "/".join(str(p[2]) for p in trip), res.behaviour, fmt(res.order, 3),
             fmt(ext, 6),
             "—" if ext is None or ref is None else f"{100 * (ext / ref.value - 1):+.4f} %",
-            "—" if res.gci_fine is None else f"{100 * res.gci_fine:.4f} %",
-            fmt(res.asymptotic_ratio, 3)]
+            "—" if res.gci_fine is None else f"{100 * res.gci_fine:.4f} %"]
 
 
-def _three_grid_table(ok, ra) -> Table:
+def _formal_order(solver: str, metric: str) -> float | None:
+    from . import registry
+
+    try:
+        return registry.get_solver_class(solver).order_of(metric)
+    except Exception:  # a plugin no longer installed: no formal order to check against
+        return None
+
+
+def _three_grid_table(ok, ra, solver) -> Table:
     rows = []
     for label, metric, _ in QUANTITIES:
         ref = reference.primary(ra, metric)
@@ -55,11 +63,29 @@ def _three_grid_table(ok, ra) -> Table:
         rows += [_triplet_row(label, pts[k:k + 3], ref) for k in range(len(pts) - 2)]
     return Table("Three-grid analysis (Celik et al. 2008)",
                  ["quantity", "grids", "behaviour", "observed order", "extrapolated",
-                  "extrapolated vs reference", "GCI fine", "asymptotic ratio"], rows, notes=[
+                  "extrapolated vs reference", "GCI fine"], rows, notes=[
         "Observed order p from the fixed-point iteration for unequal refinement ratios; "
-        "extrapolated value (r21^p f1 - f2)/(r21^p - 1); GCI fine = 1.25 |e21/f1| / (r21^p - 1); "
-        "asymptotic ratio GCI32 / (r21^p GCI21), near 1 in the asymptotic range. Oscillatory "
-        "convergence (e32/e21 < 0) is reported as such, with no order."])
+        "extrapolated value (r21^p f1 - f2)/(r21^p - 1); GCI fine = 1.25 |e21/f1| / (r21^p - 1). "
+        "Oscillatory convergence (e32/e21 < 0) and divergence (no positive order fits) are "
+        "reported as such, with no order."])
+
+
+def _asymptotic_table(ok, solver) -> Table:
+    rows = []
+    for label, metric, _ in QUANTITIES:
+        pts = [(r["h_eff"], r[metric]) for r in ok if r.get(metric) is not None]
+        p_formal = _formal_order(solver, metric)
+        if len(pts) < 3 or p_formal is None:
+            continue
+        check = asymptotic_check([p[0] for p in pts], [p[1] for p in pts], p_formal)
+        rows.append([label, f"{p_formal:g}", "yes" if check.in_range else "NO", check.verdict])
+    return Table("Asymptotic range", ["quantity", "formal order", "in asymptotic range",
+                                      "why"], rows, notes=[
+        f"In range when the finest triple converges monotonically with |p - p_formal| <= "
+        f"{ORDER_TOLERANCE:g} p_formal and, with four or more grids, the observed orders of "
+        f"consecutive triples agree within {100 * TRIPLE_AGREEMENT:g} %. Formal orders are "
+        "declared by each solver (Solver.formal_order). Outside the range the extrapolated "
+        "value and the GCI are not reliable error estimates."])
 
 
 def _runs_table(recs) -> Table:
@@ -84,6 +110,23 @@ def _figure(ok, solver, ra):
                              "reference")
 
 
+def _knob_line(recs: list, solver: str) -> str:
+    """How the knobs that move the answer were held along the ladder."""
+    from . import registry
+
+    try:
+        cls = registry.get_solver_class(solver)
+    except Exception:  # a plugin no longer installed
+        return ""
+    knobs = {cls.answer_knobs(r["options"]) for r in recs} - {""}
+    if not knobs:
+        return "No option of this solver moves its converged answer beyond the resolution."
+    if len(knobs) == 1:
+        return (f"Held on every grid: {knobs.pop()} (an option the converged values depend on "
+                "beyond the resolution; the ladder converges at that setting).")
+    return "NOT held fixed along the ladder: " + "; ".join(sorted(knobs))
+
+
 def build_refine_report(recs: list[dict], solver: str, ra: float) -> Report:
     """The refinement report of one solver's stored runs at one Ra (any order given)."""
     recs = sorted(recs, key=lambda r: -(r["h_eff"] or 0.0))
@@ -92,9 +135,10 @@ def build_refine_report(recs: list[dict], solver: str, ra: float) -> Report:
     return Report(
         figures=[fig] if fig is not None else [],
         title=f"cavitybench refine: {solver} at Ra = {ra:g}",
-        intro=["Grid refinement along the solver's ladder; h_eff = 1/sqrt(unknowns per "
-               "scalar field) puts solvers on one axis."],
-        tables=[_values_table(recs, ra), _three_grid_table(ok, ra), _runs_table(recs)])
+        intro=["Grid refinement along the solver's ladder; h_eff = sqrt(aspect / unknowns per "
+               "scalar field) puts solvers on one axis.", _knob_line(recs, solver)],
+        tables=[_values_table(recs, ra), _three_grid_table(ok, ra, solver),
+                _asymptotic_table(ok, solver), _runs_table(recs)])
 
 
 @dataclasses.dataclass

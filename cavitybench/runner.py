@@ -93,6 +93,26 @@ class Case:
         self.key = run_key(solver, cls.version, self.resolution, cls.key_options(self.options),
                            scene.key(), self.repeat)
 
+    @property
+    def seed(self) -> int:
+        """The seed of every random draw of this run: a function of its key, so a run is a
+        pure function of its key (and a repeat, whose key differs, a new sample)."""
+        return seed_from_key(self.key)
+
+
+def seed_from_key(key: str) -> int:
+    """A 32-bit seed from a run key (its first eight hex digits)."""
+    return int(key[:8], 16)
+
+
+def seed_global_generators(seed: int) -> None:
+    """Seed the generators libraries draw from without taking a seed (NumPy's legacy global
+    generator: pyamg's spectral-radius estimate draws from it; Python's ``random``)."""
+    import random
+
+    np.random.seed(seed)
+    random.seed(seed)
+
 
 def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, float | None]:
     """Run the solver; never raises for a failure inside it. Returns (solution, peak MB)."""
@@ -102,6 +122,7 @@ def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, 
     if why:
         return Solution.failed(case.solver_name, case.resolution, Status.SKIPPED, why), None
     exact_peak = _peak_rss_reset()
+    seed_global_generators(case.seed)  # nothing drawn before this run counts
     t0 = time.perf_counter()
     try:
         with np.errstate(all="ignore"):
@@ -144,6 +165,7 @@ def make_row(case: Case, solution: Solution) -> dict:
         "h_eff": h_eff(solution.unknowns, case.scene.aspect),
         "options": case.options,
         "repeat": case.repeat,
+        "seed": case.seed,
         "scene_name": case.scene.name,
         "scene": case.scene.key_dict(),
         "ra": case.scene.ra,
@@ -163,6 +185,8 @@ def make_row(case: Case, solution: Solution) -> dict:
         "wall_s": run.setup_s + run.warmup_s + run.solve_s,
         "peak_memory_mb": plain(run.peak_memory_mb),
         "run_extra": run.extra,
+        "uncertainty": {k: plain(v) for k, v in solution.uncertainty.items()},
+        "uncertainty_kind": dict(solution.uncertainty_kind),
         "timestamp": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
     row.update({k: plain(v) for k, v in metrics.items()})
@@ -207,8 +231,31 @@ def row_to_json(row: dict) -> dict:
         "residual": row["residual"],
         "residual_kind": row["residual_kind"],
         "metrics": {k: plain(row.get(k)) for k in metric_names()},
+        "uncertainty": {k: (row.get("uncertainty") or {}).get(k) for k in metric_names()},
+        "uncertainty_kind": {k: (row.get("uncertainty_kind") or {}).get(k)
+                             for k in metric_names()},
         "timing": {"setup_s": row["setup_s"], "warmup_s": row["warmup_s"],
                    "solve_s": row["solve_s"]},
         "peak_memory_mb": plain(row["peak_memory_mb"]),
+        "verdict": _verdicts(row),
         "key": row["key"],
     }
+
+
+def _verdicts(row: dict) -> dict:
+    """metric -> {error, flag, covered} against the primary reference, where the scene has
+    one (:func:`cavitybench.uncertainty.verdict`)."""
+    from . import reference
+    from .uncertainty import run_uncertainty, verdict
+
+    out = {}
+    if row.get("horizontal_walls") != "adiabatic" or row.get("aspect") != 1.0:
+        return out
+    for m in metric_names():
+        ref = reference.primary(row["ra"], m, row["pr"])
+        if ref is None or row.get(m) is None:
+            continue
+        v = verdict(row[m], run_uncertainty(row, m)[0], ref)
+        out[m] = {"error": v.error, "flag": v.flag, "covered": v.covered,
+                  "reference": ref.source}
+    return out

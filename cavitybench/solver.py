@@ -32,6 +32,8 @@ class Status(str, enum.Enum):
     ERROR = "error"  #: the solver raised; the reason holds the message
     SKIPPED = "skipped"  #: the solver does not support the scene; the reason says why
     UNSTEADY = "unsteady"  #: no steady state exists (sustained oscillation)
+    #: a noisy march reached its time limit without meeting its steady criterion
+    NOT_STEADY = "not_steady"
 
     def __str__(self):  # pragma: no cover - cosmetic
         return self.value
@@ -117,6 +119,10 @@ class OptionSpec:
     probe : tuple, optional
         For a performance knob: the values the conformance kit compares with the default
         (default: every other choice, or the other boolean).
+    moves_answer : bool
+        A numerical knob that the converged answer depends on beyond the resolution (the time
+        step of an approximate projection, for instance): reports state its value beside the
+        numbers (:meth:`Solver.answer_knobs`).
     """
 
     name: str
@@ -130,6 +136,7 @@ class OptionSpec:
     refine_factor: float | None = None
     invariance_tol: float | None = None
     probe: tuple = ()
+    moves_answer: bool = False
 
     def __post_init__(self):
         if self.role is not None and self.role not in ROLES:
@@ -327,6 +334,12 @@ class Solution:
         flux) on the solver's own nodes, with sampling (:mod:`cavitybench.fields`).
     history : History or None
         For transient runs.
+    uncertainty : dict
+        Metric -> expanded uncertainty (about 95 %: twice a standard error) of the metrics the
+        solver estimates itself (a time average's batch-means error, for instance); the
+        harness adds the others it can estimate.
+    uncertainty_kind : dict
+        Metric -> how its uncertainty was estimated.
     """
 
     solver: str
@@ -338,6 +351,8 @@ class Solution:
     wall_nu: dict = field(default_factory=dict)
     fields: Any = None
     history: History | None = None
+    uncertainty: dict = field(default_factory=dict)
+    uncertainty_kind: dict = field(default_factory=dict)
 
     @property
     def status(self) -> Status:
@@ -376,6 +391,14 @@ class Solver(ABC):
     options: ClassVar[tuple[OptionSpec, ...]] = ()
     #: A resolution small enough for smoke tests (conformance check).
     smoke_resolution: ClassVar[int | None] = None
+    #: (Ra, resolution) of a case long enough to reach every adaptive path of the solver, run
+    #: twice by the conformance check's determinism test; None: the smoke case suffices.
+    determinism_case: ClassVar[tuple[float, int] | None] = None
+    #: Whether the answer is bitwise independent of the thread count (checked with 1 and 2).
+    thread_invariant: ClassVar[bool] = False
+    #: Formal order of convergence of each metric in h_eff ("default" for the rest): what the
+    #: asymptotic-range check of a refinement sets the observed order against.
+    formal_order: ClassVar[dict] = {"default": 2.0}
     #: Jobs of the harness this solver is the preferred one for, where no solver is named:
     #: "reference" (the in-house reference of ``cavitybench reference``), "explore" (the
     #: cheap first refinement of ``cavitybench plan --explore``). See :func:`preferred_solver`.
@@ -390,9 +413,23 @@ class Solver(ABC):
         return {spec.name: spec for spec in cls.options}
 
     @classmethod
+    def order_of(cls, metric: str) -> float:
+        """The formal order of convergence of ``metric`` (:attr:`formal_order`)."""
+        base = metric[:-5] if metric.endswith("_node") else metric
+        return float(cls.formal_order.get(base, cls.formal_order["default"]))
+
+    @classmethod
     def options_with_role(cls, role: str) -> list[OptionSpec]:
         """The solver's options of one role (:data:`TIME_STEP`, :data:`PERFORMANCE`)."""
         return [spec for spec in cls.options if spec.role == role]
+
+    @classmethod
+    def answer_knobs(cls, options: dict) -> str:
+        """The options that move the converged answer (``moves_answer``), as
+        ``name=value`` text for the reports ("" if none)."""
+        return ", ".join(f"{s.name}={options.get(s.name, s.default):g}"
+                         if isinstance(s.default, float) else f"{s.name}={options.get(s.name)}"
+                         for s in cls.options if s.moves_answer)
 
     @classmethod
     def time_step_option(cls) -> OptionSpec | None:

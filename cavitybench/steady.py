@@ -74,61 +74,100 @@ class SteadyStateMonitor:
         return bool(np.isfinite(self.rate) and self.rate < self.tol)
 
 
-class WindowMeanMonitor:
-    """Steady state under noise: consecutive window means of a quantity agree.
+class BatchMeansMonitor:
+    """Steady state of a noisy signal, by batch means.
 
-    Time is cut into windows [k w, (k + 1) w); the time-weighted mean and standard deviation of
-    the monitored quantity (the hot-wall mean Nusselt number) are formed over each. The run is
-    steady once two consecutive window means differ by less than ``tol`` relative::
+    Time is cut into windows (batches) [k w, (k + 1) w); the time-weighted mean of the
+    monitored quantity over a window is one batch mean m_k. Over the last 2K windows, with A
+    and B the means of the first and of the last K batch means and s_A, s_B their standard
+    errors from the spread of the batch means, s = std(m, ddof=1) / sqrt(K) (the batch-means
+    estimate of the standard error of a time average: Flyvbjerg & Petersen 1989, valid for
+    batches longer than the correlation time of the noise), the drift of the running mean is
+    |B - A| with standard error sqrt(s_A^2 + s_B^2). The run is steady once, after at least
+    2K windows, the drift is below its own standard error (or below ``floor`` |B|: a signal
+    without noise is steady once its drift is negligible):
 
-        |m_k - m_{k-1}| < tol * max(|m_k|, 1)
+        |B - A| <= max(sqrt(s_A^2 + s_B^2), floor * max(|B|, 1))
+
+    A trend inflates s as well as the drift, but the drift by more (a linear trend of a per
+    window gives |B - A| = K a against about 0.9 a for K = 4), so a drifting signal is never
+    steady; identical runs stop at identical windows. The result is B with standard error s_B.
 
     Particle methods carry step-to-step noise that makes the pointwise criterion of
-    :class:`SteadyStateMonitor` unreachable; the window mean filters it (Lagrangian ISPH:
-    window 0.05, tol 1e-3).
+    :class:`SteadyStateMonitor` unreachable; Lagrangian ISPH uses this one.
 
     Parameters
     ----------
     window : float
-        Window length in dimensionless time.
-    tol : float
-        Relative change between consecutive window means.
+        Window (batch) length in dimensionless time.
+    batches : int
+        K, batch means in each half of the compared span (at least 2).
+    floor : float
+        Relative drift that counts as none.
     """
 
-    def __init__(self, window: float = 0.05, tol: float = 1e-3):
+    def __init__(self, window: float = 0.025, batches: int = 4, floor: float = 1e-5):
+        if batches < 2:
+            raise ValueError("at least two batches per half are needed for a standard error")
         self.window = float(window)
-        self.tol = float(tol)
+        self.batches = int(batches)
+        self.floor = float(floor)
         self.means: list[float] = []
-        self.stds: list[float] = []
         self._k = 0
-        self._sum = self._sum2 = self._weight = 0.0
+        self._sum = self._weight = 0.0
 
     def add(self, t: float, dt: float, value: float) -> bool:
         """Add the value held over the step (t - dt, t]; True when a window closed here."""
         self._sum += dt * value
-        self._sum2 += dt * value * value
         self._weight += dt
         if t < (self._k + 1) * self.window - 1e-12 * self.window:
             return False
-        mean = self._sum / self._weight
-        var = max(self._sum2 / self._weight - mean * mean, 0.0)
-        self.means.append(mean)
-        self.stds.append(float(np.sqrt(var)))
+        self.means.append(self._sum / self._weight)
         self._k = int(np.floor(t / self.window + 1e-9))
-        self._sum = self._sum2 = self._weight = 0.0
+        self._sum = self._weight = 0.0
         return True
 
+    def _halves(self):
+        K = self.batches
+        m = np.asarray(self.means[-2 * K:], dtype=float)
+        return m[:K], m[K:]
+
     @property
-    def change(self) -> float:
-        """Relative change between the last two window means (inf before two windows)."""
-        if len(self.means) < 2:
+    def mean(self) -> float:
+        """B: the mean of the last K batch means (nan before K windows)."""
+        if len(self.means) < self.batches:
+            return float("nan")
+        return float(np.mean(self.means[-self.batches:]))
+
+    @property
+    def stderr(self) -> float:
+        """s_B: the batch-means standard error of :attr:`mean` (nan before K windows)."""
+        if len(self.means) < self.batches:
+            return float("nan")
+        return float(np.std(self.means[-self.batches:], ddof=1) / np.sqrt(self.batches))
+
+    @property
+    def drift(self) -> float:
+        """|B - A| (inf before 2K windows)."""
+        if len(self.means) < 2 * self.batches:
             return np.inf
-        a, b = self.means[-2], self.means[-1]
-        return abs(b - a) / max(abs(b), 1.0)
+        a, b = self._halves()
+        return float(abs(b.mean() - a.mean()))
+
+    @property
+    def drift_error(self) -> float:
+        """The standard error of the drift, sqrt(s_A^2 + s_B^2) (nan before 2K windows)."""
+        if len(self.means) < 2 * self.batches:
+            return float("nan")
+        a, b = self._halves()
+        K = self.batches
+        return float(np.sqrt((np.var(a, ddof=1) + np.var(b, ddof=1)) / K))
 
     @property
     def is_steady(self) -> bool:
-        return bool(np.isfinite(self.change) and self.change < self.tol)
+        if len(self.means) < 2 * self.batches:
+            return False
+        return bool(self.drift <= max(self.drift_error, self.floor * max(abs(self.mean), 1.0)))
 
 
 def blowup_reason(u, v, T, velocity_limit: float, step: int, t: float) -> str | None:

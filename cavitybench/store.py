@@ -40,7 +40,7 @@ ROW_LAYOUT_VERSION = 2
 KEY_VERSION = 1
 
 #: Row fields stored as JSON text.
-JSON_COLUMNS = ("scene", "options", "run_extra")
+JSON_COLUMNS = ("scene", "options", "run_extra", "uncertainty", "uncertainty_kind")
 
 #: Prefix of the flattened option columns.
 OPTION_PREFIX = "option_"

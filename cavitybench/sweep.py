@@ -9,6 +9,7 @@ from .formatting import fmt
 from .report import Report, Table
 from .scene import scene_for_ra
 from .study import Study
+from .uncertainty import COVERAGE, run_uncertainty, verdict, with_uncertainty
 
 #: Metrics a sweep tabulates and plots.
 SWEEP_METRICS = (("Nu hot mean", "nu_hot_mean"), ("u_max at x = 0.5", "u_max"),
@@ -21,7 +22,8 @@ def _cell(r: dict | None, metric: str, ref) -> str:
     if r.get(metric) is None:
         return r["status"]
     v = r[metric]
-    return fmt(v, 6) + ("" if ref is None else f" ({100 * (v / ref.value - 1):+.2f} %)")
+    return with_uncertainty(v, run_uncertainty(r, metric)[0], 6) + (
+        "" if ref is None else f" ({verdict(v, run_uncertainty(r, metric)[0], ref).text()} %)")
 
 
 def _metric_table(label, metric, solvers, ras, by) -> Table:
@@ -73,7 +75,10 @@ def build_sweep_report(recs: list[dict], solvers: list[str], ras: list[float]) -
     return Report(title=f"cavitybench sweep: Ra = {', '.join(f'{r:g}' for r in ras)}",
                   intro=["Each solver at its stated resolution over the Ra range; errors "
                          "against the primary reference of each (Ra, quantity) "
-                         "(reference_data/primary.csv)."],
+                         "(reference_data/primary.csv).",
+                         f"Cells: value ± u ({COVERAGE}; where the run gives one) and the "
+                         "error in %, flagged [> 1 %], [> 10 %] and [u < |e|] where the "
+                         "uncertainties do not cover the error."],
                   tables=tables + [_runs_table(recs)], figures=figures)
 
 

@@ -62,8 +62,13 @@ def cost_to_reach(path: list[tuple[float, float]], target: float) -> tuple[float
 
 
 def _median_rows(recs: list[dict]) -> list[dict]:
-    """One record per (solver, ra, resolution): the first row's metrics, median timings."""
+    """One record per (solver, ra, resolution) over its repeats: median timings with their
+    range (``wall_lo``, ``wall_hi``); the metrics' mean over the seeded repeats where they
+    differ (a stochastic solver), with the expanded uncertainty of that mean
+    (``u_<metric>``), else the run's own uncertainty."""
     import statistics
+
+    from .uncertainty import repeat_uncertainty, run_uncertainty
 
     groups: dict = {}
     for r in recs:
@@ -74,9 +79,18 @@ def _median_rows(recs: list[dict]) -> list[dict]:
         rec = dict(g[0])
         ok = [r for r in g if r["status"] == "converged"]
         if ok:
-            rec["wall_s"] = float(statistics.median(r["wall_s"] for r in ok))
+            walls = [r["wall_s"] for r in ok]
+            rec["wall_s"] = float(statistics.median(walls))
+            rec["wall_lo"], rec["wall_hi"] = min(walls), max(walls)
             rec["solve_s"] = float(statistics.median(r["solve_s"] for r in ok))
             rec["status"] = "converged"
+        for _, metric in METRICS:
+            vals = [r[metric] for r in ok if r.get(metric) is not None]
+            if len(set(vals)) > 1:
+                rec[metric] = sum(vals) / len(vals)
+                rec[f"u_{metric}"] = repeat_uncertainty(vals)
+            else:
+                rec[f"u_{metric}"] = run_uncertainty(rec, metric)[0]
         rec["repeats"] = len(ok)
         out.append(rec)
     return out
@@ -98,9 +112,12 @@ def _run_line(r: dict, ra: float) -> list[str]:
     errs = []
     for _, metric in METRICS:
         ref = reference.primary(ra, metric)
-        v = r.get(metric)
-        errs.append("—" if ref is None or v is None else f"{100 * (v / ref.value - 1):+.4f}")
-    return [r["solver"], str(r["resolution"]), fmt(r["wall_s"], 3), fmt(r.get("setup_s"), 3),
+        v, u = r.get(metric), r.get(f"u_{metric}")
+        errs.append("—" if ref is None or v is None else f"{100 * (v / ref.value - 1):+.4f}"
+                    + ("" if u is None else f" ± {100 * u / abs(ref.value):.2g}"))
+    wall = fmt(r["wall_s"], 3) + (f" ({fmt(r['wall_lo'], 3)}-{fmt(r['wall_hi'], 3)})"
+                                  if r.get("repeats", 1) > 1 else "")
+    return [r["solver"], str(r["resolution"]), wall, fmt(r.get("setup_s"), 3),
             fmt(r.get("solve_s"), 3), str(r["repeats"]), fmt(r.get("peak_memory_mb"), 4),
             "—" if thr is None else f"{thr:.3g}"] + errs
 
@@ -112,20 +129,40 @@ def _runs_table(ra: float, here: list, failed: list) -> Table:
               fmt(r.get("peak_memory_mb"), 4), "", f"{r['status']}: {r.get('reason') or ''}",
               "", ""] for r in sorted(failed, key=order)]
     return Table(f"Ra = {ra:g}: error against cost",
-                 ["solver", "resolution", "wall s (median)", "setup s", "solve s", "repeats",
-                  "peak MB", "unknowns x steps / s"] + [f"{lab} error %" for lab, _ in METRICS],
-                 rows)
+                 ["solver", "resolution", "wall s (median, range)", "setup s", "solve s",
+                  "repeats", "peak MB", "unknowns x steps / s"]
+                 + [f"{lab} error % ± u" for lab, _ in METRICS], rows,
+                 notes=["u: expanded uncertainty (about 95 %) of the error: the mean of seeded "
+                        "repeats' (Student-t), or the run's own time-average error; the wall "
+                        "time is the median over the repeats with its range."])
+
+
+def _path_rows(here: list, s: str, metric: str, cost: str) -> list:
+    return sorted([r for r in here if r["solver"] == s and r.get(metric) is not None
+                   and r.get(cost)], key=lambda r: r["resolution"])
 
 
 def _paths(here: list, solvers: list, metric: str, ref, cost: str) -> dict:
     """solver -> (costs, errors, resolutions) along its refinement path, coarse to fine."""
     out = {}
     for s in solvers:
-        mine = sorted([r for r in here if r["solver"] == s and r.get(metric) is not None
-                       and r.get(cost)], key=lambda r: r["resolution"])
+        mine = _path_rows(here, s, metric, cost)
         if mine:
             out[s] = ([r[cost] for r in mine], [_error(r, metric, ref) for r in mine],
                       [r["resolution"] for r in mine])
+    return out
+
+
+def _bars(here: list, solvers: list, metric: str, ref) -> dict:
+    """solver -> (wall-time range offsets over the repeats, error uncertainty) per run."""
+    out = {}
+    for s in solvers:
+        mine = _path_rows(here, s, metric, "wall_s")
+        lo = [r["wall_s"] - r.get("wall_lo", r["wall_s"]) for r in mine]
+        hi = [r.get("wall_hi", r["wall_s"]) - r["wall_s"] for r in mine]
+        u = [float("nan") if r.get(f"u_{metric}") is None else r[f"u_{metric}"] / abs(ref.value)
+             for r in mine]
+        out[s] = ([lo, hi], u)
     return out
 
 
@@ -140,16 +177,19 @@ def _reach_line(label: str, metric: str, s: str, path, cheapest: dict) -> list[s
     return line + ["—"] * (len(TARGETS) - len(_targets(metric)))
 
 
-def _pareto_figures(label: str, ra: float, points: dict, memory: dict) -> list:
+def _pareto_figures(label: str, ra: float, points: dict, memory: dict, bars: dict) -> list:
     from . import plots
 
     def front(pts):
         return pareto_front([(c, e) for c_, e_, _ in pts.values() for c, e in zip(c_, e_)])
 
-    fig = plots.pareto(points, front(points), f"Ra = {ra:g}: {label} error against wall time")
+    fig = plots.pareto(points, front(points), f"Ra = {ra:g}: {label} error against wall time",
+                       bars=bars)
     fig.caption = ("Each point one run (labels: resolution). A coarse run can be accurate by a "
                    "cancellation of errors; the front shows it as measured, the cost table "
-                   "counts an accuracy only where every finer run keeps it.")
+                   "counts an accuracy only where every finer run keeps it. Error bars: the "
+                   "range of the wall time over the repeats, and the expanded uncertainty "
+                   "(about 95 %) of the error where the run or its seeded repeats give one.")
     figures = [fig]
     if memory:
         figures.append(plots.pareto(memory, front(memory), f"Ra = {ra:g}: {label} error "
@@ -179,7 +219,8 @@ def _ra_section(ra: float, recs: list, solvers: list) -> tuple[list, list]:
             reach_rows.append(_reach_line(label, metric, s, list(zip(costs, errs)), cheapest))
         if points and metric == "nu_hot_mean":
             figures += _pareto_figures(label, ra, points,
-                                       _paths(here, list(points), metric, ref, "peak_memory_mb"))
+                                       _paths(here, list(points), metric, ref, "peak_memory_mb"),
+                                       _bars(here, list(points), metric, ref))
     tables = [_runs_table(ra, here, failed), Table(
         f"Ra = {ra:g}: cost to reach an error (interpolated along each refinement path)",
         ["metric", "solver"] + [f"{100 * t:g} %" for t in TARGETS], reach_rows,

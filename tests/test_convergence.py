@@ -1,7 +1,7 @@
 
 import pytest
 
-from cavitybench.convergence import three_grid
+from cavitybench.convergence import asymptotic_check, three_grid
 
 
 @pytest.mark.parametrize("p_true", [1.0, 2.0, 3.0])
@@ -15,7 +15,46 @@ def test_exact_power_law_on_uneven_ratios(p_true):
     assert r.extrapolated == pytest.approx(4.0, abs=1e-12)
     # GCI21 = 1.25 |e21/f1| / (r^p - 1): here the error of f1 is 3 h1^p, within the GCI band
     assert abs(r.f[0] - 4) / 4 <= r.gci_fine
-    assert r.in_asymptotic_range
+
+
+def test_divergent_sequence_gets_no_order():
+    """Differences that grow under refinement fit no positive order: divergent, not p > 0
+    (Celik's formula with |.| would report an order for them)."""
+    r = three_grid((0.1, 0.05, 0.025), (1.0, 1.1, 1.4))  # e32 = 0.1, e21 = 0.3 (fine to coarse)
+    assert r.behaviour == "divergent" and r.order is None and r.extrapolated is None
+    h = [0.1 / 2**k for k in range(4)]
+    assert not asymptotic_check(h, [1 + 0.01 * 2**k for k in range(4)], 2.0).in_range
+
+
+def test_monotone_outside_the_asymptotic_range_fails_the_check():
+    """f = 1 + h^2 + 40 h^4 on coarse grids converges monotonically with an observed order
+    near 3.3: a second-order method outside its asymptotic range."""
+    h = [0.2, 0.1, 0.05]
+    f = [1 + x**2 + 40 * x**4 for x in h]
+    check = asymptotic_check(h, f, 2.0)
+    assert check.triples[-1].behaviour == "monotone" and check.triples[-1].order > 2.6
+    assert not check.in_range and "against formal 2" in check.verdict
+
+
+def test_monotone_inside_the_asymptotic_range_passes_the_check():
+    h = [0.04, 0.02, 0.01, 0.005]
+    f = [1 + x**2 + x**3 for x in h]
+    check = asymptotic_check(h, f, 2.0)
+    assert check.in_range, check.verdict
+
+
+def test_formal_order_with_a_rising_error_constant_fails_the_four_grid_check():
+    """Each triple's order is within 30 % of the formal 2 (2.5 on the coarse triple, 1.8 on
+    the fine one), but they disagree by 28 %: the error constant still moves."""
+    f1, e21 = 1.0, 1e-4
+    e32 = e21 * 2**1.8
+    e43 = e32 * 2**2.5
+    f = [f1 + e21 + e32 + e43, f1 + e21 + e32, f1 + e21, f1]  # coarse to fine
+    h = [0.08, 0.04, 0.02, 0.01]
+    check = asymptotic_check(h, f, 2.0)
+    assert [round(t.order, 6) for t in check.triples] == [2.5, 1.8]
+    assert not check.in_range and "disagree" in check.verdict
+    assert asymptotic_check(h[1:], f[1:], 2.0).in_range  # three grids alone cannot see it
 
 
 def test_oscillatory_and_converged_are_reported():

@@ -24,7 +24,7 @@ def test_seed_table_is_complete():
 
 
 @pytest.mark.parametrize("ra,quantity,source,value", [
-    (1e3, "nu_hot_mean", "deVahlDavis1983_extrapolated", 1.117),
+    (1e3, "nu_hot_mean", "Wang_Hortmann_LeQuere_via_S11", 1.1178),  # five digits (V1)
     (1e4, "nu_hot_mean", "Hortmann1990_FV_extrapolated", 2.2448),
     (1e6, "nu_hot_mean", "Hortmann1990_FV_extrapolated", 8.8252),
     (1e7, "nu_hot_mean", "LeQuere1991_spectral", 16.523),
@@ -44,3 +44,12 @@ def test_override_and_unverified():
     assert psi.status == "UNVERIFIED" and not psi.usable_as_criterion
     with pytest.raises(InputError):
         reference.get("NoSuchSource", 1e3, "u_max")
+
+
+def test_reference_uncertainty_is_half_a_unit_of_the_last_printed_digit():
+    from cavitybench.reference import last_digit_unit
+
+    assert last_digit_unit("1.117") == pytest.approx(1e-3)
+    assert last_digit_unit("64") == 1.0 and last_digit_unit("2.2e2") == pytest.approx(10.0)
+    assert reference.primary(1e5, "u_max").uncertainty == pytest.approx(0.005)  # 34.73
+    assert reference.primary(1e3, "nu_hot_mean").uncertainty == pytest.approx(5e-5)  # 1.1178

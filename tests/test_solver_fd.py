@@ -45,9 +45,21 @@ def test_nu_within_one_percent_at_81(ra):
     assert abs(sol.nu_hot_mean / ref.value - 1) < 0.01
 
 
-def test_hot_and_cold_wall_nu_agree_at_steady_state():
-    sol = solve(1e5, 41)
-    assert sol.nu_hot_mean == pytest.approx(sol.nu_cold_mean, rel=1e-10)
+def test_wall_flux_and_cavity_mean_flux_converge_together():
+    """At steady state the heat through every vertical line is the same, so the wall Nu and
+    the cavity average of the horizontal flux u T - dT/dx (nu_bar) must agree in the limit;
+    their gap is a discretisation error of the wall flux and shrinks at second order
+    (measured 2.05e-3 at 41, 4.9e-4 at 81: order 2.07). Hot = cold alone would hold by the
+    scheme's centro-symmetry at any accuracy."""
+    from cavitybench.metrics import compute_metrics
+
+    gaps = []
+    for n in (41, 81):
+        sol = solve(1e5, n)
+        assert sol.nu_hot_mean == pytest.approx(sol.nu_cold_mean, rel=1e-10)
+        gaps.append(abs(compute_metrics(sol)["nu_bar"] / sol.nu_hot_mean - 1))
+    assert gaps[0] < 3e-3
+    assert 1.7 < np.log2(gaps[0] / gaps[1]) < 2.3
 
 
 def test_steady_and_transient_agree():

@@ -24,9 +24,19 @@ def test_conduction_nu_is_one_to_round_off(walls):
     assert np.max(np.abs(nu - 1)) < 1e-10  # the projected local flux too
 
 
-def test_hot_and_cold_fluxes_balance():
-    sol = solve(1e5, 12)
-    assert sol.nu_hot_mean == pytest.approx(sol.nu_cold_mean, rel=1e-10)
+def test_wall_flux_and_cavity_mean_flux_converge_together():
+    """The wall Nu (consistent residual flux) and the cavity average of u T - dT/dx
+    (element quadrature) agree in the limit; their gap shrinks at least at the fourth order
+    of the wall means (measured 2.7e-4 at 12^2, 3.2e-6 at 24^2). Hot = cold alone would hold
+    by symmetry at any accuracy."""
+    from cavitybench.metrics import compute_metrics
+
+    gaps = []
+    for n in (12, 24):
+        sol = solve(1e5, n)
+        assert sol.nu_hot_mean == pytest.approx(sol.nu_cold_mean, rel=1e-10)
+        gaps.append(abs(compute_metrics(sol)["nu_bar"] / sol.nu_hot_mean - 1))
+    assert gaps[0] < 5e-4 and gaps[0] / gaps[1] > 16
 
 
 @pytest.mark.parametrize("ra,n,tol", [(1e4, 16, 1e-3), (1e5, 16, 2e-3)])

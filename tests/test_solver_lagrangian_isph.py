@@ -13,7 +13,7 @@ from cavitybench.metrics import compute_metrics
 from cavitybench.runner import Case, solve_case
 from cavitybench.scene import Scene
 from cavitybench.solver import Status
-from cavitybench_solvers.lagrangian_isph.scheme import LagrangianISPH, Settings
+from cavitybench_solvers.lagrangian_isph.scheme import LagrangianISPH, ParticleEscape, Settings
 
 
 def solve(ra, n, options=None, **scene_kw):
@@ -48,7 +48,7 @@ def test_stratified_rest_fails_without_its_ingredients(settings):
     which drops the buoyancy at the horizontal walls) spurious currents appear."""
     try:
         speed, _ = _stratified_speed(steps=100, **settings)
-    except Exception:  # particles pushed through a wall: the strongest form of failure
+    except ParticleEscape:  # particles pushed through a wall: the strongest form of failure
         return
     assert speed > 1e-2
 
@@ -107,19 +107,44 @@ def test_cavity_ra_1e3_coarse():
     for key, tol in (("nu_hot_mean", 0.02), ("u_max", 0.03), ("v_max", 0.03)):
         ref = reference.primary(1e3, key).value
         assert abs(m[key] / ref - 1) < tol, (key, m[key], ref)
-    assert abs(sol.nu_hot_mean / sol.nu_cold_mean - 1) < 0.01
     h = sol.history.to_dict()
     assert {"nn_spread", "nn_min", "volume_drift"} <= set(h)
     assert 0 < h["nn_spread"][-1] < 0.5 and abs(h["volume_drift"][-1]) < 0.05
-    assert len(sol.run.extra["window_means_nu_hot"]) >= 2
+    assert len(sol.run.extra["window_means_nu_hot"]) == 8  # two halves of four batches
+    # the time average carries its uncertainty, and it is not vanishingly small
+    assert 1e-5 < sol.uncertainty["nu_hot_mean"] < 0.01 * sol.nu_hot_mean
 
 
-def test_transient_mode_records_history():
-    sol = solve(1e3, 12, mode="transient", t_end=0.05, history_interval=0.01)
+def test_cavity_ra_1e5_coarse():
+    """Ra = 1e5, away from the Ra = 1e3 case the shifting defaults were tuned on: on 20^2
+    the hot-wall Nu within 1 % of Hortmann (measured +0.29 % with u = 0.27 %), the velocity
+    maxima within 7 % and 9 % of de Vahl Davis (measured -5.5 %, -7.4 %: 20^2 is coarse for
+    the thin boundary layers), the cold wall within 1 % as well (measured -0.25 %)."""
+    sol = solve(1e5, 20)
+    assert sol.status == Status.CONVERGED, sol.run.reason
+    m = compute_metrics(sol)
+    for key, tol in (("nu_hot_mean", 0.01), ("nu_cold_mean", 0.01), ("u_max", 0.07),
+                     ("v_max", 0.09)):
+        # at steady state both walls carry the same heat: the cold wall against the hot's
+        ref = reference.primary(1e5, key.replace("cold", "hot")).value
+        assert abs(m[key] / ref - 1) < tol, (key, m[key], ref)
+
+
+def test_transient_history_follows_an_independent_solver():
+    """The Nu_hot(t) history of a transient run from rest against finite differences at
+    41^2 (a different discretisation of the same equations): within 1 % of it at every
+    sample after the first (measured max 0.19 % on 12^2); the kinetic energy within 25 %
+    (measured 13-17 %: 12^2 particles under-resolve the starting boundary layers)."""
+    scene = dict(mode="transient", t_end=0.05, history_interval=0.01)
+    sol = solve(1e3, 12, **scene)
     assert sol.status == Status.CONVERGED
     h = sol.history.to_dict()
     assert np.isclose(h["t"][-1], 0.05) and len(h["t"]) >= 6
-    assert h["kinetic_energy"][-1] > h["kinetic_energy"][0]
+    ref, _ = solve_case(Case("fd", Scene(ra=1e3, **scene), 41))
+    g = ref.history.to_dict()
+    for key, tol in (("nu_hot", 0.01), ("kinetic_energy", 0.25)):
+        other = np.interp(h["t"][1:], g["t"], g[key])
+        assert np.max(np.abs(h[key][1:] / other - 1)) < tol, key
 
 
 def test_unstable_time_step_is_a_reported_failure():

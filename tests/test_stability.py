@@ -29,4 +29,6 @@ def test_stability_over_time_step_and_prandtl(tmp_path, monkeypatch):
     main(["stability", "--solvers", "fd", "--x", "pr", "--y", "ra", "--ra", "1e3,1e5",
           "--pr", "0.01,0.71,1000", "--resolutions", "11"])
     md = (tmp_path / "reports" / "stability-pr-ra.md").read_text()
-    assert md.count("| stable |") + md.count("| diverged |") == 6
+    # Newton converges in every cell at 11^2 (measured: 13 to 46 iterations); a cell that
+    # diverged or timed out would be a regression, not an alternative outcome
+    assert md.count("| stable |") == 6

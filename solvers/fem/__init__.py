@@ -29,6 +29,10 @@ class FiniteElementSolver(Solver):
     min_resolution = 2
     refinement_ladder = (8, 16, 32, 64)
     conduction_tol = 1e-12
+    # P2 point values O(h^3); wall means by the consistent (residual) flux are functionals,
+    # O(h^4); local wall fluxes are derivatives on the boundary, O(h^2)
+    formal_order = {"default": 3.0, "nu_hot_mean": 4.0, "nu_cold_mean": 4.0, "nu_bar": 4.0,
+                    "nu_max": 2.0, "nu_min": 2.0}
     preferred_for = ("reference",)  # the accurate anchor: clean observed orders on a ladder
     smoke_resolution = 4
     options = (

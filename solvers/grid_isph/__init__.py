@@ -47,7 +47,8 @@ class GridISPHSolver(Solver):
                    "Neumann copy", choices=("buoyant_midpoint", "buoyant_source", "neumann")),
         # The steady state depends on it too, through the approximate projection.
         OptionSpec("dt_safety", 0.5, "time step = safety x the tightest stability limit",
-                   minimum=1e-3, maximum=100.0, role=TIME_STEP, refine_factor=0.5),
+                   minimum=1e-3, maximum=100.0, role=TIME_STEP, refine_factor=0.5,
+                   moves_answer=True),
         # Both reach the same fixed point (tested to 1e-8); the march stops at the common
         # steady criterion, a little short of it. Newton is the far cheaper (the measurements
         # are in the commit that made it the default); "march" is the seed's way, and the

@@ -4,11 +4,14 @@ Light to import; the numerics (numba-compiled pair loops) load in :meth:`Lagrang
 The method is in :mod:`.scheme`; the shared SPH numerics (kernel, mirror rules, pair weights,
 neighbour search, pair sums, shifting, moment-corrected interpolation) in :mod:`cavitybench.sph`.
 
-Steady state under particle noise: the run is steady when the mean hot-wall Nusselt number over
-a window of dimensionless time (0.05) changes by less than 0.1 % between consecutive windows
-(:class:`cavitybench.steady.WindowMeanMonitor`); the reported Nusselt numbers, profiles and
-fields are the averages over that last window, with the window standard deviations in
-``run.extra``.
+Steady state under particle noise, by batch means (:class:`cavitybench.steady.BatchMeansMonitor`):
+windows of dimensionless time 0.025 are batches of the hot-wall Nusselt number; the run is
+steady once the mean of the last four batches differs from the mean of the four before by
+less than the standard error of that difference. The reported Nusselt numbers, profiles and
+fields are averages over the last four windows; every metric carries its uncertainty at 95 %,
+k batch-means standard errors (the spread of the metric over those four windows / 2, k = 3.18
+the Student-t factor of four batches). A run
+that reaches ``steady_max_time`` first ends as ``not_steady``, with the drift and its error.
 """
 
 from __future__ import annotations
@@ -27,13 +30,20 @@ class LagrangianISPHSolver(Solver):
     name = "lagrangian-isph"
     description = ("Lagrangian ISPH: moving particles, projection with an AMG-CG pressure "
                    "solve, mirror walls, Fickian shifting; window-averaged steady state")
-    version = "1"
+    # bumped whenever stored results change; the git log says what changed
+    version = "2"
     capabilities = Capabilities()
     resolution_meaning = "particles per side (at cell centres, none on the walls)"
     default_resolution = 40
     min_resolution = 8
     refinement_ladder = (20, 40, 80, 160)
     smoke_resolution = 12
+    # kernel-gradient-corrected operators are exact for linear fields on disordered particles:
+    # first-order consistent
+    formal_order = {"default": 1.0}
+    # to steady through AMG rebuilds and the adaptive time step (about 1 500 steps)
+    determinism_case = (1e5, 20)
+    thread_invariant = True  # serial numba loops, serial sparse algebra
     # conduction gives the lattice factor of the Cleary-Monaghan wall exchange, 1 + 8e-4 at
     # h = dx (nothing moves at Ra = 0, so the lattice stays perfect)
     conduction_tol = 2e-3
@@ -48,7 +58,7 @@ class LagrangianISPHSolver(Solver):
                    "divergence (the PPE Laplacian stays uncorrected: symmetric)"),
         OptionSpec("dt_safety", 1.0, "safety factor on dt = min(0.25 h/U, 0.125 h^2/Pr, "
                    "0.125 h^2, 0.25 sqrt(h/|f|))", minimum=1e-3, maximum=100.0,
-                   role=TIME_STEP, refine_factor=0.5),
+                   role=TIME_STEP, refine_factor=0.5, moves_answer=True),
         OptionSpec("shifting", True, "Fickian particle shifting with Taylor correction"),
         # Defaults chosen on Ra = 1e3 (t in [0.4, 0.5], Nu std over that span, mean
         # nearest-neighbour spread / dx): on 12^2 A = 2, floor 0.1 blew up at t = 0.37; on
@@ -89,18 +99,22 @@ class LagrangianISPHSolver(Solver):
         OptionSpec("density_invariance", 0.0, "gamma of the density-invariance term "
                    "gamma (C0 - C_i) / (C0 dt^2) added to the PPE source (C_i the kernel sum; "
                    "0: the divergence-free PPE alone)", minimum=0.0, maximum=1.0, added_in="1"),
-        OptionSpec("steady_window", 0.05, "window of the steady criterion (dimensionless "
-                   "time)", minimum=1e-4, maximum=10.0),
-        OptionSpec("steady_change", 1e-3, "relative change of consecutive window means of "
-                   "the hot-wall Nu that counts as steady", minimum=1e-8, maximum=0.5),
-        OptionSpec("samples_per_window", 10, "field samples averaged per window",
+        OptionSpec("steady_window", 0.025, "batch (window) length of the steady criterion "
+                   "(dimensionless time)", minimum=1e-4, maximum=10.0),
+        OptionSpec("steady_batches", 4, "batches in each half of the compared span (the "
+                   "result averages the last half)", minimum=2, maximum=100),
+        OptionSpec("steady_floor", 1e-5, "relative drift of the mean Nu that counts as none",
+                   minimum=0.0, maximum=0.1),
+        OptionSpec("steady_max_time", 3.0, "dimensionless time after which a steady run "
+                   "that has not met the criterion ends as not_steady", minimum=1e-3),
+        OptionSpec("samples_per_window", 5, "field samples averaged per window",
                    minimum=1, maximum=1000),
         OptionSpec("max_steps", 2_000_000, "time-step limit", minimum=1),
     )
 
     def solve(self, scene, resolution, options, progress):
         from cavitybench.march import MarchControl
-        from cavitybench.steady import WindowMeanMonitor
+        from cavitybench.steady import BatchMeansMonitor
 
         from .scheme import LagrangianISPH, ParticleEscape, Settings
 
@@ -112,7 +126,7 @@ class LagrangianISPHSolver(Solver):
             "density_invariance")})
         model = LagrangianISPH(resolution, scene.ra, scene.pr, scene.horizontal_walls,
                                settings, scene.aspect)
-        grid = _OutputGrid(model)
+        grid = _OutputGrid(model, options["steady_batches"])
         setup = time.perf_counter() - t0
         common = dict(solver=self.name, resolution=resolution, unknowns=int(model.n))
         ctl = MarchControl(scene, progress, options["max_steps"],
@@ -120,8 +134,10 @@ class LagrangianISPHSolver(Solver):
                            extra_series=("nn_spread", "nn_min", "volume_drift"))
         transient, t_end = ctl.transient, ctl.t_end
         window = options["steady_window"]
-        hot_monitor = WindowMeanMonitor(window, options["steady_change"])
-        cold_monitor = WindowMeanMonitor(window, options["steady_change"])
+        hot_monitor = BatchMeansMonitor(window, options["steady_batches"],
+                                        options["steady_floor"])
+        cold_monitor = BatchMeansMonitor(window, options["steady_batches"],
+                                         options["steady_floor"])
         sample_every = window / options["samples_per_window"]
         next_sample = sample_every
         next_history = scene.history_interval
@@ -171,8 +187,12 @@ class LagrangianISPHSolver(Solver):
                 cold_monitor.add(t, dt, last["nu_cold"])
                 if hot_monitor.add(t, dt, last["nu_hot"]):
                     grid.close_window()
-                    if ctl.steady(hot_monitor.is_steady, t, step, ": window means of Nu_hot "
-                                  f"changed by {hot_monitor.change:.2e}"):
+                    drift = (f"drift of the mean Nu_hot {hot_monitor.drift:.2e}, its standard "
+                             f"error {hot_monitor.drift_error:.2e}")
+                    if ctl.steady(hot_monitor.is_steady, t, step, f": {drift}"):
+                        break
+                    if t >= options["steady_max_time"] - 1e-12:
+                        ctl.stop(Status.NOT_STEADY, f"not steady by t = {t:.6g}: {drift}")
                         break
                     ctl.report(t, f"t = {t:.4g}, Nu = {hot_monitor.means[-1]:.5g}")
             elif ctl.at_end(t):
@@ -191,45 +211,80 @@ class LagrangianISPHSolver(Solver):
             "cost_us_per_particle_step": tm.per_particle_step_us(model.n),
             "ppe_iterations_per_step": tm.ppe_iterations / max(tm.steps, 1),
             "amg_setups": tm.amg_setups,
-            "window_means_nu_hot": hot_monitor.means[-5:],
-            "window_stds_nu_hot": hot_monitor.stds[-5:],
-            "window_means_nu_cold": cold_monitor.means[-5:],
-            "window_stds_nu_cold": cold_monitor.stds[-5:],
+            "window_means_nu_hot": hot_monitor.means[-2 * hot_monitor.batches:],
+            "window_means_nu_cold": cold_monitor.means[-2 * cold_monitor.batches:],
+            "drift_nu_hot": hot_monitor.drift if np.isfinite(hot_monitor.drift) else None,
+            "drift_error_nu_hot": hot_monitor.drift_error,
             "final_disorder": {k: ctl.history[k][-1] for k in ("nn_spread", "nn_min",
                                                                 "volume_drift")},
         }
         if ctl.history["t"][-1] < model.t and ctl.status != Status.DIVERGED:
             record(last)
         history = ctl.history_object()
+        drift = hot_monitor.drift / max(abs(hot_monitor.mean), 1.0)
         run = ctl.run_info(step, model.t, setup, solve_s,
-                           float(hot_monitor.change) if not transient else None,
-                           "window_mean_change" if not transient else None, extra)
+                           float(drift) if not transient and np.isfinite(drift) else None,
+                           "batch_mean_drift" if not transient else None, extra)
         status = run.status
         if status in (Status.DIVERGED,) or last["nu_hot"] is None:
             sol = Solution.failed(**common, status=status, reason=run.reason)
             sol.run, sol.history = run, history
             return sol
-        if transient or status != Status.CONVERGED:
-            # the state at the end (no completed steady window to average over)
+        averaged = not transient and status == Status.CONVERGED
+        if not averaged:
+            # the state at the end (no steady span to average over)
+            grid.windows.clear()
             grid.reset()
             grid.accumulate()
             grid.close_window()
             nu_hot, nu_cold = float(last["nu_hot"]), float(last["nu_cold"])
         else:
-            nu_hot, nu_cold = hot_monitor.means[-1], cold_monitor.means[-1]
+            nu_hot, nu_cold = hot_monitor.mean, cold_monitor.mean
         fields, wall_nu = grid.result()
         run.extra["nu_hot_mls_gradient"] = float(grid.wall_mean(wall_nu["hot"][1]))
         sol = Solution(**common, run=run, nu_hot_mean=float(nu_hot), nu_cold_mean=float(nu_cold),
                        wall_nu=wall_nu, fields=fields)
         sol.history = history
+        if averaged:
+            self._time_average_uncertainty(sol, grid, scene, hot_monitor, cold_monitor)
         return sol
+
+    @staticmethod
+    def _time_average_uncertainty(sol, grid, scene, hot_monitor, cold_monitor) -> None:
+        """The expanded uncertainty (k batch-means standard errors, k the 95 % Student-t
+        factor of the batches) of every metric: of the wall means from the monitors, of the
+        others from their spread over the averaged windows' own fields."""
+        from cavitybench.metrics import compute_metrics
+        from cavitybench.uncertainty import coverage_factor
+
+        per_window = []
+        for k in range(len(grid.windows)):
+            fields, wall_nu = grid.result(k)
+            one = Solution(sol.solver, sol.resolution, sol.unknowns, sol.run, 1.0, 1.0,
+                           wall_nu=wall_nu, fields=fields)
+            per_window.append(compute_metrics(one, scene.aspect))
+        n = len(grid.windows)
+        k = coverage_factor(n)
+        kind = f"time average: {k:.3g} x batch-means standard error over {n} windows"
+        for key in per_window[0]:
+            vals = [m[key] for m in per_window]
+            if key in ("nu_hot_mean", "nu_cold_mean") or any(v is None for v in vals):
+                continue
+            sol.uncertainty[key] = float(k * np.std(vals, ddof=1) / np.sqrt(n))
+            sol.uncertainty_kind[key] = kind
+        for key, mon in (("nu_hot_mean", hot_monitor), ("nu_cold_mean", cold_monitor)):
+            sol.uncertainty[key] = k * mon.stderr
+            sol.uncertainty_kind[key] = kind
 
 
 class _OutputGrid:
     """Window averages of the moment-corrected fields on the node grid i/N (walls included)."""
 
-    def __init__(self, model):
+    def __init__(self, model, keep: int = 1):
+        from collections import deque
+
         self.model = model
+        self.windows = deque(maxlen=keep)  # the last `keep` window averages
         N = model.N
         self.x = np.linspace(0.0, 1.0, N + 1)
         self.y = np.linspace(0.0, model.aspect, model.ny + 1)
@@ -237,7 +292,6 @@ class _OutputGrid:
         self.points = np.column_stack([X.ravel(), Y.ravel()])
         self.shape = X.shape
         self.reset()
-        self.done = None
 
     def reset(self):
         self.sums = None
@@ -257,7 +311,7 @@ class _OutputGrid:
 
     def close_window(self):
         if self.count:
-            self.done = {k: val / self.count for k, val in self.sums.items()}
+            self.windows.append({k: val / self.count for k, val in self.sums.items()})
         self.reset()
 
     def wall_mean(self, nu):
@@ -265,10 +319,13 @@ class _OutputGrid:
 
         return float(trapezoid_weights(self.y) @ nu) / self.model.aspect
 
-    def result(self):
+    def result(self, window: int | None = None):
+        """Fields and wall Nu: of one stored window, or averaged over all of them."""
         from cavitybench.fields import TensorGridFields, streamfunction_from_u
 
-        f = {k: val.reshape(self.shape) for k, val in self.done.items()}
+        chosen = list(self.windows) if window is None else [self.windows[window]]
+        f = {k: sum(w[k] for w in chosen).reshape(self.shape) / len(chosen)
+             for k in chosen[0]}
         Tx = f.pop("Tx")
         f["psi"] = streamfunction_from_u(self.y, f["u"])
         wall_nu = {"hot": (self.y.copy(), -Tx[0].copy()), "cold": (self.y.copy(), -Tx[-1].copy())}

@@ -11,6 +11,8 @@ from cavitybench import reference
 from cavitybench.runner import Case, solve_case
 from cavitybench.scene import Scene
 
+from . import assert_nu_accuracy
+
 pytestmark = pytest.mark.benchmark
 
 
@@ -34,16 +36,16 @@ def _record(benchmark, sol, peak, ra):
 def test_bench_steady_ra1e5_128(benchmark):
     sol, peak = benchmark.pedantic(_steady, args=(1e5, 128), rounds=3, iterations=1)
     _record(benchmark, sol, peak, 1e5)
-    assert sol.status.value == "converged"
+    assert_nu_accuracy(benchmark, sol, 1e5, 2e-3)  # measured +0.117 %
     assert peak is None or peak < 1024  # issue target: at most 1 GB of peak memory
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("n", [128, 256])
-def test_bench_steady_ra1e6(benchmark, n):
+@pytest.mark.parametrize("n,bound", [(128, 1e-2), (256, 3e-3)])  # second order from 161's
+def test_bench_steady_ra1e6(benchmark, n, bound):
     sol, peak = benchmark.pedantic(_steady, args=(1e6, n), rounds=1, iterations=1)
     _record(benchmark, sol, peak, 1e6)
-    assert sol.status.value == "converged"
+    assert_nu_accuracy(benchmark, sol, 1e6, bound)
 
 
 def test_bench_residual_and_jacobian_81(benchmark):

@@ -1,4 +1,5 @@
-"""Timings of the grid-ISPH solver (pytest-benchmark; recorded, never asserted)."""
+"""Timings of the grid-ISPH solver (pytest-benchmark; speed recorded, never asserted; the
+accuracy each timing bought is asserted)."""
 
 import numpy as np
 import pytest
@@ -6,6 +7,8 @@ import pytest
 from cavitybench import reference
 from cavitybench.runner import Case, solve_case
 from cavitybench.scene import Scene
+
+from . import assert_nu_accuracy
 
 pytestmark = pytest.mark.benchmark
 
@@ -32,18 +35,24 @@ def test_bench_time_step(benchmark, n):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("ra", [1e3, 1e4, 1e5, 1e6])
-def test_bench_seed_march_to_steady_81(benchmark, ra):
+@pytest.mark.parametrize("ra,bound", [(1e3, 1e-3), (1e4, 4e-3), (1e5, 1e-2), (1e6, 3e-2)])
+def test_bench_seed_march_to_steady_81(benchmark, ra, bound):  # measured +0.03/-0.22/-0.65/-2.42 %
     """The seed's algorithm to the common steady criterion (default tolerance) at 81 x 81."""
     def run():
         return solve_case(Case("grid-isph", Scene(ra=ra), 81, {"steady_method": "march"}))
 
     sol, peak = benchmark.pedantic(run, rounds=1, iterations=1)
     ref = reference.primary(ra, "nu_hot_mean")
-    benchmark.extra_info.update({"nu_hot_mean": sol.nu_hot_mean, "steps": sol.run.steps,
-                                 "nu_rel_error": sol.nu_hot_mean / ref.value - 1,
-                                 "peak_memory_mb": peak})
-    assert sol.status.value == "converged"
+    benchmark.extra_info.update({"steps": sol.run.steps, "peak_memory_mb": peak,
+                                 "reference": f"{ref.source} {ref.value}"})
+    assert_nu_accuracy(benchmark, sol, ra, bound)
+
+
+#: The Nu error each steady Newton run must reach, by resolution (measured at 25^2: -0.26,
+#: -1.55, -6.35, -19.2 %; at 81^2 the seed-table values above)
+NEWTON_BOUNDS = {25: {1e3: 5e-3, 1e4: 2.5e-2, 1e5: 8e-2, 1e6: 0.25},
+                 41: {1e3: 5e-3, 1e4: 2e-2, 1e5: 4e-2, 1e6: 0.12},
+                 81: {1e3: 1e-3, 1e4: 4e-3, 1e5: 1e-2, 1e6: 3e-2}}
 
 
 @pytest.mark.parametrize("ra", [1e3, 1e4, 1e5, 1e6])
@@ -67,4 +76,4 @@ def test_bench_steady_newton(benchmark, n, ra, linear):
                                  sol.run.steps, "peak_memory_mb": peak,
                                  **{k: extra[k] for k in ("factorisations", "reused",
                                                           "gmres_iterations")}})
-    assert sol.status.value == "converged"
+    assert_nu_accuracy(benchmark, sol, ra, NEWTON_BOUNDS[n][ra])
