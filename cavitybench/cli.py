@@ -66,10 +66,11 @@ def out_option(f):
 
 
 def run_and_write(study, runner, out: str) -> None:
-    """Run a study, write its report and say where."""
+    """Run a study, write its report and say where (``out`` checked before any run)."""
     from .report import write_report
-    from .study import run_study
+    from .study import run_study, writable_directory
 
+    writable_directory(out, "--out")
     record, report = run_study(study, runner)
     md, html = write_report(report, Path(out), record.stem)
     click.echo(f"wrote {md} and {html}")
@@ -112,20 +113,35 @@ def solvers_cmd(as_json):
               help="Result store to record the run in (and reuse it from).")
 @click.option("--force", is_flag=True, help="Rerun even if the store has the run.")
 def run_cmd(scene, solver_name, resolution, options, as_json, store, force):
-    """Run one case: SCENE is a preset name or a TOML scene file."""
-    from .formatting import fmt
+    """Run one case: SCENE is a preset name or a TOML scene file. Exit code 3 when the run
+    did not succeed (any status but converged); 2 stays bad input."""
     from .runner import Case, row_to_json, run_case
     from .scene import load_scene
     from .store import ResultStore
+    from .study import writable_directory
 
     sc = load_scene(scene)
     res = ResolutionSpec.parse(resolution).single([solver_name])[solver_name]
     case = Case(solver_name, sc, res, parse_options(options))
+    if store:
+        writable_directory(store, "--store")
     row, _, reused = run_case(case, ResultStore(store) if store else None, force=force)
     out = row_to_json(row)
     if as_json:
         click.echo(json.dumps(out, indent=1))
-        return
+    else:
+        _print_run(out, sc, reused)
+    if out["status"] != "converged":
+        raise click.exceptions.Exit(RUN_FAILED)
+
+
+#: Exit code of ``run`` when the run's status is not a success.
+RUN_FAILED = 3
+
+
+def _print_run(out: dict, sc, reused: bool) -> None:
+    from .formatting import fmt
+
     m = out["metrics"]
     click.echo(f"{out['solver']} at resolution {out['resolution']} on {sc.name} "
                f"(Ra = {sc.ra:g}, Pr = {sc.pr:g}): {out['status']}"
@@ -154,8 +170,9 @@ def compare_cmd(solver_list, ras, resolution, reference, out, runner):
     """Run solvers over Ra and compare them with the literature (Table 1 style)."""
     from .compare import DEFAULT_RAS, CompareStudy, summary_lines
     from .report import write_report
-    from .study import run_study
+    from .study import run_study, writable_directory
 
+    writable_directory(out, "--out")
     solvers = parse_solvers(solver_list)
     study = CompareStudy(solvers, parse_numbers(",".join(ras), "--ra", 0) if ras else
                          list(DEFAULT_RAS), ResolutionSpec.parse(resolution).single(solvers),
@@ -378,7 +395,9 @@ def dashboard_cmd(history, out, threshold):
 def main(argv=None):
     """Entry point: InputError -> one line on stderr, exit code 2."""
     try:
-        cli.main(args=argv, prog_name="cavitybench", standalone_mode=False)
+        code = cli.main(args=argv, prog_name="cavitybench", standalone_mode=False)
+        if isinstance(code, int) and code:  # click returns an Exit's code without standalone
+            sys.exit(code)
     except InputError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)

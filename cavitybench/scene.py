@@ -228,5 +228,11 @@ def load_scene(spec: "str | Path | Scene") -> Scene:
     if path.suffix == ".toml" or path.exists():
         if not path.is_file():
             raise InputError("scene file", text_spec, "an existing TOML file")
-        return Scene.from_dict(_parse_toml(path.read_text(), text_spec), name=path.stem)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise InputError("scene file", text_spec, "a UTF-8 text (TOML) file") from None
+        except OSError as exc:
+            raise InputError("scene file", text_spec, f"a readable file ({exc.strerror})") from None
+        return Scene.from_dict(_parse_toml(text, text_spec), name=path.stem)
     raise InputError("scene", text_spec, f"a preset ({', '.join(preset_names())}) or a .toml file")

@@ -69,6 +69,26 @@ def load_records(store_root) -> list[StudyRecord]:
     return records
 
 
+def writable_directory(path: str, field: str) -> Path:
+    """``path`` as a directory that exists or can be made, and can be written to; an
+    InputError naming ``field`` otherwise (before any work starts)."""
+    import os
+    import tempfile
+
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=p, prefix=".probe-"):
+            pass
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise InputError(field, str(path), f"a directory that can be created and written "
+                                           f"({why})") from None
+    if not os.access(p, os.W_OK):
+        raise InputError(field, str(path), "a writable directory")
+    return p
+
+
 @dataclasses.dataclass
 class Runner:
     """Where and how a study's cases run (:func:`cavitybench.execution.run_cases`)."""
@@ -81,6 +101,19 @@ class Runner:
     memory_limit: float | None = None
     time_budget: float | None = None
     force: bool = False
+
+    def __post_init__(self):
+        """Every limit and path checked before any work starts."""
+        import math
+
+        for name, value in (("--hard-timeout", self.hard_timeout),
+                            ("--time-budget", self.time_budget),
+                            ("--memory-limit", self.memory_limit)):
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise InputError(name, value, "a finite number > 0 (seconds; MB for memory)")
+        if isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs < 1:
+            raise InputError("--jobs", self.jobs, "an integer >= 1")
+        writable_directory(self.store, "--store")
 
     def result_store(self) -> ResultStore:
         return ResultStore(self.store)

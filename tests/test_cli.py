@@ -98,3 +98,47 @@ def test_refine_writes_three_grid_report(tmp_path):
 def test_refine_needs_three_resolutions(tmp_path):
     out = cli("refine", "--solver", "fd", "--resolutions", "11,21", cwd=tmp_path)
     assert out.returncode == 2 and "--resolutions" in out.stderr
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["compare", "--solvers", ",", "--ra", "1e3"], "--solvers"),
+    (["compare", "--solvers", "fd", "--ra", "1e3", "--hard-timeout", "nan"], "--hard-timeout"),
+    (["compare", "--solvers", "fd", "--ra", "1e3", "--hard-timeout", "-1"], "--hard-timeout"),
+    (["compare", "--solvers", "fd", "--ra", "1e3", "--time-budget", "-1"], "--time-budget"),
+    (["compare", "--solvers", "fd", "--ra", "1e3", "--memory-limit", "-1"], "--memory-limit"),
+    (["compare", "--solvers", "fd", "--ra", "1e3", "--jobs", "0"], "--jobs"),
+    (["compare", "--solvers", "fd", "--ra", "1e3", "--store", "/proc/x"], "--store"),
+    (["compare", "--solvers", "fd", "--ra", "1e3", "--out", "/proc/x"], "--out"),
+    (["run", "dvd-1e3", "--solver", "fd", "--store", "/proc/x"], "--store"),
+    (["sweep", "--ra", "1e3:inf:log", "--solvers", "fd"], "--ra"),
+    (["sweep", "--ra", "1e3:1e6:1000000000:log", "--solvers", "fd"], "--ra"),
+])
+def test_limits_and_paths_refused_before_any_run(args, needle, tmp_path):
+    out = cli(*args, cwd=tmp_path)
+    assert out.returncode == 2, out.stderr
+    assert "Traceback" not in out.stderr and needle in out.stderr
+    assert not (tmp_path / "results" / "runs").exists() or \
+        not any((tmp_path / "results" / "runs").iterdir())  # nothing ran
+
+
+def test_out_under_a_file_is_refused_before_any_run(tmp_path):
+    (tmp_path / "afile").write_text("x")
+    out = cli("compare", "--solvers", "fd", "--ra", "1e3", "--out", "afile/reports",
+              cwd=tmp_path)
+    assert out.returncode == 2 and "--out" in out.stderr and "Traceback" not in out.stderr
+    assert not (tmp_path / "results" / "runs").exists() or \
+        not any((tmp_path / "results" / "runs").iterdir())
+
+
+def test_binary_scene_file_is_a_clean_error(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_bytes(b"\xff\xfe\x00ra = 1e3\n")
+    out = cli("run", str(p), "--solver", "fd", "--resolution", "9", cwd=tmp_path)
+    assert out.returncode == 2 and "UTF-8" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_run_exits_3_when_the_run_fails(tmp_path):
+    out = cli("run", "dvd-1e4", "--solver", "grid-isph", "--resolution", "13", "--option",
+              "steady_method=march", "--option", "dt_safety=8", "--json", cwd=tmp_path)
+    assert out.returncode == 3, out.stderr
+    assert json.loads(out.stdout)["status"] == "diverged"
