@@ -76,7 +76,7 @@ def _child_main(spec_path: str, store_root: str) -> int:
         raw = json.load(fh)
     spec = CaseSpec(**raw)
     case = spec.case()
-    extra = {"parallel_jobs": spec.tags.get("parallel_jobs", 1)}
+    extra = {"parallel_jobs": spec.tags.get("parallel_jobs", 1), "limits": _limits(spec)}
     run_case(case, ResultStore(store_root), force=True,
              progress=Progress(time_budget=spec.time_budget), row_extra=extra)
     return 0
@@ -90,7 +90,14 @@ def _failure_row(spec: CaseSpec, status: Status, reason: str, wall: float) -> di
     sol = Solution.failed(case.solver_name, case.resolution, status, reason, solve_s=wall)
     row = make_row(case, sol)
     row["parallel_jobs"] = spec.tags.get("parallel_jobs", 1)
+    row["limits"] = _limits(spec)
     return row
+
+
+def _limits(spec: CaseSpec) -> dict:
+    """The harness limits a run ran under (a failure they caused is retried without them)."""
+    return {"hard_timeout": spec.tags.get("hard_timeout"), "time_budget": spec.time_budget,
+            "memory_limit_mb": spec.tags.get("memory_limit_mb")}
 
 
 def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
@@ -102,8 +109,8 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
     """
     store = ResultStore(store_root)
     key = spec.case().key
-    if not force:  # another study may have finished it since this one was planned
-        row = store.get(key)
+    if not force and not spec.tags.get("retry"):  # another study may have finished it
+        row = store.finished(key)
         if row is not None:
             return row
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as fh:
@@ -186,25 +193,32 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
         raise InputError("--executor", executor, "'local' or 'dask'")
     rows = {}
     todo = []
-    seen = set()
+    seen: set = set()
+    retried: set = set()
     for case in cases:
         if case.key in seen:
             continue
         seen.add(case.key)
-        row = None if force else store.get(case.key)
-        if row is not None:
+        row = None if force else store.finished(case.key)
+        if row is not None and not _lifted(row, hard_timeout, time_budget, memory_limit_mb):
             rows[case.key] = row
         else:
+            if row is not None:
+                retried.add(case.key)  # a harness limit caused it and is lifted now
             todo.append(case)
+    reused = dict(rows)
     from .registry import registered_by_hand
 
     # solvers registered by hand exist in this process only: they run here
     here = [c for c in todo if in_process or registered_by_hand(c.solver_name)]
     todo = [c for c in todo if c not in here]
     parallel = jobs if executor == "local" else max(jobs, 1)
-    specs = [CaseSpec.of(c, time_budget, parallel_jobs=parallel) for c in todo]
-    bar = tqdm(total=len(specs) + len(here), desc=desc, unit="run", file=sys.stderr, disable=None,
-               postfix=f"{len(rows)} reused")
+    specs = [CaseSpec.of(c, time_budget, parallel_jobs=parallel, hard_timeout=hard_timeout,
+                         memory_limit_mb=memory_limit_mb, retry=c.key in retried)
+             for c in todo]
+    bar = _Feedback(tqdm(total=len(specs) + len(here), desc=desc, unit="run", file=sys.stderr,
+                         disable=None, postfix=f"{len(rows)} reused"), desc,
+                    len(specs) + len(here))
     try:
         if here:
             from .runner import run_case
@@ -215,7 +229,7 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
                 row, _, _ = run_case(case, store, force=True,
                                      progress=Progress(time_budget=time_budget))
                 rows[case.key] = row
-                bar.update()
+                bar.done(row)
         if todo and executor == "dask":
             rows.update(_run_dask(todo, specs, store, scheduler, hard_timeout, bar, force))
         elif todo:
@@ -223,7 +237,65 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
                                    memory_limit_mb, force))
     finally:
         bar.close()
+    print(summary_line(desc, rows, reused, retried), file=sys.stderr)
     return rows
+
+
+def summary_line(desc: str, rows: dict, reused: dict, retried: set) -> str:
+    """'desc: N run, M reused, K failed' with the reused failures named and the way to rerun
+    them."""
+    failed = [r for r in rows.values() if r["status"] != "converged"]
+    line = (f"{desc}: {len(rows) - len(reused)} run, {len(reused)} reused, {len(failed)} "
+            "failed")
+    if retried:
+        line += f" ({len(retried)} failures from a lifted harness limit retried)"
+    stale = [r for r in failed if r["key"] in reused]
+    if stale:
+        names = ", ".join(f"{r['solver']} {r['resolution']} ({r['status']})" for r in stale[:5])
+        line += (f"; reused failures: {names}{' ...' if len(stale) > 5 else ''} "
+                 "(--force reruns them)")
+    return line
+
+
+class _Feedback:
+    """Progress on a terminal (the tqdm bar, labelled with the run in progress) or, off a
+    terminal, one log line per finished run."""
+
+    def __init__(self, bar, desc: str, total: int):
+        self.bar, self.desc, self.total, self.count = bar, desc, total, 0
+
+    def set_postfix_str(self, text: str) -> None:
+        self.bar.set_postfix_str(text)
+
+    def done(self, row: dict) -> None:
+        self.count += 1
+        self.bar.update()
+        if self.bar.disable:  # not a terminal: a line a log keeps
+            print(f"{self.desc} [{self.count}/{self.total}] {row['solver']} "
+                  f"{row.get('scene_name', '')} res {row['resolution']}: {row['status']} in "
+                  f"{(row.get('wall_s') or 0.0):.3g} s", file=sys.stderr, flush=True)
+
+    def update(self) -> None:  # pragma: no cover - the old interface
+        self.bar.update()
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _lifted(row: dict, hard_timeout, time_budget, memory_limit_mb) -> bool:
+    """Whether a stored failure was caused by a harness limit that is now lifted or raised
+    (such a row is retried; any other stored row is reused)."""
+    limits = row.get("limits") or {}
+    checks = (("hard_timeout", hard_timeout, row["status"] == "timeout"
+               and "hard time limit" in (row.get("reason") or "")),
+              ("time_budget", time_budget, row["status"] == "timeout"
+               and "time budget" in (row.get("reason") or "")),
+              ("memory_limit_mb", memory_limit_mb, row["status"] == "error"
+               and "MemoryError" in (row.get("reason") or "")))
+    for name, now, caused in checks:
+        if caused and (now is None or limits.get(name) is None or now > limits[name]):
+            return True
+    return False
 
 
 def _label(spec: CaseSpec) -> str:
@@ -244,7 +316,7 @@ def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None
             case = futures[fut]
             out[case.key] = fut.result()
             bar.set_postfix_str(_label(CaseSpec.of(case)))
-            bar.update()
+            bar.done(out[case.key])
     return out
 
 
@@ -265,7 +337,7 @@ def _run_dask(todo, specs, store, scheduler, hard_timeout, bar, force=False) -> 
         for fut in as_completed(list(futures)):
             case = futures[fut]
             out[case.key] = fut.result()
-            bar.update()
+            bar.done(out[case.key])
     finally:
         client.close()
     return out

@@ -212,7 +212,9 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
     row = make_row(case, solution)
     row.update(row_extra or {})
     if store is not None:
-        store.write(row, solution_arrays(case.scene, solution))
+        arrays = solution_arrays(case.scene, solution)
+        row["has_arrays"] = bool(arrays)
+        store.write(row, arrays)
     return normalise_row(row), solution, False
 
 

@@ -12,6 +12,12 @@ through the one atomic writer (:mod:`cavitybench.atomic`): a reader sees a row w
 all, a writer killed half-way leaves only a temporary file that readers ignore, and concurrent
 writers never touch each other's files (two writers of the same key write the same content).
 
+A store heals: a row or an array file that cannot be read (truncated, empty, garbage) is
+named in one warning line on stderr and moved, with its run's other file, to
+``quarantine/`` inside the store; the run then counts as not stored, so the next study that
+needs it recomputes it, and nothing else is touched. A row whose array file has vanished is
+set aside the same way.
+
 Rows have one shape, whichever way they come (fresh from a run or read back): the row codec
 (:func:`encode_row`, :func:`decode_row`) stores dicts and lists as JSON text, flattens the
 options into ``option_<name>`` columns a pandas user can filter on, and decodes to plain Python
@@ -40,7 +46,7 @@ ROW_LAYOUT_VERSION = 2
 KEY_VERSION = 1
 
 #: Row fields stored as JSON text.
-JSON_COLUMNS = ("scene", "options", "run_extra", "uncertainty", "uncertainty_kind")
+JSON_COLUMNS = ("scene", "options", "run_extra", "uncertainty", "uncertainty_kind", "limits")
 
 #: Prefix of the flattened option columns.
 OPTION_PREFIX = "option_"
@@ -133,6 +139,7 @@ class ResultStore:
     def write(self, row: dict, arrays: dict | None = None) -> None:
         """Store a run: its arrays first, then the row (the row marks the run as finished)."""
         key = row["key"]
+        row = {"has_arrays": bool(arrays), **row}
         if arrays:
             buf = io.BytesIO()
             np.savez_compressed(buf, **{k: np.asarray(v) for k, v in arrays.items()})
@@ -146,23 +153,67 @@ class ResultStore:
 
         return pd.read_parquet(self._row_path(key)).iloc[0].to_dict()
 
+    def quarantine(self, key: str, why: str) -> None:
+        """Move the files of run ``key`` to ``quarantine/`` (one warning line): the run is
+        recomputed when a study needs it again."""
+        import sys
+        import time
+
+        folder = self.root / "quarantine"
+        folder.mkdir(exist_ok=True)
+        stamp = time.strftime("%Y%m%dT%H%M%S")
+        for path in (self._row_path(key), self.runs / f"{key}.npz"):
+            if path.exists():
+                os.replace(path, folder / f"{path.name}.{stamp}")
+        print(f"warning: store {self.root}: run {key} set aside in quarantine/ ({why}); it "
+              "will be recomputed", file=sys.stderr)
+
     def get(self, key: str) -> dict | None:
-        """The decoded row of ``key``, or None."""
+        """The decoded row of ``key``, or None (also for a damaged row, which is set aside)."""
         if not self.has(key):
             return None
-        return decode_row(self._read_flat(key))
+        try:
+            row = decode_row(self._read_flat(key))
+        except Exception as exc:  # any unreadable file: pyarrow, OSError, JSON, missing keys
+            self.quarantine(key, f"unreadable row: {type(exc).__name__}")
+            return None
+        if row.get("has_arrays") and not (self.runs / f"{key}.npz").exists():
+            self.quarantine(key, "its array file is missing")
+            return None
+        return row
 
     def records(self, keys=None) -> list[dict]:
         """Decoded rows: of ``keys`` (in their order, missing ones left out), or of every run."""
         keys = self.keys() if keys is None else list(dict.fromkeys(keys))
         return [row for row in map(self.get, keys) if row is not None]
 
+    def finished(self, key: str) -> dict | None:
+        """The row of a run that is stored whole (its row readable and its array file opens),
+        or None: what a study reuses instead of running the case again."""
+        row = self.get(key)
+        path = self.runs / f"{key}.npz"
+        if row is None or not path.exists():
+            return row
+        try:
+            with np.load(path) as data:
+                data.files  # reads the zip directory: a truncated file fails here
+        except Exception as exc:
+            self.quarantine(key, f"unreadable arrays: {type(exc).__name__}")
+            return None
+        return row
+
     def arrays(self, key: str) -> dict[str, np.ndarray]:
+        """The run's stored arrays ({} where it has none; a damaged file is set aside with
+        its row, and {} returned)."""
         path = self.runs / f"{key}.npz"
         if not path.exists():
             return {}
-        with np.load(path) as data:
-            return {k: data[k] for k in data.files}
+        try:
+            with np.load(path) as data:
+                return {k: data[k] for k in data.files}
+        except Exception as exc:  # truncated or garbage npz
+            self.quarantine(key, f"unreadable arrays: {type(exc).__name__}")
+            return {}
 
     def keys(self) -> list[str]:
         return sorted(p.stem for p in self.runs.glob("*.parquet") if not p.name.startswith("."))

@@ -95,3 +95,73 @@ def test_dask_executor_on_a_local_cluster(tmp_path):
         assert len(ResultStore(tmp_path).keys()) == 3
     finally:
         cluster.close()
+
+
+def test_a_failure_from_a_harness_limit_is_retried_when_the_limit_is_lifted(tmp_path,
+                                                                             capfd):
+    """A timeout row caused by --hard-timeout is reused under the same limit (and said so,
+    with the --force hint) but retried with a larger one or none."""
+    store = ResultStore(tmp_path)
+    slow = Case("grid-isph", scene_for_ra(1e4), 25, {"steady_method": "march"})
+    assert run_cases([slow], store, hard_timeout=1.0)[slow.key]["status"] == "timeout"
+    capfd.readouterr()
+    assert run_cases([slow], store, hard_timeout=1.0)[slow.key]["status"] == "timeout"
+    err = capfd.readouterr().err
+    assert "0 run, 1 reused, 1 failed" in err and "--force reruns them" in err
+    row = run_cases([slow], store, hard_timeout=120.0)[slow.key]
+    assert row["status"] == "converged"
+    assert "1 run, 0 reused" in capfd.readouterr().err
+
+
+def test_off_a_terminal_every_finished_run_is_a_log_line(tmp_path, capfd):
+    store = ResultStore(tmp_path)
+    cases = [Case("fd", scene_for_ra(ra), 11) for ra in (1e3, 1e4)]
+    run_cases(cases, store, desc="compare")
+    err = capfd.readouterr().err.splitlines()
+    lines = [e for e in err if e.startswith("compare [")]
+    assert len(lines) == 2 and all("fd" in e and "converged in" in e for e in lines)
+    assert err[-1] == "compare: 2 run, 0 reused, 0 failed"
+
+
+@pytest.mark.parametrize("damage", ["truncated row", "empty row", "truncated arrays",
+                                    "deleted arrays"])
+def test_a_damaged_file_is_set_aside_and_only_its_run_recomputed(tmp_path, capfd, damage):
+    store = ResultStore(tmp_path)
+    cases = [Case("fd", scene_for_ra(ra), 11) for ra in (1e3, 1e4, 1e5)]
+    run_cases(cases, store)
+    victim = cases[1].key
+    others = {c.key: os.stat(store.runs / f"{c.key}.parquet").st_mtime_ns
+              for c in cases if c.key != victim}
+    row, npz = store.runs / f"{victim}.parquet", store.runs / f"{victim}.npz"
+    if damage == "truncated row":
+        row.write_bytes(row.read_bytes()[:100])
+    elif damage == "empty row":
+        row.write_bytes(b"")
+    elif damage == "truncated arrays":
+        npz.write_bytes(npz.read_bytes()[:50])
+    else:
+        npz.unlink()
+    capfd.readouterr()
+    rows = run_cases(cases, store)
+    err = capfd.readouterr().err
+    assert err.count("warning: store") == 1 and victim in err and "quarantine" in err
+    assert "1 run, 2 reused, 0 failed" in err
+    assert all(r["status"] == "converged" for r in rows.values())
+    assert store.arrays(victim) and list((tmp_path / "quarantine").iterdir())
+    for key, mtime in others.items():  # nothing else touched
+        assert os.stat(store.runs / f"{key}.parquet").st_mtime_ns == mtime
+
+
+def test_report_on_a_damaged_store_keeps_working(tmp_path, monkeypatch, capfd):
+    from cavitybench.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    main(["sweep", "--ra", "1e3,1e4", "--solvers", "fd", "--resolution", "11"])
+    store = ResultStore(tmp_path / "results")
+    key = store.keys()[0]
+    (store.runs / f"{key}.parquet").write_bytes(b"garbage")
+    capfd.readouterr()
+    main(["report"])  # renders, naming the set-aside run once
+    err = capfd.readouterr().err
+    assert err.count("warning: store") == 1
+    assert "not run" in (tmp_path / "reports" / "sweep.md").read_text()
