@@ -17,7 +17,6 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 
 import numpy as np
-from scipy.interpolate import RectBivariateSpline
 
 
 class FieldSet(ABC):
@@ -97,11 +96,13 @@ class TensorGridFields(FieldSet):
                 raise ValueError(f"field {name} has shape {arr.shape}, grid is "
                                  f"{(self.x.size, self.y.size)}")
         self.names = tuple(self._fields)
-        self._splines: dict[str, RectBivariateSpline] = {}
+        self._splines: dict = {}  # name -> scipy RectBivariateSpline, built when sampled
 
     def _spline(self, name):
         if name not in self._splines:
             k = 3 if min(self.x.size, self.y.size) > 3 else 1
+            from scipy.interpolate import RectBivariateSpline  # 0.7 s to import: on demand
+
             self._splines[name] = RectBivariateSpline(self.x, self.y, self._fields[name],
                                                       kx=k, ky=k, s=0)
         return self._splines[name]

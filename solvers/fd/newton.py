@@ -19,7 +19,6 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.interpolate import RectBivariateSpline
 
 from cavitybench.newton import NewtonFailure, NewtonResult, continuation, newton_solve
 
@@ -79,6 +78,8 @@ def interpolate_state(coarse: Grid, Xc: np.ndarray, fine: Grid) -> np.ndarray:
     n = coarse.size
     for k in range(3):
         f = Xc[k * n:(k + 1) * n].reshape(coarse.nx, coarse.ny)
+        from scipy.interpolate import RectBivariateSpline  # 0.7 s to import: on demand
+
         spline = RectBivariateSpline(coarse.x, coarse.y, f, kx=3, ky=3, s=0)
         parts.append(spline(fine.x, fine.y).ravel())
     return np.concatenate(parts)
