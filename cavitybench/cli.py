@@ -298,11 +298,10 @@ def reference_cmd(ra_text, solver_name, resolutions, out, runner):
     """Build the in-house reference profiles of a scene and the profile errors of every run."""
     from .inhouse import ReferenceStudy
 
-    from . import registry
-    from .solver import preferred_solver
+    from .registry import available_solvers, preferred_solver
 
     solver = parse_solvers(solver_name)[0] if solver_name else \
-        preferred_solver("reference", registry.available_solvers())
+        preferred_solver("reference", available_solvers())
     ladder = ResolutionSpec.parse(resolutions, "--resolutions").ladders([solver], 3)[solver]
     run_and_write(ReferenceStudy(parse_number(ra_text, "--ra", 0), solver, ladder), runner, out)
 

@@ -81,7 +81,8 @@ def build_inhouse_report(scene_dict: dict, store) -> Report:
 @dataclasses.dataclass
 class ReferenceStudy(Study):
     """The in-house reference of the scene at ``ra``: ``solver`` on ``resolutions`` (None:
-    the available solver preferred for references, :func:`~cavitybench.solver.preferred_solver`)."""
+    the available solver preferred for references,
+    :func:`~cavitybench.registry.preferred_solver`)."""
 
     ra: float = 1e5
     solver: str | None = None
@@ -91,10 +92,9 @@ class ReferenceStudy(Study):
 
     def __post_init__(self):
         if self.solver is None:
-            from . import registry
-            from .solver import preferred_solver
+            from .registry import available_solvers, preferred_solver
 
-            self.solver = preferred_solver("reference", registry.available_solvers())
+            self.solver = preferred_solver("reference", available_solvers())
         if len(self.resolutions) < 3:
             raise InputError("--resolutions", self.resolutions, "at least three resolutions")
 

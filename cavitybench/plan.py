@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 from . import reference, registry
 from .scene import physical_part
-from .solver import preferred_solver
+from .registry import preferred_solver
 from .uncertainty import estimate_errors  # noqa: F401 - part of the plan API
 
 #: Metrics a plan guarantees for a steady scene (the Table 1 headline quantities).

@@ -118,3 +118,14 @@ def get_solver_class(name: str) -> type[Solver]:
 def from_name(name: str) -> Solver:
     """A solver instance by registry name."""
     return get_solver_class(name)()
+
+
+def preferred_solver(job: str, available: list[str]) -> str:
+    """The first available solver that declares itself preferred for ``job``
+    (:attr:`Solver.preferred_for`), else the first available solver."""
+    for name in available:
+        if job in get_solver_class(name).preferred_for:
+            return name
+    if not available:
+        raise InputError("solvers", available, "at least one available solver")
+    return available[0]

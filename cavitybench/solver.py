@@ -401,7 +401,8 @@ class Solver(ABC):
     formal_order: ClassVar[dict] = {"default": 2.0}
     #: Jobs of the harness this solver is the preferred one for, where no solver is named:
     #: "reference" (the in-house reference of ``cavitybench reference``), "explore" (the
-    #: cheap first refinement of ``cavitybench plan --explore``). See :func:`preferred_solver`.
+    #: cheap first refinement of ``cavitybench plan --explore``). See
+    #: :func:`cavitybench.registry.preferred_solver`.
     preferred_for: ClassVar[tuple[str, ...]] = ()
     #: Largest |Nu - 1| the solver promises for pure conduction (Ra = 0) at its smoke
     #: resolution (conformance check): round-off for a consistent discretisation.
@@ -498,15 +499,3 @@ class Solver(ABC):
         numerically returns a Solution with the matching status and reason; it does not raise.
         """
 
-
-def preferred_solver(job: str, available: list[str]) -> str:
-    """The first available solver that declares itself preferred for ``job``
-    (:attr:`Solver.preferred_for`), else the first available solver."""
-    from . import registry
-
-    for name in available:
-        if job in registry.get_solver_class(name).preferred_for:
-            return name
-    if not available:
-        raise InputError("solvers", available, "at least one available solver")
-    return available[0]
