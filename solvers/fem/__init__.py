@@ -22,7 +22,7 @@ class FiniteElementSolver(Solver):
     description = ("scikit-fem Taylor-Hood P2/P1 + P2 temperature on a graded mesh; "
                    "monolithic Newton with continuation (steady), BDF2 (transient)")
     # bumped whenever stored results change; the git log says what changed
-    version = "2"
+    version = "3"
     capabilities = Capabilities()
     resolution_meaning = "elements per side (each square split into two triangles)"
     default_resolution = 24

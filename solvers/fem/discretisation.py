@@ -249,20 +249,36 @@ class TaylorHood:
                 -float(R[self.cold_T].sum()) / self.aspect)
 
     def local_nusselt(self, z, R=None):
-        """Local Nu on the hot and cold walls: L2 projection of the wall residual onto the P2
-        trace. Returns (y, Nu_hot(y)), (y, Nu_cold(y)) at the wall DOFs."""
+        """Local Nu on the hot and cold walls: the consistent (residual) wall flux projected
+        onto the continuous P1 trace of the wall. Returns (y, Nu_hot(y)), (y, Nu_cold(y)) at
+        the wall vertices.
+
+        The residual of the energy equation at a wall DOF is the flux tested with that DOF's
+        basis function. Its L2 projection onto the P2 trace zig-zags between vertex and
+        mid-edge nodes (24^2, Ra = 1e6: 17.49 / 17.40 / 17.47 near the peak), so the
+        location of Nu_max jumps under refinement. Tested with the P1 hats instead, whose
+        restriction to the wall is phi_v + (phi_m- + phi_m+) / 2 in the P2 trace basis, the
+        load is R_v + (R_m- + R_m+) / 2, and the projection (tridiagonal P1 mass matrix) is
+        smooth: Nu_max and its location then converge monotonically (measured 16^2 ... 64^2
+        at Ra = 1e6: 17.640, 17.620, 17.586, 17.558, 17.549 at y = 0.0446 ... 0.0396; Le
+        Quere 17.54 at 0.039). The wall means stay the residual's sums, unchanged.
+        """
         R = self.residual(z) if R is None else R
         out = []
-        for dofs, sign, at in ((self.hot_T, 1.0, 0.0), (self.cold_T, -1.0, 1.0)):
-            facets = self.mesh.facets_satisfying(lambda x, a=at: np.isclose(x[0], a))
-            fb = fem.FacetBasis(self.mesh, fem.ElementTriP2(), facets=facets, intorder=6)
-            M = fem.BilinearForm(lambda u, v, w: u * v).assemble(fb).tocsr()
-            local = self._T_local[dofs]  # T-basis numbering
-            Mw = M[local][:, local].tocsc()
-            q = sp.linalg.spsolve(Mw, sign * R[dofs])
-            y = self.bT.doflocs[1][local]
+        for dofs, sign in ((self.hot_T, 1.0), (self.cold_T, -1.0)):
+            y = self.bT.doflocs[1][self._T_local[dofs]]
             order = np.argsort(y)
-            out.append((y[order], q[order]))
+            y, r = y[order], sign * R[dofs][order]  # vertices at even, midpoints at odd places
+            load = r[0::2].copy()
+            load[:-1] += 0.5 * r[1::2]
+            load[1:] += 0.5 * r[1::2]
+            yv = y[0::2]
+            h = np.diff(yv)
+            diag = np.zeros(yv.size)
+            diag[:-1] += h / 3
+            diag[1:] += h / 3
+            M = sp.diags([h / 6, diag, h / 6], [-1, 0, 1], format="csc")
+            out.append((yv, sp.linalg.spsolve(M, load)))
         return out[0], out[1]
 
     def sample_grid(self):
