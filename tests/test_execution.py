@@ -17,13 +17,15 @@ from cavitybench.store import ResultStore
 
 def test_hard_timeout_terminates_and_is_a_row_and_the_study_goes_on(tmp_path):
     store = ResultStore(tmp_path)
-    slow = Case("grid-isph", scene_for_ra(1e5), 41, {"steady_method": "march"})
+    # the slow case marches for about 40 s; the quick one needs about 2 s with the imports
+    # of its child process, so a loaded machine still finishes it within the limit
+    slow = Case("grid-isph", scene_for_ra(1e6), 41, {"steady_method": "march"})
     quick = Case("fd", scene_for_ra(1e3), 11)
     t0 = time.perf_counter()
-    rows = run_cases([slow, quick], store, hard_timeout=3.0)
-    assert time.perf_counter() - t0 < 30
+    rows = run_cases([slow, quick], store, hard_timeout=8.0)
+    assert time.perf_counter() - t0 < 40
     assert rows[slow.key]["status"] == "timeout"
-    assert "hard time limit 3 s" in rows[slow.key]["reason"]
+    assert "hard time limit 8 s" in rows[slow.key]["reason"]
     assert rows[quick.key]["status"] == "converged"
     assert store.get(slow.key)["status"] == "timeout"  # recorded: a resumed study skips it
 
