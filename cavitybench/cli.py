@@ -20,7 +20,9 @@ from .errors import InputError
 from .grammar import ResolutionSpec, parse_number, parse_numbers, parse_options, parse_solvers
 
 DEFAULT_STORE = "results"
-DEFAULT_OUT = "reports"
+#: Reports go beside the default store (git-ignored), so that running the main job in a clone
+#: leaves the committed example reports in reports/ as they are.
+DEFAULT_OUT = "results/reports"
 
 
 def execution_options(f):

@@ -166,4 +166,4 @@ def test_report_on_a_damaged_store_keeps_working(tmp_path, monkeypatch, capfd):
     main(["report"])  # renders, naming the set-aside run once
     err = capfd.readouterr().err
     assert err.count("warning: store") == 1
-    assert "not run" in (tmp_path / "reports" / "sweep.md").read_text()
+    assert "not run" in (tmp_path / "results" / "reports" / "sweep.md").read_text()

@@ -11,11 +11,11 @@ def test_inhouse_reference_and_profile_errors(tmp_path, monkeypatch):
     refinement and appear in the compare report."""
     monkeypatch.chdir(tmp_path)
     main(["reference", "--ra", "1e4", "--resolutions", "6,8,12"])
-    md = (tmp_path / "reports" / "inhouse-ra1e4.md").read_text()
+    md = (tmp_path / "results" / "reports" / "inhouse-ra1e4.md").read_text()
     assert "Richardson-extrapolated from fem at 6/8/12" in md
     main(["compare", "--solvers", "fd", "--ra", "1e4", "--resolution", "21"])
     main(["compare", "--solvers", "fd", "--ra", "1e4", "--resolution", "41"])
-    md = (tmp_path / "reports" / "compare.md").read_text()
+    md = (tmp_path / "results" / "reports" / "compare.md").read_text()
     assert "Profile errors against the in-house reference" in md
     from cavitybench.profiles import load_reference, profile_errors
 

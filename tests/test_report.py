@@ -46,7 +46,7 @@ def test_compare_survives_failures_and_marks_cells(tmp_path, exploding, monkeypa
     monkeypatch.chdir(tmp_path)
     main(["compare", "--solvers", "exploding-test,fd", "--ra", "1e3,1e4",
           "--resolution", "exploding-test=5,fd=11"])
-    md = (tmp_path / "reports" / "compare.md").read_text()
+    md = (tmp_path / "results" / "reports" / "compare.md").read_text()
     assert "diverged" in md and "error" in md
     assert "ZeroDivisionError: boom" in md
     df = ResultStore(tmp_path / "results").load()

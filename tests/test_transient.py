@@ -11,7 +11,7 @@ def test_transient_study(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     main(["transient", "--ra", "1e4", "--solvers", "fd,grid-isph", "--resolution", "13",
           "--t-end", "0.03", "--snapshots", "0.01,0.03", "--history-interval", "0.002"])
-    md = (tmp_path / "reports" / "transient-ra1e4.md").read_text()
+    md = (tmp_path / "results" / "reports" / "transient-ra1e4.md").read_text()
     assert "Nu_m(t) on both walls" in md and "t = 0.01: streamlines and isotherms" in md
     assert md.count("| converged |") == 2
     # the time-step check ran: a refined-dt row exists for both solvers
@@ -47,6 +47,6 @@ def test_transient_auto_snapshots(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     main(["transient", "--ra", "1e4", "--solvers", "fd", "--resolution", "13",
           "--t-end", "0.1", "--history-interval", "0.002"])
-    md = (tmp_path / "reports" / "transient-ra1e4.md").read_text()
+    md = (tmp_path / "results" / "reports" / "transient-ra1e4.md").read_text()
     for label in ("before peak", "peak", "end"):
         assert f"## {label}: streamlines and isotherms" in md
