@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from . import registry
 from .errors import InputError
 from .metrics import compute_metrics

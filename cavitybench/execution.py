@@ -275,9 +275,6 @@ class _Feedback:
                   f"{row.get('scene_name', '')} res {row['resolution']}: {row['status']} in "
                   f"{(row.get('wall_s') or 0.0):.3g} s", file=sys.stderr, flush=True)
 
-    def update(self) -> None:  # pragma: no cover - the old interface
-        self.bar.update()
-
     def close(self) -> None:
         self.bar.close()
 

@@ -125,7 +125,6 @@ def test_one_row_shape_options_as_columns_and_layout_1_migrated(tmp_path):
 
     from cavitybench.runner import Case, run_case
     from cavitybench.scene import Scene
-    from cavitybench.store import decode_row
 
     st = ResultStore(tmp_path)
     fresh, _, _ = run_case(Case("fd", Scene(ra=1e3), 11), st)
