@@ -68,6 +68,16 @@ class FieldSet(ABC):
         """
         return None
 
+    def field_function(self, name: str):
+        """The solver's own field between its points as a callable ``f(x, y) -> values``
+        (arrays broadcast together), or None.
+
+        Only a solver whose field is defined everywhere and smooth provides it (the spectral
+        interpolant); the metrics then refine 2-D extrema (psi_max) on it by optimisation
+        instead of by a quadratic fit to nodal values. None by default.
+        """
+        return None
+
 
 def trapezoid_weights(s: np.ndarray) -> np.ndarray:
     """Trapezoidal-rule weights on the (possibly non-uniform) points ``s``."""

@@ -15,7 +15,9 @@ The set follows de Vahl Davis (1983) and the seed's Table 1:
 Extrema are given twice: at the solver's own points (suffix ``_node``; as the seed reports them,
 "no interpolation is made") and refined, the refined value being the default: by a quadratic fit
 through the nodal extremum and its neighbours, or, where the solver gives its field between its
-points (``FieldSet.line_function``: the finite elements), by maximising that field itself.
+points (``FieldSet.line_function``: the finite elements, the spectral interpolant), by maximising
+that field itself; likewise Nu_max on the solver's wall function (``Solution.wall_nu_function``)
+and psi_max on its 2-D field (``FieldSet.field_function``).
 """
 
 from __future__ import annotations
@@ -172,6 +174,20 @@ def field_maximum(x, y, f, radius_factor: float = 1.5):
     return node, node
 
 
+def maximum_on(f, node, start) -> tuple[float, float, float]:
+    """The maximum of a smooth field ``f(x, y)`` near a nodal maximum: Nelder-Mead from the
+    quadratic-fit estimate ``start`` (value, x, y), to 1e-12 in position; never worse than
+    the node ``node`` (value, x, y)."""
+    from scipy.optimize import minimize
+
+    res = minimize(lambda p: -float(f(p[0], p[1])), x0=np.array(start[1:]),
+                   method="Nelder-Mead", options={"xatol": 1e-12, "fatol": 0.0,
+                                                  "maxiter": 2000})
+    if np.isfinite(res.fun) and -res.fun >= node[0]:
+        return float(-res.fun), float(res.x[0]), float(res.x[1])
+    return node
+
+
 def _finite_or_none(value):
     if value is None:
         return None
@@ -196,8 +212,9 @@ def compute_metrics(solution, aspect: float = 1.0) -> dict[str, float | None]:
 
     hot = solution.wall_nu.get("hot") if solution.wall_nu else None
     if hot is not None:
+        hot_function = (solution.wall_nu_function or {}).get("hot")
         for name, kind in (("nu_max", "max"), ("nu_min", "min")):
-            e = line_extremum(hot[0], hot[1], kind)
+            e = line_extremum(hot[0], hot[1], kind, hot_function)
             out[name], out[f"{name}_y"] = e.value, e.location
             out[f"{name}_node"], out[f"{name}_y_node"] = e.value_node, e.location_node
 
@@ -221,6 +238,9 @@ def compute_metrics(solution, aspect: float = 1.0) -> dict[str, float | None]:
             out["psi_mid"] = abs(float(fields.sample("psi", 0.5, aspect / 2)))
             x, y, psi = fields.points("psi")
             refined, node = field_maximum(x, y, np.abs(psi))
+            function = fields.field_function("psi")
+            if function is not None:
+                refined = maximum_on(lambda px, py: np.abs(function(px, py)), node, refined)
             out["psi_max"], out["psi_max_x"], out["psi_max_y"] = refined
             out["psi_max_node"], out["psi_max_x_node"], out["psi_max_y_node"] = node
     return {k: _finite_or_none(v) for k, v in out.items()}

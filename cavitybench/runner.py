@@ -87,7 +87,7 @@ class Case:
         self.cls = cls
         self.scene = scene
         self.resolution = cls.check_resolution(
-            cls.default_resolution if resolution is None else resolution)
+            cls.resolution_for(scene) if resolution is None else resolution)
         self.options = cls.resolve_options(options)
         self.repeat = int(repeat)
         self.key = run_key(solver, cls.version, self.resolution, cls.key_options(self.options),

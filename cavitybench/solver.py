@@ -329,6 +329,10 @@ class Solution:
     wall_nu : dict
         ``{"hot": (y, Nu(y)), "cold": (y, Nu(y))}``, local Nusselt numbers at the solver's wall
         points (heat flux into the fluid at x = 0, out of it at x = 1, both positive).
+    wall_nu_function : dict
+        Optional ``{"hot": f, "cold": f}``, ``f(y) -> Nu(y)`` the solver's own local Nusselt
+        number between its wall points (a smooth interpolant: the spectral solver's): the
+        metrics then refine Nu_max and Nu_min on it.
     fields : FieldSet or None
         The fields ``u``, ``v``, ``T``, ``psi`` (and ``qx`` = u T - dT/dx, the horizontal heat
         flux) on the solver's own nodes, with sampling (:mod:`cavitybench.fields`).
@@ -349,6 +353,7 @@ class Solution:
     nu_hot_mean: float | None = None
     nu_cold_mean: float | None = None
     wall_nu: dict = field(default_factory=dict)
+    wall_nu_function: dict = field(default_factory=dict)
     fields: Any = None
     history: History | None = None
     uncertainty: dict = field(default_factory=dict)
@@ -458,6 +463,13 @@ class Solver(ABC):
         return {k: v for k, v in options.items()
                 if not (k in specs and specs[k].added_in is not None
                         and v == specs[k].default)}
+
+    @classmethod
+    def resolution_for(cls, scene: Scene) -> int:
+        """The resolution a run of ``scene`` gets when none is given: the
+        :attr:`default_resolution`, unless the solver chooses it from the scene (the spectral
+        solver does, from Ra, Pr and the aspect ratio)."""
+        return cls.default_resolution
 
     @classmethod
     def check_resolution(cls, resolution) -> int:

@@ -1,0 +1,86 @@
+"""The spectral solver: Chebyshev collocation of the streamfunction-temperature equations, built
+to be the reference of every steady scene.
+
+Light to import (numpy only); the numerics load in :meth:`SpectralSolver.solve`. See
+:mod:`.chebyshev` for the collocation pieces, :mod:`.discretisation` for the equations, the
+clamped basis, the centro-symmetric reduction and the exact Jacobian, :mod:`.steady` for the
+Newton solve with continuation in Ra and grid sequencing, :mod:`.fields` for the metrics read
+from the spectral interpolant.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, STAGE_TOL
+from cavitybench.solver import PERFORMANCE, Capabilities, OptionSpec, Solver
+
+#: Polynomial degree per unit length chosen from log10(Ra) (interpolated linearly between the
+#: entries, Pr = 0.71): the smallest multiples of 8 at which every Le Quere (1991) and Hortmann
+#: et al. (1990) value is met to its printed digits and Nu changes by less than 1e-7 relative
+#: (Ra <= 1e6; 1e-6 at 1e8) against the next multiple of 16 (the self-convergence tables of
+#: tests/validation/test_spectral_reference.py).
+DEGREE_BY_LOG_RA = ((3.0, 24), (4.0, 32), (5.0, 48), (6.0, 64), (7.0, 80), (8.0, 96))
+
+
+class SpectralSolver(Solver):
+    """Chebyshev collocation on Gauss-Lobatto points; steady Newton with the exact Jacobian."""
+
+    name = "spectral"
+    description = ("Chebyshev collocation (streamfunction-temperature, clamped basis) on "
+                   "Gauss-Lobatto points; dense Newton on the centro-symmetric half, "
+                   "continuation in Ra with grid sequencing (steady only)")
+    version = "1"
+    capabilities = Capabilities(modes=("steady",))
+    resolution_meaning = ("polynomial degree in x (nodes per side minus one); in y the degree "
+                          "times the aspect ratio")
+    default_resolution = 48
+    min_resolution = 4
+    refinement_ladder = (32, 48, 64, 80)
+    conduction_tol = 1e-12
+    thread_invariant = False  # the dense LU is multithreaded BLAS
+    # Exponential convergence: no algebraic order; a refinement's asymptotic check sets the
+    # observed order against this generous floor (any order above it is "in range").
+    formal_order = {"default": 8.0}
+    preferred_for = ("reference",)
+    smoke_resolution = 12
+    options = (
+        OptionSpec("newton_tol", 1e-11, "relative Newton tolerance (update and residual)",
+                   minimum=1e-14, maximum=1e-3),
+        MAX_NEWTON,
+        CONTINUATION_FACTOR,
+        STAGE_TOL,
+        OptionSpec("continuation_start", 1e4, "first Ra of the continuation (solved from the "
+                   "conduction state)", minimum=1.0, maximum=1e9, role=PERFORMANCE,
+                   invariance_tol=1e-9, probe=(1e3,)),
+        OptionSpec("coarse_fraction", 0.5, "degree of the continuation grid relative to the "
+                   "final one (grid sequencing; 1 continues on the final grid)", minimum=0.1,
+                   maximum=1.0, role=PERFORMANCE, invariance_tol=1e-9, probe=(1.0,)),
+        OptionSpec("symmetry_reduction", True, "Newton on the centro-symmetric half of the "
+                   "unknowns (False: the full system)", role=PERFORMANCE,
+                   invariance_tol=1e-9),
+    )
+
+    @classmethod
+    def degree_y(cls, resolution: int, aspect: float) -> int:
+        """The degree in y: the x degree times the aspect ratio, even, at least 8."""
+        return max(8, 2 * int(round(resolution * aspect / 2)))
+
+    @classmethod
+    def resolution_for(cls, scene) -> int:
+        """The degree meeting the targets at the scene's Ra (:data:`DEGREE_BY_LOG_RA`); a
+        smaller Pr thins the velocity boundary layer like a larger Ra, so log10(Ra) is raised
+        by log10(0.71 / Pr) below Pr = 0.71."""
+        log_ra = math.log10(max(scene.ra, 1.0)) + max(0.0, math.log10(0.71 / scene.pr))
+        xs, ns = zip(*DEGREE_BY_LOG_RA)
+        degree = float(np.interp(log_ra, xs, ns, left=ns[0], right=None))
+        if log_ra > xs[-1]:  # beyond the table: its last slope
+            degree = ns[-1] + (log_ra - xs[-1]) * (ns[-1] - ns[-2]) / (xs[-1] - xs[-2])
+        return int(8 * math.ceil(degree / 8 - 1e-9))
+
+    def solve(self, scene, resolution, options, progress):
+        from .steady import solve_steady
+
+        return solve_steady(self, scene, resolution, options, progress)

@@ -1,0 +1,138 @@
+"""The steady spectral solve: Newton with the exact dense Jacobian, continuation in Ra on a
+coarse grid, then grid sequencing to the requested degree.
+
+The dense LU is the whole cost (n^3 / 3 for n unknowns; n = (N - 1)^2 on the symmetric half),
+so the continuation, which needs several Newton iterations per stage, runs on a coarse grid
+(degree ``coarse_fraction`` N) whose LU is ~1/64 as dear at half the degree; its solution,
+interpolated exactly (:meth:`.discretisation.StreamfunctionTemperature.interpolate_from`), starts
+Newton on the final grid two to four iterations from convergence. Near convergence the last
+factors are reused (chord steps) while the updates stay small.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from cavitybench.errors import NewtonFailure, RunFailure
+from cavitybench.newton import continuation, newton_solve
+from cavitybench.solver import RunInfo, Solution, Status
+
+
+class DenseNewtonSystem:
+    """Newton updates J^-1 F of one model at one Ra: LAPACK LU of the dense Jacobian, reused
+    (a chord step) while the last relative update was below ``reuse_below``."""
+
+    def __init__(self, model, ra: float, reuse_below: float = 1e-3):
+        self.model, self.ra, self.reuse_below = model, ra, reuse_below
+        self.lu, self.last = None, math.inf
+        self.factorisations = 0
+
+    def residual(self, z):
+        return self.model.residual(z, self.ra)
+
+    def update(self, z, F):
+        import scipy.linalg as sl
+
+        if self.lu is None or self.last >= self.reuse_below:
+            self.lu = None  # free the old factors before the new Jacobian exists
+            self.lu = sl.lu_factor(self.model.jacobian(z, self.ra), overwrite_a=True,
+                                   check_finite=False)
+            self.factorisations += 1
+        dz = sl.lu_solve(self.lu, F, check_finite=False)
+        self.last = float(np.max(np.abs(dz))) / max(float(np.max(np.abs(z))), 1.0)
+        return dz
+
+
+def _even(n: float, floor: int) -> int:
+    return max(floor, 2 * int(round(n / 2)))
+
+
+def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Solution:
+    """The steady state of ``scene`` at degree ``resolution`` (see the module docstring)."""
+    from .discretisation import StreamfunctionTemperature
+    from .fields import SpectralFields, wall_nusselt
+
+    t0 = time.perf_counter()
+    deadline = progress.deadline
+
+    def model(n):
+        return StreamfunctionTemperature(n, solver.degree_y(n, scene.aspect), scene.pr,
+                                         scene.aspect, scene.horizontal_walls,
+                                         reduced=options["symmetry_reduction"])
+
+    fine = model(resolution)
+    start = options["continuation_start"]
+    n_coarse = resolution
+    if scene.ra > start and options["coarse_fraction"] < 1.0:
+        n_coarse = min(resolution, _even(resolution * options["coarse_fraction"],
+                                         solver.min_resolution))
+    coarse = fine if n_coarse == resolution else model(n_coarse)
+    common = dict(solver=solver.name, resolution=resolution,
+                  unknowns=int((fine.nx + 1) * (fine.ny + 1)))
+    setup = time.perf_counter() - t0
+    counts = {"iterations": 0, "factorisations": 0, "residual": None}
+
+    def newton(m, z, ra, tol):
+        system = DenseNewtonSystem(m, ra)
+        try:
+            res = newton_solve(system.residual, system.update, z, tol, options["max_newton"],
+                               deadline)
+        finally:
+            counts["factorisations"] += system.factorisations
+        counts["iterations"] += res.iterations
+        counts["residual"] = res.residual
+        return res.x
+
+    def stage(r, z):
+        z = coarse.conduction_state() if z is None else z
+        final = r == scene.ra and coarse is fine
+        tol = options["newton_tol"] if final else max(options["stage_tol"], options["newton_tol"])
+        return newton(coarse, z, r, tol)
+
+    t1 = time.perf_counter()
+    try:
+        z, stages = continuation(stage, scene.ra, options["continuation_factor"], start=start,
+                                 first_floor=min(start, 1e3),
+                                 on_stage=lambda r: progress.update(None, f"Ra = {r:.3g}"))
+        t2 = time.perf_counter()
+        levels = []
+        if coarse is not fine:
+            z, levels = _sequence(coarse, z, fine, model, newton, scene.ra,
+                                  options["newton_tol"])
+    except RunFailure as exc:
+        return Solution.failed(**common, status=exc.status, reason=str(exc), setup_s=setup,
+                               solve_s=time.perf_counter() - t1)
+    t3 = time.perf_counter()
+    if coarse is fine:
+        t2 = t1
+    run = RunInfo(Status.CONVERGED, "Newton converged", steps=counts["iterations"],
+                  residual=counts["residual"], residual_kind="newton", setup_s=setup,
+                  warmup_s=t2 - t1, solve_s=t3 - t2,
+                  extra={"continuation": [float(r) for r in stages],
+                         "continuation_degree": int(coarse.nx), "levels": levels,
+                         "degree_y": int(fine.ny), "newton_unknowns": int(fine.n_unknowns),
+                         "factorisations": counts["factorisations"]})
+    nodal = fine.nodal_fields(z)
+    wall = wall_nusselt(fine, nodal)
+    fields = SpectralFields(fine.x, fine.y, {k: nodal[k] for k in ("u", "v", "T", "psi", "qx")},
+                            fine.nx, fine.ny, scene.aspect)
+    return Solution(**common, run=run, nu_hot_mean=wall["mean"]["hot"],
+                    nu_cold_mean=wall["mean"]["cold"], wall_nu=wall["nodes"],
+                    wall_nu_function=wall["function"], fields=fields)
+
+
+def _sequence(coarse, z, fine, model, newton, ra, tol):
+    """Newton on the fine grid from the coarse solution; if it fails, through the degree half
+    way between (once). Returns the solution and the degrees solved."""
+    try:
+        return newton(fine, fine.interpolate_from(coarse, z), ra, tol), [int(fine.nx)]
+    except NewtonFailure:
+        mid = model(_even((coarse.nx + fine.nx) / 2, coarse.nx + 2))
+        if mid.nx >= fine.nx:
+            raise
+        z_mid = newton(mid, mid.interpolate_from(coarse, z), ra, tol)
+        return newton(fine, fine.interpolate_from(mid, z_mid), ra, tol), [int(mid.nx),
+                                                                          int(fine.nx)]
