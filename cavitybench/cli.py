@@ -62,6 +62,25 @@ def with_runner(f):
     return execution_options(wrapper)
 
 
+def scene_options(f):
+    """--pr, --aspect, --walls: the physical fields of a study's scene beyond Ra (the
+    literature's scene by default)."""
+    f = click.option("--walls", "walls", type=click.Choice(["adiabatic", "conducting"]),
+                     default="adiabatic", show_default=True,
+                     help="Horizontal walls: adiabatic or perfectly conducting.")(f)
+    f = click.option("--aspect", "aspect_text", default="1", show_default=True,
+                     help="Height over width of the cavity.")(f)
+    f = click.option("--pr", "pr_text", default="0.71", show_default=True,
+                     help="Prandtl number.")(f)
+    return f
+
+
+def scene_fields(pr_text: str, aspect_text: str, walls: str) -> dict:
+    """The scene fields of :func:`scene_options`, parsed (Scene checks their ranges)."""
+    return {"pr": parse_number(pr_text, "--pr"), "aspect": parse_number(aspect_text, "--aspect"),
+            "horizontal_walls": walls}
+
+
 def out_option(f):
     return click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT,
                         show_default=True, help="Where the report files go.")(f)
@@ -166,9 +185,11 @@ def _print_run(out: dict, sc, reused: bool) -> None:
 @click.option("--resolution", default=None,
               help="One value for all solvers or per solver: fd=81,fem=32.")
 @click.option("--reference", default=None, help="Reference source overriding the primary table.")
+@scene_options
 @out_option
 @with_runner
-def compare_cmd(solver_list, ras, resolution, reference, out, runner):
+def compare_cmd(solver_list, ras, resolution, reference, pr_text, aspect_text, walls, out,
+                runner):
     """Run solvers over Ra and compare them with the literature (Table 1 style)."""
     from .compare import DEFAULT_RAS, CompareStudy, summary_lines
     from .report import write_report
@@ -178,7 +199,7 @@ def compare_cmd(solver_list, ras, resolution, reference, out, runner):
     solvers = parse_solvers(solver_list)
     study = CompareStudy(solvers, parse_numbers(",".join(ras), "--ra", 0) if ras else
                          list(DEFAULT_RAS), ResolutionSpec.parse(resolution).single(solvers),
-                         reference)
+                         reference, scene=scene_fields(pr_text, aspect_text, walls))
     record, report = run_study(study, runner)
     md, html = write_report(report, Path(out), record.stem)
     for line in summary_lines(record, runner.result_store()):
@@ -290,22 +311,39 @@ def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_in
 
 @cli.command("reference")
 @click.option("--ra", "ra_text", default="1e5", show_default=True, help="Rayleigh number.")
+@scene_options
 @click.option("--solver", "solver_name", default=None,
-              help="The reference solver (default: the one preferred for references, fem).")
-@click.option("--resolutions", default="16,24,32,48", show_default=True,
-              help="Its ladder (the finest three are extrapolated).")
+              help="The reference solver (default: the one preferred for references, "
+                   "spectral).")
+@click.option("--resolutions", default=None,
+              help="Its ladder (default: spectral from its resolution for the scene, 16 more "
+                   "at a time until the two finest agree; an algebraic solver 16,24,32,48, "
+                   "the finest three extrapolated).")
+@click.option("--tolerance", default="1e-6", show_default=True,
+              help="Largest relative change of Nu, u_max, v_max between the two finest runs.")
+@click.option("--cross-check", "cross_check", default="fem", show_default=True,
+              help="Solver of the Richardson cross-check shown beside it ('none': none).")
 @out_option
 @with_runner
-def reference_cmd(ra_text, solver_name, resolutions, out, runner):
-    """Build the in-house reference profiles of a scene and the profile errors of every run."""
+def reference_cmd(ra_text, pr_text, aspect_text, walls, solver_name, resolutions, tolerance,
+                  cross_check, out, runner):
+    """Build the in-house reference of a scene and the profile errors of every run."""
+    from .grammar import parse_fraction
     from .inhouse import ReferenceStudy
-
-    from .registry import available_solvers, preferred_solver
+    from .registry import available_solvers, get_solver_class, preferred_solver
 
     solver = parse_solvers(solver_name)[0] if solver_name else \
         preferred_solver("reference", available_solvers())
-    ladder = ResolutionSpec.parse(resolutions, "--resolutions").ladders([solver], 3)[solver]
-    run_and_write(ReferenceStudy(parse_number(ra_text, "--ra", 0), solver, ladder), runner, out)
+    ladder = None
+    if resolutions is not None:
+        needed = 2 if get_solver_class(solver).convergence == "exponential" else 3
+        ladder = ResolutionSpec.parse(resolutions, "--resolutions").ladders([solver],
+                                                                            needed)[solver]
+    check = None if cross_check.strip().lower() == "none" else parse_solvers(cross_check)[0]
+    run_and_write(ReferenceStudy(parse_number(ra_text, "--ra", 0), solver, ladder,
+                                 tolerance=parse_fraction(tolerance, "--tolerance"),
+                                 cross_check=check,
+                                 **scene_fields(pr_text, aspect_text, walls)), runner, out)
 
 
 @cli.command("plan")

@@ -21,7 +21,6 @@ from .errors import InputError
 from .formatting import fmt, fmt_error, fmt_int
 from .metrics import QUANTITIES
 from .report import Report, Table
-from .scene import scene_for_ra
 from .study import Study
 from .uncertainty import COVERAGE, combined, ladder_uncertainties, verdict, with_uncertainty
 
@@ -63,21 +62,40 @@ def _cell_from_ref(ref, locs: tuple) -> str:
     return text
 
 
-def _table1(solvers, ras, by, ladder) -> Table:
+def _table1(solvers, ras, by, ladder, scene_of, store) -> Table:
+    from .profiles import inhouse_value
+
     def label(s):
         rec = next((r for (sv, _), r in by.items() if sv == s), None)
         return f"{s} ({rec['resolution']})" if rec else s
 
-    columns = ["Ra", "quantity"] + [label(s) for s in solvers] + \
-        [lab for lab, _ in LITERATURE_COLUMNS]
+    literature = [] if ras and not reference.literature_scene(scene_of(ras[0]).key_dict()) \
+        else LITERATURE_COLUMNS
+
+    def inhouse_cell(ra, metric, locs):
+        ref = inhouse_value(store.root, scene_of(ra).key_dict(), metric)
+        if ref is None:
+            return "—"
+        text = with_uncertainty(ref.value, ref.uncertainty, 8)
+        if locs and ref.location:
+            text += " (" + ", ".join(fmt(ref.location.get(c), 4) for c in locs) + ")"
+        return text
+
+    columns = ["Ra", "quantity"] + [label(s) for s in solvers] + ["in-house reference"] + \
+        [lab for lab, _ in literature]
     rows = [[f"{ra:.0e}", lab]
             + [_cell_from_row(by.get((s, ra)), metric, locs, ladder) for s in solvers]
+            + [inhouse_cell(ra, metric, locs)]
             + [_cell_from_ref(reference.get(src, ra, metric), locs)
-               for _, src in LITERATURE_COLUMNS]
+               for _, src in literature]
             for ra in ras for lab, metric, locs in QUANTITIES]
     return Table("Table 1: solvers and literature", columns, rows, notes=[
         "Cells: value ± u (location). Extrema refined by a quadratic fit through the nodal "
-        "extremum and its neighbours; the nodal values are in the stored rows (suffix _node).",
+        "extremum and its neighbours, or on the solver's own field between its points where "
+        "it has one (FEM, spectral); the nodal values are in the stored rows (suffix _node).",
+        "In-house reference: the scene's stored reference (`cavitybench reference`: a "
+        "converged spectral ladder), ± its own uncertainty (its change between the ladder's "
+        "two finest runs); — where none is stored.",
         f"u: expanded uncertainty, {COVERAGE}: a time average's batch-means error (noisy "
         "marches) and the discretisation estimate of a stored ladder of the same solver and "
         "scene (Fs |f - f_ext|, Celik et al. 2008), in quadrature; no u where neither exists.",
@@ -94,25 +112,44 @@ def _error_cell(rec: dict | None, metric: str, ref, ladder: dict) -> str:
     return verdict(rec[metric], combined(rec, metric, ladder)[0], ref).text()
 
 
-def _error_table(solvers, ras, by, override, ladder) -> Table:
+def _error_table(solvers, ras, by, override, ladder, scene_of, store) -> Table:
+    from .profiles import inhouse_value, reference_for
+
     rows = []
+    literature = reference.literature_scene(scene_of(ras[0]).key_dict()) if ras else True
     for ra in ras:
+        sd = scene_of(ra).key_dict()
         for lab, metric, _ in QUANTITIES:
-            ref = reference.primary(ra, metric, override=override)
+            ref = reference_for(sd, metric, store.root, override)
             if ref is None:
                 continue
             source = ref.source + (" [unverified]" if ref.status == "UNVERIFIED" else "")
-            rows.append([f"{ra:.0e}", lab, source, f"{ref.value:.6g}"]
+            inhouse = inhouse_value(store.root, sd, metric)
+            beside = "—"
+            if inhouse is not None and inhouse.source != ref.source:
+                beside = (f"{inhouse.value:.8g} ({100 * (inhouse.value / ref.value - 1):+.4f} "
+                          "%)")
+            elif inhouse is not None:
+                beside = f"± {inhouse.uncertainty:.2g}"
+            rows.append([f"{ra:.0e}", lab, source, f"{ref.value:.8g}" if ref is inhouse
+                         or ref.stated_uncertainty is not None else f"{ref.value:.6g}", beside]
                         + [_error_cell(by.get((s, ra)), metric, ref, ladder)
                            for s in solvers])
+    first = ("Primary references per (Ra, quantity): reference_data/primary.csv (Nu: de Vahl "
+             "Davis 1e3, Hortmann 1990 1e4-1e6, Le Quéré 1991 1e7-1e8; velocities and "
+             "local-Nu extrema: de Vahl Davis 1e3-1e5, Le Quéré 1e6-1e8); where the literature "
+             "gives none, the in-house reference of the scene."
+             if literature else
+             "This scene is outside the literature: every error is against its in-house "
+             "reference (`cavitybench reference`; a converged spectral ladder), whose own "
+             "uncertainty is its change between the ladder's two finest runs.")
     return Table("Relative error against the primary reference",
-                 ["Ra", "quantity", "primary reference", "value"]
+                 ["Ra", "quantity", "primary reference", "value", "in-house reference"]
                  + [f"{s} error %" for s in solvers], rows, notes=[
-        "Primary references per (Ra, quantity): reference_data/primary.csv (Nu: de Vahl Davis "
-        "1e3, Hortmann 1990 1e4-1e6, Le Quéré 1991 1e7-1e8; velocities and local-Nu extrema: "
-        "de Vahl Davis 1e3-1e5, Le Quéré 1e6-1e8)."
-        + (f" Overridden by --reference {override} where it gives a value." if override
-           else ""),
+        first + (f" Overridden by --reference {override} where it gives a value." if override
+                 else ""),
+        "In-house reference column: beside a literature value, the in-house value and its "
+        "difference from the literature; beside the in-house value itself, its uncertainty.",
         "Flags: [> 1 %] and [> 10 %] mark errors beyond 1 % and 10 %; [u < |e|] marks a value "
         "whose uncertainty does not cover its error, |e| > sqrt(u_run^2 + u_ref^2), u_ref "
         "half a unit of the reference's last printed digit (runs without u get no such "
@@ -156,7 +193,7 @@ def _knobs(rec: dict) -> str:
 
 
 def _profile_table(solvers, ras, by, store) -> list[Table]:
-    from .profiles import PROFILES, load_reference, profile_errors
+    from .profiles import PROFILES, load_reference, profile_errors, profile_method
 
     rows = []
     for ra in ras:
@@ -166,7 +203,7 @@ def _profile_table(solvers, ras, by, store) -> list[Table]:
                 load_reference(store.root, rec["scene"])
             if ref is None:
                 continue
-            errs = profile_errors(store.arrays(rec["key"]), ref)
+            errs = profile_errors(store.arrays(rec["key"]), ref, profile_method(s))
             rows.append([f"{ra:.0e}", s] + [
                 "—" if lab not in errs else f"{100 * errs[lab][0]:.3g} / {100 * errs[lab][1]:.3g}"
                 for lab, _, _ in PROFILES])
@@ -174,9 +211,11 @@ def _profile_table(solvers, ras, by, store) -> list[Table]:
         return []
     return [Table("Profile errors against the in-house reference (relative L2 / max, %)",
                   ["Ra", "solver"] + [lab for lab, _, _ in PROFILES], rows,
-                  notes=["In-house references (`cavitybench reference --ra RA`): the finest FEM "
-                         "ladder, Richardson-extrapolated; Ra values without one are not "
-                         "listed."])]
+                  notes=["In-house references (`cavitybench reference --ra RA`): the finest "
+                         "run of a converged spectral ladder (or of an algebraic solver's "
+                         "ladder, Richardson-extrapolated); Ra values without one are not "
+                         "listed. Profiles resampled on 201 points: a spectral run's by its "
+                         "polynomial, the others' by a cubic spline."])]
 
 
 def _figures(solvers, ras, by, store) -> list:
@@ -212,18 +251,52 @@ class CompareStudy(Study):
     ras: list = dataclasses.field(default_factory=lambda: list(DEFAULT_RAS))
     resolutions: dict = dataclasses.field(default_factory=dict)
     reference: str | None = None
+    #: Physical fields beyond Ra (pr, aspect, horizontal_walls); empty: the literature's scene.
+    scene: dict = dataclasses.field(default_factory=dict)
 
     kind = "compare"
 
     def __post_init__(self):
         if self.reference is not None and self.reference not in reference.sources():
             raise InputError("--reference", self.reference, f"one of {reference.sources()}")
+        unknown = sorted(set(self.scene) - {"pr", "aspect", "horizontal_walls"})
+        if unknown:
+            raise InputError("compare scene field", unknown[0],
+                             "one of ['pr', 'aspect', 'horizontal_walls']")
+        self.scenes()  # the fields checked now
+
+    def scenes(self) -> list:
+        from .inhouse import study_scene
+
+        return [study_scene(ra, **self.scene) for ra in self.ras]
+
+    def outside_literature(self) -> bool:
+        return not reference.literature_scene(self.scenes()[0].key_dict())
+
+    def stem(self) -> str:
+        if not self.outside_literature():
+            return "compare"
+        from .inhouse import scene_tag
+
+        return "compare-" + scene_tag(self.scenes()[0].key_dict()).partition("-")[2]
 
     def cases(self) -> list:
         from .runner import Case
 
-        return [Case(s, scene_for_ra(ra), self.resolutions.get(s)) for s in self.solvers
-                for ra in self.ras]
+        return [Case(s, scene, self.resolutions.get(s)) for s in self.solvers
+                for scene in self.scenes()]
+
+    def execute(self, runner) -> list:
+        """Outside the literature, the in-house (spectral) reference of each scene first, so
+        that every run has errors to report (:func:`cavitybench.profiles.reference_for`)."""
+        if self.outside_literature():
+            from .inhouse import ReferenceStudy
+            from .profiles import load_reference
+
+            for scene in self.scenes():
+                if load_reference(runner.store, scene.key_dict()) is None:
+                    ReferenceStudy(scene.ra, cross_check=None, **self.scene).run(runner)
+        return super().execute(runner)
 
     @classmethod
     def render(cls, record, store) -> Report:
@@ -231,13 +304,25 @@ class CompareStudy(Study):
         by = {(r["solver"], float(r["ra"])): r for r in store.records(record.keys)}
         ladder = ladder_uncertainties(store.records(), [m for _, m, _ in QUANTITIES])
         solvers, ras = p["solvers"], p["ras"]
+        from .inhouse import scene_label, study_scene
+
+        fields = p.get("scene") or {}
+
+        def scene_of(ra):
+            return study_scene(ra, **fields)
+        sd = scene_of(ras[0]).key_dict() if ras else {}
+        label = scene_label(sd).partition(", ")[2] if ras else ""
+        walls = sd.get("horizontal_walls", "adiabatic")
         return Report(
-            title="cavitybench compare: differentially heated square cavity, Pr = 0.71",
-            intro=["Hot wall x = 0 (T = 1), cold wall x = 1 (T = 0), adiabatic top and bottom, "
+            title="cavitybench compare: differentially heated cavity, "
+                  + (label or "Pr = 0.71"),
+            intro=[f"Hot wall x = 0 (T = 1), cold wall x = 1 (T = 0), {walls} top and bottom, "
+                   f"Pr = {sd.get('pr', 0.71):g}, aspect ratio {sd.get('aspect', 1.0):g}, "
                    "Boussinesq; velocities in units of alpha/L. Re-render from the store with "
                    "`cavitybench report`."],
-            tables=[_table1(solvers, ras, by, ladder),
-                    _error_table(solvers, ras, by, p.get("reference"), ladder),
+            tables=[_table1(solvers, ras, by, ladder, scene_of, store),
+                    _error_table(solvers, ras, by, p.get("reference"), ladder, scene_of,
+                                 store),
                     *_profile_table(solvers, ras, by, store), _runs_table(solvers, ras, by)],
             figures=_figures(solvers, ras, by, store))
 
@@ -246,9 +331,12 @@ def summary_lines(record, store) -> list[str]:
     """The console summary of a comparison: one line per run with its Nu error."""
     lines = [f"{'solver':<10} {'Ra':>6} {'res':>5} {'status':<10} {'Nu hot':>9} "
              f"{'err %':>7} {'wall s':>8}"]
+    from .profiles import reference_for
+
     recs = sorted(store.records(record.keys), key=lambda r: (r["solver"], r["ra"]))
     for rec in recs:
-        ref = reference.primary(rec["ra"], "nu_hot_mean", override=record.params.get("reference"))
+        ref = reference_for(rec["scene"], "nu_hot_mean", store.root,
+                            record.params.get("reference"))
         nu = rec.get("nu_hot_mean")
         err = fmt_error(nu, ref.value) if ref is not None else "—"
         lines.append(f"{rec['solver']:<10} {rec['ra']:>6.0e} {rec['resolution']:>5} "

@@ -46,15 +46,17 @@ class NewtonResult:
 def newton_solve(residual: Callable[[np.ndarray], np.ndarray],
                  update: Callable[[np.ndarray, np.ndarray], np.ndarray], x0: np.ndarray,
                  tol: float = 1e-10, max_iter: int = 25,
-                 deadline: float | None = None) -> NewtonResult:
+                 deadline: float | None = None,
+                 residual_tol: float | None = None) -> NewtonResult:
     """Solve residual(x) = 0 by Newton steps x <- x - lam dx, dx = update(x, residual(x)).
 
     lam is halved (down to 1/16) until the max-norm of the residual decreases. Converged when
-    the update is below ``tol`` max(|x|, 1) and the residual below ``tol`` max(r0, 1) (max
-    norms, r0 the initial residual). Raises NewtonFailure on a non-finite step or residual, on
-    growth by 1e3 after six iterations or after ``max_iter`` iterations, and BudgetExpired past
-    ``deadline`` (``time.perf_counter()`` seconds).
+    the update is below ``tol`` max(|x|, 1) and the residual below ``residual_tol`` (default
+    ``tol``) max(r0, 1) (max norms, r0 the initial residual). Raises NewtonFailure on a
+    non-finite step or residual, on growth by 1e3 after six iterations or after ``max_iter``
+    iterations, and BudgetExpired past ``deadline`` (``time.perf_counter()`` seconds).
     """
+    rtol = tol if residual_tol is None else residual_tol
     x = np.array(x0, dtype=float, copy=True)
     F = residual(x)
     r0 = r = float(np.max(np.abs(F)))
@@ -78,7 +80,7 @@ def newton_solve(residual: Callable[[np.ndarray], np.ndarray],
         x, F, r = x_new, F_new, r_new
         history.append(r)
         step = lam * float(np.max(np.abs(dx)))
-        if step <= tol * max(float(np.max(np.abs(x))), 1.0) and r <= tol * max(r0, 1.0):
+        if step <= tol * max(float(np.max(np.abs(x))), 1.0) and r <= rtol * max(r0, 1.0):
             return NewtonResult(x, it, r, history)
         if it >= 6 and r > 1e3 * r0:
             raise NewtonFailure(f"Newton diverging (residual {r:.3e})")

@@ -1,21 +1,29 @@
-"""In-house reference profiles: the finest FEM ladder of a scene, Richardson-extrapolated.
+"""In-house references of a scene: a converged spectral ladder, or a Richardson-extrapolated one.
 
-(The reference data and the profile errors; the study that builds them and its report are
-:mod:`cavitybench.inhouse`.)
+(The reference data, the profile errors and the reference values of any scene; the study that
+builds them and its report are :mod:`cavitybench.inhouse`.)
 
-The literature gives a handful of scalars per Ra; the full mid-line profiles and the local wall
-Nusselt number are compared against an in-house reference instead. For a scene, the three finest
-converged runs of the reference solver (default: FEM) are resampled on common points and
-extrapolated pointwise,
+The literature gives a handful of scalars for a handful of scenes; every other scene, and the
+full mid-line profiles and the local wall Nusselt number of every scene, are compared against an
+in-house reference instead. Two kinds:
+
+- from a solver that converges exponentially (the spectral solver, the default):
+  :func:`build_converged_reference`, the finest run of a ladder refined until its two finest
+  runs agree to a stated tolerance; each scalar's uncertainty is the difference between them,
+  and the profiles are the finest run's polynomials sampled on common points;
+- from a solver that converges algebraically (FEM, kept as the cross-check):
+  :func:`build_reference`. The three finest converged runs are resampled on common points and
+  extrapolated pointwise,
 
     f_ext(s) = f_1(s) + (f_1(s) - f_2(s)) / (r21^p - 1),
 
 with the refinement ratio r21 = h_2 / h_1 of the two finest grids and the order p observed for the
 hot-wall Nu on the triplet (Celik et al. 2008); where that triplet does not converge monotonically
 the finest run is the reference and the report says so. Scalars are extrapolated the same way.
-The reference is stored in the store (``references/<scene key>.npz`` and ``.json``), and every run
-of the scene gets relative L2 (RMS) and max-norm errors of its profiles against it
-(:func:`profile_errors`), normalised by the reference's max |f|.
+The reference is stored in the store (``references/<scene key>.npz`` and ``.json``; a cross-check
+as ``<scene key>-crosscheck``), and every run of the scene gets relative L2 (RMS) and max-norm
+errors of its profiles against it (:func:`profile_errors`), normalised by the reference's max |f|,
+and the errors of its scalars where the literature has none (:func:`reference_for`).
 """
 
 from __future__ import annotations
@@ -50,15 +58,59 @@ def _physics_key(scene_dict: dict) -> str:
     return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def resample(arrays: dict, name: str, coord: str, s: np.ndarray) -> np.ndarray | None:
+#: The scalar metrics a reference keeps (with their locations), in report order.
+SCALARS = ("nu_hot_mean", "nu_cold_mean", "nu_bar", "nu_max", "nu_max_y", "nu_min", "nu_min_y", "u_max",
+           "u_max_y", "v_max", "v_max_x", "psi_mid", "psi_max", "psi_max_x", "psi_max_y")
+
+
+def resample(arrays: dict, name: str, coord: str, s: np.ndarray,
+             method: str = "spline") -> np.ndarray | None:
+    """A stored profile at the points ``s``: by a cubic spline through its points, or
+    (``method="polynomial"``) by the polynomial through them (barycentric form: exact for a
+    spectral solver's profile on its Gauss-Lobatto points)."""
     if name not in arrays or coord not in arrays:
         return None
     x, f = np.asarray(arrays[coord], float), np.asarray(arrays[name], float)
     order = np.argsort(x)
     x, f = x[order], f[order]
+    if method == "polynomial":
+        from scipy.interpolate import BarycentricInterpolator
+
+        return BarycentricInterpolator(x, f)(s)
     from scipy.interpolate import CubicSpline
 
     return CubicSpline(x, f)(s)
+
+
+def build_converged_reference(rows: list[dict], arrays, scene_dict: dict,
+                              tolerance: float) -> dict:
+    """The reference from the finest of a ladder of an exponentially converging solver.
+
+    ``rows``: its converged runs (any order). Each scalar's uncertainty is its change between
+    the two finest runs; ``meta["converged"]`` says whether the headline scalars (Nu, u_max,
+    v_max) changed by at most ``tolerance`` (relative) there.
+    """
+    rows = sorted([r for r in rows if r["status"] == "converged"], key=lambda r: r["resolution"])
+    if len(rows) < 2:
+        raise ValueError("a converged reference needs two converged runs")
+    coarse, fine = rows[-2], rows[-1]
+    change = {m: abs(fine[m] - coarse[m]) for m in SCALARS
+              if fine.get(m) is not None and coarse.get(m) is not None}
+    worst = max(change[m] / abs(fine[m]) for m in ("nu_hot_mean", "u_max", "v_max")
+                if m in change and fine[m])
+    aspect = float(scene_dict.get("aspect", 1.0))
+    ref = {"meta": {"solver": fine["solver"], "resolutions": [int(r["resolution"]) for r in rows],
+                    "kind": "converged", "tolerance": tolerance, "change": worst,
+                    "converged": bool(worst <= tolerance), "extrapolated": False,
+                    "order": None, "scene": physical_part(scene_dict)},
+           "arrays": {}, "scalars": {m: fine[m] for m in change}, "uncertainty": change}
+    for _, name, coord in PROFILES:
+        length = aspect if coord in _VERTICAL else 1.0
+        s = np.linspace(0.0, length, POINTS)
+        f = resample(arrays(fine["key"]), name, coord, s, "polynomial")
+        if f is not None:
+            ref["arrays"][name], ref["arrays"][coord] = f, s
+    return ref
 
 
 def build_reference(rows: list[dict], arrays, scene_dict: dict) -> dict:
@@ -74,9 +126,9 @@ def build_reference(rows: list[dict], arrays, scene_dict: dict) -> dict:
     factor = 1.0 / (r21 ** trip.order - 1.0) if extrapolate else 0.0
     aspect = float(scene_dict.get("aspect", 1.0))
     ref = {"meta": {"solver": fine3[0]["solver"], "resolutions": [int(r["resolution"]) for r in fine3],
-                    "order": trip.order, "extrapolated": bool(extrapolate),
+                    "kind": "richardson", "order": trip.order, "extrapolated": bool(extrapolate),
                     "scene": physical_part(scene_dict)},
-           "arrays": {}, "scalars": {}}
+           "arrays": {}, "scalars": {}, "uncertainty": {}}
     for label, name, coord in PROFILES:
         length = aspect if coord in _VERTICAL else 1.0
         s = np.linspace(0.0, length, POINTS)
@@ -86,46 +138,113 @@ def build_reference(rows: list[dict], arrays, scene_dict: dict) -> dict:
             continue
         ref["arrays"][name] = f1 + factor * (f1 - f2)
         ref["arrays"][coord] = s
-    for m in ("nu_hot_mean", "u_max", "v_max", "nu_max", "nu_min", "psi_mid"):
+    for m in SCALARS:
         vals = [r.get(m) for r in fine3]
         if all(v is not None and math.isfinite(v) for v in vals):
             res = three_grid(h, vals)
-            ref["scalars"][m] = res.extrapolated if res.behaviour == "monotone" else vals[-1]
+            monotone = res.behaviour == "monotone"
+            ref["scalars"][m] = res.extrapolated if monotone else vals[-1]
+            ref["uncertainty"][m] = abs(ref["scalars"][m] - vals[-1]) if monotone else \
+                abs(vals[-1] - vals[-2])
     return ref
 
 
-def save_reference(store_root, scene_dict: dict, ref: dict) -> Path:
+def _stem(scene_dict: dict, variant: str | None) -> str:
+    return _physics_key(scene_dict) + ("" if variant is None else f"-{variant}")
+
+
+def save_reference(store_root, scene_dict: dict, ref: dict, variant: str | None = None) -> Path:
+    """Store ``ref`` as the scene's reference (``variant`` None) or beside it (a cross-check:
+    ``variant="crosscheck"``)."""
     folder = Path(store_root) / "references"
-    key = _physics_key(scene_dict)
+    key = _stem(scene_dict, variant)
     import io
 
     buf = io.BytesIO()
     np.savez(buf, **ref["arrays"])
     write_bytes(folder / f"{key}.npz", buf.getvalue())
-    write_text(folder / f"{key}.json", json.dumps({"meta": ref["meta"],
-                                                          "scalars": ref["scalars"]}, indent=1))
+    write_text(folder / f"{key}.json", json.dumps(
+        {"meta": ref["meta"], "scalars": ref["scalars"],
+         "uncertainty": ref.get("uncertainty", {})}, indent=1))
     return folder / f"{key}.json"
 
 
-def load_reference(store_root, scene_dict: dict) -> dict | None:
+def load_reference(store_root, scene_dict: dict, variant: str | None = None) -> dict | None:
+    """The stored reference of the scene (or its ``variant``), or None; a damaged file is
+    treated as absent (the study rebuilds it)."""
     folder = Path(store_root) / "references"
-    key = _physics_key(scene_dict)
+    key = _stem(scene_dict, variant)
     if not (folder / f"{key}.json").exists():
         return None
-    info = json.loads((folder / f"{key}.json").read_text())
-    with np.load(folder / f"{key}.npz") as data:
-        info["arrays"] = {k: data[k] for k in data.files}
+    try:
+        info = json.loads((folder / f"{key}.json").read_text())
+        with np.load(folder / f"{key}.npz") as data:
+            info["arrays"] = {k: data[k] for k in data.files}
+    except (OSError, ValueError, KeyError):
+        return None
+    info.setdefault("uncertainty", {})
     return info
 
 
-def profile_errors(arrays: dict, ref: dict) -> dict:
-    """name -> (relative L2 (RMS), relative max) of a run's profiles against the reference."""
+def inhouse_value(store_root, scene_dict: dict, metric: str):
+    """The stored in-house reference of ``metric`` for the scene as a
+    :class:`~cavitybench.reference.ReferenceValue` (its uncertainty the reference's own
+    estimate), or None."""
+    from .reference import ReferenceValue
+
+    ref = load_reference(store_root, scene_dict) if store_root is not None else None
+    if ref is None or ref["scalars"].get(metric) is None:
+        return None
+    meta = ref["meta"]
+    loc = {c: ref["scalars"][f"{metric}_{c}"] for c in ("x", "y")
+           if ref["scalars"].get(f"{metric}_{c}") is not None}
+    how = "converged ladder" if meta.get("kind") == "converged" else "Richardson"
+    return ReferenceValue(
+        source=f"in-house {meta['solver']} {'/'.join(map(str, meta['resolutions']))}",
+        ra=float(scene_dict["ra"]), pr=float(scene_dict.get("pr", 0.71)), quantity=metric,
+        value=float(ref["scalars"][metric]), location=loc,
+        status="INHOUSE" if meta.get("converged", True) else "INHOUSE-UNCONVERGED",
+        seen_in=f"{how} in this store", citation="",
+        text=repr(float(ref["scalars"][metric])),
+        stated_uncertainty=float(ref["uncertainty"].get(metric, 0.0)))
+
+
+def reference_for(scene_dict: dict, metric: str, store_root=None, override: str | None = None):
+    """The reference a run of the scene is judged against: the primary literature value where
+    the literature covers the scene and gives the metric
+    (:func:`cavitybench.reference.primary`), else the scene's stored in-house reference
+    (:func:`inhouse_value`), else None."""
+    from . import reference
+
+    if reference.literature_scene(scene_dict):
+        ref = reference.primary(float(scene_dict["ra"]), metric, override=override)
+        if ref is not None:
+            return ref
+    return inhouse_value(store_root, scene_dict, metric)
+
+
+def profile_method(solver: str) -> str:
+    """How a solver's stored profiles are resampled: by their polynomial for an exponentially
+    converging (spectral) solver, whose profiles are polynomials on its Gauss-Lobatto points (a
+    spline through them would add its own error, ~1e-6 at 40 points), else by a cubic spline."""
+    from . import registry
+
+    try:
+        cls = registry.get_solver_class(solver)
+    except Exception:  # a plugin no longer installed
+        return "spline"
+    return "polynomial" if cls.convergence == "exponential" else "spline"
+
+
+def profile_errors(arrays: dict, ref: dict, method: str = "spline") -> dict:
+    """name -> (relative L2 (RMS), relative max) of a run's profiles against the reference
+    (``method``: how the run's profiles are resampled, :func:`profile_method`)."""
     out = {}
     for label, name, coord in PROFILES:
         if name not in ref["arrays"]:
             continue
         s = ref["arrays"][coord]
-        f = resample(arrays, name, coord, s)
+        f = resample(arrays, name, coord, s, method)
         if f is None:
             continue
         g = ref["arrays"][name]

@@ -49,10 +49,16 @@ class ReferenceValue:
     citation: str
     #: the value as the source printed it
     text: str = ""
+    #: an absolute uncertainty stated with the value (a computed reference's convergence
+    #: estimate); None: the printed digits bound it
+    stated_uncertainty: float | None = None
 
     @property
     def uncertainty(self) -> float:
-        """Half a unit of the last printed digit (what a correctly rounded value guarantees)."""
+        """The stated uncertainty, else half a unit of the last printed digit (what a
+        correctly rounded value guarantees)."""
+        if self.stated_uncertainty is not None:
+            return self.stated_uncertainty
         return 0.5 * last_digit_unit(self.text or repr(self.value))
 
     @property
@@ -172,3 +178,11 @@ def primary(ra: float, quantity: str, pr: float = 0.71,
         if q == quantity and _same(r, ra):
             return get(source, ra, quantity, pr)
     return None
+
+
+def literature_scene(scene_dict: dict) -> bool:
+    """Whether the literature covers the scene: Pr = 0.71, the square, adiabatic horizontal
+    walls (de Vahl Davis 1983 and its successors)."""
+    return (_same(float(scene_dict.get("pr", 0.71)), 0.71)
+            and _same(float(scene_dict.get("aspect", 1.0)), 1.0)
+            and scene_dict.get("horizontal_walls", "adiabatic") == "adiabatic")

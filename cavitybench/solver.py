@@ -404,6 +404,10 @@ class Solver(ABC):
     #: Formal order of convergence of each metric in h_eff ("default" for the rest): what the
     #: asymptotic-range check of a refinement sets the observed order against.
     formal_order: ClassVar[dict] = {"default": 2.0}
+    #: "algebraic" (errors fall as a power of h: refinements extrapolate, Richardson) or
+    #: "exponential" (spectral: a ladder is refined until its two finest runs agree, and the
+    #: finest run is the value, their difference its uncertainty).
+    convergence: ClassVar[str] = "algebraic"
     #: Jobs of the harness this solver is the preferred one for, where no solver is named:
     #: "reference" (the in-house reference of ``cavitybench reference``), "explore" (the
     #: cheap first refinement of ``cavitybench plan --explore``). See

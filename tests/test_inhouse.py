@@ -1,23 +1,27 @@
-"""The in-house reference (profiles) and its study."""
+"""The in-house reference (profiles and scalars) and its study."""
 
 import json
 
+import pytest
+
 from cavitybench.cli import main
+from cavitybench.profiles import inhouse_value, load_reference, profile_errors, reference_for
+from cavitybench.scene import load_scene
 from cavitybench.store import ResultStore
 
 
-def test_inhouse_reference_and_profile_errors(tmp_path, monkeypatch):
-    """The FEM ladder extrapolated into reference profiles; profile errors shrink with
-    refinement and appear in the compare report."""
+def test_fem_richardson_reference_and_profile_errors(tmp_path, monkeypatch):
+    """An algebraic solver's ladder extrapolated into reference profiles; profile errors
+    shrink with refinement and appear in the compare report."""
     monkeypatch.chdir(tmp_path)
-    main(["reference", "--ra", "1e4", "--resolutions", "6,8,12"])
+    main(["reference", "--ra", "1e4", "--solver", "fem", "--resolutions", "6,8,12",
+          "--cross-check", "none"])
     md = (tmp_path / "results" / "reports" / "inhouse-ra1e4.md").read_text()
     assert "Richardson-extrapolated from fem at 6/8/12" in md
     main(["compare", "--solvers", "fd", "--ra", "1e4", "--resolution", "21"])
     main(["compare", "--solvers", "fd", "--ra", "1e4", "--resolution", "41"])
     md = (tmp_path / "results" / "reports" / "compare.md").read_text()
     assert "Profile errors against the in-house reference" in md
-    from cavitybench.profiles import load_reference, profile_errors
 
     store = ResultStore(tmp_path / "results")
     df = store.load()
@@ -27,3 +31,57 @@ def test_inhouse_reference_and_profile_errors(tmp_path, monkeypatch):
             for r in df[df.solver == "fd"].itertuples()}
     for label in ("u(y) at x = 0.5", "T(x) at y = 0.5", "Nu(y) hot wall"):
         assert errs[41][label][0] < 0.5 * errs[21][label][0]  # L2 error falls with refinement
+
+
+def test_spectral_reference_is_a_converged_ladder_with_a_fem_cross_check(tmp_path,
+                                                                         monkeypatch):
+    """The default reference: spectral from its degree for the scene, 16 more at a time until
+    the two finest agree; every scalar with its change as uncertainty; FEM Richardson beside
+    it, within its own uncertainty of the spectral value for Nu."""
+    monkeypatch.chdir(tmp_path)
+    main(["reference", "--ra", "1e4", "--tolerance", "1e-6"])
+    store = ResultStore(tmp_path / "results")
+    scene = load_scene("dvd-1e4").key_dict()
+    ref = load_reference(store.root, scene)
+    assert ref["meta"]["kind"] == "converged" and ref["meta"]["converged"]
+    assert ref["meta"]["resolutions"] == [32, 48] and ref["meta"]["change"] <= 1e-6
+    cross = load_reference(store.root, scene, "crosscheck")
+    nu, u = ref["scalars"]["nu_hot_mean"], ref["uncertainty"]["nu_hot_mean"]
+    assert u < 1e-7 * nu
+    assert abs(cross["scalars"]["nu_hot_mean"] - nu) <= 2 * cross["uncertainty"]["nu_hot_mean"]
+    md = (tmp_path / "results" / "reports" / "inhouse-ra1e4.md").read_text()
+    assert "cross-check (fem, Richardson)" in md and "agree to the stated tolerance" in md
+
+
+def test_a_scene_outside_the_literature_is_judged_against_its_spectral_reference(
+        tmp_path, monkeypatch):
+    """compare at Pr = 2 builds the scene's reference first and reports every solver's error
+    against it; a literature scene keeps the literature as its primary reference."""
+    monkeypatch.chdir(tmp_path)
+    main(["compare", "--solvers", "fd,fem", "--ra", "3e4", "--pr", "2"])
+    md = (tmp_path / "results" / "reports" / "compare-pr2.md").read_text()
+    assert "Pr = 2" in md and "outside the literature" in md
+    assert "in-house spectral" in md
+    store = ResultStore(tmp_path / "results")
+    scene = load_scene("dvd-1e4").with_(ra=3e4, pr=2.0).key_dict()
+    ref = reference_for(scene, "nu_hot_mean", store.root)
+    assert ref.source.startswith("in-house spectral") and ref.uncertainty < 1e-6
+    rows = {r["solver"]: r for r in store.records() if r["pr"] == 2.0}
+    fd_err = rows["fd"]["nu_hot_mean"] / ref.value - 1
+    assert 1e-4 < abs(fd_err) < 1e-2  # second order at 81 nodes: a real, small error
+    literature = load_scene("dvd-1e4").key_dict()
+    assert reference_for(literature, "nu_hot_mean", store.root).source == \
+        "Hortmann1990_FV_extrapolated"
+    assert inhouse_value(store.root, literature, "nu_hot_mean") is None
+
+
+def test_reference_study_refuses_a_short_ladder_before_running(tmp_path, monkeypatch):
+    from cavitybench.errors import InputError
+    from cavitybench.inhouse import ReferenceStudy
+
+    with pytest.raises(InputError, match="at least 2"):
+        ReferenceStudy(1e4, "spectral", [32])
+    with pytest.raises(InputError, match="at least 3"):
+        ReferenceStudy(1e4, "fem", [8, 16])
+    with pytest.raises(InputError, match="pr"):
+        ReferenceStudy(1e4, pr=-1.0)

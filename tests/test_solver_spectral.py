@@ -184,7 +184,7 @@ def test_default_resolution_meets_the_printed_references(preset):
 def test_resolution_is_chosen_from_the_scene():
     low, high = load_scene("dvd-1e3"), load_scene("lequere-1e8")
     assert SpectralSolver.resolution_for(low) < SpectralSolver.resolution_for(high)
-    assert SpectralSolver.resolution_for(high) == 96
+    assert SpectralSolver.resolution_for(high) == 128
     assert SpectralSolver.resolution_for(low.with_(pr=0.071)) == \
         SpectralSolver.resolution_for(low.with_(ra=1e4))
     assert SpectralSolver.degree_y(40, 0.5) == 20 and SpectralSolver.degree_y(40, 2.0) == 80

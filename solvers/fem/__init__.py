@@ -33,7 +33,6 @@ class FiniteElementSolver(Solver):
     # O(h^4); local wall fluxes are derivatives on the boundary, O(h^2)
     formal_order = {"default": 3.0, "nu_hot_mean": 4.0, "nu_cold_mean": 4.0, "nu_bar": 4.0,
                     "nu_max": 2.0, "nu_min": 2.0}
-    preferred_for = ("reference",)  # the accurate anchor: clean observed orders on a ladder
     smoke_resolution = 4
     options = (
         OptionSpec("grading", 1.0, "cosine clustering towards the walls: 0 uniform, 1 full "

@@ -18,11 +18,11 @@ from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, STAGE_TOL
 from cavitybench.solver import PERFORMANCE, Capabilities, OptionSpec, Solver
 
 #: Polynomial degree per unit length chosen from log10(Ra) (interpolated linearly between the
-#: entries, Pr = 0.71): the smallest multiples of 8 at which every Le Quere (1991) and Hortmann
-#: et al. (1990) value is met to its printed digits and Nu changes by less than 1e-7 relative
-#: (Ra <= 1e6; 1e-6 at 1e8) against the next multiple of 16 (the self-convergence tables of
-#: tests/validation/test_spectral_reference.py).
-DEGREE_BY_LOG_RA = ((3.0, 24), (4.0, 32), (5.0, 48), (6.0, 64), (7.0, 80), (8.0, 96))
+#: entries, Pr = 0.71): at these degrees every Le Quere (1991) and Hortmann et al. (1990) value
+#: is met to its printed digits (two Le Quere values at 1e7 excepted, converged deviations) and
+#: the self-convergence targets hold (tests/validation/test_spectral_reference.py). At 1e8,
+#: N = 112 gives u_max = 321.8737 (Le Quere: 321.88), N = 128 321.8774.
+DEGREE_BY_LOG_RA = ((3.0, 24), (4.0, 32), (5.0, 48), (6.0, 64), (7.0, 80), (8.0, 128))
 
 
 class SpectralSolver(Solver):
@@ -44,6 +44,7 @@ class SpectralSolver(Solver):
     # Exponential convergence: no algebraic order; a refinement's asymptotic check sets the
     # observed order against this generous floor (any order above it is "in range").
     formal_order = {"default": 8.0}
+    convergence = "exponential"
     preferred_for = ("reference",)
     smoke_resolution = 12
     options = (

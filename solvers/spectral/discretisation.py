@@ -255,7 +255,9 @@ class StreamfunctionTemperature:
         d = {k: v.ravel() for k, v in self.derivatives(*self.split(z)).items()}
         ne, no = self.sym.n_even, self.sym.n_odd
 
-        J = np.zeros((ne + no, ne + no))
+        # Fortran order: LAPACK factorises it in place (a C-order array would be copied, and
+        # at N = 128 that copy alone is 2 GB)
+        J = np.zeros((ne + no, ne + no), order="F")
         Jpp, JpT, JTp, JTT = J[:ne, :ne], J[:ne, ne:], J[ne:, :ne], J[ne:, ne:]
         np.multiply(self.pr, ops["bilap"], out=Jpp)
         tmp = np.multiply(d["psi_y"][:ne, None], ops["lap_x"])

@@ -21,6 +21,14 @@ from cavitybench.newton import continuation, newton_solve
 from cavitybench.solver import RunInfo, Solution, Status
 
 
+#: The residual Newton must reach, relative to its first one. Collocated fourth derivatives
+#: have a round-off floor that grows with the degree (the entries of D^4 grow as N^8: at
+#: N = 48, Ra = 1e4 the residual stalled at 6e-11 relative), so convergence is judged by the
+#: Newton step (``newton_tol``; near the root the step is the error) and the residual is only
+#: asked to have fallen this far.
+RESIDUAL_TOL = 1e-8
+
+
 class DenseNewtonSystem:
     """Newton updates J^-1 F of one model at one Ra: LAPACK LU of the dense Jacobian, reused
     (a chord step) while the last relative update was below ``reuse_below``."""
@@ -79,7 +87,7 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
         system = DenseNewtonSystem(m, ra)
         try:
             res = newton_solve(system.residual, system.update, z, tol, options["max_newton"],
-                               deadline)
+                               deadline, residual_tol=max(tol, RESIDUAL_TOL))
         finally:
             counts["factorisations"] += system.factorisations
         counts["iterations"] += res.iterations

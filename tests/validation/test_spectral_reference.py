@@ -1,8 +1,8 @@
-"""The spectral solver as the reference at Ra = 1e6 ... 1e8 (slow tier: about 4 minutes).
+"""The spectral solver as the reference at Ra = 1e6 ... 1e8 (slow tier: about 10 minutes).
 
 Targets (issue 13): every Le Quere (1991) value to its printed digits at the default degree,
-or the deviation named and shown converged; self-convergence between the default degree and
-16 more: Nu to 1e-7 relative at Ra <= 1e6, at 1e8 Nu to 1e-6 and the velocity maxima to
+or the deviation named and shown converged; self-convergence between the two finest degrees of
+a ladder: Nu to 1e-7 relative at Ra <= 1e6, at 1e8 Nu to 1e-6 and the velocity maxima to
 1e-4.
 
 Two printed values are not met, and both deviations are converged to far more digits than
@@ -29,33 +29,34 @@ pytestmark = pytest.mark.slow
 DEVIATIONS = {(1e7, "u_max"): 4e-5, (1e7, "v_max"): 2.5e-4}
 
 
-def _run(preset, n=None):
+#: The two finest degrees of each self-convergence ladder (one of them the default).
+LADDERS = {"dvd-1e6": (64, 80), "lequere-1e7": (80, 96), "lequere-1e8": (112, 128)}
+
+
+def _run(preset, n):
     scene = load_scene(preset)
     sol = solve_case(Case("spectral", scene, n))[0]
     assert sol.status.value == "converged", sol.run.reason
-    return compute_metrics(sol, scene.aspect), sol
+    return compute_metrics(sol, scene.aspect)
 
 
 @pytest.fixture(scope="module")
 def pairs():
-    """(default-degree metrics, metrics at the default + 16) per preset."""
-    out = {}
-    for preset in ("dvd-1e6", "lequere-1e7", "lequere-1e8"):
-        scene = load_scene(preset)
-        n = SpectralSolver.resolution_for(scene)
-        out[preset] = (_run(preset)[0], _run(preset, n + 16)[0])
-    return out
+    """{preset: {degree: metrics}} on the two finest degrees of its ladder."""
+    return {preset: {n: _run(preset, n) for n in ladder} for preset, ladder in LADDERS.items()}
 
 
-@pytest.mark.parametrize("preset", ["dvd-1e6", "lequere-1e7", "lequere-1e8"])
-def test_le_quere_to_the_printed_digits(pairs, preset):
-    m, finer = pairs[preset]
-    ra = load_scene(preset).ra
+@pytest.mark.parametrize("preset", list(LADDERS))
+def test_le_quere_to_the_printed_digits_at_the_default_degree(pairs, preset):
+    scene = load_scene(preset)
+    n = SpectralSolver.resolution_for(scene)
+    assert n in LADDERS[preset]
+    m, other = pairs[preset][n], pairs[preset][next(k for k in LADDERS[preset] if k != n)]
     for q in ("nu_hot_mean", "nu_max", "nu_min", "u_max", "v_max"):
-        ref = reference.get("LeQuere1991_spectral", ra, q)
-        if (ra, q) in DEVIATIONS:
-            assert abs(m[q] / ref.value - 1) <= DEVIATIONS[(ra, q)], (q, m[q], ref.text)
-            assert abs(finer[q] / m[q] - 1) <= 1e-6, (q, m[q], finer[q])  # converged
+        ref = reference.get("LeQuere1991_spectral", scene.ra, q)
+        if (scene.ra, q) in DEVIATIONS:
+            assert abs(m[q] / ref.value - 1) <= DEVIATIONS[(scene.ra, q)], (q, m[q], ref.text)
+            assert abs(other[q] / m[q] - 1) <= 1e-6, (q, m[q], other[q])  # converged
             continue
         assert abs(m[q] - ref.value) <= ref.uncertainty * (1 + 1e-9), (q, m[q], ref.text)
 
@@ -63,10 +64,9 @@ def test_le_quere_to_the_printed_digits(pairs, preset):
 @pytest.mark.parametrize("preset,nu_tol,vel_tol", [("dvd-1e6", 1e-7, 1e-6),
                                                    ("lequere-1e7", 1e-7, 1e-5),
                                                    ("lequere-1e8", 1e-6, 1e-4)])
-def test_self_convergence_between_the_default_and_a_finer_degree(pairs, preset, nu_tol,
-                                                                 vel_tol):
-    m, finer = pairs[preset]
+def test_self_convergence_between_the_two_finest_degrees(pairs, preset, nu_tol, vel_tol):
+    coarse, fine = (pairs[preset][n] for n in LADDERS[preset])
     for q in ("nu_hot_mean", "nu_bar"):
-        assert abs(m[q] / finer[q] - 1) <= nu_tol, (q, m[q], finer[q])
+        assert abs(coarse[q] / fine[q] - 1) <= nu_tol, (q, coarse[q], fine[q])
     for q in ("u_max", "v_max", "nu_max"):
-        assert abs(m[q] / finer[q] - 1) <= vel_tol, (q, m[q], finer[q])
+        assert abs(coarse[q] / fine[q] - 1) <= vel_tol, (q, coarse[q], fine[q])

@@ -1,0 +1,91 @@
+"""Physics reaches every solver: changing Pr, the aspect ratio or the horizontal walls moves
+each registered solver's Nu and velocity maxima as the spectral reference says.
+
+For each solver (its default resolution) and each change of scene, the solver's ratio
+f(changed) / f(base) must match the reference's within twice the solver's own error at the
+base scene (Pr = 0.71, square, adiabatic, the same Ra and resolution): a solver that ignored
+Pr, say, would be off by the whole change. The scenes (Ra is based on the width):
+
+- Pr = 2 at Ra = 3e4 (reference: Nu x 1.0275, u_max x 0.977, v_max x 1.041);
+- aspect ratio 2 at Ra = 1e4 (a tall cavity: Nu x 1.048, v_max x 1.69);
+- perfectly conducting horizontal walls at Ra = 1e4 (T = 1 - x on them: Nu x 0.779, u_max
+  x 1.257).
+
+A shallow cavity (aspect 0.5, Nu x 0.578) was tried first and fails this criterion for FEM at
+24 (Nu error 8.5e-5 against 9.9e-6 in the square) and grid ISPH at 41 (u_max 1.1e-2 against
+3.3e-3): both converge to the reference there (FEM at 96: Nu -3e-7, u_max +5e-6), so the
+physics is right and the shallow cavity is harder at the same resolution; that is reported,
+not tested.
+
+The reference solver itself is not judged against itself. Noisy marching solvers (those with a
+determinism case: minutes per run) are in the slow tier.
+"""
+
+import pytest
+
+from cavitybench import registry
+from cavitybench.metrics import compute_metrics
+from cavitybench.registry import preferred_solver
+from cavitybench.runner import Case, solve_case
+from cavitybench.scene import scene_for_ra
+
+METRICS = ("nu_hot_mean", "u_max", "v_max")
+CHANGES = {"pr": (3e4, {"pr": 2.0}), "aspect": (1e4, {"aspect": 2.0}),
+           "walls": (1e4, {"horizontal_walls": "conducting"})}
+
+_cache: dict = {}
+
+
+def _metrics(solver, scene, resolution=None):
+    key = (solver, scene.key(), resolution)
+    if key not in _cache:
+        sol = solve_case(Case(solver, scene, resolution))[0]
+        assert sol.status.value == "converged", (solver, scene, sol.run.reason)
+        _cache[key] = compute_metrics(sol, scene.aspect)
+    return _cache[key]
+
+
+def _reference(scene):
+    """The spectral reference: its degree for the scene plus 16 (converged far below any
+    tolerance here: its own change over those 16 degrees is checked below 1e-6)."""
+    from cavitybench_solvers.spectral import SpectralSolver
+
+    n = SpectralSolver.resolution_for(scene) + 16
+    fine, coarse = _metrics("spectral", scene, n), _metrics("spectral", scene, n - 16)
+    for m in METRICS:
+        assert abs(coarse[m] / fine[m] - 1) < 1e-6, m
+    return fine
+
+
+def _params():
+    out = []
+    for name in registry.available_solvers():
+        cls = registry.get_solver_class(name)
+        if "steady" not in cls.capabilities.modes:
+            continue
+        marks = [pytest.mark.slow] if cls.determinism_case is not None else []
+        for change in CHANGES:
+            out.append(pytest.param(name, change, marks=marks, id=f"{name}-{change}"))
+    return out
+
+
+@pytest.mark.parametrize("solver,change", _params())
+def test_a_change_of_scene_moves_the_solver_as_the_reference(solver, change):
+    if solver == preferred_solver("reference", registry.available_solvers()):
+        pytest.skip(f"{solver} is the reference")
+    ra, fields = CHANGES[change]
+    base = scene_for_ra(ra).with_(name="base")
+    changed = base.with_(**fields)
+    why = registry.get_solver_class(solver)().why_not(changed)
+    if why:
+        pytest.skip(why)
+    ref_base, ref_changed = _reference(base), _reference(changed)
+    got_base, got_changed = _metrics(solver, base), _metrics(solver, changed)
+    for m in METRICS:
+        own_error = abs(got_base[m] / ref_base[m] - 1)
+        moved = got_changed[m] / got_base[m]
+        should = ref_changed[m] / ref_base[m]
+        assert abs(should - 1) > 0.01 or m != "nu_hot_mean"  # the change is a real one
+        assert abs(moved / should - 1) <= 2 * own_error, (
+            f"{solver} {change} {m}: moved by {moved:.6f}, the reference by {should:.6f}, "
+            f"own error at the base scene {own_error:.2e}")
