@@ -346,6 +346,49 @@ def reference_cmd(ra_text, pr_text, aspect_text, walls, solver_name, resolutions
                                  **scene_fields(pr_text, aspect_text, walls)), runner, out)
 
 
+@cli.command("onset")
+@click.option("--solver", "solver_name", default="spectral", show_default=True,
+              help="A solver that computes eigenvalues (outputs 'eigenvalues').")
+@scene_options
+@click.option("--resolutions", default="40,48", show_default=True,
+              help="Its ladder (the two finest give the uncertainty).")
+@click.option("--ra-start", "ra_start", default="1e5", show_default=True,
+              help="First Ra of the bracketing search (below the onset).")
+@click.option("--factor", default="2", show_default=True,
+              help="Ra ratio between the bracketing runs.")
+@click.option("--rtol", default="1e-3", show_default=True,
+              help="Relative width of the final bracket.")
+@click.option("--json", "as_json", is_flag=True, help="Print ra_c, omega_c and their "
+              "uncertainties as JSON.")
+@out_option
+@with_runner
+def onset_cmd(solver_name, pr_text, aspect_text, walls, resolutions, ra_start, factor, rtol,
+              as_json, out, runner):
+    """The Rayleigh number and frequency of the onset of unsteadiness (Hopf bifurcation)."""
+    import json
+
+    from .grammar import parse_fraction
+    from .onset import OnsetStudy, result_json
+    from .report import write_report
+    from .study import run_study, writable_directory
+
+    writable_directory(out, "--out")
+    solver = parse_solvers(solver_name)[0]
+    ladder = ResolutionSpec.parse(resolutions, "--resolutions").ladders([solver], 1)[solver]
+    study = OnsetStudy(solver, ladder, ra_start=parse_number(ra_start, "--ra-start", 0),
+                       factor=parse_number(factor, "--factor", 1),
+                       rtol=parse_fraction(rtol, "--rtol"),
+                       **scene_fields(pr_text, aspect_text, walls))
+    record, report = run_study(study, runner)
+    md, html = write_report(report, Path(out), record.stem)
+    if as_json:
+        click.echo(json.dumps(result_json(record, runner.result_store()), indent=1))
+    else:
+        for line in report.intro:
+            click.echo(line)
+        click.echo(f"wrote {md} and {html}")
+
+
 @cli.command("plan")
 @click.argument("scene")
 @click.option("--tolerance", default="1%", show_default=True,

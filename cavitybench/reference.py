@@ -28,6 +28,7 @@ QUANTITY_TO_METRIC = {
     "psi_mid": "psi_mid",
     "psi_max": "psi_max",
     "Ra_crit": "ra_crit",
+    "Ra_crit_conducting": "ra_crit_conducting",
 }
 
 

@@ -190,6 +190,9 @@ def make_row(case: Case, solution: Solution) -> dict:
         "timestamp": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
     row.update({k: plain(v) for k, v in metrics.items()})
+    leading = (run.extra.get("eigenvalues") or {}).get("leading")
+    row["growth_rate"] = None if leading is None else float(leading[0])
+    row["frequency"] = None if leading is None else abs(float(leading[1]))
     row.update(machine_info())
     return row
 

@@ -30,7 +30,7 @@ from .errors import InputError
 
 HORIZONTAL_WALLS = ("adiabatic", "conducting")
 MODES = ("steady", "transient")
-OUTPUTS = ("metrics", "profiles", "fields", "history")
+OUTPUTS = ("metrics", "profiles", "fields", "history", "eigenvalues")
 
 #: Keys a scene file may contain (the scripting contract; see the README).
 SCENE_KEYS = (
@@ -67,7 +67,10 @@ class Scene:
     history_interval : float
         Time between two recorded history samples (> 0, <= t_end).
     outputs : tuple of str
-        Which of ``metrics``, ``profiles``, ``fields``, ``history`` are wanted.
+        Which of ``metrics``, ``profiles``, ``fields``, ``history``, ``eigenvalues`` are
+        wanted (``eigenvalues``: the rightmost eigenvalues of the steady state's
+        linearisation, from a solver that computes them; the row's ``growth_rate`` and
+        ``frequency`` are the leading one's, in units alpha / L^2).
     steady_tol : float
         Tolerance of the common steady-state criterion (:mod:`cavitybench.steady`): relative
         change per unit time of u, T (max norm) and of the hot-wall mean Nu.
@@ -107,6 +110,9 @@ class Scene:
             _check_choice("outputs", item, OUTPUTS)
         if "history" in outputs and self.mode != "transient":
             raise InputError("outputs", list(outputs), "'history' only with mode = 'transient'")
+        if "eigenvalues" in outputs and self.mode != "steady":
+            raise InputError("outputs", list(outputs), "'eigenvalues' only with mode = 'steady' "
+                             "(the linear stability of the steady state)")
         # Floats and a canonical, duplicate-free order make equal scenes hash equal.
         object.__setattr__(self, "outputs", tuple(o for o in OUTPUTS if o in outputs))
         for key in ("ra", "pr", "aspect", "t_end", "history_interval", "steady_tol"):

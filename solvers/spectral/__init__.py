@@ -59,6 +59,9 @@ class SpectralSolver(Solver):
         OptionSpec("coarse_fraction", 0.5, "degree of the continuation grid relative to the "
                    "final one (grid sequencing; 1 continues on the final grid)", minimum=0.1,
                    maximum=1.0, role=PERFORMANCE, invariance_tol=1e-9, probe=(1.0,)),
+        OptionSpec("eigen_shifts", 4, "shifts on the imaginary axis, up to 1.5 sqrt(Ra Pr), "
+                   "of the eigenvalue search (scenes with outputs 'eigenvalues'; 0 is always "
+                   "one more)", minimum=1, maximum=64),
         OptionSpec("symmetry_reduction", True, "Newton on the centro-symmetric half of the "
                    "unknowns (False: the full system)", role=PERFORMANCE,
                    invariance_tol=1e-9),

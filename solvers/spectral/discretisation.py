@@ -147,7 +147,7 @@ class StreamfunctionTemperature:
         self.T_y_all = [self.ext_y] + [d @ self.ext_y * sy**(k + 1) for k, d in enumerate(dy)]
         self.Qx = [m[1:-1] for m in self.T_x_all]
         self.Qy = [m[1:-1] for m in self.T_y_all]
-        self._ops = None
+        self._ops_by_class: dict = {}
 
     def _extension_y(self, D1: np.ndarray) -> np.ndarray:
         """(ny+1, my): theta at every y node from its interior values."""
@@ -211,69 +211,90 @@ class StreamfunctionTemperature:
                                self.sym.restrict(r_T.ravel(), -1)])
 
     # ------------------------------------------------------------------ Jacobian
-    def _operators(self) -> dict:
-        """The linear operators of the Jacobian, rows at the representative nodes, columns
-        folded (built once per model; the dense ones are the bi-Laplacian and the gradients
-        of the Laplacian)."""
-        if self._ops is not None:
-            return self._ops
+    def _rows_of(self, parity: int) -> int:
+        """Representative rows (and unknowns) of a field of this parity."""
+        return self.sym.n_even if parity > 0 else self.sym.n_odd
+
+    def _operators(self, parity: int = +1) -> dict:
+        """The linear operators of the Jacobian for perturbations with psi of ``parity`` (T of
+        the opposite one): rows at the representative nodes, columns folded (built once per
+        model and class; the dense ones are the bi-Laplacian and the gradients of the
+        Laplacian). ``parity`` +1 is the class of the steady solution itself."""
+        if parity in self._ops_by_class:
+            return self._ops_by_class[parity]
         Px, Py, Qx, Qy = self.Px, self.Py, self.Qx, self.Qy
         Ix, Iy = np.eye(self.mx), np.eye(self.my)
-        ne, no, sym = self.sym.n_even, self.sym.n_odd, self.sym
+        sym, pp, pt = self.sym, parity, -parity
+        npsi, nT = self._rows_of(pp), self._rows_of(pt)
+        rows = max(npsi, nT)
 
-        def sparse_rows(A, B, rows):
-            return sp.kron(sp.csr_matrix(A), sp.csr_matrix(B), format="csr")[:rows]
+        def sparse_rows(A, B, n=rows):
+            return sp.kron(sp.csr_matrix(A), sp.csr_matrix(B), format="csr")[:n]
 
         ops = {}
-        # psi operators on psi rows (even) and on theta rows (odd rows are the first n_odd)
         ops["bilap"] = sym.fold(_rows([(1.0, Px[4], Iy), (2.0, Px[2], Py[2]),
-                                       (1.0, Ix, Py[4])], ne), +1)
-        ops["lap_x"] = sym.fold(_rows([(1.0, Px[3], Iy), (1.0, Px[1], Py[2])], ne), +1)
-        ops["lap_y"] = sym.fold(_rows([(1.0, Px[2], Py[1]), (1.0, Ix, Py[3])], ne), +1)
-        dpx = sparse_rows(Px[1], Iy, ne)
-        dpy = sparse_rows(Ix, Py[1], ne)
-        ops["psi_x"] = sym.fold(dpx, +1)
-        ops["psi_y"] = sym.fold(dpy, +1)
-        ops["psi_x_T"] = sym.fold(dpx[:no], +1)
-        ops["psi_y_T"] = sym.fold(dpy[:no], +1)
-        dtx = sparse_rows(Qx[1], Iy, ne)
-        ops["T_x_psi"] = sym.fold(dtx, -1)  # the buoyancy term, on psi rows
-        ops["T_x"] = sym.fold(dtx[:no], -1)
-        ops["T_y"] = sym.fold(sparse_rows(Ix, Qy[1], no), -1)
-        ops["lap_T"] = sym.fold((sparse_rows(Qx[2], Iy, no) + sparse_rows(Ix, Qy[2], no)), -1)
-        for name in ("psi_x", "psi_y", "psi_x_T", "psi_y_T", "T_x_psi", "T_x", "T_y", "lap_T"):
+                                       (1.0, Ix, Py[4])], npsi), pp)
+        ops["lap_x"] = sym.fold(_rows([(1.0, Px[3], Iy), (1.0, Px[1], Py[2])], npsi), pp)
+        ops["lap_y"] = sym.fold(_rows([(1.0, Px[2], Py[1]), (1.0, Ix, Py[3])], npsi), pp)
+        dpx, dpy = sparse_rows(Px[1], Iy), sparse_rows(Ix, Py[1])
+        ops["psi_x"] = sym.fold(dpx[:npsi], pp)
+        ops["psi_y"] = sym.fold(dpy[:npsi], pp)
+        ops["psi_x_T"] = sym.fold(dpx[:nT], pp)
+        ops["psi_y_T"] = sym.fold(dpy[:nT], pp)
+        dtx = sparse_rows(Qx[1], Iy)
+        ops["T_x_psi"] = sym.fold(dtx[:npsi], pt)  # the buoyancy term, on psi rows
+        ops["T_x"] = sym.fold(dtx[:nT], pt)
+        ops["T_y"] = sym.fold(sparse_rows(Ix, Qy[1], nT), pt)
+        ops["lap_T"] = sym.fold(sparse_rows(Qx[2], Iy, nT) + sparse_rows(Ix, Qy[2], nT), pt)
+        # the mass of the psi rows: d/dt lap psi = R_psi (the vorticity equation, omega = -lap psi)
+        ops["lap_psi"] = sym.fold(sparse_rows(Px[2], Iy, npsi) + sparse_rows(Ix, Py[2], npsi),
+                                  pp)
+        for name in ("psi_x", "psi_y", "psi_x_T", "psi_y_T", "T_x_psi", "T_x", "T_y", "lap_T",
+                     "lap_psi"):
             coo = ops[name].tocoo()
             coo.sum_duplicates()
             ops[name] = coo
-        self._ops = ops
+        self._ops_by_class[parity] = ops
         return ops
 
-    def jacobian(self, z: np.ndarray, ra: float) -> np.ndarray:
-        """The exact Jacobian of :meth:`residual`, dense, assembled in place (one temporary
-        of the psi-psi block's size)."""
-        ops = self._operators()
+    def jacobian(self, z: np.ndarray, ra: float, parity: int = +1) -> np.ndarray:
+        """The exact Jacobian of :meth:`residual` at the (symmetric) state ``z``, dense,
+        assembled in place (one temporary of the psi-psi block's size). ``parity`` -1: the
+        Jacobian on the other symmetry class (psi odd, T even), which the linearisation about a
+        centro-symmetric state decouples from the first (:mod:`.stability`)."""
+        ops = self._operators(parity)
         d = {k: v.ravel() for k, v in self.derivatives(*self.split(z)).items()}
-        ne, no = self.sym.n_even, self.sym.n_odd
+        npsi, nT = self._rows_of(parity), self._rows_of(-parity)
 
         # Fortran order: LAPACK factorises it in place (a C-order array would be copied, and
         # at N = 128 that copy alone is 2 GB)
-        J = np.zeros((ne + no, ne + no), order="F")
-        Jpp, JpT, JTp, JTT = J[:ne, :ne], J[:ne, ne:], J[ne:, :ne], J[ne:, ne:]
+        J = np.zeros((npsi + nT, npsi + nT), order="F")
+        Jpp, JpT, JTp, JTT = J[:npsi, :npsi], J[:npsi, npsi:], J[npsi:, :npsi], J[npsi:, npsi:]
         np.multiply(self.pr, ops["bilap"], out=Jpp)
-        tmp = np.multiply(d["psi_y"][:ne, None], ops["lap_x"])
+        tmp = np.multiply(d["psi_y"][:npsi, None], ops["lap_x"])
         Jpp -= tmp
-        np.multiply(d["psi_x"][:ne, None], ops["lap_y"], out=tmp)
+        np.multiply(d["psi_x"][:npsi, None], ops["lap_y"], out=tmp)
         Jpp += tmp
         del tmp
         _add_scaled(Jpp, ops["psi_y"], d["lap_psi_x"], -1.0)
         _add_scaled(Jpp, ops["psi_x"], d["lap_psi_y"])
-        _add_scaled(JpT, ops["T_x_psi"], np.ones(ne), -ra * self.pr)
+        _add_scaled(JpT, ops["T_x_psi"], np.ones(npsi), -ra * self.pr)
         _add_scaled(JTp, ops["psi_x_T"], d["T_y"])
         _add_scaled(JTp, ops["psi_y_T"], d["T_x"], -1.0)
-        _add_scaled(JTT, ops["lap_T"], np.ones(no))
+        _add_scaled(JTT, ops["lap_T"], np.ones(nT))
         _add_scaled(JTT, ops["T_x"], d["psi_y"], -1.0)
         _add_scaled(JTT, ops["T_y"], d["psi_x"])
         return J
+
+    def mass(self, parity: int = +1):
+        """The mass matrix B of the linearised dynamics B dz/dt = J z on a symmetry class
+        (sparse): the clamped Laplacian on the psi rows (d/dt lap psi = R_psi), the identity
+        on the T rows (dT/dt = R_T). Nonsingular: the streamfunction form has no constraint
+        rows."""
+        ops = self._operators(parity)
+        npsi, nT = self._rows_of(parity), self._rows_of(-parity)
+        return sp.block_diag([ops["lap_psi"].tocsr(), sp.identity(nT, format="csr")],
+                             format="csr")
 
     # ------------------------------------------------------------------ fields
     def nodal_fields(self, z: np.ndarray) -> dict:

@@ -29,6 +29,10 @@ from cavitybench.solver import RunInfo, Solution, Status
 RESIDUAL_TOL = 1e-8
 
 
+#: The lowest degree of the continuation grid (grid sequencing).
+COARSEST = 24
+
+
 class DenseNewtonSystem:
     """Newton updates J^-1 F of one model at one Ra: LAPACK LU of the dense Jacobian, reused
     (a chord step) while the last relative update was below ``reuse_below``."""
@@ -59,9 +63,41 @@ def _even(n: float, floor: int) -> int:
 
 
 def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Solution:
-    """The steady state of ``scene`` at degree ``resolution`` (see the module docstring)."""
-    from .discretisation import StreamfunctionTemperature
+    """The steady state of ``scene`` at degree ``resolution`` (see the module docstring), with
+    the rightmost eigenvalues of its linearisation when the scene asks for ``eigenvalues``
+    (:mod:`.stability`)."""
     from .fields import SpectralFields, wall_nusselt
+
+    common = dict(solver=solver.name, resolution=resolution,
+                  unknowns=int((resolution + 1) * (solver.degree_y(resolution, scene.aspect) + 1)))
+    t0 = time.perf_counter()
+    try:
+        fine, z, run = steady_state(solver, scene, resolution, options, progress)
+    except RunFailure as exc:
+        return Solution.failed(**common, status=exc.status, reason=str(exc),
+                               solve_s=time.perf_counter() - t0)
+    if "eigenvalues" in scene.outputs:
+        from .stability import leading_eigenvalues
+
+        t1 = time.perf_counter()
+        from .stability import default_shifts
+
+        run.extra["eigenvalues"] = leading_eigenvalues(
+            fine, z, scene.ra, default_shifts(scene.ra, scene.pr, options["eigen_shifts"]))
+        run.extra["eigenvalues_s"] = time.perf_counter() - t1
+    nodal = fine.nodal_fields(z)
+    wall = wall_nusselt(fine, nodal)
+    fields = SpectralFields(fine.x, fine.y, {k: nodal[k] for k in ("u", "v", "T", "psi", "qx")},
+                            fine.nx, fine.ny, scene.aspect)
+    return Solution(**common, run=run, nu_hot_mean=wall["mean"]["hot"],
+                    nu_cold_mean=wall["mean"]["cold"], wall_nu=wall["nodes"],
+                    wall_nu_function=wall["function"], fields=fields)
+
+
+def steady_state(solver, scene, resolution: int, options: dict, progress):
+    """(model, unknowns, RunInfo) of the converged steady state; raises
+    :class:`~cavitybench.errors.RunFailure` when Newton or the continuation fails."""
+    from .discretisation import StreamfunctionTemperature
 
     t0 = time.perf_counter()
     deadline = progress.deadline
@@ -75,11 +111,10 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
     start = options["continuation_start"]
     n_coarse = resolution
     if scene.ra > start and options["coarse_fraction"] < 1.0:
-        n_coarse = min(resolution, _even(resolution * options["coarse_fraction"],
-                                         solver.min_resolution))
+        # never below degree 24, where the continuation at Ra ~ 1e6 would start to fail
+        n_coarse = min(resolution, _even(max(resolution * options["coarse_fraction"],
+                                             COARSEST), solver.min_resolution))
     coarse = fine if n_coarse == resolution else model(n_coarse)
-    common = dict(solver=solver.name, resolution=resolution,
-                  unknowns=int((fine.nx + 1) * (fine.ny + 1)))
     setup = time.perf_counter() - t0
     counts = {"iterations": 0, "factorisations": 0, "residual": None}
 
@@ -101,21 +136,16 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
         return newton(coarse, z, r, tol)
 
     t1 = time.perf_counter()
-    try:
-        z, stages = continuation(stage, scene.ra, options["continuation_factor"], start=start,
-                                 first_floor=min(start, 1e3),
-                                 on_stage=lambda r: progress.update(None, f"Ra = {r:.3g}"))
-        t2 = time.perf_counter()
-        levels = []
-        if coarse is not fine:
-            z, levels = _sequence(coarse, z, fine, model, newton, scene.ra,
-                                  options["newton_tol"])
-    except RunFailure as exc:
-        return Solution.failed(**common, status=exc.status, reason=str(exc), setup_s=setup,
-                               solve_s=time.perf_counter() - t1)
-    t3 = time.perf_counter()
-    if coarse is fine:
+    z, stages = continuation(stage, scene.ra, options["continuation_factor"], start=start,
+                             first_floor=min(start, 1e3),
+                             on_stage=lambda r: progress.update(None, f"Ra = {r:.3g}"))
+    t2 = time.perf_counter()
+    levels = []
+    if coarse is not fine:
+        z, levels = _sequence(coarse, z, fine, model, newton, scene.ra, options["newton_tol"])
+    else:
         t2 = t1
+    t3 = time.perf_counter()
     run = RunInfo(Status.CONVERGED, "Newton converged", steps=counts["iterations"],
                   residual=counts["residual"], residual_kind="newton", setup_s=setup,
                   warmup_s=t2 - t1, solve_s=t3 - t2,
@@ -123,13 +153,7 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
                          "continuation_degree": int(coarse.nx), "levels": levels,
                          "degree_y": int(fine.ny), "newton_unknowns": int(fine.n_unknowns),
                          "factorisations": counts["factorisations"]})
-    nodal = fine.nodal_fields(z)
-    wall = wall_nusselt(fine, nodal)
-    fields = SpectralFields(fine.x, fine.y, {k: nodal[k] for k in ("u", "v", "T", "psi", "qx")},
-                            fine.nx, fine.ny, scene.aspect)
-    return Solution(**common, run=run, nu_hot_mean=wall["mean"]["hot"],
-                    nu_cold_mean=wall["mean"]["cold"], wall_nu=wall["nodes"],
-                    wall_nu_function=wall["function"], fields=fields)
+    return fine, z, run
 
 
 def _sequence(coarse, z, fine, model, newton, ra, tol):

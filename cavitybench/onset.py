@@ -1,0 +1,246 @@
+"""`cavitybench onset`: the Rayleigh number where the steady flow loses its stability.
+
+The onset of unsteadiness is a Hopf bifurcation: the rightmost complex pair of eigenvalues of
+the steady state's linearisation crosses the imaginary axis. For each resolution the study runs
+steady cases that ask for ``eigenvalues`` (a solver that computes them: the spectral one) and
+locates the zero of the pair's growth rate g(Ra) in log Ra:
+
+1. bracketing: from ``ra_start`` up by ``factor`` until g > 0 (at most ``max_bracket`` runs);
+2. the Illinois variant of regula falsi (Dowell & Jarratt 1971, BIT 11, 168-174) on
+   g(log Ra) until the bracket is narrower than ``rtol`` (relative).
+
+Ra_c is the zero of the straight line through the final bracket's two runs, and the angular
+frequency omega_c (units alpha / L^2) is interpolated the same way; both are recomputed from
+the stored rows when the report re-renders. Their uncertainty is the difference between the two
+finest resolutions (with the bracket width, in quadrature).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from .errors import InputError
+from .report import Report, Table
+from .study import Study
+
+#: Literature anchors: walls -> (source, quantity) in reference_data (Pr = 0.71 only).
+ANCHORS = {"adiabatic": ("LeQuereBehnia1998", "ra_crit"),
+           "conducting": ("Winters1987", "ra_crit_conducting")}
+
+
+def _pair(row: dict):
+    """(growth rate, angular frequency) of the row's rightmost complex pair, or None."""
+    ev = (row.get("run_extra") or {}).get("eigenvalues") or {}
+    pair = ev.get("leading_pair")
+    if row.get("status") != "converged" or pair is None:
+        return None
+    return float(pair[0]), abs(float(pair[1]))
+
+
+def crossing(rows: list[dict]) -> dict | None:
+    """Ra_c and omega_c from the rows of one resolution: the tightest bracket (g < 0 below,
+    g > 0 above), linear in log Ra between its ends; None without a bracket."""
+    pts = sorted((float(r["ra"]),) + _pair(r) for r in rows if _pair(r) is not None)
+    below = [p for p in pts if p[1] < 0]
+    above = [p for p in pts if p[1] >= 0]
+    if not below or not above:
+        return None
+    lo = max(below, key=lambda p: p[0])
+    hi = min((p for p in above if p[0] > lo[0]), key=lambda p: p[0], default=None)
+    if hi is None:
+        return None
+    w = lo[1] / (lo[1] - hi[1])
+    log_c = math.log(lo[0]) + w * (math.log(hi[0]) - math.log(lo[0]))
+    return {"ra_c": math.exp(log_c), "omega_c": lo[2] + w * (hi[2] - lo[2]),
+            "bracket": [lo[0], hi[0]], "growth": [lo[1], hi[1]],
+            "width": hi[0] / lo[0] - 1.0}
+
+
+@dataclasses.dataclass
+class OnsetStudy(Study):
+    """The onset of unsteadiness of one solver on a ladder of resolutions.
+
+    Parameters
+    ----------
+    solver : str
+    resolutions : list of int
+        At least one; the two finest give the uncertainty.
+    pr, aspect, horizontal_walls :
+        The scene's physical fields besides Ra.
+    ra_start : float
+        First Ra of the bracketing (below the onset).
+    factor : float
+        Ra ratio between bracketing runs (> 1).
+    rtol : float
+        Relative width of the final bracket.
+    """
+
+    solver: str = "spectral"
+    resolutions: list = dataclasses.field(default_factory=lambda: [40, 48])
+    pr: float = 0.71
+    aspect: float = 1.0
+    horizontal_walls: str = "adiabatic"
+    ra_start: float = 1e5
+    factor: float = 2.0
+    rtol: float = 1e-3
+    max_bracket: int = 16
+    max_refine: int = 12
+
+    kind = "onset"
+
+    def __post_init__(self):
+        from .registry import get_solver_class
+
+        get_solver_class(self.solver)
+        if not self.resolutions:
+            raise InputError("--resolutions", self.resolutions, "at least one resolution")
+        for name, value, ok, allowed in (
+                ("--ra-start", self.ra_start, self.ra_start > 0, "a number > 0"),
+                ("--factor", self.factor, self.factor > 1, "a number > 1"),
+                ("--rtol", self.rtol, 0 < self.rtol < 1, "a number in (0, 1)")):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
+                raise InputError(name, value, allowed)
+        self._scene(self.ra_start)  # the physical fields checked now
+
+    def _scene(self, ra: float):
+        from .inhouse import study_scene
+
+        scene = study_scene(ra, self.pr, self.aspect, self.horizontal_walls)
+        return scene.with_(outputs=("metrics", "eigenvalues"), name=f"onset-ra{ra:.6g}")
+
+    def stem(self) -> str:
+        tag = f"onset-{self.solver}-{self.horizontal_walls}"
+        if self.pr != 0.71:
+            tag += f"-pr{self.pr:g}"
+        if self.aspect != 1.0:
+            tag += f"-aspect{self.aspect:g}"
+        return tag
+
+    def cases(self) -> list:
+        from .runner import Case
+
+        return [Case(self.solver, self._scene(self.ra_start), n) for n in self.resolutions]
+
+    def execute(self, runner) -> list:
+        from .runner import Case
+
+        cases = []
+        for n in self.resolutions:
+            rows = []
+
+            def run(ra, n=n, rows=rows):
+                case = Case(self.solver, self._scene(ra), n)
+                cases.append(case)
+                row = runner([case], f"onset {n}")[case.key]
+                rows.append(row)
+                pair = _pair(row)
+                if pair is None:
+                    raise InputError("onset", f"{self.solver} {n} at Ra = {ra:.6g}",
+                                     "a converged steady state with eigenvalues (status "
+                                     f"{row.get('status')}: {row.get('reason')})")
+                return pair[0]
+
+            ra, g = self.ra_start, run(self.ra_start)
+            if g >= 0:
+                raise InputError("--ra-start", self.ra_start, "a Rayleigh number below the "
+                                 f"onset (the growth rate there is {g:.4g} >= 0)")
+            lo, g_lo, hi, g_hi = ra, g, None, None
+            for _ in range(self.max_bracket):
+                ra *= self.factor
+                g = run(ra)
+                if g >= 0:
+                    hi, g_hi = ra, g
+                    break
+                lo, g_lo = ra, g
+            if hi is None:
+                raise InputError("onset", f"{self.solver} {n}", f"a crossing below Ra = {ra:.4g}"
+                                 f" (growth rate still {g:.4g})")
+            side = 0
+            for _ in range(self.max_refine):
+                if hi / lo - 1 <= self.rtol:
+                    break
+                a, b = math.log(lo), math.log(hi)
+                mid = math.exp(a + g_lo / (g_lo - g_hi) * (b - a))
+                mid = min(max(mid, lo * (1 + 0.1 * self.rtol)), hi / (1 + 0.1 * self.rtol))
+                g = run(mid)
+                if g < 0:
+                    lo, g_lo = mid, g
+                    if side == -1:
+                        g_hi /= 2  # Illinois: halve the stale end's value
+                    side = -1
+                else:
+                    hi, g_hi = mid, g
+                    if side == 1:
+                        g_lo /= 2
+                    side = 1
+        return cases
+
+    @classmethod
+    def result(cls, record, store) -> dict:
+        """{resolution: crossing} and the estimate with its uncertainty, from stored rows."""
+        p = record.params
+        rows = store.records(record.keys)
+        per = {}
+        for n in p["resolutions"]:
+            c = crossing([r for r in rows if int(r["resolution"]) == int(n)])
+            if c is not None:
+                per[int(n)] = c
+        out = {"per_resolution": per, "ra_c": None, "omega_c": None,
+               "ra_c_uncertainty": None, "omega_c_uncertainty": None}
+        if per:
+            finest = per[max(per)]
+            out["ra_c"], out["omega_c"] = finest["ra_c"], finest["omega_c"]
+            if len(per) >= 2:
+                ladder = sorted(per)
+                prev = per[ladder[-2]]
+                bracket = finest["width"] * finest["ra_c"] / 2
+                out["ra_c_uncertainty"] = math.hypot(finest["ra_c"] - prev["ra_c"], bracket)
+                out["omega_c_uncertainty"] = abs(finest["omega_c"] - prev["omega_c"])
+        return out
+
+    @classmethod
+    def render(cls, record, store) -> Report:
+        from . import reference
+
+        p = record.params
+        res = cls.result(record, store)
+        rows = []
+        for n, c in sorted(res["per_resolution"].items()):
+            rows.append([str(n), f"{c['ra_c']:.6g}", f"{c['omega_c']:.6g}",
+                         f"{c['bracket'][0]:.6g} .. {c['bracket'][1]:.6g}",
+                         f"{c['growth'][0]:.3g} / {c['growth'][1]:.3g}"])
+        intro = [f"{p['solver']}: Pr = {p['pr']:g}, aspect {p['aspect']:g}, "
+                 f"{p['horizontal_walls']} horizontal walls. The onset is where the rightmost "
+                 "complex pair of the steady state's eigenvalues crosses the imaginary axis "
+                 "(growth rate 0); omega_c is its angular frequency in units alpha / L^2."]
+        if res["ra_c"] is not None:
+            u = res["ra_c_uncertainty"]
+            intro.append(f"Ra_c = {res['ra_c']:.6g}" + ("" if u is None else f" ± {u:.2g}")
+                         + f", omega_c = {res['omega_c']:.6g}"
+                         + ("" if res["omega_c_uncertainty"] is None else
+                            f" ± {res['omega_c_uncertainty']:.2g}")
+                         + " (uncertainty: the change between the two finest resolutions, with "
+                         "half the final bracket, in quadrature).")
+            source, quantity = ANCHORS.get(p["horizontal_walls"], (None, None))
+            anchor = reference.get(source, None, quantity, p["pr"]) if source and \
+                p["aspect"] == 1.0 else None
+            if anchor is not None:
+                intro.append(f"Literature: {anchor.source} Ra_c = {anchor.value:.3g} "
+                             f"({anchor.status}); ours differs by "
+                             f"{100 * (res['ra_c'] / anchor.value - 1):+.2f} %.")
+        return Report(title=f"cavitybench onset of unsteadiness: {p['solver']}, "
+                            f"{p['horizontal_walls']} walls, Pr = {p['pr']:g}",
+                      intro=intro, tables=[Table("Onset per resolution", [
+                          "resolution", "Ra_c", "omega_c", "final bracket",
+                          "growth rates at its ends"], rows)])
+
+
+def result_json(record, store) -> dict:
+    """The ``onset --json`` object."""
+    res = OnsetStudy.result(record, store)
+    return {"solver": record.params["solver"], "ra_c": res["ra_c"], "omega_c": res["omega_c"],
+            "ra_c_uncertainty": res["ra_c_uncertainty"],
+            "omega_c_uncertainty": res["omega_c_uncertainty"],
+            "per_resolution": {str(n): {k: c[k] for k in ("ra_c", "omega_c", "bracket")}
+                               for n, c in res["per_resolution"].items()}}
