@@ -244,3 +244,32 @@ def result_json(record, store) -> dict:
             "omega_c_uncertainty": res["omega_c_uncertainty"],
             "per_resolution": {str(n): {k: c[k] for k in ("ra_c", "omega_c", "bracket")}
                                for n, c in res["per_resolution"].items()}}
+
+
+def physical_onset(scene_dict: dict, store=None, with_frequency: bool = False):
+    """(Ra_c, where it comes from) for the scene's Pr, aspect and walls: the finest stored
+    onset study of this store for them, else the literature anchor (Pr = 0.71, the square),
+    else None. ``with_frequency``: (Ra_c, source, omega_c), omega_c None for an anchor."""
+    from . import reference
+    from .study import load_records
+
+    pr = float(scene_dict.get("pr", 0.71))
+    aspect = float(scene_dict.get("aspect", 1.0))
+    walls = scene_dict.get("horizontal_walls", "adiabatic")
+    if store is not None:
+        for record in load_records(store.root):
+            p = record.params
+            if record.kind == "onset" and (p["pr"], p["aspect"], p["horizontal_walls"]) == \
+                    (pr, aspect, walls):
+                res = OnsetStudy.result(record, store)
+                if res["ra_c"] is not None:
+                    found = (res["ra_c"], f"cavitybench onset ({record.stem})", res["omega_c"])
+                    return found if with_frequency else found[:2]
+    source, quantity = ANCHORS.get(walls, (None, None))
+    if source is None or aspect != 1.0:
+        return None
+    anchor = reference.get(source, None, quantity, pr)
+    if anchor is None:
+        return None
+    return (anchor.value, anchor.source, None) if with_frequency else (anchor.value,
+                                                                       anchor.source)

@@ -140,12 +140,44 @@ def check_against_reference(row: dict, ra: float) -> dict:
     return out
 
 
+def past_onset(scene, store, tolerance: float) -> Plan | None:
+    """A refusal when ``scene`` asks for a steady state past its onset of unsteadiness
+    (:func:`cavitybench.onset.physical_onset`), with the transient run to make instead: a time
+    step of a fortieth of the period and a duration of a diffusive time (the start-up) plus 30
+    periods. The period is 2 pi / omega_c of a stored onset study; without one, of the
+    buoyancy frequency sqrt(Ra Pr) (the upper end of the internal-wave frequencies, so the
+    step is on the safe side)."""
+    import math
+
+    from .onset import physical_onset
+
+    if scene.mode != "steady":
+        return None
+    found = physical_onset(scene.key_dict(), store, with_frequency=True)
+    if found is None or scene.ra <= found[0]:
+        return None
+    ra_c, source, omega = found
+    basis = "the onset's frequency" if omega else "the buoyancy frequency sqrt(Ra Pr)"
+    omega = omega or math.sqrt(scene.ra * scene.pr)
+    period = 2 * math.pi / omega
+    dt, t_end = period / 40, 1.0 + 30 * period
+    advice = (f"refused: Ra = {scene.ra:.4g} is past the onset of unsteadiness Ra_c = "
+              f"{ra_c:.4g} ({source}); a steady solve there finds the unstable branch, not the "
+              f"flow. Run it transient instead: mode = 'transient', t_end = {t_end:.3g}, "
+              f"history_interval = {dt:.3g}, with a time step of at most {dt:.3g} "
+              f"(1/40 of the period 2 pi / omega = {period:.4g}, omega from {basis}).")
+    return Plan(scene.name, tolerance, "transient (steady refused)", None, [], advice)
+
+
 def explore_and_plan(scene, tolerance: float, runner, explore: bool, echo=print) -> Plan:
     """The plan from the runner's store; with ``explore`` and no usable data, first a small
     refinement (the first three ladder steps) of the first available solver."""
     from .runner import Case
 
     store = runner.result_store()
+    refused = past_onset(scene, store, tolerance)
+    if refused is not None:
+        return refused
     plan = make_plan(store.records(), scene, tolerance)
     if plan.chosen is None and explore:
         names = registry.available_solvers()

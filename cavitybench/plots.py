@@ -22,7 +22,8 @@ import numpy as np
 from . import arrays as names
 from .report import Figure
 
-STATUS_COLOURS = {"converged": "#4caf50", "steady": "#4caf50", "unsteady": "#ffb300",
+STATUS_COLOURS = {"converged": "#4caf50", "steady": "#4caf50", "stable": "#4caf50",
+                  "physically unstable": "#29b6f6", "unsteady": "#ffb300",
                   "diverged": "#e53935", "timeout": "#8e24aa", "max_steps": "#fb8c00",
                   "error": "#424242", "skipped": "#bdbdbd", "not run": "#ffffff"}
 

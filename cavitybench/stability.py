@@ -6,6 +6,8 @@ cell is one run in a child process with a hard time limit, so each ends with a s
 map never hangs or crashes:
 
 - ``stable``: converged;
+- ``physically unstable``: converged to a steady state past the scene's onset of unsteadiness
+  (:func:`cavitybench.onset.physical_onset`): numerically stable, physically not;
 - ``diverged``: with the step, time and reason the solver gave (CFL, non-finite values,
   Newton failure, continuation stall, particles through a wall);
 - ``unsteady``: the march ended without a steady state (step limit or budget) while the
@@ -64,10 +66,16 @@ def oscillation(t: np.ndarray, nu: np.ndarray) -> dict | None:
             "periods": int(up.size - 1)}
 
 
-def classify(row: dict, arrays: dict | None) -> tuple[str, str]:
-    """(cell status, detail) of one run."""
+def classify(row: dict, arrays: dict | None, onset: tuple | None = None) -> tuple[str, str]:
+    """(cell status, detail) of one run. ``onset``: (Ra_c, source) of the scene's onset of
+    unsteadiness (:func:`cavitybench.onset.physical_onset`): a steady state converged past it
+    is on the unstable branch, numerically fine but not what the flow does."""
     status = row["status"]
     if status == "converged":
+        if onset is not None and row.get("mode", "steady") == "steady" and \
+                float(row["ra"]) > onset[0]:
+            return "physically unstable", (f"a steady state past the onset of unsteadiness, "
+                                           f"Ra_c = {onset[0]:.4g} ({onset[1]})")
         return "stable", ""
     if status in ("max_steps", "timeout") and arrays and names.HISTORY_T in arrays:
         osc = oscillation(arrays[names.HISTORY_T], arrays[names.HISTORY_NU_HOT])
@@ -94,8 +102,10 @@ def _solver_section(solver: str, recs: list, store, p: dict) -> tuple:
     xa, ya = p["x_axis"], p["y_axis"]
     factors = p.get("time_step_factors", {})
     cells, rows = {}, []
+    from .onset import physical_onset
+
     for r in recs:
-        st, detail = classify(r, store.arrays(r["key"]))
+        st, detail = classify(r, store.arrays(r["key"]), physical_onset(r["scene"], store))
         xv, yv = axis_value(r, xa, factors), axis_value(r, ya, factors)
         cells[(yv, xv)] = st
         rows.append([f"{xv:g}", f"{yv:g}", st,
@@ -122,8 +132,11 @@ def build_stability_report(recs: list[dict], p: dict, store) -> Report:
         f"Axes: {p['x_axis']} (x) and {p['y_axis']} (y); fixed: " + ", ".join(
             f"{k} = {v}" for k, v in p.get("fixed", {}).items()) + ". Each cell ran in a "
         f"child process with a hard limit of {p.get('hard_timeout')} s.",
-        "Statuses: stable (converged), diverged (reason), unsteady (no steady state, Nu "
-        "oscillating: period and amplitude measured from the history), timeout, error."],
+        "Statuses: stable (converged), physically unstable (converged, numerically fine, "
+        "but a steady state past the onset of unsteadiness of its scene: our own `cavitybench "
+        "onset` result where the store has one, else Le Quéré & Behnia 1998 / Winters 1987), "
+        "diverged (reason), unsteady (no steady state, Nu oscillating: period and amplitude "
+        "measured from the history), timeout, error."],
         tables=tables, figures=figures)
 
 

@@ -33,3 +33,23 @@ def test_plan_without_data_says_what_to_run(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     main(["plan", "dvd-1e5", "--tolerance", "0.5%"])
     assert "cavitybench refine --solver fd --ra 100000" in capsys.readouterr().out
+
+
+def test_plan_refuses_a_steady_model_past_the_onset(tmp_path):
+    """Past Le Quere & Behnia's Ra_c = 1.82e8 a steady solve finds the unstable branch: the plan
+    refuses it and proposes a transient run whose step resolves the buoyancy frequency."""
+    import math
+
+    from cavitybench.plan import explore_and_plan
+    from cavitybench.scene import load_scene
+    from cavitybench.study import Runner
+
+    scene = load_scene("lequere-1e8").with_(ra=2e8)
+    plan = explore_and_plan(scene, 0.01, Runner(str(tmp_path / "s")), explore=False)
+    assert plan.chosen is None and plan.mode.startswith("transient")
+    assert "refused" in plan.advice and "1.82e+08" in plan.advice
+    dt = 2 * math.pi / math.sqrt(2e8 * 0.71) / 40
+    assert f"{dt:.3g}" in plan.advice
+    below = explore_and_plan(load_scene("lequere-1e8"), 0.01, Runner(str(tmp_path / "s")),
+                             explore=False)
+    assert "refused" not in below.advice

@@ -32,3 +32,21 @@ def test_stability_over_time_step_and_prandtl(tmp_path, monkeypatch):
     # Newton converges in every cell at 11^2 (measured: 13 to 46 iterations); a cell that
     # diverged or timed out would be a regression, not an alternative outcome
     assert md.count("| stable |") == 6
+
+
+def test_a_steady_state_past_the_onset_is_physically_unstable_not_stable():
+    """Numerically converged is not physically stable: past the scene's onset (here the
+    literature's, Le Quere & Behnia 1998 for the adiabatic square at Pr = 0.71; Winters 1987
+    with conducting walls) a converged steady cell is marked as such."""
+    from cavitybench.onset import physical_onset
+    from cavitybench.stability import classify
+
+    adiabatic = {"ra": 2e8, "pr": 0.71, "aspect": 1.0, "horizontal_walls": "adiabatic"}
+    onset = physical_onset(adiabatic)
+    assert onset == (1.82e8, "LeQuereBehnia1998")
+    row = {"status": "converged", "ra": 2e8, "mode": "steady", "reason": ""}
+    assert classify(row, None, onset)[0] == "physically unstable"
+    assert classify(dict(row, ra=1e8), None, onset)[0] == "stable"
+    conducting = dict(adiabatic, horizontal_walls="conducting")
+    assert physical_onset(conducting)[0] == 2.1e6
+    assert physical_onset(dict(adiabatic, pr=2.0)) is None  # no anchor, no stored onset
