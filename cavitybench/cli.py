@@ -358,12 +358,14 @@ def reference_cmd(ra_text, pr_text, aspect_text, walls, solver_name, resolutions
               help="Ra ratio between the bracketing runs.")
 @click.option("--rtol", default="1e-3", show_default=True,
               help="Relative width of the final bracket.")
+@click.option("--option", "options", multiple=True,
+              help="Solver option KEY=VALUE for every run (repeatable).")
 @click.option("--json", "as_json", is_flag=True, help="Print ra_c, omega_c and their "
               "uncertainties as JSON.")
 @out_option
 @with_runner
 def onset_cmd(solver_name, pr_text, aspect_text, walls, resolutions, ra_start, factor, rtol,
-              as_json, out, runner):
+              options, as_json, out, runner):
     """The Rayleigh number and frequency of the onset of unsteadiness (Hopf bifurcation)."""
     import json
 
@@ -377,7 +379,7 @@ def onset_cmd(solver_name, pr_text, aspect_text, walls, resolutions, ra_start, f
     ladder = ResolutionSpec.parse(resolutions, "--resolutions").ladders([solver], 1)[solver]
     study = OnsetStudy(solver, ladder, ra_start=parse_number(ra_start, "--ra-start", 0),
                        factor=parse_number(factor, "--factor", 1),
-                       rtol=parse_fraction(rtol, "--rtol"),
+                       rtol=parse_fraction(rtol, "--rtol"), options=parse_options(options),
                        **scene_fields(pr_text, aspect_text, walls))
     record, report = run_study(study, runner)
     md, html = write_report(report, Path(out), record.stem)

@@ -86,13 +86,15 @@ class OnsetStudy(Study):
     rtol: float = 1e-3
     max_bracket: int = 16
     max_refine: int = 12
+    #: Solver options of every run (``--option KEY=VALUE``).
+    options: dict = dataclasses.field(default_factory=dict)
 
     kind = "onset"
 
     def __post_init__(self):
         from .registry import get_solver_class
 
-        get_solver_class(self.solver)
+        get_solver_class(self.solver).resolve_options(self.options)  # checked now
         if not self.resolutions:
             raise InputError("--resolutions", self.resolutions, "at least one resolution")
         for name, value, ok, allowed in (
@@ -120,7 +122,8 @@ class OnsetStudy(Study):
     def cases(self) -> list:
         from .runner import Case
 
-        return [Case(self.solver, self._scene(self.ra_start), n) for n in self.resolutions]
+        return [Case(self.solver, self._scene(self.ra_start), n, self.options)
+                for n in self.resolutions]
 
     def execute(self, runner) -> list:
         from .runner import Case
@@ -130,7 +133,7 @@ class OnsetStudy(Study):
             rows = []
 
             def run(ra, n=n, rows=rows):
-                case = Case(self.solver, self._scene(ra), n)
+                case = Case(self.solver, self._scene(ra), n, self.options)
                 cases.append(case)
                 row = runner([case], f"onset {n}")[case.key]
                 rows.append(row)

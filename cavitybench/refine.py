@@ -127,18 +127,51 @@ def _knob_line(recs: list, solver: str) -> str:
     return "NOT held fixed along the ladder: " + "; ".join(sorted(knobs))
 
 
+def _self_convergence_table(ok, ra) -> Table:
+    """For an exponentially converging solver: every value to ten digits and its relative
+    change against the finest run (no Richardson: there is no algebraic order to use)."""
+    cols = ["quantity", "reference"] + [str(r["resolution"]) for r in ok] + \
+        ["change between the two finest"]
+    rows = []
+    for label, metric, _ in QUANTITIES:
+        ref = reference.primary(ra, metric)
+        vals = [r.get(metric) for r in ok]
+        if not vals or vals[-1] is None:
+            continue
+        fine = vals[-1]
+        line = [label, "—" if ref is None else f"{ref.text or ref.value} ({ref.source})"]
+        for v in vals[:-1]:
+            line.append("—" if v is None else f"{v:.10g} ({abs(v / fine - 1):.1e})")
+        line.append(f"{fine:.10g}")
+        line.append("—" if len(vals) < 2 or vals[-2] is None else
+                    f"{abs(vals[-2] / fine - 1):.1e}")
+        rows.append(line)
+    return Table("Self-convergence (value, and in brackets its relative change against the "
+                 "finest)", cols, rows, notes=[
+        "The solver converges exponentially: the change between its two finest runs bounds "
+        "the error of the coarser one and, the decay being geometric, estimates the finer "
+        "one's error generously. Reference values as printed."])
+
+
 def build_refine_report(recs: list[dict], solver: str, ra: float) -> Report:
     """The refinement report of one solver's stored runs at one Ra (any order given)."""
+    from . import registry
+
     recs = sorted(recs, key=lambda r: -(r["h_eff"] or 0.0))
     ok = [r for r in recs if r["status"] == "converged"]
     fig = _figure(ok, solver, ra)
+    try:
+        exponential = registry.get_solver_class(solver).convergence == "exponential"
+    except Exception:  # a plugin no longer installed
+        exponential = False
+    analysis = [_self_convergence_table(ok, ra)] if exponential else \
+        [_three_grid_table(ok, ra, solver), _asymptotic_table(ok, solver)]
     return Report(
         figures=[fig] if fig is not None else [],
         title=f"cavitybench refine: {solver} at Ra = {ra:g}",
         intro=["Grid refinement along the solver's ladder; h_eff = sqrt(aspect / unknowns per "
                "scalar field) puts solvers on one axis.", _knob_line(recs, solver)],
-        tables=[_values_table(recs, ra), _three_grid_table(ok, ra, solver),
-                _asymptotic_table(ok, solver), _runs_table(recs)])
+        tables=[_values_table(recs, ra), *analysis, _runs_table(recs)])
 
 
 @dataclasses.dataclass
