@@ -161,11 +161,11 @@ RUN_FAILED = 3
 
 
 def _print_run(out: dict, sc, reused: bool) -> None:
-    from .formatting import fmt
+    from .formatting import fmt, ra_tag
 
     m = out["metrics"]
     click.echo(f"{out['solver']} at resolution {out['resolution']} on {sc.name} "
-               f"(Ra = {sc.ra:g}, Pr = {sc.pr:g}): {out['status']}"
+               f"(Ra = {ra_tag(sc.ra)}, Pr = {sc.pr:g}): {out['status']}"
                + (f" ({out['reason']})" if out["reason"] else "") + (" [reused]" if reused else ""))
     click.echo(f"  Nu hot {fmt(m['nu_hot_mean'], 6)}  cold {fmt(m['nu_cold_mean'], 6)}  "
                f"bar {fmt(m['nu_bar'], 6)}")

@@ -18,7 +18,7 @@ import dataclasses
 
 from . import reference
 from .errors import InputError
-from .formatting import fmt, fmt_error, fmt_int
+from .formatting import fmt, fmt_error, fmt_int, ra_tag
 from .metrics import QUANTITIES
 from .report import Report, Table
 from .study import Study
@@ -164,17 +164,18 @@ def _runs_table(solvers, ras, by) -> Table:
             rec = by.get((s, ra))
             if rec is None:
                 rows.append([s, f"{ra:.0e}", "—", "", "—", "not run", "", "", "", "", "", "",
-                             ""])
+                             "", ""])
                 continue
             rows.append([s, f"{ra:.0e}", str(rec["resolution"]), _knobs(rec),
                          fmt(rec.get("h_eff"), 3),
                          rec["status"], rec.get("reason") or "", fmt_int(rec.get("steps")),
                          fmt(rec.get("setup_s"), 3), fmt(rec.get("warmup_s"), 3),
                          fmt(rec.get("solve_s"), 3), fmt(rec.get("wall_s"), 3),
-                         fmt(rec.get("peak_memory_mb"), 4)])
+                         fmt(rec.get("peak_memory_mb"), 4), rec["key"]])
     return Table("Runs", ["solver", "Ra", "resolution", "knobs that move the answer", "h_eff",
                           "status", "reason", "steps", "setup s", "warm-up s", "solve s",
-                          "wall s", "peak MB"], rows, notes=[
+                          "wall s", "peak MB", "run key"], rows, notes=[
+        "Run key: what `cavitybench export KEY` and `ResultStore.get(KEY)` take.",
         "Knobs that move the answer: options the converged values depend on beyond the "
         "resolution (grid ISPH's steady state depends on dt_safety through its approximate "
         "projection), at the values these runs used.",
@@ -226,8 +227,9 @@ def _figures(solvers, ras, by, store) -> list:
         entries = [(f"{s} ({by[(s, ra)]['resolution']})", store.arrays(by[(s, ra)]["key"]))
                    for s in solvers
                    if (s, ra) in by and by[(s, ra)]["status"] == "converged"]
-        for fig in (plots.field_pictures(entries, f"Ra = {ra:g}: streamlines and isotherms"),
-                    plots.profiles(entries, f"Ra = {ra:g}: mid-line profiles")):
+        label = f"Ra = {ra_tag(ra)}"
+        for fig in (plots.field_pictures(entries, f"{label}: streamlines and isotherms"),
+                    plots.profiles(entries, f"{label}: mid-line profiles")):
             if fig is not None:
                 figures.append(fig)
     return figures

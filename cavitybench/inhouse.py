@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 
 from .errors import InputError
-from .formatting import fmt, ra_tag
+from .formatting import ra_tag
 from .profiles import (PROFILES, build_converged_reference, build_reference, load_reference,
                        profile_errors, profile_method, save_reference, scene_rows)
 from .reference import primary
@@ -91,7 +91,7 @@ def _figure(ok: list, ref: dict, ra: float, store):
     return plots.profiles([("in-house reference", ref["arrays"])] +
                           [(f"{s} (finest)", store.arrays(finest[s]["key"]))
                            for s in sorted(finest)],
-                          f"Ra = {ra:g}: mid-line profiles against the in-house reference")
+                          f"Ra = {ra_tag(ra)}: mid-line profiles against the in-house reference")
 
 
 def build_inhouse_report(scene_dict: dict, store) -> Report:
@@ -114,7 +114,7 @@ CROSS_CHECK = "crosscheck"
 
 def scene_label(scene_dict: dict) -> str:
     """Ra, and Pr, aspect and walls where they differ from the literature's scene."""
-    parts = [f"Ra = {float(scene_dict['ra']):g}"]
+    parts = [f"Ra = {ra_tag(float(scene_dict['ra']))}"]
     if float(scene_dict.get("pr", 0.71)) != 0.71:
         parts.append(f"Pr = {float(scene_dict['pr']):g}")
     if float(scene_dict.get("aspect", 1.0)) != 1.0:

@@ -59,8 +59,9 @@ def _physics_key(scene_dict: dict) -> str:
 
 
 #: The scalar metrics a reference keeps (with their locations), in report order.
-SCALARS = ("nu_hot_mean", "nu_cold_mean", "nu_bar", "nu_max", "nu_max_y", "nu_min", "nu_min_y", "u_max",
-           "u_max_y", "v_max", "v_max_x", "psi_mid", "psi_max", "psi_max_x", "psi_max_y")
+SCALARS = ("nu_hot_mean", "nu_cold_mean", "nu_bar", "nu_max", "nu_max_y", "nu_min", "nu_min_y",
+           "u_max", "u_max_y", "v_max", "v_max_x", "psi_mid", "psi_max", "psi_max_x",
+           "psi_max_y")
 
 
 def resample(arrays: dict, name: str, coord: str, s: np.ndarray,

@@ -90,10 +90,11 @@ def _asymptotic_table(ok, solver) -> Table:
 
 def _runs_table(recs) -> Table:
     rows = [[str(r["resolution"]), fmt(r["h_eff"], 3), r["status"], r.get("reason") or "",
-             fmt_int(r.get("steps")), fmt(r.get("wall_s"), 3), fmt(r.get("peak_memory_mb"), 4)]
-            for r in recs]
+             fmt_int(r.get("steps")), fmt(r.get("wall_s"), 3), fmt(r.get("peak_memory_mb"), 4),
+             r["key"]] for r in recs]
     return Table("Runs", ["resolution", "h_eff", "status", "reason", "steps", "wall s",
-                          "peak MB"], rows)
+                          "peak MB", "run key"], rows,
+                 notes=["Run key: what `cavitybench export KEY` takes."])
 
 
 def _figure(ok, solver, ra):
@@ -106,7 +107,7 @@ def _figure(ok, solver, ra):
                if ref is not None and r.get(metric) is not None]
         if len(pts) >= 2:
             series[label] = ([p[0] for p in pts], [p[1] for p in pts])
-    return plots.convergence(series, f"{solver}, Ra = {ra:g}: error against the primary "
+    return plots.convergence(series, f"{solver}, Ra = {ra_tag(ra)}: error against the primary "
                              "reference")
 
 
@@ -168,7 +169,7 @@ def build_refine_report(recs: list[dict], solver: str, ra: float) -> Report:
         [_three_grid_table(ok, ra, solver), _asymptotic_table(ok, solver)]
     return Report(
         figures=[fig] if fig is not None else [],
-        title=f"cavitybench refine: {solver} at Ra = {ra:g}",
+        title=f"cavitybench refine: {solver} at Ra = {ra_tag(ra)}",
         intro=["Grid refinement along the solver's ladder; h_eff = sqrt(aspect / unknowns per "
                "scalar field) puts solvers on one axis.", _knob_line(recs, solver)],
         tables=[_values_table(recs, ra), *analysis, _runs_table(recs)])

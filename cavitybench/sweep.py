@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 from . import reference
-from .formatting import fmt
+from .formatting import fmt, ra_tag
 from .report import Report, Table
 from .scene import scene_for_ra
 from .study import Study
@@ -72,7 +72,7 @@ def build_sweep_report(recs: list[dict], solvers: list[str], ras: list[float]) -
     tables = [_metric_table(lab, m, solvers, ras, by) for lab, m in SWEEP_METRICS]
     figures = [f for f in (_metric_figure(lab, m, solvers, ras, by) for lab, m in SWEEP_METRICS)
                if f is not None]
-    return Report(title=f"cavitybench sweep: Ra = {', '.join(f'{r:g}' for r in ras)}",
+    return Report(title=f"cavitybench sweep: Ra = {', '.join(ra_tag(r) for r in ras)}",
                   intro=["Each solver at its stated resolution over the Ra range; errors "
                          "against the primary reference of each (Ra, quantity) "
                          "(reference_data/primary.csv).",

@@ -18,7 +18,7 @@ import dataclasses
 import math
 
 from . import reference
-from .formatting import fmt
+from .formatting import fmt, ra_tag
 from .metrics import HEADLINE as METRICS
 from .report import Report, Table
 from .scene import scene_for_ra
@@ -128,7 +128,7 @@ def _runs_table(ra: float, here: list, failed: list) -> Table:
     rows += [[r["solver"], str(r["resolution"]), fmt(r.get("wall_s"), 3), "", "", "0",
               fmt(r.get("peak_memory_mb"), 4), "", f"{r['status']}: {r.get('reason') or ''}",
               "", ""] for r in sorted(failed, key=order)]
-    return Table(f"Ra = {ra:g}: error against cost",
+    return Table(f"Ra = {ra_tag(ra)}: error against cost",
                  ["solver", "resolution", "wall s (median, range)", "setup s", "solve s",
                   "repeats", "peak MB", "unknowns x steps / s"]
                  + [f"{lab} error % ± u" for lab, _ in METRICS], rows,
@@ -183,7 +183,7 @@ def _pareto_figures(label: str, ra: float, points: dict, memory: dict, bars: dic
     def front(pts):
         return pareto_front([(c, e) for c_, e_, _ in pts.values() for c, e in zip(c_, e_)])
 
-    fig = plots.pareto(points, front(points), f"Ra = {ra:g}: {label} error against wall time",
+    fig = plots.pareto(points, front(points), f"Ra = {ra_tag(ra)}: {label} error against wall time",
                        bars=bars)
     fig.caption = ("Each point one run (labels: resolution). A coarse run can be accurate by a "
                    "cancellation of errors; the front shows it as measured, the cost table "
@@ -192,7 +192,7 @@ def _pareto_figures(label: str, ra: float, points: dict, memory: dict, bars: dic
                    "(about 95 %) of the error where the run or its seeded repeats give one.")
     figures = [fig]
     if memory:
-        figures.append(plots.pareto(memory, front(memory), f"Ra = {ra:g}: {label} error "
+        figures.append(plots.pareto(memory, front(memory), f"Ra = {ra_tag(ra)}: {label} error "
                                     "against peak memory", "peak memory (MB)"))
     return figures
 
@@ -201,7 +201,7 @@ def _cheapest_table(ra: float, cheapest: dict) -> Table:
     rows = [[lab, f"{100 * t:g} %", *((cheapest[(t, m)][0], f"{cheapest[(t, m)][1]:.3g} s")
                                       if (t, m) in cheapest else ("none reached", "—"))]
             for lab, m in METRICS for t in _targets(m)]
-    return Table(f"Ra = {ra:g}: cheapest solver at each accuracy",
+    return Table(f"Ra = {ra_tag(ra)}: cheapest solver at each accuracy",
                  ["metric", "target", "cheapest solver", "cost"], rows)
 
 
@@ -222,7 +222,7 @@ def _ra_section(ra: float, recs: list, solvers: list) -> tuple[list, list]:
                                        _paths(here, list(points), metric, ref, "peak_memory_mb"),
                                        _bars(here, list(points), metric, ref))
     tables = [_runs_table(ra, here, failed), Table(
-        f"Ra = {ra:g}: cost to reach an error (interpolated along each refinement path)",
+        f"Ra = {ra_tag(ra)}: cost to reach an error (interpolated along each refinement path)",
         ["metric", "solver"] + [f"{100 * t:g} %" for t in TARGETS], reach_rows,
         notes=["0.01 % only for Nu: the velocity references carry 3-4 digits. Reached means "
                "for good: from that resolution on every finer run stays below the target "

@@ -128,7 +128,7 @@ def build_transient_report(recs: list[dict], p: dict, store) -> Report:
     mains = [(k, v) for k, v in roles.items() if v["role"] == "main" and k in rows]
     figures = []
     fig = plots.histories([(v["solver"], store.arrays(k)) for k, v in mains],
-                          f"Nu_m(t) on both walls, Ra = {p['ra']:g}")
+                          f"Nu_m(t) on both walls, Ra = {ra_tag(p['ra'])}")
     if fig is not None:
         figures.append(fig)
     summary = [_summary_line(k, v, rows[k], roles, rows, store) for k, v in mains]
@@ -140,7 +140,8 @@ def build_transient_report(recs: list[dict], p: dict, store) -> Report:
                "(through its time-step option); the column is the largest relative difference "
                "of Nu_hot(t) between the two runs."])
     figures += _snapshot_figures(p.get("snapshot_roles", []), rows, store)
-    return Report(title=f"cavitybench transient: Ra = {p['ra']:g} from the seed's initial state",
+    return Report(title=f"cavitybench transient: Ra = {ra_tag(p['ra'])} from the seed's "
+                        "initial state",
                   intro=["Rest and T = 1 - x at t = 0 (the seed's initial state); time in units "
                          "of L^2/alpha."], tables=[table], figures=figures)
 

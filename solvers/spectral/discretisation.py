@@ -292,7 +292,7 @@ class StreamfunctionTemperature:
         on the T rows (dT/dt = R_T). Nonsingular: the streamfunction form has no constraint
         rows."""
         ops = self._operators(parity)
-        npsi, nT = self._rows_of(parity), self._rows_of(-parity)
+        nT = self._rows_of(-parity)
         return sp.block_diag([ops["lap_psi"].tocsr(), sp.identity(nT, format="csr")],
                              format="csr")
 
