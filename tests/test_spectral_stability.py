@@ -90,3 +90,35 @@ def test_onset_with_conducting_walls_is_winters(tmp_path, monkeypatch, capsys):
     assert out["ra_c_uncertainty"] < 0.005 * out["ra_c"], out
     assert 1000 < out["omega_c"] < 3000 and out["omega_c_uncertainty"] is not None
     assert (tmp_path / "results" / "reports" / "onset-spectral-conducting.md").exists()
+
+
+# ---------------------------------------------------------------------- FEM against spectral
+def test_fem_conduction_spectrum_converges_to_the_exact_one():
+    """FEM at Ra = 0: the slowest heat mode -pi^2 and the slowest Stokes mode -52.3447 Pr;
+    the errors fall by more than 8 from 8 to 16 elements (P2 eigenvalues converge as h^4)."""
+    from cavitybench.runner import Case, solve_case
+
+    heat, stokes = [], []
+    for n in (8, 16):
+        sol = solve_case(Case("fem", Scene(ra=0.0, outputs=("metrics", "eigenvalues")), n))[0]
+        found = [complex(*c) for c in sol.run.extra["eigenvalues"]["full"]]
+        heat.append(abs(found[0].real / -math.pi**2 - 1))
+        mode = min(found, key=lambda c: abs(c.real + STOKES * 0.71))
+        stokes.append(abs(mode.real / (-STOKES * 0.71) - 1))
+    # measured: heat 5.3e-5 -> 3.5e-6, Stokes 3.5e-3 -> 2.7e-4
+    assert heat[1] < heat[0] / 8 and heat[1] < 1e-5, heat
+    assert stokes[1] < stokes[0] / 8 and stokes[1] < 5e-4, stokes
+
+
+def test_fem_and_spectral_agree_on_the_leading_pair_at_ra_1e6():
+    """The issue's check: three digits in the leading complex pair (-67 +- 565i); measured at
+    FEM 24 and spectral 40."""
+    from cavitybench.runner import Case, solve_case
+
+    scene = Scene(ra=1e6, outputs=("metrics", "eigenvalues"))
+    pairs = {}
+    for solver, n in (("fem", 24), ("spectral", 40)):
+        sol = solve_case(Case(solver, scene, n))[0]
+        pairs[solver] = complex(*sol.run.extra["eigenvalues"]["leading_pair"])
+    assert abs(pairs["fem"] - pairs["spectral"]) < 1e-3 * abs(pairs["spectral"]), pairs
+    assert abs(pairs["spectral"] - complex(-67, 565)) < 1.0

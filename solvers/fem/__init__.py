@@ -48,6 +48,9 @@ class FiniteElementSolver(Solver):
         OptionSpec("dt", 1e-3, "time step of the BDF2 march (transient mode)", minimum=1e-7,
                    maximum=1.0, role=TIME_STEP, refine_factor=0.5),
         STAGE_TOL,
+        OptionSpec("eigen_shifts", 4, "shifts on the imaginary axis, up to 1.5 sqrt(Ra Pr), "
+                   "of the eigenvalue search (scenes with outputs 'eigenvalues'; 0 is always "
+                   "one more)", minimum=1, maximum=64, added_in="3"),
     )
 
     def solve(self, scene, resolution, options, progress):
@@ -97,6 +100,16 @@ class FiniteElementSolver(Solver):
                       extra={"continuation": [float(r) for r in stages],
                              "dofs": int(model.basis.N),
                              **model.linear_solver.counters()})
+        if "eigenvalues" in scene.outputs:
+            from cavitybench.eigen import default_shifts
+
+            from .stability import leading_eigenvalues
+
+            t3 = time.perf_counter()
+            run.extra["eigenvalues"] = leading_eigenvalues(
+                model, z, scene.ra, default_shifts(scene.ra, scene.pr, options["eigen_shifts"]))
+            run.extra["eigenvalues_s"] = time.perf_counter() - t3
+            run.solve_s += run.extra["eigenvalues_s"]  # part of what the run cost
         sol = self._finish(model, z, run, common)
         run.extra["post_s"] = time.perf_counter() - t2
         return sol

@@ -1,0 +1,92 @@
+"""Rightmost eigenvalues of a linearised steady state, B dv/dt = J v: shift-invert Arnoldi,
+shared by the solvers that compute them (spectral, FEM).
+
+Eigenvalues near a shift sigma come from ARPACK (scipy's ``eigs``) on the shift-inverted
+operator (J - sigma B)^-1 B, whose largest eigenvalues mu give lambda = sigma + 1 / mu; the
+complex LU of J - sigma B (dense LAPACK or sparse SuperLU) is formed once per shift and is the
+operator's inverse. A singular B (the zero rows of algebraic constraints: the pressure of a
+velocity-pressure discretisation) only adds mu = 0, i.e. infinite lambda, which "largest mu"
+never returns. The leading pair of the cavity lies far from the origin (at Ra = 1e6 near
+-67 +- 565i, units alpha / L^2), so shifts are spread along the imaginary axis over
+0 ... 1.5 sqrt(Ra Pr), the buoyancy frequency of a core stratified by the full temperature
+difference, where the internal-wave modes live.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def default_shifts(ra: float, pr: float, count: int = 4) -> list[complex]:
+    """0 and ``count`` points on the imaginary axis up to 1.5 sqrt(Ra Pr)."""
+    top = 1.5 * math.sqrt(max(ra * pr, 1.0))
+    return [0j] + [1j * top * k / count for k in range(1, count + 1)]
+
+
+def eigenvalues_near(J, B, shift: complex, k: int = 10, tol: float = 1e-9) -> np.ndarray:
+    """The ``k`` eigenvalues of J v = lambda B v nearest ``shift``; J dense (LAPACK LU) or
+    sparse (SuperLU), B sparse."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import LinearOperator, eigs
+
+    n = J.shape[0]
+    if sp.issparse(J):
+        from scipy.sparse.linalg import splu
+
+        lu = splu((J.astype(complex) - shift * B).tocsc())
+        solve = lu.solve
+    else:
+        import scipy.linalg as sl
+
+        A = np.asfortranarray(J, dtype=complex)
+        A -= shift * B.toarray()
+        factors = sl.lu_factor(A, overwrite_a=True, check_finite=False)
+        del A
+
+        def solve(v):
+            return sl.lu_solve(factors, v, check_finite=False)
+    op = LinearOperator((n, n), matvec=lambda v: solve(B @ v), dtype=complex)
+    k = min(k, n - 2)
+    mu = eigs(op, k=k, which="LM", tol=tol, return_eigenvectors=False,
+              ncv=min(n, max(2 * k + 1, 20)))
+    mu = mu[np.abs(mu) > 0]
+    return shift + 1.0 / mu
+
+
+def search(pencils: dict, shifts, k: int = 10, keep: int = 6) -> dict:
+    """The rightmost eigenvalues of each pencil ``{class name: (J, B)}`` over ``shifts``.
+
+    Returns ``{class: [[re, im], ...]}`` (the ``keep`` rightmost, Im >= 0, distinct), plus
+    ``leading`` / ``leading_class`` (the rightmost overall) and ``leading_pair`` /
+    ``leading_pair_class``: the rightmost complex pair (Im > 1e-6 |lambda|), whose crossing of
+    the imaginary axis is the Hopf bifurcation (the onset of unsteadiness). ``pencils`` may
+    map names to callables returning (J, B), so that one class's matrices are freed before the
+    next is built.
+    """
+    out: dict = {}
+    best = best_pair = None
+    for name, pencil in pencils.items():
+        J, B = pencil() if callable(pencil) else pencil
+        found: list[complex] = []
+        for sigma in shifts:
+            for lam in eigenvalues_near(J, B, sigma, k):
+                lam = complex(lam.real, abs(lam.imag))
+                if not any(abs(lam - f) <= 1e-7 * max(1.0, abs(f)) for f in found):
+                    found.append(lam)
+        del J, B
+        found.sort(key=lambda c: -c.real)
+        out[name] = [[float(c.real), float(c.imag)] for c in found[:keep]]
+        if found and (best is None or found[0].real > best[0].real):
+            best = (found[0], name)
+        pairs = [c for c in found if c.imag > 1e-6 * abs(c)]
+        if pairs and (best_pair is None or pairs[0].real > best_pair[0].real):
+            best_pair = (pairs[0], name)
+    if best is not None:
+        out["leading"] = [float(best[0].real), float(best[0].imag)]
+        out["leading_class"] = best[1]
+    if best_pair is not None:
+        out["leading_pair"] = [float(best_pair[0].real), float(best_pair[0].imag)]
+        out["leading_pair_class"] = best_pair[1]
+    return out

@@ -1,0 +1,32 @@
+"""Linear stability of a steady FEM solution: the rightmost eigenvalues of -J v = lambda M v.
+
+The transient discretisation is M dz/dt + R(z) = 0 (:mod:`.transient`: M the P2 velocity and
+temperature mass, zero on the pressure, which is algebraic), so the linearised dynamics about
+a steady state z0 are M dv/dt = -J(z0) v on the free (non-Dirichlet) degrees of freedom. The
+pencil's zero mass rows (continuity) give infinite eigenvalues, which shift-invert Arnoldi
+never returns (:mod:`cavitybench.eigen`). The mesh has no symmetry reduction: both symmetry
+classes of the cavity are in the one search.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cavitybench.eigen import default_shifts, search
+
+
+def pencil(model, z: np.ndarray):
+    """(-J, M) on the free degrees of freedom, sparse."""
+    from .transient import _mass
+
+    free = np.setdiff1d(np.arange(model.basis.N), model.dirichlet)
+    M = _mass.assemble(model.basis).tocsr()[free][:, free]
+    J = -model.jacobian(z).tocsr()[free][:, free]
+    return J.tocsc(), M.tocsr()
+
+
+def leading_eigenvalues(model, z: np.ndarray, ra: float, shifts=None, k: int = 10,
+                        keep: int = 6) -> dict:
+    """The rightmost eigenvalues at the steady state ``z`` (one class, "full")."""
+    shifts = default_shifts(ra, model.pr) if shifts is None else shifts
+    return search({"full": lambda: pencil(model, z)}, shifts, k, keep)
