@@ -19,10 +19,14 @@ import math
 import numpy as np
 
 
-def default_shifts(ra: float, pr: float, count: int = 4) -> list[complex]:
-    """0 and ``count`` points on the imaginary axis up to 1.5 sqrt(Ra Pr)."""
+def default_shifts(ra: float, pr: float, count: int = 4, track: float = 0.0) -> list[complex]:
+    """0 and ``count`` points on the imaginary axis up to 1.5 sqrt(Ra Pr); with ``track`` > 0
+    one more at i ``track`` (a frequency where a pair is expected: the onset search puts the
+    last one it found there, so that a dense band of damped modes between the spread shifts
+    cannot hide it)."""
     top = 1.5 * math.sqrt(max(ra * pr, 1.0))
-    return [0j] + [1j * top * k / count for k in range(1, count + 1)]
+    shifts = [0j] + [1j * top * k / count for k in range(1, count + 1)]
+    return shifts + ([1j * track] if track > 0 else [])
 
 
 def eigenvalues_near(J, B, shift: complex, k: int = 10, tol: float = 1e-9) -> np.ndarray:

@@ -9,6 +9,9 @@ locates the zero of the pair's growth rate g(Ra) in log Ra:
 2. the Illinois variant of regula falsi (Dowell & Jarratt 1971, BIT 11, 168-174) on
    g(log Ra) until the bracket is narrower than ``rtol`` (relative).
 
+Every run after the first adds a shift at the frequency of the pair the previous run found
+(the solver option ``eigen_track``), so the pair is followed from one Ra to the next.
+
 Ra_c is the zero of the straight line through the final bracket's two runs, and the angular
 frequency omega_c (units alpha / L^2) is interpolated the same way; both are recomputed from
 the stored rows when the report re-renders. Their uncertainty is the difference between the two
@@ -126,14 +129,20 @@ class OnsetStudy(Study):
                 for n in self.resolutions]
 
     def execute(self, runner) -> list:
+        from .registry import get_solver_class
         from .runner import Case
 
+        tracks = "eigen_track" in get_solver_class(self.solver).option_specs()
         cases = []
         for n in self.resolutions:
             rows = []
+            last = {}
 
-            def run(ra, n=n, rows=rows):
-                case = Case(self.solver, self._scene(ra), n, self.options)
+            def run(ra, n=n, rows=rows, last=last):
+                options = dict(self.options)
+                if tracks and "omega" in last and "eigen_track" not in options:
+                    options["eigen_track"] = round(last["omega"], 6)  # follow the pair
+                case = Case(self.solver, self._scene(ra), n, options)
                 cases.append(case)
                 row = runner([case], f"onset {n}")[case.key]
                 rows.append(row)
@@ -142,6 +151,7 @@ class OnsetStudy(Study):
                     raise InputError("onset", f"{self.solver} {n} at Ra = {ra:.6g}",
                                      "a converged steady state with eigenvalues (status "
                                      f"{row.get('status')}: {row.get('reason')})")
+                last["omega"] = pair[1]
                 return pair[0]
 
             ra, g = self.ra_start, run(self.ra_start)

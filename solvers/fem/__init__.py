@@ -51,6 +51,9 @@ class FiniteElementSolver(Solver):
         OptionSpec("eigen_shifts", 4, "shifts on the imaginary axis, up to 1.5 sqrt(Ra Pr), "
                    "of the eigenvalue search (scenes with outputs 'eigenvalues'; 0 is always "
                    "one more)", minimum=1, maximum=64, added_in="3"),
+        OptionSpec("eigen_track", 0.0, "one more shift at i times this frequency (alpha/L^2; "
+                   "0: none); the onset search sets it to the last pair's frequency",
+                   minimum=0.0, added_in="3"),
     )
 
     def solve(self, scene, resolution, options, progress):
@@ -107,7 +110,8 @@ class FiniteElementSolver(Solver):
 
             t3 = time.perf_counter()
             run.extra["eigenvalues"] = leading_eigenvalues(
-                model, z, scene.ra, default_shifts(scene.ra, scene.pr, options["eigen_shifts"]))
+                model, z, scene.ra, default_shifts(scene.ra, scene.pr, options["eigen_shifts"],
+                                                   options["eigen_track"]))
             run.extra["eigenvalues_s"] = time.perf_counter() - t3
             run.solve_s += run.extra["eigenvalues_s"]  # part of what the run cost
         sol = self._finish(model, z, run, common)

@@ -62,6 +62,9 @@ class SpectralSolver(Solver):
         OptionSpec("eigen_shifts", 4, "shifts on the imaginary axis, up to 1.5 sqrt(Ra Pr), "
                    "of the eigenvalue search (scenes with outputs 'eigenvalues'; 0 is always "
                    "one more)", minimum=1, maximum=64),
+        OptionSpec("eigen_track", 0.0, "one more shift at i times this frequency (alpha/L^2; "
+                   "0: none); the onset search sets it to the last pair's frequency",
+                   minimum=0.0, added_in="1"),
         OptionSpec("symmetry_reduction", True, "Newton on the centro-symmetric half of the "
                    "unknowns (False: the full system)", role=PERFORMANCE,
                    invariance_tol=1e-9),

@@ -83,7 +83,8 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
 
         t1 = time.perf_counter()
         run.extra["eigenvalues"] = leading_eigenvalues(
-            fine, z, scene.ra, default_shifts(scene.ra, scene.pr, options["eigen_shifts"]))
+            fine, z, scene.ra, default_shifts(scene.ra, scene.pr, options["eigen_shifts"],
+                                           options["eigen_track"]))
         run.extra["eigenvalues_s"] = time.perf_counter() - t1
         run.solve_s += run.extra["eigenvalues_s"]  # part of what the run cost
     nodal = fine.nodal_fields(z)
