@@ -56,7 +56,7 @@ def test_interrupted_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     runs = store_dir / "runs"
-    deadline = time.time() + 120
+    deadline = time.time() + 600  # generous: on a loaded machine the first runs are slow
     while time.time() < deadline:
         if runs.is_dir() and len(list(runs.glob("*.parquet"))) >= 2:
             break
