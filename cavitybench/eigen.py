@@ -15,8 +15,20 @@ difference, where the internal-wave modes live.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
+
+from .solver import OptionSpec
+
+# The options of every solver that computes eigenvalues, declared once (a solver lists them in
+# its ``options``, with ``dataclasses.replace(..., added_in=...)`` where it already had runs).
+EIGEN_SHIFTS = OptionSpec("eigen_shifts", 4, "shifts on the imaginary axis, up to "
+                          "1.5 sqrt(Ra Pr), of the eigenvalue search (scenes with outputs "
+                          "'eigenvalues'; 0 is always one more)", minimum=1, maximum=64)
+EIGEN_TRACK = OptionSpec("eigen_track", 0.0, "one more shift at i times this frequency "
+                         "(alpha/L^2; 0: none); the onset search sets it to the last pair's "
+                         "frequency", minimum=0.0)
 
 
 def default_shifts(ra: float, pr: float, count: int = 4, track: float = 0.0) -> list[complex]:
@@ -94,3 +106,17 @@ def search(pencils: dict, shifts, k: int = 10, keep: int = 6) -> dict:
         out["leading_pair"] = [float(best_pair[0].real), float(best_pair[0].imag)]
         out["leading_pair_class"] = best_pair[1]
     return out
+
+
+def record_eigenvalues(run, scene, options: dict, leading) -> None:
+    """When ``scene`` asks for ``eigenvalues``: ``leading(shifts)`` (a solver's search at its
+    steady state) on :func:`default_shifts` from the options, stored in ``run.extra`` with its
+    time, which is added to ``run.solve_s`` (part of what the run cost)."""
+    if "eigenvalues" not in scene.outputs:
+        return
+    t0 = time.perf_counter()
+    run.extra["eigenvalues"] = leading(default_shifts(scene.ra, scene.pr,
+                                                      options["eigen_shifts"],
+                                                      options["eigen_track"]))
+    run.extra["eigenvalues_s"] = time.perf_counter() - t0
+    run.solve_s += run.extra["eigenvalues_s"]

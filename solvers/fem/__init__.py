@@ -7,9 +7,11 @@ Light to import; scikit-fem loads in :meth:`FiniteElementSolver.solve`. See
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
+from cavitybench.eigen import EIGEN_SHIFTS, EIGEN_TRACK
 from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, NEWTON_TOL, STAGE_TOL
 from cavitybench.solver import (PERFORMANCE, TIME_STEP, Capabilities, OptionSpec, RunInfo,
                                 Solution, Solver, Status)
@@ -48,12 +50,8 @@ class FiniteElementSolver(Solver):
         OptionSpec("dt", 1e-3, "time step of the BDF2 march (transient mode)", minimum=1e-7,
                    maximum=1.0, role=TIME_STEP, refine_factor=0.5),
         STAGE_TOL,
-        OptionSpec("eigen_shifts", 4, "shifts on the imaginary axis, up to 1.5 sqrt(Ra Pr), "
-                   "of the eigenvalue search (scenes with outputs 'eigenvalues'; 0 is always "
-                   "one more)", minimum=1, maximum=64, added_in="3"),
-        OptionSpec("eigen_track", 0.0, "one more shift at i times this frequency (alpha/L^2; "
-                   "0: none); the onset search sets it to the last pair's frequency",
-                   minimum=0.0, added_in="3"),
+        replace(EIGEN_SHIFTS, added_in="3"),
+        replace(EIGEN_TRACK, added_in="3"),
     )
 
     def solve(self, scene, resolution, options, progress):
@@ -103,17 +101,12 @@ class FiniteElementSolver(Solver):
                       extra={"continuation": [float(r) for r in stages],
                              "dofs": int(model.basis.N),
                              **model.linear_solver.counters()})
-        if "eigenvalues" in scene.outputs:
-            from cavitybench.eigen import default_shifts
+        from cavitybench.eigen import record_eigenvalues
 
-            from .stability import leading_eigenvalues
+        from .stability import leading_eigenvalues
 
-            t3 = time.perf_counter()
-            run.extra["eigenvalues"] = leading_eigenvalues(
-                model, z, scene.ra, default_shifts(scene.ra, scene.pr, options["eigen_shifts"],
-                                                   options["eigen_track"]))
-            run.extra["eigenvalues_s"] = time.perf_counter() - t3
-            run.solve_s += run.extra["eigenvalues_s"]  # part of what the run cost
+        record_eigenvalues(run, scene, options,
+                           lambda shifts: leading_eigenvalues(model, z, scene.ra, shifts))
         sol = self._finish(model, z, run, common)
         run.extra["post_s"] = time.perf_counter() - t2
         return sol

@@ -11,9 +11,11 @@ from the spectral interpolant.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
+from cavitybench.eigen import EIGEN_SHIFTS, EIGEN_TRACK
 from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, STAGE_TOL
 from cavitybench.solver import PERFORMANCE, Capabilities, OptionSpec, Solver
 
@@ -59,12 +61,8 @@ class SpectralSolver(Solver):
         OptionSpec("coarse_fraction", 0.5, "degree of the continuation grid relative to the "
                    "final one (grid sequencing; 1 continues on the final grid)", minimum=0.1,
                    maximum=1.0, role=PERFORMANCE, invariance_tol=1e-9, probe=(1.0,)),
-        OptionSpec("eigen_shifts", 4, "shifts on the imaginary axis, up to 1.5 sqrt(Ra Pr), "
-                   "of the eigenvalue search (scenes with outputs 'eigenvalues'; 0 is always "
-                   "one more)", minimum=1, maximum=64),
-        OptionSpec("eigen_track", 0.0, "one more shift at i times this frequency (alpha/L^2; "
-                   "0: none); the onset search sets it to the last pair's frequency",
-                   minimum=0.0, added_in="1"),
+        EIGEN_SHIFTS,
+        replace(EIGEN_TRACK, added_in="1"),
         OptionSpec("symmetry_reduction", True, "Newton on the centro-symmetric half of the "
                    "unknowns (False: the full system)", role=PERFORMANCE,
                    invariance_tol=1e-9),

@@ -76,17 +76,12 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
     except RunFailure as exc:
         return Solution.failed(**common, status=exc.status, reason=str(exc),
                                solve_s=time.perf_counter() - t0)
-    if "eigenvalues" in scene.outputs:
-        from cavitybench.eigen import default_shifts
+    from cavitybench.eigen import record_eigenvalues
 
-        from .stability import leading_eigenvalues
+    from .stability import leading_eigenvalues
 
-        t1 = time.perf_counter()
-        run.extra["eigenvalues"] = leading_eigenvalues(
-            fine, z, scene.ra, default_shifts(scene.ra, scene.pr, options["eigen_shifts"],
-                                           options["eigen_track"]))
-        run.extra["eigenvalues_s"] = time.perf_counter() - t1
-        run.solve_s += run.extra["eigenvalues_s"]  # part of what the run cost
+    record_eigenvalues(run, scene, options,
+                       lambda shifts: leading_eigenvalues(fine, z, scene.ra, shifts))
     nodal = fine.nodal_fields(z)
     wall = wall_nusselt(fine, nodal)
     fields = SpectralFields(fine.x, fine.y, {k: nodal[k] for k in ("u", "v", "T", "psi", "qx")},
