@@ -147,7 +147,7 @@ def run_cmd(scene, solver_name, resolution, options, as_json, store, force):
     if store:
         writable_directory(store, "--store")
     row, _, reused = run_case(case, ResultStore(store) if store else None, force=force)
-    out = row_to_json(row)
+    out = row_to_json(row, store)
     if as_json:
         click.echo(json.dumps(out, indent=1))
     else:

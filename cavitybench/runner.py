@@ -221,7 +221,7 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
     return normalise_row(row), solution, False
 
 
-def row_to_json(row: dict) -> dict:
+def row_to_json(row: dict, store_root=None) -> dict:
     """The ``run --json`` object of a (decoded) row: solver, resolution, h_eff, scene,
     status, metrics, timing."""
     return {
@@ -242,22 +242,22 @@ def row_to_json(row: dict) -> dict:
         "timing": {"setup_s": row["setup_s"], "warmup_s": row["warmup_s"],
                    "solve_s": row["solve_s"]},
         "peak_memory_mb": plain(row["peak_memory_mb"]),
-        "verdict": _verdicts(row),
+        "verdict": _verdicts(row, store_root),
         "key": row["key"],
     }
 
 
-def _verdicts(row: dict) -> dict:
-    """metric -> {error, flag, covered} against the primary reference, where the scene has
-    one (:func:`cavitybench.uncertainty.verdict`)."""
-    from . import reference
+def _verdicts(row: dict, store_root=None) -> dict:
+    """metric -> {error, flag, covered} against the scene's reference
+    (:func:`cavitybench.profiles.reference_for`: the literature where it covers the scene,
+    else the in-house reference stored in ``store_root``; :func:`cavitybench.uncertainty.
+    verdict`)."""
+    from .profiles import reference_for
     from .uncertainty import run_uncertainty, verdict
 
     out = {}
-    if row.get("horizontal_walls") != "adiabatic" or row.get("aspect") != 1.0:
-        return out
     for m in metric_names():
-        ref = reference.primary(row["ra"], m, row["pr"])
+        ref = reference_for(row["scene"], m, store_root)
         if ref is None or row.get(m) is None:
             continue
         v = verdict(row[m], run_uncertainty(row, m)[0], ref)

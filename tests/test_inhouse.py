@@ -69,6 +69,12 @@ def test_a_scene_outside_the_literature_is_judged_against_its_spectral_reference
     rows = {r["solver"]: r for r in store.records() if r["pr"] == 2.0}
     fd_err = rows["fd"]["nu_hot_mean"] / ref.value - 1
     assert 1e-4 < abs(fd_err) < 1e-2  # second order at 81 nodes: a real, small error
+    from cavitybench.runner import row_to_json
+
+    verdict = row_to_json(rows["fd"], store.root)["verdict"]["nu_hot_mean"]
+    assert verdict["reference"].startswith("in-house spectral")
+    assert verdict["error"] == pytest.approx(fd_err)
+    assert row_to_json(rows["fd"])["verdict"] == {}  # no store, no in-house reference
     literature = load_scene("dvd-1e4").key_dict()
     assert reference_for(literature, "nu_hot_mean", store.root).source == \
         "Hortmann1990_FV_extrapolated"
