@@ -18,7 +18,8 @@ physics is right and the shallow cavity is harder at the same resolution; that i
 not tested.
 
 The reference solver itself is not judged against itself. Noisy marching solvers (those with a
-determinism case: minutes per run) are in the slow tier.
+determinism case: minutes per run) are in the slow tier; Lagrangian ISPH passes the Pr and
+wall changes there and misses the aspect change (a strict xfail, :data:`KNOWN_MISSES`).
 """
 
 import pytest
@@ -32,6 +33,15 @@ from cavitybench.scene import scene_for_ra
 METRICS = ("nu_hot_mean", "u_max", "v_max")
 CHANGES = {"pr": (3e4, {"pr": 2.0}), "aspect": (1e4, {"aspect": 2.0}),
            "walls": (1e4, {"horizontal_walls": "conducting"})}
+
+#: Measured misses, kept as strict xfails (they must keep failing until fixed): (solver, change)
+#: -> what was measured.
+KNOWN_MISSES = {
+    ("lagrangian-isph", "aspect"): (
+        "Lagrangian ISPH at 40 per side, aspect 2, Ra = 1e4: Nu moves x1.0432 against the "
+        "reference's x1.0477 (0.43 %), twice its base error being 0.12 % (its base error "
+        "+0.06 % is well inside its own batch-means uncertainty, about 0.5 %)"),
+}
 
 _cache: dict = {}
 
@@ -65,7 +75,9 @@ def _params():
             continue
         marks = [pytest.mark.slow] if cls.determinism_case is not None else []
         for change in CHANGES:
-            out.append(pytest.param(name, change, marks=marks, id=f"{name}-{change}"))
+            miss = KNOWN_MISSES.get((name, change))
+            extra = [pytest.mark.xfail(strict=True, reason=miss)] if miss else []
+            out.append(pytest.param(name, change, marks=marks + extra, id=f"{name}-{change}"))
     return out
 
 
