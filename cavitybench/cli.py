@@ -116,8 +116,10 @@ def solvers_cmd(as_json):
     for info in infos:
         if info["available"]:
             click.echo(f"{info['name']:<10} {info['description']}")
-            click.echo(f"{'':<10} resolution: {info['resolution_meaning']} (default "
-                       f"{info['default_resolution']}, minimum {info['min_resolution']}); "
+            default = ("chosen from the scene" if info.get("resolution_from_scene") else
+                       f"default {info['default_resolution']}")
+            click.echo(f"{'':<10} resolution: {info['resolution_meaning']} ({default}, "
+                       f"minimum {info['min_resolution']}); "
                        f"modes {info['capabilities']['modes']}")
         else:
             click.echo(f"{info['name']:<10} UNAVAILABLE: {info['reason']}")

@@ -499,6 +499,8 @@ class Solver(ABC):
             "capabilities": cls.capabilities.to_dict(),
             "resolution_meaning": cls.resolution_meaning,
             "default_resolution": cls.default_resolution,
+            "resolution_from_scene": cls.resolution_for.__func__ is not
+            Solver.resolution_for.__func__,
             "min_resolution": cls.min_resolution,
             "refinement_ladder": list(cls.refinement_ladder),
             "options": [spec.to_dict() for spec in cls.options],
