@@ -131,8 +131,9 @@ def _error_table(solvers, ras, by, override, ladder, scene_of, store) -> Table:
                           "%)")
             elif inhouse is not None:
                 beside = f"± {inhouse.uncertainty:.2g}"
-            rows.append([f"{ra:.0e}", lab, source, f"{ref.value:.8g}" if ref is inhouse
-                         or ref.stated_uncertainty is not None else f"{ref.value:.6g}", beside]
+            # a computed reference has more digits than a printed one
+            digits = 8 if ref.stated_uncertainty is not None else 6
+            rows.append([f"{ra:.0e}", lab, source, f"{ref.value:.{digits}g}", beside]
                         + [_error_cell(by.get((s, ra)), metric, ref, ladder)
                            for s in solvers])
     first = ("Primary references per (Ra, quantity): reference_data/primary.csv (Nu: de Vahl "

@@ -112,28 +112,34 @@ def build_inhouse_report(scene_dict: dict, store) -> Report:
 CROSS_CHECK = "crosscheck"
 
 
+#: The literature's scene beyond Ra: field -> (its value there, label form, file-name form).
+_LITERATURE_FIELDS = {"pr": (0.71, "Pr = {:g}", "pr{:g}"),
+                      "aspect": (1.0, "aspect {:g}", "aspect{:g}"),
+                      "horizontal_walls": ("adiabatic", "{} horizontal walls", "{}")}
+
+
+def departures(scene_dict: dict) -> list[tuple[str, object]]:
+    """(field, value) of the physical fields besides Ra where the scene leaves the
+    literature's (Pr = 0.71, the square, adiabatic walls), in that order."""
+    out = []
+    for name, (default, _, _) in _LITERATURE_FIELDS.items():
+        value = scene_dict.get(name, default)
+        value = value if isinstance(default, str) else float(value)
+        if value != default:
+            out.append((name, value))
+    return out
+
+
 def scene_label(scene_dict: dict) -> str:
     """Ra, and Pr, aspect and walls where they differ from the literature's scene."""
-    parts = [f"Ra = {ra_tag(float(scene_dict['ra']))}"]
-    if float(scene_dict.get("pr", 0.71)) != 0.71:
-        parts.append(f"Pr = {float(scene_dict['pr']):g}")
-    if float(scene_dict.get("aspect", 1.0)) != 1.0:
-        parts.append(f"aspect {float(scene_dict['aspect']):g}")
-    if scene_dict.get("horizontal_walls", "adiabatic") != "adiabatic":
-        parts.append(f"{scene_dict['horizontal_walls']} horizontal walls")
-    return ", ".join(parts)
+    return ", ".join([f"Ra = {ra_tag(float(scene_dict['ra']))}"] +
+                     [_LITERATURE_FIELDS[k][1].format(v) for k, v in departures(scene_dict)])
 
 
 def scene_tag(scene_dict: dict) -> str:
     """File-name form of :func:`scene_label`: ``ra1e5``, ``ra3e4-pr2``, ``ra1e4-conducting``."""
-    tag = f"ra{ra_tag(float(scene_dict['ra']))}"
-    if float(scene_dict.get("pr", 0.71)) != 0.71:
-        tag += f"-pr{float(scene_dict['pr']):g}"
-    if float(scene_dict.get("aspect", 1.0)) != 1.0:
-        tag += f"-aspect{float(scene_dict['aspect']):g}"
-    if scene_dict.get("horizontal_walls", "adiabatic") != "adiabatic":
-        tag += f"-{scene_dict['horizontal_walls']}"
-    return tag
+    return "-".join([f"ra{ra_tag(float(scene_dict['ra']))}"] +
+                    [_LITERATURE_FIELDS[k][2].format(v) for k, v in departures(scene_dict)])
 
 
 def study_scene(ra: float, pr: float = 0.71, aspect: float = 1.0,

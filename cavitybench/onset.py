@@ -44,7 +44,8 @@ def _pair(row: dict):
 def crossing(rows: list[dict]) -> dict | None:
     """Ra_c and omega_c from the rows of one resolution: the tightest bracket (g < 0 below,
     g > 0 above), linear in log Ra between its ends; None without a bracket."""
-    pts = sorted((float(r["ra"]),) + _pair(r) for r in rows if _pair(r) is not None)
+    pairs = [(float(r["ra"]), _pair(r)) for r in rows]
+    pts = sorted((ra,) + pair for ra, pair in pairs if pair is not None)
     below = [p for p in pts if p[1] < 0]
     above = [p for p in pts if p[1] >= 0]
     if not below or not above:
@@ -115,12 +116,11 @@ class OnsetStudy(Study):
         return scene.with_(outputs=("metrics", "eigenvalues"), name=f"onset-ra{ra:.6g}")
 
     def stem(self) -> str:
-        tag = f"onset-{self.solver}-{self.horizontal_walls}"
-        if self.pr != 0.71:
-            tag += f"-pr{self.pr:g}"
-        if self.aspect != 1.0:
-            tag += f"-aspect{self.aspect:g}"
-        return tag
+        from .inhouse import scene_tag
+
+        # the walls always named; Pr and aspect where they leave the literature's scene
+        rest = scene_tag({"ra": 1.0, "pr": self.pr, "aspect": self.aspect}).partition("-")[2]
+        return f"onset-{self.solver}-{self.horizontal_walls}" + (f"-{rest}" if rest else "")
 
     def cases(self) -> list:
         from .runner import Case

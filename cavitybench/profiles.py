@@ -31,6 +31,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -172,14 +173,24 @@ def save_reference(store_root, scene_dict: dict, ref: dict, variant: str | None 
 
 def load_reference(store_root, scene_dict: dict, variant: str | None = None) -> dict | None:
     """The stored reference of the scene (or its ``variant``), or None; a damaged file is
-    treated as absent (the study rebuilds it)."""
-    folder = Path(store_root) / "references"
-    key = _stem(scene_dict, variant)
-    if not (folder / f"{key}.json").exists():
-        return None
+    treated as absent (the study rebuilds it). Read once per version of its files (a report
+    asks for it per quantity): the result is shared, not to be modified."""
+    path = Path(store_root) / "references" / f"{_stem(scene_dict, variant)}.json"
     try:
-        info = json.loads((folder / f"{key}.json").read_text())
-        with np.load(folder / f"{key}.npz") as data:
+        stamp = (path.stat().st_mtime_ns, path.with_suffix(".npz").stat().st_mtime_ns)
+    except OSError:
+        return None
+    return _read_reference(str(path), stamp)
+
+
+@lru_cache(maxsize=64)
+def _read_reference(path: str, stamp: tuple) -> dict | None:
+    """The reference files at ``path`` (.json and .npz) as written at ``stamp`` (their
+    modification times, the cache key)."""
+    path = Path(path)
+    try:
+        info = json.loads(path.read_text())
+        with np.load(path.with_suffix(".npz")) as data:
             info["arrays"] = {k: data[k] for k in data.files}
     except (OSError, ValueError, KeyError):
         return None
