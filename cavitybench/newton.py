@@ -120,11 +120,21 @@ class ReusedFactorisation:
     just above ``rtol``: measured on the FEM continuation to Ra = 1e6 at 29^2, one cycle
     failed once after 8 iterations and cost a factorisation, 13 against 12.)
 
+    ``factorise(A)`` returns an object with ``solve(b)``: SuperLU with its COLAMD ordering by
+    default; a solver with a better ordering passes its own (the FEM: the matrix already in
+    nested-dissection order, :class:`cavitybench.sparse_lu.SymmetricOrderLU`). A fresh
+    solve whose residual is above ``fresh_rtol`` |b| (a poor pivot of a threshold-free
+    factorisation) is refined by GMRES on its own factors; if that fails, A is factorised
+    again by ``fallback`` (SuperLU with partial pivoting).
+
     Attributes ``factorisations``, ``reused`` and ``gmres_iterations`` count the work.
     """
 
-    def __init__(self, rtol: float = 1e-10, max_its: int = 12, reuse_below: float = 1e-2):
+    def __init__(self, rtol: float = 1e-10, max_its: int = 12, reuse_below: float = 1e-2,
+                 factorise: Callable | None = None, fresh_rtol: float = 1e-6):
         self.rtol, self.max_its, self.reuse_below = rtol, max_its, reuse_below
+        self.factorise = _superlu if factorise is None else factorise
+        self.fresh_rtol = fresh_rtol
         self.lu, self.key, self.last_update = None, None, math.inf
         self.factorisations = self.reused = self.gmres_iterations = 0
 
@@ -134,8 +144,6 @@ class ReusedFactorisation:
 
     def solve(self, A, b: np.ndarray, key, iterate_norm: float) -> np.ndarray:
         """x with A x = b (A in CSC); ``iterate_norm`` is |x_k| for the relative update."""
-        import scipy.sparse.linalg as spla
-
         x = None
         if (self.lu is not None and self.key == key
                 and self.last_update < self.reuse_below):
@@ -145,12 +153,32 @@ class ReusedFactorisation:
                 self.reused += 1
                 x = xg
         if x is None:
-            self.lu = None  # free the old factors before the new ones exist (peak memory)
-            self.lu, self.key = spla.splu(A), key  # SuperLU, default COLAMD ordering
-            self.factorisations += 1
-            x = self.lu.solve(b)
+            x = self._fresh(A, b, key)
         self.last_update = float(np.linalg.norm(x)) / max(iterate_norm, 1e-300)
         return x
+
+    def _fresh(self, A, b, key):
+        self.lu = None  # free the old factors before the new ones exist (peak memory)
+        self.lu, self.key = self.factorise(A), key
+        self.factorisations += 1
+        x = self.lu.solve(b)
+        b_norm = float(np.linalg.norm(b))
+        if float(np.linalg.norm(b - A @ x)) <= self.fresh_rtol * b_norm:
+            return x
+        xg, ok, its = _gmres(A, b, self.lu.solve, self.rtol, self.max_its, cycles=2)
+        self.gmres_iterations += its
+        if ok:
+            return xg
+        self.lu = None
+        self.lu = _superlu(A)
+        self.factorisations += 1
+        return self.lu.solve(b)
+
+
+def _superlu(A):
+    import scipy.sparse.linalg as spla
+
+    return spla.splu(A)  # SuperLU, default COLAMD ordering, partial pivoting
 
 
 class ApproximateFactorisation:
@@ -179,7 +207,7 @@ class ApproximateFactorisation:
     ``ordering``, a permutation of the unknowns, replaces SuperLU's COLAMD column ordering:
     the factors are then of the symmetrically permuted matrix, with SuperLU in symmetric mode
     (diagonal pivots preferred, threshold 0.01). A geometric nested dissection suits a compact
-    stencil on a grid (:func:`cavitybench_solvers.grid_isph.steady.grid_nested_dissection`).
+    stencil on a grid (:func:`cavitybench.sparse_lu.grid_nested_dissection`).
 
     Attributes ``factorisations``, ``reused`` and ``gmres_iterations`` count the work, as in
     :class:`ReusedFactorisation`, whose ``solve`` signature this shares.
@@ -201,21 +229,14 @@ class ApproximateFactorisation:
     def _factorise(self, A):
         import scipy.sparse.linalg as spla
 
+        from .sparse_lu import factorise_ordered
+
         self._apply = None  # free the old factors first: they are the peak memory
         B = self.approximate(A)
         if self.ordering is None:
-            lu = spla.splu(B.tocsc())  # SuperLU, default COLAMD
-            self._apply = lu.solve
+            self._apply = spla.splu(B.tocsc()).solve  # SuperLU, default COLAMD
         else:
-            perm = self.ordering
-            lu = spla.splu(B.tocsr()[perm][:, perm].tocsc(), permc_spec="NATURAL",
-                           diag_pivot_thresh=0.01, options={"SymmetricMode": True})
-
-            def apply(v):
-                out = np.empty_like(v)
-                out[perm] = lu.solve(v[perm])
-                return out
-            self._apply = apply
+            self._apply = factorise_ordered(B, self.ordering, pivot_threshold=0.01)
         self.factorisations += 1
         self.stale = False
 

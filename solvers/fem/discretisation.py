@@ -27,6 +27,7 @@ import skfem as fem
 from skfem.helpers import ddot, div, dot, grad
 
 from cavitybench.newton import ReusedFactorisation
+from cavitybench.sparse_lu import SymmetricOrderLU, grid_nested_dissection
 
 
 def graded_points(n: int, grading: float, length: float = 1.0) -> np.ndarray:
@@ -59,10 +60,9 @@ def _residual(v, q, s, w):
             + dot(U, grad(TT)) * s + dot(grad(TT), grad(s)))
 
 
-# The split assembly: the linear part (Stokes with viscosity Pr, continuity, conduction) and
-# the buoyancy coupling are assembled once per mesh; a Newton step assembles only the
-# convective terms, on the velocity and temperature sub-bases (12 and 6 local DOFs instead of
-# the composite element's 21: a quarter of the work per term).
+# The linear part (Stokes with viscosity Pr, continuity, conduction) and the buoyancy coupling
+# are assembled once per mesh; a Newton step adds only the convective terms
+# (:mod:`.assembly`, vectorised on a pattern built once).
 @fem.BilinearForm
 def _linear(u, p, T, v, q, s, w):
     return (w["pr"] * ddot(grad(u), grad(v)) - p * div(v) - q * div(u)
@@ -77,33 +77,6 @@ def _buoyancy(u, p, T, v, q, s, w):
 @fem.LinearForm
 def _buoyancy_offset(v, q, s, w):
     return 0.5 * v[1]
-
-
-@fem.BilinearForm
-def _conv_uu(u, v, w):
-    U = w["U"]
-    return dot(_conv(grad(u), U) + _conv(grad(U), u), v)
-
-
-@fem.BilinearForm
-def _conv_Tu(u, s, w):  # trial velocity, test temperature
-    return dot(u, grad(w["TT"])) * s
-
-
-@fem.BilinearForm
-def _conv_TT(T, s, w):
-    return dot(w["U"], grad(T)) * s
-
-
-@fem.LinearForm
-def _conv_u(v, w):
-    U = w["U"]
-    return dot(_conv(grad(U), U), v)
-
-
-@fem.LinearForm
-def _conv_T(s, w):
-    return dot(w["U"], grad(w["TT"])) * s
 
 
 @fem.LinearForm
@@ -161,7 +134,12 @@ class TaylorHood:
         # Newton's linear solver (factors reused across iterations), shared by the copies of
         # :meth:`with_ra`; the Ra of the factors is its reuse key
         self._free = np.setdiff1d(np.arange(self.basis.N), self.dirichlet)
-        self.linear_solver = ReusedFactorisation(rtol=1e-10, max_its=12, reuse_below=1e-2)
+        self.free_order = self._nested_dissection(self._free)
+        from .assembly import ConvectionAssembly
+
+        self.assembly = ConvectionAssembly(self, self.free_order)
+        self.linear_solver = ReusedFactorisation(rtol=1e-10, max_its=12, reuse_below=1e-2,
+                                                 factorise=SymmetricOrderLU)
         # the vector P2 basis stores (u, v) per node interleaved (scikit-fem ElementVector)
         xu = self.bu.doflocs
         self._u_interleaved = bool(np.allclose(xu[:, 0::2], xu[:, 1::2]))
@@ -174,6 +152,27 @@ class TaylorHood:
         other.ra = float(ra)
         return other
 
+    def _nested_dissection(self, free: np.ndarray) -> np.ndarray:
+        """The free DOFs in the order Newton factorises them: the P2 node grid (every DOF sits
+        on one of its nodes) by :func:`cavitybench.sparse_lu.grid_nested_dissection`, cut
+        along vertex lines, and within a node u, v before p before T.
+
+        Measured on the Ra = 1e6 Jacobian (SuperLU in symmetric mode, diagonal pivots):
+        30^2 2.53M nonzeros in L + U and 0.14 s against COLAMD's 5.05M and 0.45 s; 64^2
+        15.8M and 1.06 s against 40.2M and 4.6 s (MUMPS's own analysis: 2.88M and 17.1M).
+        """
+        N = self.basis.N
+        xy, kind = np.zeros((2, N)), np.zeros(N, dtype=int)
+        for idx, b, k in ((self.iu, self.bu, 0), (self.ip, self.bp, 1), (self.iT, self.bT, 2)):
+            xy[:, idx], kind[idx] = b.doflocs, k
+        nx2, ny2 = self._x2.size, self._y2.size
+        i = np.searchsorted(0.5 * (self._x2[1:] + self._x2[:-1]), xy[0])
+        j = np.searchsorted(0.5 * (self._y2[1:] + self._y2[:-1]), xy[1])
+        rank = np.empty(nx2 * ny2, dtype=int)
+        rank[grid_nested_dissection(nx2, ny2, width=1, stride=2)] = np.arange(nx2 * ny2)
+        key = rank[i * ny2 + j] * 3 + kind
+        return free[np.argsort(key[free], kind="stable")]
+
     def conduction_state(self) -> np.ndarray:
         z = np.zeros(self.basis.N)
         z[self.iT] = 1.0 - self.bT.doflocs[0]
@@ -183,32 +182,18 @@ class TaylorHood:
         U, P, TT = self.basis.interpolate(z)
         return dict(U=U, P=P, TT=TT, pr=self.pr, b=self.ra * self.pr)
 
-    def _sub_fields(self, z):
-        return self.bu.interpolate(z[self.iu]), self.bT.interpolate(z[self.iT])
-
     def residual(self, z):
         """R(z) = K z - b (B z - f_1/2) + convection(z) (+ forcing), b = Ra Pr."""
         b = self.ra * self.pr
-        U, TT = self._sub_fields(z)
-        R = self._K @ z - b * (self._B @ z - self._f_half)
-        R[self.iu] += _conv_u.assemble(self.bu, U=U)
-        R[self.iT] += _conv_T.assemble(self.bT, U=U, TT=TT)
+        R = self._K @ z - b * (self._B @ z - self._f_half) + self.assembly.residual(z)
         if self._forcing_vector is not None:
             R = R + self._forcing_vector
         return R
 
     def jacobian(self, z):
-        """J(z) = K - b B + the linearised convection (three blocks on the sub-bases)."""
-        U, TT = self._sub_fields(z)
-        N = self.basis.N
-        blocks = ((_conv_uu.assemble(self.bu, U=U).tocoo(), self.iu, self.iu),
-                  (_conv_Tu.assemble(self.bu, self.bT, TT=TT).tocoo(), self.iT, self.iu),
-                  (_conv_TT.assemble(self.bT, U=U).tocoo(), self.iT, self.iT))
-        rows = np.concatenate([ri[A.row] for A, ri, _ in blocks])
-        cols = np.concatenate([ci[A.col] for A, _, ci in blocks])
-        vals = np.concatenate([A.data for A, _, _ in blocks])
-        C = sp.csr_matrix((vals, (rows, cols)), shape=(N, N))
-        return self._K - (self.ra * self.pr) * self._B + C
+        """J(z) = K - b B + the linearised convection (global CSR)."""
+        a = self.assembly
+        return a.matrix(a.jacobian_data(z, self.ra * self.pr))
 
     def jacobian_monolithic(self, z):
         """The Jacobian assembled in one form on the composite basis (the reference)."""
@@ -223,17 +208,16 @@ class TaylorHood:
     def newton_update(self, z, R):
         """Solve J dz = R with dz = 0 on the Dirichlet DOFs.
 
-        The LU factorisation (SuperLU, default COLAMD: 1/40 of the time of MMD_AT_PLUS_A on
-        this saddle-point matrix) dominates a Newton step; it is reused as the preconditioner
-        of GMRES near convergence at the same Ra (:class:`cavitybench.newton.
+        The LU factorisation dominates a Newton step: SuperLU on the free block in
+        nested-dissection order (:meth:`_nested_dissection`), reused as the preconditioner of
+        GMRES near convergence at the same Ra (:class:`cavitybench.newton.
         ReusedFactorisation`; measured at 32^2: across a continuation step GMRES failed after
         12 iterations at both stage starts of the continuation to 1e6).
         """
-        J = self.jacobian(z)
-        free = self._free
+        a, order = self.assembly, self.free_order
+        A = a.free_block(a.jacobian_data(z, self.ra * self.pr))
         dz = np.zeros_like(z)
-        dz[free] = self.linear_solver.solve(J[free][:, free].tocsc(), R[free], self.ra,
-                                            float(np.linalg.norm(z)))
+        dz[order] = self.linear_solver.solve(A, R[order], self.ra, float(np.linalg.norm(z)))
         return dz
 
     def reduced_residual(self, z):
