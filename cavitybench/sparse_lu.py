@@ -73,7 +73,11 @@ class SymmetricOrderLU:
 
         self._lu = spla.splu(A, permc_spec="NATURAL", diag_pivot_thresh=pivot_threshold,
                              options={"SymmetricMode": True})
-        self.fill = int(self._lu.L.nnz + self._lu.U.nnz)
+
+    @property
+    def fill(self) -> int:
+        """Nonzeros in L + U (builds both as SciPy matrices: as much memory as the factors)."""
+        return int(self._lu.L.nnz + self._lu.U.nnz)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         return self._lu.solve(b)

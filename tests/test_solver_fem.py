@@ -85,7 +85,7 @@ def test_split_assembly_equals_the_one_form_assembly():
     from cavitybench_solvers.fem.discretisation import TaylorHood
 
     m = TaylorHood(6, 1e5, 0.71)
-    z = m.conduction_state() + 0.1 * np.random.default_rng(0).standard_normal(m.basis.N)
+    z = m.conduction_state() + 0.1 * np.random.default_rng(0).standard_normal(m.N)
     R0, J0 = m.residual_monolithic(z), m.jacobian_monolithic(z)
     assert np.abs(m.residual(z) - R0).max() <= 1e-12 * np.abs(R0).max()
     assert abs(m.jacobian(z) - J0).max() <= 1e-12 * abs(J0).max()

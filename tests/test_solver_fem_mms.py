@@ -58,7 +58,9 @@ def l2_errors(n):
     m = TaylorHood(n, RA, PR, horizontal_walls="conducting", grading=0.0, intorder=6,
                    forcing=forcing())
     z = newton_solve(m.reduced_residual, m.newton_update, m.conduction_state(), 1e-12, 20).x
-    U, _, TT = m.basis.interpolate(z)
+    # a velocity basis of its own: the model keeps only the scalar one's values
+    bu = fem.Basis(m.mesh, fem.ElementVector(fem.ElementTriP2()), intorder=6)
+    U, TT = bu.interpolate(z[m.iu]), m.bT.interpolate(z[m.iT])
 
     @fem.Functional
     def err_u(w):
@@ -69,7 +71,7 @@ def l2_errors(n):
     def err_T(w):
         return (w["TT"] - exact(w.x[0], w.x[1])[3]) ** 2
 
-    return (np.sqrt(err_u.assemble(m.basis, U=U)), np.sqrt(err_T.assemble(m.basis, TT=TT)))
+    return (np.sqrt(err_u.assemble(bu, U=U)), np.sqrt(err_T.assemble(m.bT, TT=TT)))
 
 
 def test_taylor_hood_l2_orders():

@@ -12,6 +12,7 @@ from dataclasses import replace
 import numpy as np
 
 from cavitybench.eigen import EIGEN_SHIFTS, EIGEN_TRACK
+from cavitybench.memory import limit_heap_retention, release_freed_memory
 from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, NEWTON_TOL, STAGE_TOL
 from cavitybench.solver import (PERFORMANCE, TIME_STEP, Capabilities, OptionSpec, RunInfo,
                                 Solution, Solver, Status)
@@ -62,12 +63,14 @@ class FiniteElementSolver(Solver):
 
         t0 = time.perf_counter()
         deadline = progress.deadline
+        limit_heap_retention()
 
         def make(ra):
             return TaylorHood(resolution, ra, scene.pr, scene.horizontal_walls,
                               options["grading"], scene.aspect)
 
         model = make(scene.ra)
+        release_freed_memory()  # the setup's temporaries: not part of the run's peak memory
         setup = time.perf_counter() - t0
         common = dict(solver=self.name, resolution=resolution,
                       unknowns=int(model.n_unknowns["T"]))
@@ -99,7 +102,7 @@ class FiniteElementSolver(Solver):
                       residual=last["res"], residual_kind="newton", setup_s=setup,
                       solve_s=t2 - t1,
                       extra={"continuation": [float(r) for r in stages],
-                             "dofs": int(model.basis.N),
+                             "dofs": int(model.N),
                              **model.linear_solver.counters()})
         from cavitybench.eigen import record_eigenvalues
 

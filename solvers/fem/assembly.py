@@ -4,19 +4,24 @@ The convective terms are quadratic in the state, so their element matrices are f
 contractions of precomputed basis values (P2 values and gradients at the quadrature points,
 weights with the Jacobian determinant) with the current velocity and temperature there: a few
 ``einsum`` over all elements at once, instead of one form evaluation per pair of local basis
-functions (scikit-fem's assembly, which stays the reference in the tests). Every element entry
-has a precomputed place in the data array of one global pattern (the Taylor-Hood element
-couplings), and the free-DOF block that Newton factorises is read off that array through a
-fixed selection, already in the solver's fill-reducing order: no sparse matrix is built,
-sliced or permuted per step.
+functions (scikit-fem's assembly, which stays the reference in the tests). The matrix Newton
+factorises is the free-DOF block (Dirichlet rows and columns removed) in the solver's
+fill-reducing order; its CSC pattern (the Taylor-Hood element couplings) is built once per
+mesh, every element entry has a precomputed place in its data array (entries in a Dirichlet
+row or column go to one discarded slot), and a step's matrix is one ``bincount`` of the element
+matrices onto that array: no sparse matrix is built, sliced or permuted per step, and the data
+array is the matrix's own.
 
-With U, T the discrete velocity and temperature and (phi, s) the P2 velocity and temperature
-basis functions, the convective parts of the residual and the Jacobian are (as in
-:mod:`.discretisation`)::
+Only the scalar P2 basis is stored: the velocity's local functions are phi_(m, a) = s_m e_a
+(scikit-fem's ElementVector numbers them 2 m + a), so with U, T the discrete velocity and
+temperature the convective parts of the residual and the Jacobian (as in
+:mod:`.discretisation`) are, for local scalar functions s_m, s_n and components a, c::
 
-    R_u[i] = ((U . grad) U, phi_i),          R_T[i] = (U . grad T, s_i)
-    J_uu[i, j] = ((U . grad) phi_j + (phi_j . grad) U, phi_i)
-    J_Tu[i, j] = (phi_j . grad T, s_i),       J_TT[i, j] = (U . grad s_j, s_i)
+    R_u[m, a] = ((U . grad) U_a, s_m),            R_T[m] = (U . grad T, s_m)
+    J_uu[(m, a), (n, c)] = delta_ac (U . grad s_n, s_m) + (s_n d_c U_a, s_m)
+    J_Tu[m, (n, c)] = (s_n d_c T, s_m),          J_TT[m, n] = (U . grad s_n, s_m)
+
+(the first term of J_uu is J_TT: computed once).
 """
 
 from __future__ import annotations
@@ -25,8 +30,9 @@ import numpy as np
 import scipy.sparse as sp
 
 
-class ConvectionAssembly:
-    """Residual and Jacobian of the convective terms of a :class:`TaylorHood` model.
+class PatternAssembly:
+    """Residual and Jacobian of the convective terms of a :class:`TaylorHood` model, and the
+    post-processing integrals, from the scalar P2 basis at the quadrature points.
 
     Parameters
     ----------
@@ -38,96 +44,188 @@ class ConvectionAssembly:
 
     def __init__(self, model, free_order: np.ndarray):
         bu, bT = model.bu, model.bT
-        N = model.basis.N
+        N = model.N
         self.N = N
         self.iu, self.iT = model.iu, model.iT
-        dx = bu.dx  # (elements, points): quadrature weights times |det J|
-        # basis values at the quadrature points, stacked over the local functions
-        self.phi = np.stack([f[0].value for f in bu.basis])           # (12, 2, e, q)
-        self.dphi = np.stack([f[0].grad for f in bu.basis])           # (12, 2, 2, e, q)
-        self.s = np.stack([f[0].value for f in bT.basis])             # (6, e, q)
-        self.ds = np.stack([f[0].grad for f in bT.basis])             # (6, 2, e, q)
-        self.phi_w = self.phi * dx                                      # test functions
-        self.s_w = self.s * dx
+        # scalar P2 values and gradients at the quadrature points, stacked over the local
+        # functions (the temperature basis keeps views of the stacks, not copies)
+        self.s, self.ds = _stack_values(bT)                            # (6, e, q), (6, 2, e, q)
+        self.dx = bT.dx                                                # weights x |det J|
         self.du = bu.element_dofs                                      # (12, e) in z[iu]
         self.dT = bT.element_dofs                                      # (6, e) in z[iT]
-        gu, gT = model.iu[self.du], model.iT[self.dT]                  # global DOFs
-        # the global pattern: every coupling of the composite element (the linear parts are
-        # element couplings too), from the element-DOF incidence E as the pattern of E^T E,
-        # whose CSR order is the order of the keys row * N + col
-        g = model.basis.element_dofs                                   # (21, e)
-        n_el = g.shape[1]
-        E = sp.csr_matrix((np.ones(g.size), (np.repeat(np.arange(n_el), g.shape[0]),
-                                              g.T.ravel())), shape=(n_el, N))
+        self.gu, self.gT = model.iu[self.du], model.iT[self.dT]        # global DOFs
+        # position of every global DOF in the free block (-1: Dirichlet)
+        n = self.n_free = free_order.size
+        self.rank = np.full(N, -1, dtype=np.int32)
+        self.rank[free_order] = np.arange(n, dtype=np.int32)
+        # the free block's pattern: every coupling of the element's 21 DOFs (the linear parts
+        # are element couplings too), the pattern of E^T E for the element-DOF incidence E;
+        # it is symmetric, so its CSR arrays are its CSC arrays
+        g = self.rank[np.vstack([self.gu, model.ip[model.bp.element_dofs], self.gT])]
+        elem = np.broadcast_to(np.arange(g.shape[1]), g.shape)
+        free = g >= 0
+        E = sp.csr_matrix((np.ones(int(free.sum())), (elem[free], g[free])),
+                          shape=(g.shape[1], n))
         P = (E.T @ E).tocsr()
+        del E
         P.sort_indices()
-        self.keys = np.repeat(np.arange(N, dtype=np.int64), np.diff(P.indptr)) * N + P.indices
-        del E, P
-        def place(rows, cols):
-            return np.searchsorted(self.keys, (rows * N + cols).ravel())
-        # places of the element entries (test i, trial j, element e) in the pattern's data
-        self.p_uu = place(gu[:, None, :], gu[None, :, :])
-        self.p_Tu = place(gT[:, None, :], gu[None, :, :])
-        self.p_TT = place(gT[:, None, :], gT[None, :, :])
-        K, B = model._K.tocoo(), model._B.tocoo()
-        self.K_data = np.bincount(place(K.row, K.col), K.data, minlength=self.keys.size)
-        self.B_data = np.bincount(place(B.row, B.col), B.data, minlength=self.keys.size)
-        # the free block in ``free_order``, as a CSC matrix of fixed structure
-        rank = np.full(N, -1)
-        rank[free_order] = np.arange(free_order.size)
-        r, c = rank[self.keys // N], rank[self.keys % N]
-        keep = np.flatnonzero((r >= 0) & (c >= 0))
-        by_col = np.lexsort((r[keep], c[keep]))
-        self.select = keep[by_col]
-        self.indices = r[self.select].astype(np.int32)
-        self.indptr = np.searchsorted(c[self.select], np.arange(free_order.size + 1)).astype(
-            np.int32)
-        self.n_free = free_order.size
+        self.indptr = P.indptr.astype(np.int32)
+        self.indices = P.indices.astype(np.int32)
+        self.nnz = P.nnz
+        del P
+        # places of the element entries (test i, trial j, element e) of the u-u, T-u and T-T
+        # blocks, as :meth:`element_matrices` returns them
+        gu, gT = self.gu, self.gT
+        self.places = tuple(self.place(r[:, None, :], c[None, :, :]).reshape(r.shape[0],
+                                                                            c.shape[0], -1)
+                            for r, c in ((gu, gu), (gT, gu), (gT, gT)))
+        self.K_data = self.pattern_data(model._K)
+        B = model._B.tocoo()
+        self.B_places, self.B_values = self.place(B.row, B.col), B.data.copy()
+
+    def place(self, rows, cols) -> np.ndarray:
+        """Data positions of the global entries (rows, cols) in the free block (int32; the
+        discarded slot ``nnz`` for a Dirichlet row or column)."""
+        n = self.n_free
+        # CSC keys col * n + row, increasing in the data order
+        keys = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.indptr)) * n + self.indices
+        r, c = np.broadcast_arrays(self.rank[np.asarray(rows)], self.rank[np.asarray(cols)])
+        r, c = r.ravel(), c.ravel()
+        out = np.full(r.size, self.nnz, dtype=np.int32)
+        ok = (r >= 0) & (c >= 0)
+        out[ok] = np.searchsorted(keys, c[ok].astype(np.int64) * n + r[ok])
+        return out
+
+    def pattern_data(self, A) -> np.ndarray:
+        """The free block of a global sparse matrix (within the element pattern) as data on
+        the free pattern."""
+        A = A.tocoo()
+        return np.bincount(self.place(A.row, A.col), A.data, minlength=self.nnz + 1)[:-1]
 
     # ------------------------------------------------------------------ fields
-    def _fields(self, z):
-        zu, zT = z[self.iu][self.du], z[self.iT][self.dT]              # (12, e), (6, e)
-        U = np.einsum("ke,kaeq->aeq", zu, self.phi)
-        dU = np.einsum("ke,kabeq->abeq", zu, self.dphi)
-        dT = np.einsum("ke,kbeq->beq", zT, self.ds)
-        return U, dU, dT
+    def fields(self, z):
+        """U (2, e, q), grad U (2, 2, e, q) with [a, b] = d_b U_a, T and grad T at the points."""
+        zu = z[self.iu][self.du].reshape(6, 2, -1)                     # [m, a, e]
+        zT = z[self.iT][self.dT]                                       # [m, e]
+        U = np.einsum("mae,meq->aeq", zu, self.s)
+        dU = np.einsum("mae,mbeq->abeq", zu, self.ds)
+        T = np.einsum("me,meq->eq", zT, self.s)
+        dT = np.einsum("me,mbeq->beq", zT, self.ds)
+        return U, dU, T, dT
+
+    def _scatter_u(self, local):  # local[m, a, e] -> a vector over z[iu]
+        return np.bincount(self.du.ravel(), local.reshape(12, -1).ravel(),
+                           minlength=self.iu.size)
+
+    def _scatter_T(self, local):  # local[m, e] -> a vector over z[iT]
+        return np.bincount(self.dT.ravel(), local.ravel(), minlength=self.iT.size)
 
     def residual(self, z) -> np.ndarray:
         """The convective part of the residual (length N, zero off the u and T DOFs)."""
-        U, dU, dT = self._fields(z)
+        U, dU, _, dT = self.fields(z)
         conv = np.einsum("abeq,beq->aeq", dU, U)                       # (U . grad) U
         adv = np.einsum("beq,beq->eq", U, dT)                          # U . grad T
         out = np.zeros(self.N)
-        out[self.iu] = np.bincount(self.du.ravel(), np.einsum("iaeq,aeq->ie", self.phi_w,
-                                                                 conv).ravel(),
-                                   minlength=self.iu.size)
-        out[self.iT] = np.bincount(self.dT.ravel(), np.einsum("ieq,eq->ie", self.s_w,
-                                                                adv).ravel(),
-                                   minlength=self.iT.size)
+        out[self.iu] = self._scatter_u(np.einsum("meq,aeq->mae", self.s, conv * self.dx))
+        out[self.iT] = self._scatter_T(np.einsum("meq,eq->me", self.s, adv * self.dx))
         return out
 
-    def jacobian_data(self, z, b: float) -> np.ndarray:
-        """Data of K - b B + the linearised convection at z, on the global pattern."""
-        U, dU, dT = self._fields(z)
-        # (U . grad) phi_j and (phi_j . grad) U at the points: (12, 2, e, q) each
-        trial = (np.einsum("jabeq,beq->jaeq", self.dphi, U)
-                 + np.einsum("abeq,jbeq->jaeq", dU, self.phi))
-        A_uu = np.einsum("iaeq,jaeq->ije", self.phi_w, trial)
-        A_Tu = np.einsum("ieq,jbeq,beq->ije", self.s_w, self.phi, dT, optimize=True)
-        A_TT = np.einsum("ieq,jbeq,beq->ije", self.s_w, self.ds, U, optimize=True)
-        data = self.K_data - b * self.B_data
-        n = data.size
-        data = data + np.bincount(self.p_uu, A_uu.ravel(), minlength=n)
-        data += np.bincount(self.p_Tu, A_Tu.ravel(), minlength=n)
-        data += np.bincount(self.p_TT, A_TT.ravel(), minlength=n)
+    def element_matrices(self, z, fields=None, elements=slice(None)):
+        """The convective element matrices at z of ``elements``: (u-u, T-u, T-T) arrays of
+        shapes (12, 12, e), (6, 12, e), (6, 6, e), rows the test functions.
+
+        Plain einsum, written in place: no intermediate arrays (1.4x the time of the
+        optimised contraction path and a fifth of its peak memory at 64^2).
+        """
+        U, dU, _, dT = self.fields(z) if fields is None else fields
+        U, dU, dT = U[:, elements], dU[:, :, elements], dT[:, elements]
+        s, ds = self.s[:, elements], self.ds[:, :, elements]
+        s_w = s * self.dx[elements]  # the test functions with the quadrature weights
+        e = s.shape[1]
+        A_uu = np.einsum("meq,neq,aceq->mance", s_w, s, dU)
+        A_Tu = np.einsum("meq,neq,ceq->mnce", s_w, s, dT)
+        A_TT = np.einsum("meq,beq,nbeq->mne", s_w, U, ds)
+        A_uu[:, 0, :, 0] += A_TT
+        A_uu[:, 1, :, 1] += A_TT
+        return A_uu.reshape(12, 12, e), A_Tu.reshape(6, 12, e), A_TT
+
+    def jacobian_data(self, z, b: float, shift: float = 0.0, mass=None,
+                      chunk: int = 2048) -> np.ndarray:
+        """Data of the free block of K - b B + the linearised convection at z (+ ``shift``
+        times the pattern data ``mass``).
+
+        The element matrices are added to the data in place (``np.add.at``, as fast as a
+        ``bincount`` in NumPy 2 and without its full-size result) ``chunk`` elements at a
+        time: the temporaries stay a few MB at any mesh size.
+        """
+        full = np.zeros(self.nnz + 1)  # the last slot takes the Dirichlet rows and columns
+        full[:-1] = self.K_data
+        fields = self.fields(z)
+        n_el = self.s.shape[1]
+        for e0 in range(0, n_el, chunk):
+            sl = slice(e0, min(e0 + chunk, n_el))
+            for block, places in zip(self.element_matrices(z, fields, sl), self.places):
+                np.add.at(full, places[..., sl].ravel(), block.ravel())
+        np.subtract.at(full, self.B_places, b * self.B_values)
+        data = full[:-1]
+        if mass is not None:
+            data += shift * mass
         return data
 
-    def matrix(self, data: np.ndarray) -> sp.csr_matrix:
-        """The global matrix (N x N, CSR) of pattern data ``data``."""
-        N = self.N
-        return sp.csr_matrix((data, (self.keys // N, self.keys % N)), shape=(N, N))
-
     def free_block(self, data: np.ndarray) -> sp.csc_matrix:
-        """The free-DOF block of the pattern data ``data``, in ``free_order`` (CSC)."""
-        return sp.csc_matrix((data[self.select], self.indices, self.indptr),
-                             shape=(self.n_free, self.n_free))
+        """The free-DOF block in ``free_order`` (CSC) with pattern data ``data`` (not
+        copied)."""
+        return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n_free,) * 2)
+
+    def convection_matrix(self, z) -> sp.csr_matrix:
+        """The global (N x N) linearised convection at z, Dirichlet rows and columns
+        included (the tests' comparison with the one-form assembly)."""
+        gu, gT = self.gu, self.gT
+        e = gu.shape[1]
+        blocks = ((gu, gu), (gT, gu), (gT, gT))
+        rows = np.concatenate([np.broadcast_to(r[:, None, :], (r.shape[0], c.shape[0], e))
+                               .ravel() for r, c in blocks])
+        cols = np.concatenate([np.broadcast_to(c[None, :, :], (r.shape[0], c.shape[0], e))
+                               .ravel() for r, c in blocks])
+        vals = np.concatenate([A.ravel() for A in self.element_matrices(z)])
+        return sp.csr_matrix((vals, (rows, cols)), shape=(self.N, self.N))
+
+    # ------------------------------------------------------------------ post-processing
+    def vorticity_load(self, z) -> np.ndarray:
+        """(omega, s_m) over the temperature DOFs, omega = dv/dx - du/dy."""
+        _, dU, _, _ = self.fields(z)
+        return self._scatter_T(np.einsum("meq,eq->me", self.s, (dU[1, 0] - dU[0, 1]) * self.dx))
+
+    def integral(self, z, integrand) -> float:
+        """The cavity integral of ``integrand(U, dU, T, dT)`` (an (e, q) array) by the
+        element quadrature."""
+        return float(np.sum(integrand(*self.fields(z)) * self.dx))
+
+    def vector_mass(self, scalar_mass) -> tuple:
+        """(rows, cols, values) over z[iu] of the velocity mass, from the scalar P2 mass:
+        M[(i, a), (j, c)] = delta_ac M_s[i, j]."""
+        component = np.empty(self.iu.size, dtype=int)
+        scalar = np.empty(self.iu.size, dtype=int)
+        for a in (0, 1):
+            component[self.du[a::2]] = a
+            scalar[self.du[a::2]] = self.dT
+        of = np.empty((self.iT.size, 2), dtype=int)
+        of[scalar, component] = np.arange(self.iu.size)
+        Ms = scalar_mass.tocoo()
+        rows = np.concatenate([of[Ms.row, a] for a in (0, 1)])
+        cols = np.concatenate([of[Ms.col, a] for a in (0, 1)])
+        return rows, cols, np.concatenate([Ms.data, Ms.data])
+
+
+def _stack_values(basis):
+    """(values, gradients) of a scalar scikit-fem basis at its quadrature points, stacked
+    over the local basis functions; the basis is given views of the stacks in place of its
+    own arrays."""
+    from skfem.element import DiscreteField
+
+    fields = [f[0] for f in basis.basis]
+    values = np.stack([np.asarray(f) for f in fields])
+    grads = np.stack([f.grad for f in fields])
+    basis.basis = [(DiscreteField(values[k], grads[k], *f.astuple[2:]),)
+                   for k, f in enumerate(fields)]
+    return values, grads

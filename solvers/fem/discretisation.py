@@ -64,25 +64,43 @@ def _residual(v, q, s, w):
 # are assembled once per mesh; a Newton step adds only the convective terms
 # (:mod:`.assembly`, vectorised on a pattern built once).
 @fem.BilinearForm
-def _linear(u, p, T, v, q, s, w):
-    return (w["pr"] * ddot(grad(u), grad(v)) - p * div(v) - q * div(u)
-            + dot(grad(T), grad(s)))
+def _viscous(u, v, w):
+    return w["pr"] * ddot(grad(u), grad(v))
 
 
 @fem.BilinearForm
-def _buoyancy(u, p, T, v, q, s, w):
+def _divergence(u, q, w):  # trial velocity, test pressure: (q, div u)
+    return q * div(u)
+
+
+@fem.BilinearForm
+def _laplace(T, s, w):
+    return dot(grad(T), grad(s))
+
+
+@fem.BilinearForm
+def _buoyancy(T, v, w):  # trial temperature, test velocity: (T, v_y)
     return T * v[1]
 
 
 @fem.LinearForm
-def _buoyancy_offset(v, q, s, w):
+def _buoyancy_offset(v, w):
     return 0.5 * v[1]
 
 
+@fem.BilinearForm
+def _scalar_mass(T, s, w):
+    return T * s
+
+
 @fem.LinearForm
-def _forcing(v, q, s, w):
-    fu, fT = w["fu"], w["fT"]
-    return -(fu[0] * v[0] + fu[1] * v[1]) - fT * s
+def _vector_load(v, w):
+    return w["f"][0] * v[0] + w["f"][1] * v[1]
+
+
+@fem.LinearForm
+def _scalar_load(s, w):
+    return w["f"] * s
 
 
 class TaylorHood:
@@ -96,10 +114,18 @@ class TaylorHood:
         self.x = graded_points(n, grading)
         self.y = graded_points(ny, grading, aspect)
         self.mesh = fem.MeshTri.init_tensor(self.x, self.y)
-        el = fem.ElementVector(fem.ElementTriP2()) * fem.ElementTriP1() * fem.ElementTriP2()
-        self.basis = fem.Basis(self.mesh, el, intorder=intorder)
-        self.iu, self.ip, self.iT = self.basis.split_indices()
-        self.bu, self.bp, self.bT = self.basis.split_bases()
+        # one basis per field (velocity P2^2, pressure P1, temperature P2) and the global
+        # numbering [u | p | T]; the composite basis of the one-form reference is built only
+        # when asked for (:meth:`composite`), its values would be most of the model's memory
+        self.intorder = intorder
+        self.bu = fem.Basis(self.mesh, fem.ElementVector(fem.ElementTriP2()), intorder=intorder)
+        self.bp = fem.Basis(self.mesh, fem.ElementTriP1(), intorder=intorder)
+        self.bT = fem.Basis(self.mesh, fem.ElementTriP2(), intorder=intorder)
+        nu, npr, nT = self.bu.N, self.bp.N, self.bT.N
+        self.N = nu + npr + nT
+        self.iu, self.ip = np.arange(nu), nu + np.arange(npr)
+        self.iT = nu + npr + np.arange(nT)
+        self._composite = None
         tol = 1e-12
         xu, yu = self.bu.doflocs
         on_wall = lambda x, y: (x < tol) | (x > 1 - tol) | (y < tol) | (y > aspect - tol)
@@ -112,32 +138,50 @@ class TaylorHood:
             dir_T = on_wall(xT, yT)
         self.dirichlet = np.concatenate([self.iu[on_wall(xu, yu)], self.iT[dir_T],
                                          self.ip[:1]])
-        self.T_dirichlet_values = np.zeros(self.basis.N)
+        self.T_dirichlet_values = np.zeros(self.N)
         self.T_dirichlet_values[self.iT[dir_T]] = 1.0 - xT[dir_T]
         self.n_unknowns = {"u": self.iu.size, "p": self.ip.size, "T": self.iT.size}
-        self._T_local = np.full(self.basis.N, -1)
+        self._T_local = np.full(self.N, -1)
         self._T_local[self.iT] = np.arange(self.iT.size)
         # optional body forces (manufactured solutions): forcing = (f_u(x, y), f_T(x, y))
         self._forcing_vector = None
         if forcing is not None:
-            qx = self.basis.mapping.F(self.basis.X)  # quadrature points (2, elements, points)
+            qx = self.bT.mapping.F(self.bT.X)  # quadrature points (2, elements, points)
             fu = np.asarray(forcing[0](qx[0], qx[1]))
             fT = np.asarray(forcing[1](qx[0], qx[1]))
-            self._forcing_vector = _forcing.assemble(self.basis, fu=fu, fT=fT)
+            self._forcing_vector = self.join(-_vector_load.assemble(self.bu, f=fu), None,
+                                             -_scalar_load.assemble(self.bT, f=fT))
         self._x2 = np.unique(self.bT.doflocs[0])
         self._y2 = np.unique(self.bT.doflocs[1])
         # Ra-independent parts, shared by the copies of :meth:`with_ra`
-        self._K = _linear.assemble(self.basis, pr=self.pr).tocsr()
-        self._B = _buoyancy.assemble(self.basis).tocsr()
-        self._f_half = _buoyancy_offset.assemble(self.basis)
+        bu, bp, bT = self.bu, self.bp, self.bT
+        D = _divergence.assemble(bu, bp)  # (q, div u): pressure rows, velocity columns
+        self._K = self.place((_viscous.assemble(bu, pr=self.pr), self.iu, self.iu),
+                             (-D.T, self.iu, self.ip), (-D, self.ip, self.iu),
+                             (_laplace.assemble(bT), self.iT, self.iT))
+        self._B = self.place((_buoyancy.assemble(bT, bu), self.iu, self.iT))
+        self._f_half = self.join(_buoyancy_offset.assemble(bu), None, None)
         self._grid_probes = None
         # Newton's linear solver (factors reused across iterations), shared by the copies of
         # :meth:`with_ra`; the Ra of the factors is its reuse key
-        self._free = np.setdiff1d(np.arange(self.basis.N), self.dirichlet)
+        self._free = np.setdiff1d(np.arange(self.N), self.dirichlet)
         self.free_order = self._nested_dissection(self._free)
-        from .assembly import ConvectionAssembly
+        from .assembly import PatternAssembly
 
-        self.assembly = ConvectionAssembly(self, self.free_order)
+        self.assembly = PatternAssembly(self, self.free_order)
+        # K is kept as the free block's data (the assembly's, shared) and the entries in a
+        # Dirichlet row or column (a boundary strip): one copy of the largest matrix
+        K = self._K.tocoo()
+        on_dirichlet = np.zeros(self.N, dtype=bool)
+        on_dirichlet[self.dirichlet] = True
+        strip = on_dirichlet[K.row] | on_dirichlet[K.col]
+        self._K_strip = sp.csr_matrix((K.data[strip], (K.row[strip], K.col[strip])),
+                                      shape=(self.N, self.N))
+        del self._K, K
+        self.bp.basis = None  # the pressure's values are no longer needed either
+        # every integral from here on goes through the scalar basis (:mod:`.assembly`): the
+        # velocity basis's own values (a quarter of the model's memory) are released
+        self.bu.basis = None
         self.linear_solver = ReusedFactorisation(rtol=1e-10, max_its=12, reuse_below=1e-2,
                                                  factorise=SymmetricOrderLU)
         # the vector P2 basis stores (u, v) per node interleaved (scikit-fem ElementVector)
@@ -161,7 +205,7 @@ class TaylorHood:
         30^2 2.53M nonzeros in L + U and 0.14 s against COLAMD's 5.05M and 0.45 s; 64^2
         15.8M and 1.06 s against 40.2M and 4.6 s (MUMPS's own analysis: 2.88M and 17.1M).
         """
-        N = self.basis.N
+        N = self.N
         xy, kind = np.zeros((2, N)), np.zeros(N, dtype=int)
         for idx, b, k in ((self.iu, self.bu, 0), (self.ip, self.bp, 1), (self.iT, self.bT, 2)):
             xy[:, idx], kind[idx] = b.doflocs, k
@@ -173,34 +217,92 @@ class TaylorHood:
         key = rank[i * ny2 + j] * 3 + kind
         return free[np.argsort(key[free], kind="stable")]
 
-    def conduction_state(self) -> np.ndarray:
-        z = np.zeros(self.basis.N)
-        z[self.iT] = 1.0 - self.bT.doflocs[0]
+    def join(self, u, p, T) -> np.ndarray:
+        """A global vector from its field parts (None: zero)."""
+        z = np.zeros(self.N)
+        for idx, part in ((self.iu, u), (self.ip, p), (self.iT, T)):
+            if part is not None:
+                z[idx] = part
         return z
 
+    def place(self, *blocks) -> sp.csr_matrix:
+        """The global N x N matrix (CSR) of field blocks (matrix, row DOFs, column DOFs)."""
+        blocks = [(A.tocoo(), r, c) for A, r, c in blocks]
+        rows = np.concatenate([r[A.row] for A, r, _ in blocks])
+        cols = np.concatenate([c[A.col] for A, _, c in blocks])
+        vals = np.concatenate([A.data for A, _, _ in blocks])
+        return sp.csr_matrix((vals, (rows, cols)), shape=(self.N, self.N))
+
+    def conduction_state(self) -> np.ndarray:
+        return self.join(None, None, 1.0 - self.bT.doflocs[0])
+
+    def composite(self):
+        """(basis, index): scikit-fem's composite basis of the one element P2^2 x P1 x P2 and
+        the composite index of each global DOF (the reference assembly; built on first use)."""
+        if self._composite is None:
+            el = fem.ElementVector(fem.ElementTriP2()) * fem.ElementTriP1() * fem.ElementTriP2()
+            basis = fem.Basis(self.mesh, el, intorder=self.intorder)
+            index = np.concatenate(basis.split_indices())
+            self._composite = (basis, index)
+        return self._composite
+
     def _fields(self, z):
-        U, P, TT = self.basis.interpolate(z)
+        basis, index = self.composite()
+        zc = np.zeros(self.N)
+        zc[index] = z
+        U, P, TT = basis.interpolate(zc)
         return dict(U=U, P=P, TT=TT, pr=self.pr, b=self.ra * self.pr)
+
+    def mass_matrix(self):
+        """The P2 velocity and temperature mass (zero on the pressure), global CSR: the M of
+        the transient form M dz/dt + R(z) = 0."""
+        Ms = _scalar_mass.assemble(self.bT)
+        rows, cols, vals = self.assembly.vector_mass(Ms)
+        return self.place((sp.coo_matrix((vals, (rows, cols)), shape=(self.bu.N,) * 2),
+                           self.iu, self.iu), (Ms, self.iT, self.iT))
 
     def residual(self, z):
         """R(z) = K z - b (B z - f_1/2) + convection(z) (+ forcing), b = Ra Pr."""
         b = self.ra * self.pr
-        R = self._K @ z - b * (self._B @ z - self._f_half) + self.assembly.residual(z)
+        R = self.K_times(z) - b * (self._B @ z - self._f_half) + self.assembly.residual(z)
         if self._forcing_vector is not None:
             R = R + self._forcing_vector
         return R
 
     def jacobian(self, z):
-        """J(z) = K - b B + the linearised convection (global CSR)."""
+        """J(z) = K - b B + the linearised convection (global CSR, Dirichlet rows and columns
+        included; Newton uses :meth:`jacobian_free`)."""
+        return (self.K_matrix() - (self.ra * self.pr) * self._B
+                + self.assembly.convection_matrix(z)).tocsr()
+
+    def K_times(self, z) -> np.ndarray:
+        """K z (the linear part: viscous, pressure, continuity and conduction terms)."""
+        order = self.free_order
+        out = self._K_strip @ z
+        out[order] += self.assembly.free_block(self.assembly.K_data) @ z[order]
+        return out
+
+    def K_matrix(self) -> sp.csr_matrix:
+        """K as a global CSR matrix (for the tests and the one-form comparisons)."""
+        F = self.assembly.free_block(self.assembly.K_data).tocoo()
+        order = self.free_order
+        return (self._K_strip + sp.csr_matrix((F.data, (order[F.row], order[F.col])),
+                                              shape=(self.N, self.N))).tocsr()
+
+    def jacobian_free(self, z, shift: float = 0.0, mass=None):
+        """The free block of J(z) (+ ``shift`` times the mass, as pattern data ``mass``) in
+        :attr:`free_order`, CSC."""
         a = self.assembly
-        return a.matrix(a.jacobian_data(z, self.ra * self.pr))
+        return a.free_block(a.jacobian_data(z, self.ra * self.pr, shift, mass))
 
     def jacobian_monolithic(self, z):
         """The Jacobian assembled in one form on the composite basis (the reference)."""
-        return _jacobian.assemble(self.basis, **self._fields(z))
+        basis, index = self.composite()
+        return _jacobian.assemble(basis, **self._fields(z)).tocsr()[index][:, index]
 
     def residual_monolithic(self, z):
-        R = _residual.assemble(self.basis, **self._fields(z))
+        basis, index = self.composite()
+        R = _residual.assemble(basis, **self._fields(z))[index]
         if self._forcing_vector is not None:
             R = R + self._forcing_vector
         return R
@@ -214,10 +316,10 @@ class TaylorHood:
         ReusedFactorisation`; measured at 32^2: across a continuation step GMRES failed after
         12 iterations at both stage starts of the continuation to 1e6).
         """
-        a, order = self.assembly, self.free_order
-        A = a.free_block(a.jacobian_data(z, self.ra * self.pr))
+        order = self.free_order
         dz = np.zeros_like(z)
-        dz[order] = self.linear_solver.solve(A, R[order], self.ra, float(np.linalg.norm(z)))
+        dz[order] = self.linear_solver.solve(self.jacobian_free(z), R[order], self.ra,
+                                             float(np.linalg.norm(z)))
         return dz
 
     def reduced_residual(self, z):
@@ -290,7 +392,7 @@ class TaylorHood:
         u = zu[0::2][order] if self._u_interleaved else zu[:zu.size // 2][order]
         v = zu[1::2][order] if self._u_interleaved else zu[zu.size // 2:][order]
         p = self._evaluate(self.bp, zp, cells, loc).reshape(shape)
-        psi = self.streamfunction(zu)[order]
+        psi = self.streamfunction(z)[order]
         # T_x from the P2 field: differentiate the P2 interpolant exactly at the points
         Tx = self._evaluate(self.bT, zT, cells, loc, derivative=0).reshape(shape)
         return {"u": u, "v": v, "T": T, "p": p, "psi": psi, "qx": u * T - Tx}
@@ -349,27 +451,14 @@ class TaylorHood:
             out += zb[b.element_dofs[k, cells]] * g
         return out
 
-    def streamfunction(self, zu):
+    def streamfunction(self, z):
         """psi (P2, zero on the walls) from -lap psi = omega = dv/dx - du/dy."""
-        bT, bu = self.bT, self.bu
-        K = fem.BilinearForm(lambda u, v, w: dot(grad(u), grad(v))).assemble(bT)
-        Uf = bu.interpolate(zu)
-
-        @fem.LinearForm
-        def rhs(v, w):
-            gU = grad(w["U"])
-            return (gU[1][0] - gU[0][1]) * v
-
-        f = rhs.assemble(bT, U=Uf)
+        bT = self.bT
+        K = _laplace.assemble(bT)
+        f = self.assembly.vorticity_load(z)
         D = bT.get_dofs().all()
         return fem.solve(*fem.condense(K, f, D=D))
 
     def integral_qx(self, z):
         """int int (u T - dT/dx) dx dy with the element quadrature."""
-        U, _, TT = self.basis.interpolate(z)
-
-        @fem.Functional
-        def qx(w):
-            return w["U"][0] * w["TT"] - grad(w["TT"])[0]
-
-        return float(qx.assemble(self.basis, U=U, TT=TT))
+        return self.assembly.integral(z, lambda U, dU, T, dT: U[0] * T - dT[0])

@@ -16,13 +16,9 @@ from cavitybench.eigen import default_shifts, search
 
 
 def pencil(model, z: np.ndarray):
-    """(-J, M) on the free degrees of freedom, sparse."""
-    from .transient import _mass
-
-    free = np.setdiff1d(np.arange(model.basis.N), model.dirichlet)
-    M = _mass.assemble(model.basis).tocsr()[free][:, free]
-    J = -model.jacobian(z).tocsr()[free][:, free]
-    return J.tocsc(), M.tocsr()
+    """(-J, M) on the free degrees of freedom (in the model's ``free_order``), sparse."""
+    M = model.assembly.free_block(model.assembly.pattern_data(model.mass_matrix()))
+    return (-model.jacobian_free(z)).tocsc(), M.tocsr()
 
 
 def leading_eigenvalues(model, z: np.ndarray, ra: float, shifts=None, k: int = 10,

@@ -3,7 +3,7 @@ state (rest, T = 1 - x), with the same spatial discretisation as the steady mode
 
 Each step solves  M (3 z^{n+1} - 4 z^n + z^{n-1}) / (2 dt) + R(z^{n+1}) = 0  (M the velocity and
 temperature mass matrices; the pressure is algebraic) by a chord Newton iteration: the matrix
-a M + J is factorised at a step's start and reused while the iteration contracts fast, and
+a M + J (its free block in the steady solver's nested-dissection order) is factorised at a step's start and reused while the iteration contracts fast, and
 refactorised when it does not. Stops at t_end, or earlier for a steady scene once the common
 steady-state criterion holds (run control: :class:`cavitybench.march.MarchControl`).
 """
@@ -11,24 +11,17 @@ steady-state criterion holds (run control: :class:`cavitybench.march.MarchContro
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
-import skfem as fem
-from skfem.helpers import dot
-
+from cavitybench.sparse_lu import SymmetricOrderLU
 from cavitybench.steady import SteadyStateMonitor
-
-
-@fem.BilinearForm
-def _mass(u, p, T, v, q, s, w):
-    return dot(u, v) + T * s
 
 
 def march(model, scene, dt: float, ctl, newton_tol: float = 1e-10, max_iter: int = 12):
     """March from the conduction state; ``ctl`` (a MarchControl) keeps the run control and
     the history. Returns the final state, the step count, the factorisations and the final
     steady-state measure."""
-    M = _mass.assemble(model.basis).tocsr()
-    free = np.setdiff1d(np.arange(model.basis.N), model.dirichlet)
+    M = model.mass_matrix()
+    M_free = model.assembly.pattern_data(M)  # on the pattern of the Newton matrix
+    free = model.free_order  # the unknowns in the factorised matrix's order
     z = model.conduction_state()
     z_old = None
     t, step = 0.0, 0
@@ -52,8 +45,8 @@ def march(model, scene, dt: float, ctl, newton_tol: float = 1e-10, max_iter: int
         converged = False
         for attempt in range(2):
             if lu is None or attempt == 1:
-                A = (a * M + model.jacobian(z_new)).tocsr()[free][:, free].tocsc()
-                lu = sp.linalg.splu(A)
+                lu = None  # the old factors go before the new ones come (peak memory)
+                lu = SymmetricOrderLU(model.jacobian_free(z_new, a, M_free))
                 factorisations += 1
             prev = np.inf
             for it in range(max_iter):
