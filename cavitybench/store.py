@@ -2,7 +2,7 @@
 
 Layout of a store directory::
 
-    runs/<key>.parquet   one row (the commit marker of a run)
+    runs/<key>.json      one row (the commit marker of a run)
     runs/<key>.npz       the run's arrays (:mod:`cavitybench.arrays`)
     studies/<stem>.json  stored studies (:mod:`cavitybench.study`)
 
@@ -23,6 +23,12 @@ Rows have one shape, whichever way they come (fresh from a run or read back): th
 options into ``option_<name>`` columns a pandas user can filter on, and decodes to plain Python
 values with None where a value does not exist (never NaN). Rows written by an older layout
 (:data:`ROW_LAYOUT_VERSION`) are migrated when read.
+
+A row file is that flat row as one JSON object. Stores written before were Parquet
+(``runs/<key>.parquet``); they are read as they are (through pyarrow, imported only then).
+JSON costs a run process nothing to write: pyarrow's first table alone made a run 75 MB
+larger in resident memory than its solve (FEM, 30^2), and pandas added 0.2 s of import to
+every child process of a study. :meth:`ResultStore.load` gives the tidy DataFrame.
 """
 
 from __future__ import annotations
@@ -110,18 +116,6 @@ def normalise_row(row: dict) -> dict:
     return decode_row(encode_row(row))
 
 
-def _row_frame(row: dict):
-    import pandas as pd
-
-    flat = encode_row(row)
-    frame = pd.DataFrame([flat])
-    # All-None columns get an explicit dtype so every file has a concrete schema.
-    for k, v in flat.items():
-        if v is None:
-            frame[k] = frame[k].astype("float64") if not k.endswith(("reason", "kind")) else ""
-    return frame
-
-
 class ResultStore:
     """A directory of run rows. ``ResultStore(path)`` creates it if needed."""
 
@@ -131,10 +125,13 @@ class ResultStore:
         self.runs.mkdir(parents=True, exist_ok=True)
 
     def _row_path(self, key: str) -> Path:
+        return self.runs / f"{key}.json"
+
+    def _legacy_row_path(self, key: str) -> Path:
         return self.runs / f"{key}.parquet"
 
     def has(self, key: str) -> bool:
-        return self._row_path(key).exists()
+        return self._row_path(key).exists() or self._legacy_row_path(key).exists()
 
     def write(self, row: dict, arrays: dict | None = None) -> None:
         """Store a run: its arrays first, then the row (the row marks the run as finished)."""
@@ -144,14 +141,20 @@ class ResultStore:
             buf = io.BytesIO()
             np.savez_compressed(buf, **{k: np.asarray(v) for k, v in arrays.items()})
             write_bytes(self.runs / f"{key}.npz", buf.getvalue())
-        buf = io.BytesIO()
-        _row_frame(row).to_parquet(buf, index=False)
-        write_bytes(self._row_path(key), buf.getvalue())
+        text = json.dumps(encode_row(row), sort_keys=True, allow_nan=False)
+        write_bytes(self._row_path(key), text.encode())
 
     def _read_flat(self, key: str) -> dict:
-        import pandas as pd
+        path = self._row_path(key)
+        if path.exists():
+            flat = json.loads(path.read_text())
+            if not isinstance(flat, dict):
+                raise ValueError("a row file holds one JSON object")
+            return flat
+        # stores written before rows were JSON (Parquet through pandas/pyarrow)
+        import pyarrow.parquet as pq
 
-        return pd.read_parquet(self._row_path(key)).iloc[0].to_dict()
+        return pq.read_table(self._legacy_row_path(key)).to_pylist()[0]
 
     def quarantine(self, key: str, why: str) -> None:
         """Move the files of run ``key`` to ``quarantine/`` (one warning line): the run is
@@ -162,7 +165,7 @@ class ResultStore:
         folder = self.root / "quarantine"
         folder.mkdir(exist_ok=True)
         stamp = time.strftime("%Y%m%dT%H%M%S")
-        for path in (self._row_path(key), self.runs / f"{key}.npz"):
+        for path in (self._row_path(key), self._legacy_row_path(key), self.runs / f"{key}.npz"):
             if path.exists():
                 os.replace(path, folder / f"{path.name}.{stamp}")
         print(f"warning: store {self.root}: run {key} set aside in quarantine/ ({why}); it "
@@ -216,7 +219,8 @@ class ResultStore:
             return {}
 
     def keys(self) -> list[str]:
-        return sorted(p.stem for p in self.runs.glob("*.parquet") if not p.name.startswith("."))
+        return sorted({p.stem for pattern in ("*.json", "*.parquet")
+                       for p in self.runs.glob(pattern) if not p.name.startswith(".")})
 
     def load(self):
         """Every finished run as one tidy DataFrame: one row per run, options as

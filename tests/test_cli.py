@@ -84,7 +84,7 @@ def test_compare_then_report_rerenders_identically(tmp_path):
     rep = cli("report", "--store", "st", "--out", "rep3", cwd=tmp_path)
     assert rep.returncode == 0, rep.stderr
     assert (tmp_path / "rep3" / "compare.md").read_text() == md
-    assert len(list((tmp_path / "st" / "runs").glob("*.parquet"))) == 2
+    assert len(list((tmp_path / "st" / "runs").glob("*.json"))) == 2
 
 
 def test_refine_writes_three_grid_report(tmp_path):

@@ -58,7 +58,7 @@ def test_interrupted_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
     runs = store_dir / "runs"
     deadline = time.time() + 600  # generous: on a loaded machine the first runs are slow
     while time.time() < deadline:
-        if runs.is_dir() and len(list(runs.glob("*.parquet"))) >= 2:
+        if runs.is_dir() and len(list(runs.glob("*.json"))) >= 2:
             break
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its running child
@@ -132,9 +132,9 @@ def test_a_damaged_file_is_set_aside_and_only_its_run_recomputed(tmp_path, capfd
     cases = [Case("fd", scene_for_ra(ra), 11) for ra in (1e3, 1e4, 1e5)]
     run_cases(cases, store)
     victim = cases[1].key
-    others = {c.key: os.stat(store.runs / f"{c.key}.parquet").st_mtime_ns
+    others = {c.key: os.stat(store.runs / f"{c.key}.json").st_mtime_ns
               for c in cases if c.key != victim}
-    row, npz = store.runs / f"{victim}.parquet", store.runs / f"{victim}.npz"
+    row, npz = store.runs / f"{victim}.json", store.runs / f"{victim}.npz"
     if damage == "truncated row":
         row.write_bytes(row.read_bytes()[:100])
     elif damage == "empty row":
@@ -151,7 +151,7 @@ def test_a_damaged_file_is_set_aside_and_only_its_run_recomputed(tmp_path, capfd
     assert all(r["status"] == "converged" for r in rows.values())
     assert store.arrays(victim) and list((tmp_path / "quarantine").iterdir())
     for key, mtime in others.items():  # nothing else touched
-        assert os.stat(store.runs / f"{key}.parquet").st_mtime_ns == mtime
+        assert os.stat(store.runs / f"{key}.json").st_mtime_ns == mtime
 
 
 def test_report_on_a_damaged_store_keeps_working(tmp_path, monkeypatch, capfd):
@@ -161,7 +161,7 @@ def test_report_on_a_damaged_store_keeps_working(tmp_path, monkeypatch, capfd):
     main(["sweep", "--ra", "1e3,1e4", "--solvers", "fd", "--resolution", "11"])
     store = ResultStore(tmp_path / "results")
     key = store.keys()[0]
-    (store.runs / f"{key}.parquet").write_bytes(b"garbage")
+    (store.runs / f"{key}.json").write_bytes(b"garbage")
     capfd.readouterr()
     main(["report"])  # renders, naming the set-aside run once
     err = capfd.readouterr().err

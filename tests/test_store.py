@@ -1,5 +1,6 @@
 """The store: reuse, atomic rows under SIGKILL, concurrent writers."""
 
+import json
 import os
 import signal
 import subprocess
@@ -71,7 +72,7 @@ KILLED_WRITER = textwrap.dedent("""
     st.write({"key": "done", "solver": "x", "status": "converged", "nu_hot_mean": 1.0})
     real_replace = os.replace
     def slow_replace(src, dst):
-        if str(dst).endswith("victim.parquet"):
+        if str(dst).endswith("victim.json"):
             open(sys.argv[2], "w").close()   # tell the parent: temp written, rename pending
             time.sleep(60)
         real_replace(src, dst)
@@ -135,14 +136,19 @@ def test_one_row_shape_options_as_columns_and_layout_1_migrated(tmp_path):
     assert not any(isinstance(v, float) and v != v for v in stored.values())  # no NaN
     df = st.load()
     assert list(df[df.option_wall_flux == "two_point"].key) == [fresh["key"]]
-    # layout 1: options only as JSON text, no option columns
-    path = st.runs / f"{fresh['key']}.parquet"
-    old = pd.read_parquet(path)
+    # layout 1 in a Parquet row file (stores before JSON rows): options only as JSON text, no
+    # option columns
+    path = st.runs / f"{fresh['key']}.json"
+    old = pd.DataFrame([json.loads(path.read_text())])
     old = old.drop(columns=[c for c in old.columns if c.startswith("option_")])
     old["schema_version"] = 1
-    old.to_parquet(path, index=False)
+    old.to_parquet(st.runs / f"{fresh['key']}.parquet", index=False)
+    path.unlink()
+    assert st.keys() == [fresh["key"]]
     migrated = st.get(fresh["key"])
     assert migrated["option_wall_flux"] == "two_point" and migrated["options"] == fresh["options"]
+    assert {k: v for k, v in migrated.items() if k != "schema_version"} == \
+        {k: v for k, v in stored.items() if k != "schema_version"}
 
 
 def test_files_follow_the_umask(tmp_path):
@@ -153,5 +159,5 @@ def test_files_follow_the_umask(tmp_path):
         st.write(_row("k2"), {"a": [1]})
     finally:
         os.umask(old)
-    assert (st.runs / "k2.parquet").stat().st_mode & 0o777 == 0o644
+    assert (st.runs / "k2.json").stat().st_mode & 0o777 == 0o644
     assert (st.runs / "k2.npz").stat().st_mode & 0o777 == 0o644
