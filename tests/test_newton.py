@@ -113,6 +113,27 @@ def test_reused_factorisation_reuses_only_at_its_key_and_near_convergence():
     assert lin.last_update == pytest.approx(np.linalg.norm(x))
 
 
+def test_reused_factorisation_refines_or_replaces_poor_fresh_factors():
+    """A ``factorise`` hook whose fresh solve misses ``fresh_rtol`` is refined by GMRES on its
+    own factors (a slightly wrong LU: one factorisation); one that GMRES cannot rescue (factors
+    of another matrix) is replaced by SuperLU with partial pivoting (two)."""
+    import scipy.sparse.linalg as spla
+
+    n = 200
+    A, b = _matrix(n, 0.0), np.ones(n)
+    near = ReusedFactorisation(rtol=1e-12, max_its=20,
+                               factorise=lambda M: spla.splu((M * (1 + 1e-4)).tocsc()))
+    x = near.solve(A, b, key=1.0, iterate_norm=1.0)
+    assert np.linalg.norm(A @ x - b) <= 1e-12 * np.linalg.norm(b)
+    assert near.factorisations == 1 and near.gmres_iterations > 0
+    shuffle = sp.identity(n, format="csr")[np.random.default_rng(4).permutation(n)].tocsc()
+    wrong = ReusedFactorisation(rtol=1e-12, max_its=5,
+                                factorise=lambda M: spla.splu(shuffle))
+    x = wrong.solve(A, b, key=1.0, iterate_norm=1.0)
+    assert np.linalg.norm(A @ x - b) <= 1e-10 * np.linalg.norm(b)
+    assert wrong.factorisations == 2
+
+
 def _banded(n, seed=0):
     """A diagonally dominant matrix with a wide band (offsets up to 6)."""
     rng = np.random.default_rng(seed)

@@ -77,21 +77,52 @@ def test_bdf2_temporal_order():
     assert 1.8 < p < 2.3, (nu, p)
 
 
-def test_split_assembly_equals_the_one_form_assembly():
-    """Residual and Jacobian assembled as linear part + convection on the sub-bases equal the
-    single composite form; a with_ra copy equals a model built at that Ra."""
-    import numpy as np
-
+@pytest.mark.parametrize("walls,aspect", [("adiabatic", 1.0), ("conducting", 1.5)])
+def test_vectorised_assembly_equals_the_one_form_assembly(walls, aspect):
+    """Residual and Jacobian from the vectorised assembly (:mod:`.assembly`: scalar P2 values,
+    element matrices placed on the free block's pattern) equal scikit-fem's assembly of the
+    single composite form; the free block Newton factorises is that Jacobian's free rows and
+    columns in ``free_order``; a with_ra copy equals a model built at that Ra."""
     from cavitybench_solvers.fem.discretisation import TaylorHood
 
-    m = TaylorHood(6, 1e5, 0.71)
+    m = TaylorHood(6, 1e5, 0.71, walls, aspect=aspect)
     z = m.conduction_state() + 0.1 * np.random.default_rng(0).standard_normal(m.N)
     R0, J0 = m.residual_monolithic(z), m.jacobian_monolithic(z)
     assert np.abs(m.residual(z) - R0).max() <= 1e-12 * np.abs(R0).max()
     assert abs(m.jacobian(z) - J0).max() <= 1e-12 * abs(J0).max()
-    other = TaylorHood(6, 1e3, 0.71)
+    order = m.free_order
+    assert np.array_equal(np.sort(order), np.setdiff1d(np.arange(m.N), m.dirichlet))
+    assert abs(m.jacobian_free(z) - J0.tocsr()[order][:, order]).max() <= 1e-12 * abs(J0).max()
+    other = TaylorHood(6, 1e3, 0.71, walls, aspect=aspect)
     assert np.abs(m.with_ra(1e3).residual(z) - other.residual_monolithic(z)).max() <= \
         1e-12 * np.abs(R0).max()
+
+
+def test_mass_matrix_equals_the_one_form_mass():
+    """The transient form's M (velocity mass from the scalar P2 mass, temperature mass, zero
+    on the pressure) equals the composite form (u, v) + (T, s)."""
+    import skfem as fem
+    from skfem.helpers import dot
+
+    from cavitybench_solvers.fem.discretisation import TaylorHood
+
+    m = TaylorHood(5, 1e4, 0.71, aspect=1.3)
+    basis, index = m.composite()
+    M0 = fem.BilinearForm(lambda u, p, T, v, q, s, w: dot(u, v) + T * s).assemble(basis)
+    assert abs(m.mass_matrix() - M0.tocsr()[index][:, index]).max() <= 1e-15
+
+
+def test_assembly_chunk_size_does_not_change_the_jacobian():
+    """The chunk of elements summed at a time is a memory knob: the Jacobian data agree to
+    round-off for any chunk."""
+    from cavitybench_solvers.fem.discretisation import TaylorHood
+
+    m = TaylorHood(9, 1e5, 0.71)
+    z = m.conduction_state() + 0.1 * np.random.default_rng(1).standard_normal(m.N)
+    ref = m.assembly.jacobian_data(z, 7.1e4)
+    for chunk in (1, 7, 100_000):
+        data = m.assembly.jacobian_data(z, 7.1e4, chunk=chunk)
+        assert np.abs(data - ref).max() <= 1e-13 * np.abs(ref).max()
 
 
 @pytest.mark.parametrize("grading", [0.0, 1.0])
