@@ -157,8 +157,19 @@ class ReusedFactorisation:
         self.last_update = float(np.linalg.norm(x)) / max(iterate_norm, 1e-300)
         return x
 
+    def release(self) -> None:
+        """Free the factors (the largest arrays of a Newton solver) once the solve is done,
+        before the post-processing allocates its own."""
+        from .memory import release_freed_memory
+
+        self.lu, self.key = None, None
+        release_freed_memory()
+
     def _fresh(self, A, b, key):
+        from .memory import release_freed_memory
+
         self.lu = None  # free the old factors before the new ones exist (peak memory)
+        release_freed_memory()  # and what the heap kept of them and of the steps since
         self.lu, self.key = self.factorise(A), key
         self.factorisations += 1
         x = self.lu.solve(b)

@@ -98,6 +98,7 @@ class FiniteElementSolver(Solver):
             return Solution.failed(**common, status=exc.status, reason=str(exc), setup_s=setup,
                                    solve_s=time.perf_counter() - t1)
         t2 = time.perf_counter()
+        model.linear_solver.release()
         run = RunInfo(Status.CONVERGED, "Newton converged", steps=last["its"],
                       residual=last["res"], residual_kind="newton", setup_s=setup,
                       solve_s=t2 - t1,

@@ -46,14 +46,18 @@ class PatternAssembly:
         bu, bT = model.bu, model.bT
         N = model.N
         self.N = N
-        self.iu, self.iT = model.iu, model.iT
+        self.pr = model.pr
+        self.iu, self.ip, self.iT = model.iu, model.ip, model.iT
         # scalar P2 values and gradients at the quadrature points, stacked over the local
         # functions (the temperature basis keeps views of the stacks, not copies)
         self.s, self.ds = _stack_values(bT)                            # (6, e, q), (6, 2, e, q)
         self.dx = bT.dx                                                # weights x |det J|
+        self.p1 = np.stack([np.asarray(f[0]) for f in model.bp.basis])  # P1 values (3, e, q)
         self.du = bu.element_dofs                                      # (12, e) in z[iu]
+        self.dp = model.bp.element_dofs                                # (3, e) in z[ip]
         self.dT = bT.element_dofs                                      # (6, e) in z[iT]
         self.gu, self.gT = model.iu[self.du], model.iT[self.dT]        # global DOFs
+        self.gp = model.ip[self.dp]
         # position of every global DOF in the free block (-1: Dirichlet)
         n = self.n_free = free_order.size
         self.rank = np.full(N, -1, dtype=np.int32)
@@ -61,7 +65,7 @@ class PatternAssembly:
         # the free block's pattern: every coupling of the element's 21 DOFs (the linear parts
         # are element couplings too), the pattern of E^T E for the element-DOF incidence E;
         # it is symmetric, so its CSR arrays are its CSC arrays
-        g = self.rank[np.vstack([self.gu, model.ip[model.bp.element_dofs], self.gT])]
+        g = self.rank[np.vstack([self.gu, self.gp, self.gT])]
         elem = np.broadcast_to(np.arange(g.shape[1]), g.shape)
         free = g >= 0
         E = sp.csr_matrix((np.ones(int(free.sum())), (elem[free], g[free])),
@@ -73,15 +77,18 @@ class PatternAssembly:
         self.indices = P.indices.astype(np.int32)
         self.nnz = P.nnz
         del P
-        # places of the element entries (test i, trial j, element e) of the u-u, T-u and T-T
-        # blocks, as :meth:`element_matrices` returns them
-        gu, gT = self.gu, self.gT
+        # places of the element entries (test i, trial j, element e) of the blocks, as
+        # :meth:`element_matrices` returns them
         self.places = tuple(self.place(r[:, None, :], c[None, :, :]).reshape(r.shape[0],
                                                                             c.shape[0], -1)
-                            for r, c in ((gu, gu), (gT, gu), (gT, gT)))
-        self.K_data = self.pattern_data(model._K)
+                            for r, c in self._blocks())
         B = model._B.tocoo()
         self.B_places, self.B_values = self.place(B.row, B.col), B.data.copy()
+
+    def _blocks(self):
+        """(test DOFs, trial DOFs) of the element blocks u-u, T-u, T-T, p-u, u-p."""
+        gu, gp, gT = self.gu, self.gp, self.gT
+        return (gu, gu), (gT, gu), (gT, gT), (gp, gu), (gu, gp)
 
     def place(self, rows, cols) -> np.ndarray:
         """Data positions of the global entries (rows, cols) in the free block (int32; the
@@ -130,24 +137,54 @@ class PatternAssembly:
         out[self.iT] = self._scatter_T(np.einsum("meq,eq->me", self.s, adv * self.dx))
         return out
 
-    def element_matrices(self, z, fields=None, elements=slice(None)):
-        """The convective element matrices at z of ``elements``: (u-u, T-u, T-T) arrays of
-        shapes (12, 12, e), (6, 12, e), (6, 6, e), rows the test functions.
+    def element_matrices(self, z=None, fields=None, elements=slice(None)):
+        """The element matrices of ``elements`` in the blocks of :meth:`_blocks`, rows the
+        test functions: (12, 12, e), (6, 12, e), (6, 6, e), (3, 12, e), (12, 3, e).
 
-        Plain einsum, written in place: no intermediate arrays (1.4x the time of the
-        optimised contraction path and a fifth of its peak memory at 64^2).
+        The linear part K (viscous Pr (grad u, grad v), -(p, div v), -(q, div u), conduction
+        (grad T, grad s)) is computed here too, from the scalar stiffness S[m, n] =
+        (grad s_n, grad s_m) and D[k, (n, c)] = (d_c s_n, q_k): recomputing it costs less
+        than keeping it, the largest array of the model otherwise. With ``z`` the linearised
+        convection at z is added (none: K alone). Plain einsum, written in place: no
+        intermediate arrays.
         """
-        U, dU, _, dT = self.fields(z) if fields is None else fields
-        U, dU, dT = U[:, elements], dU[:, :, elements], dT[:, elements]
-        s, ds = self.s[:, elements], self.ds[:, :, elements]
-        s_w = s * self.dx[elements]  # the test functions with the quadrature weights
+        s, ds, dx = self.s[:, elements], self.ds[:, :, elements], self.dx[elements]
         e = s.shape[1]
-        A_uu = np.einsum("meq,neq,aceq->mance", s_w, s, dU)
-        A_Tu = np.einsum("meq,neq,ceq->mnce", s_w, s, dT)
-        A_TT = np.einsum("meq,beq,nbeq->mne", s_w, U, ds)
-        A_uu[:, 0, :, 0] += A_TT
-        A_uu[:, 1, :, 1] += A_TT
-        return A_uu.reshape(12, 12, e), A_Tu.reshape(6, 12, e), A_TT
+        S = np.einsum("mbeq,nbeq,eq->mne", ds, ds, dx)
+        D = np.einsum("keq,nceq,eq->knce", self.p1[:, elements], ds, dx).reshape(3, 12, e)
+        A_uu = np.zeros((6, 2, 6, 2, e))
+        A_Tu = np.zeros((6, 6, 2, e))
+        A_TT = S.copy()
+        if z is not None:
+            U, dU, _, dT = self.fields(z) if fields is None else fields
+            U, dU, dT = U[:, elements], dU[:, :, elements], dT[:, elements]
+            s_w = s * dx  # the test functions with the quadrature weights
+            np.einsum("meq,neq,aceq->mance", s_w, s, dU, out=A_uu)
+            np.einsum("meq,neq,ceq->mnce", s_w, s, dT, out=A_Tu)
+            conv_TT = np.einsum("meq,beq,nbeq->mne", s_w, U, ds)
+            A_TT += conv_TT
+            A_uu[:, 0, :, 0] += conv_TT
+            A_uu[:, 1, :, 1] += conv_TT
+        A_uu[:, 0, :, 0] += self.pr * S
+        A_uu[:, 1, :, 1] += self.pr * S
+        return (A_uu.reshape(12, 12, e), A_Tu.reshape(6, 12, e), A_TT, -D,
+                -D.transpose(1, 0, 2))
+
+    def K_times(self, z) -> np.ndarray:
+        """K z over every DOF (Dirichlet rows included: the unreduced residual), element by
+        element."""
+        S = np.einsum("mbeq,nbeq,eq->mne", self.ds, self.ds, self.dx)
+        D = np.einsum("keq,nceq,eq->knce", self.p1, self.ds, self.dx)
+        zu = z[self.iu][self.du].reshape(6, 2, -1)
+        zp, zT = z[self.ip][self.dp], z[self.iT][self.dT]
+        out = np.zeros(self.N)
+        out[self.iu] = self._scatter_u(self.pr * np.einsum("mne,nae->mae", S, zu)
+                                       - np.einsum("kmae,ke->mae", D, zp))
+        out[self.ip] = np.bincount(self.dp.ravel(),
+                                   -np.einsum("knce,nce->ke", D, zu).ravel(),
+                                   minlength=self.ip.size)
+        out[self.iT] = self._scatter_T(np.einsum("mne,ne->me", S, zT))
+        return out
 
     def jacobian_data(self, z, b: float, shift: float = 0.0, mass=None,
                       chunk: int = 2048) -> np.ndarray:
@@ -159,7 +196,6 @@ class PatternAssembly:
         time: the temporaries stay a few MB at any mesh size.
         """
         full = np.zeros(self.nnz + 1)  # the last slot takes the Dirichlet rows and columns
-        full[:-1] = self.K_data
         fields = self.fields(z)
         n_el = self.s.shape[1]
         for e0 in range(0, n_el, chunk):
@@ -177,18 +213,17 @@ class PatternAssembly:
         copied)."""
         return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n_free,) * 2)
 
-    def convection_matrix(self, z) -> sp.csr_matrix:
-        """The global (N x N) linearised convection at z, Dirichlet rows and columns
-        included (the tests' comparison with the one-form assembly)."""
-        gu, gT = self.gu, self.gT
-        e = gu.shape[1]
-        blocks = ((gu, gu), (gT, gu), (gT, gT))
-        rows = np.concatenate([np.broadcast_to(r[:, None, :], (r.shape[0], c.shape[0], e))
-                               .ravel() for r, c in blocks])
-        cols = np.concatenate([np.broadcast_to(c[None, :, :], (r.shape[0], c.shape[0], e))
-                               .ravel() for r, c in blocks])
+    def element_matrix(self, z=None) -> sp.csr_matrix:
+        """The global (N x N) sum of the element matrices, K + the linearised convection at z
+        (K alone without z), Dirichlet rows and columns included (the tests' comparison with
+        the one-form assembly)."""
+        e = self.gu.shape[1]
+        rows, cols = zip(*[(np.broadcast_to(r[:, None, :], (r.shape[0], c.shape[0], e)).ravel(),
+                            np.broadcast_to(c[None, :, :], (r.shape[0], c.shape[0], e)).ravel())
+                           for r, c in self._blocks()])
         vals = np.concatenate([A.ravel() for A in self.element_matrices(z)])
-        return sp.csr_matrix((vals, (rows, cols)), shape=(self.N, self.N))
+        return sp.csr_matrix((vals, (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(self.N, self.N))
 
     # ------------------------------------------------------------------ post-processing
     def vorticity_load(self, z) -> np.ndarray:

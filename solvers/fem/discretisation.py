@@ -64,16 +64,6 @@ def _residual(v, q, s, w):
 # are assembled once per mesh; a Newton step adds only the convective terms
 # (:mod:`.assembly`, vectorised on a pattern built once).
 @fem.BilinearForm
-def _viscous(u, v, w):
-    return w["pr"] * ddot(grad(u), grad(v))
-
-
-@fem.BilinearForm
-def _divergence(u, q, w):  # trial velocity, test pressure: (q, div u)
-    return q * div(u)
-
-
-@fem.BilinearForm
 def _laplace(T, s, w):
     return dot(grad(T), grad(s))
 
@@ -154,11 +144,9 @@ class TaylorHood:
         self._x2 = np.unique(self.bT.doflocs[0])
         self._y2 = np.unique(self.bT.doflocs[1])
         # Ra-independent parts, shared by the copies of :meth:`with_ra`
-        bu, bp, bT = self.bu, self.bp, self.bT
-        D = _divergence.assemble(bu, bp)  # (q, div u): pressure rows, velocity columns
-        self._K = self.place((_viscous.assemble(bu, pr=self.pr), self.iu, self.iu),
-                             (-D.T, self.iu, self.ip), (-D, self.ip, self.iu),
-                             (_laplace.assemble(bT), self.iT, self.iT))
+        bu, bT = self.bu, self.bT
+        # K (viscous, pressure, continuity, conduction) is computed element by element where
+        # it is needed (:mod:`.assembly`); the buoyancy coupling is kept
         self._B = self.place((_buoyancy.assemble(bT, bu), self.iu, self.iT))
         self._f_half = self.join(_buoyancy_offset.assemble(bu), None, None)
         self._grid_probes = None
@@ -169,15 +157,6 @@ class TaylorHood:
         from .assembly import PatternAssembly
 
         self.assembly = PatternAssembly(self, self.free_order)
-        # K is kept as the free block's data (the assembly's, shared) and the entries in a
-        # Dirichlet row or column (a boundary strip): one copy of the largest matrix
-        K = self._K.tocoo()
-        on_dirichlet = np.zeros(self.N, dtype=bool)
-        on_dirichlet[self.dirichlet] = True
-        strip = on_dirichlet[K.row] | on_dirichlet[K.col]
-        self._K_strip = sp.csr_matrix((K.data[strip], (K.row[strip], K.col[strip])),
-                                      shape=(self.N, self.N))
-        del self._K, K
         self.bp.basis = None  # the pressure's values are no longer needed either
         # every integral from here on goes through the scalar basis (:mod:`.assembly`): the
         # velocity basis's own values (a quarter of the model's memory) are released
@@ -272,22 +251,15 @@ class TaylorHood:
     def jacobian(self, z):
         """J(z) = K - b B + the linearised convection (global CSR, Dirichlet rows and columns
         included; Newton uses :meth:`jacobian_free`)."""
-        return (self.K_matrix() - (self.ra * self.pr) * self._B
-                + self.assembly.convection_matrix(z)).tocsr()
+        return (self.assembly.element_matrix(z) - (self.ra * self.pr) * self._B).tocsr()
 
     def K_times(self, z) -> np.ndarray:
         """K z (the linear part: viscous, pressure, continuity and conduction terms)."""
-        order = self.free_order
-        out = self._K_strip @ z
-        out[order] += self.assembly.free_block(self.assembly.K_data) @ z[order]
-        return out
+        return self.assembly.K_times(z)
 
     def K_matrix(self) -> sp.csr_matrix:
         """K as a global CSR matrix (for the tests and the one-form comparisons)."""
-        F = self.assembly.free_block(self.assembly.K_data).tocoo()
-        order = self.free_order
-        return (self._K_strip + sp.csr_matrix((F.data, (order[F.row], order[F.col])),
-                                              shape=(self.N, self.N))).tocsr()
+        return self.assembly.element_matrix()
 
     def jacobian_free(self, z, shift: float = 0.0, mass=None):
         """The free block of J(z) (+ ``shift`` times the mass, as pattern data ``mass``) in
