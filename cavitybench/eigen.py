@@ -41,9 +41,17 @@ def default_shifts(ra: float, pr: float, count: int = 4, track: float = 0.0) -> 
     return shifts + ([1j * track] if track > 0 else [])
 
 
-def eigenvalues_near(J, B, shift: complex, k: int = 10, tol: float = 1e-9) -> np.ndarray:
+def eigenvalues_near(J, B, shift: complex, k: int = 10, tol: float = 1e-9,
+                     factorise=None) -> np.ndarray:
     """The ``k`` eigenvalues of J v = lambda B v nearest ``shift``; J dense (LAPACK LU) or
-    sparse (SuperLU), B sparse."""
+    sparse (SuperLU), B sparse.
+
+    ``factorise(A)`` (sparse J only) returns an object with ``solve``: SuperLU with COLAMD by
+    default; a solver whose J comes in a fill-reducing order passes its own (the FEM:
+    :class:`cavitybench.sparse_lu.SymmetricOrderLU`). Shift-invert trusts every solve, so
+    such factors are checked on one seeded vector and replaced by the default's when their
+    residual exceeds 1e-10.
+    """
     import scipy.sparse as sp
     from scipy.sparse.linalg import LinearOperator, eigs
 
@@ -51,8 +59,17 @@ def eigenvalues_near(J, B, shift: complex, k: int = 10, tol: float = 1e-9) -> np
     if sp.issparse(J):
         from scipy.sparse.linalg import splu
 
-        lu = splu((J.astype(complex) - shift * B).tocsc())
-        solve = lu.solve
+        A = (J.astype(complex) - shift * B).tocsc()
+        solve = None
+        if factorise is not None:
+            solve = factorise(A).solve
+            x = np.random.default_rng(0).standard_normal(n) + 0j
+            b = A @ x
+            if not np.linalg.norm(A @ solve(b) - b) <= 1e-10 * np.linalg.norm(b):
+                solve = None
+        if solve is None:
+            solve = splu(A).solve
+        del A
     else:
         import scipy.linalg as sl
 
@@ -71,7 +88,7 @@ def eigenvalues_near(J, B, shift: complex, k: int = 10, tol: float = 1e-9) -> np
     return shift + 1.0 / mu
 
 
-def search(pencils: dict, shifts, k: int = 10, keep: int = 6) -> dict:
+def search(pencils: dict, shifts, k: int = 10, keep: int = 6, factorise=None) -> dict:
     """The rightmost eigenvalues of each pencil ``{class name: (J, B)}`` over ``shifts``.
 
     Returns ``{class: [[re, im], ...]}`` (the ``keep`` rightmost, Im >= 0, distinct), plus
@@ -79,7 +96,7 @@ def search(pencils: dict, shifts, k: int = 10, keep: int = 6) -> dict:
     ``leading_pair_class``: the rightmost complex pair (Im > 1e-6 |lambda|), whose crossing of
     the imaginary axis is the Hopf bifurcation (the onset of unsteadiness). ``pencils`` may
     map names to callables returning (J, B), so that one class's matrices are freed before the
-    next is built.
+    next is built. ``factorise``: as in :func:`eigenvalues_near`.
     """
     out: dict = {}
     best = best_pair = None
@@ -87,7 +104,7 @@ def search(pencils: dict, shifts, k: int = 10, keep: int = 6) -> dict:
         J, B = pencil() if callable(pencil) else pencil
         found: list[complex] = []
         for sigma in shifts:
-            for lam in eigenvalues_near(J, B, sigma, k):
+            for lam in eigenvalues_near(J, B, sigma, k, factorise=factorise):
                 lam = complex(lam.real, abs(lam.imag))
                 if not any(abs(lam - f) <= 1e-7 * max(1.0, abs(f)) for f in found):
                     found.append(lam)

@@ -24,5 +24,9 @@ def pencil(model, z: np.ndarray):
 def leading_eigenvalues(model, z: np.ndarray, ra: float, shifts=None, k: int = 10,
                         keep: int = 6) -> dict:
     """The rightmost eigenvalues at the steady state ``z`` (one class, "full")."""
+    from cavitybench.sparse_lu import SymmetricOrderLU
+
     shifts = default_shifts(ra, model.pr) if shifts is None else shifts
-    return search({"full": lambda: pencil(model, z)}, shifts, k, keep)
+    # the pencil comes in the Newton matrix's nested-dissection order: factorised in it
+    return search({"full": lambda: pencil(model, z)}, shifts, k, keep,
+                  factorise=SymmetricOrderLU)
