@@ -141,7 +141,21 @@ class TensorGridFields(FieldSet):
 
     def sample(self, name, x, y):
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        i, j = self._node_index(self.x, x.ravel()), self._node_index(self.y, y.ravel())
+        if np.all(i >= 0) and np.all(j >= 0):
+            # points on nodes: the spline interpolates, so its value there is the nodal one
+            # (and the spline, with SciPy's interpolate package, need not be built at all)
+            return self._fields[name][i, j].reshape(x.shape)
         return self._spline(name)(x.ravel(), y.ravel(), grid=False).reshape(x.shape)
+
+    @staticmethod
+    def _node_index(nodes, s):
+        """Index of the node each of ``s`` sits on (the tolerance of :meth:`line`), -1 off
+        the nodes."""
+        k = np.clip(np.searchsorted(nodes, s), 1, nodes.size - 1)
+        k = np.where(np.abs(nodes[k - 1] - s) < np.abs(nodes[k] - s), k - 1, k)
+        on = np.isclose(nodes[k], s, rtol=0, atol=1e-12 * (1 + np.abs(s)))
+        return np.where(on, k, -1)
 
     def integrate(self, name):
         wx, wy = trapezoid_weights(self.x), trapezoid_weights(self.y)
