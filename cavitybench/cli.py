@@ -86,13 +86,20 @@ def out_option(f):
                         show_default=True, help="Where the report files go.")(f)
 
 
-def run_and_write(study, runner, out: str) -> None:
-    """Run a study, write its report and say where (``out`` checked before any run)."""
+def name_option(f):
+    return click.option("--name", default=None,
+                        help="Name of the stored study and its report files (default: from "
+                             "the study's kind and parameters).")(f)
+
+
+def run_and_write(study, runner, out: str, name: str | None = None) -> None:
+    """Run a study, write its report and say where (``out`` and ``name`` checked before any
+    run)."""
     from .report import write_report
     from .study import run_study, writable_directory
 
     writable_directory(out, "--out")
-    record, report = run_study(study, runner)
+    record, report = run_study(study, runner, name)
     md, html = write_report(report, Path(out), record.stem)
     click.echo(f"wrote {md} and {html}")
 
@@ -188,10 +195,11 @@ def _print_run(out: dict, sc, reused: bool) -> None:
               help="One value for all solvers or per solver: fd=81,fem=32.")
 @click.option("--reference", default=None, help="Reference source overriding the primary table.")
 @scene_options
+@name_option
 @out_option
 @with_runner
-def compare_cmd(solver_list, ras, resolution, reference, pr_text, aspect_text, walls, out,
-                runner):
+def compare_cmd(solver_list, ras, resolution, reference, pr_text, aspect_text, walls, name,
+                out, runner):
     """Run solvers over Ra and compare them with the literature (Table 1 style)."""
     from .compare import DEFAULT_RAS, CompareStudy, summary_lines
     from .report import write_report
@@ -202,7 +210,7 @@ def compare_cmd(solver_list, ras, resolution, reference, pr_text, aspect_text, w
     study = CompareStudy(solvers, parse_numbers(",".join(ras), "--ra", 0) if ras else
                          list(DEFAULT_RAS), ResolutionSpec.parse(resolution).single(solvers),
                          reference, scene=scene_fields(pr_text, aspect_text, walls))
-    record, report = run_study(study, runner)
+    record, report = run_study(study, runner, name)
     md, html = write_report(report, Path(out), record.stem)
     for line in summary_lines(record, runner.result_store()):
         click.echo(line)
@@ -214,15 +222,16 @@ def compare_cmd(solver_list, ras, resolution, reference, pr_text, aspect_text, w
 @click.option("--ra", "ra_text", default="1e5", show_default=True, help="Rayleigh number.")
 @click.option("--resolutions", default=None,
               help="Resolutions, e.g. 41,81,161 (default: the solver's refinement ladder).")
+@name_option
 @out_option
 @with_runner
-def refine_cmd(solver_name, ra_text, resolutions, out, runner):
+def refine_cmd(solver_name, ra_text, resolutions, name, out, runner):
     """Grid refinement with observed orders, Richardson extrapolation and GCI."""
     from .refine import RefineStudy
 
     solver = parse_solvers(solver_name)[0]
     ladder = ResolutionSpec.parse(resolutions, "--resolutions").ladders([solver], 3)[solver]
-    run_and_write(RefineStudy(solver, parse_number(ra_text, "--ra", 0), ladder), runner, out)
+    run_and_write(RefineStudy(solver, parse_number(ra_text, "--ra", 0), ladder), runner, out, name)
 
 
 @cli.command("sweep")
@@ -230,15 +239,16 @@ def refine_cmd(solver_name, ra_text, resolutions, out, runner):
               help="Ra values: A:B:log (per decade), A:B:N:log, or a list.")
 @click.option("--solvers", "solver_list", default=None, help="Comma-separated solver names.")
 @click.option("--resolution", default=None, help="One value or per solver: fd=81,fem=32.")
+@name_option
 @out_option
 @with_runner
-def sweep_cmd(ra_text, solver_list, resolution, out, runner):
+def sweep_cmd(ra_text, solver_list, resolution, name, out, runner):
     """Metrics against Ra per solver, references overlaid."""
     from .sweep import SweepStudy
 
     solvers = parse_solvers(solver_list)
     run_and_write(SweepStudy(solvers, parse_numbers(ra_text, "--ra", 0),
-                             ResolutionSpec.parse(resolution).single(solvers)), runner, out)
+                             ResolutionSpec.parse(resolution).single(solvers)), runner, out, name)
 
 
 @cli.command("tradeoff")
@@ -248,16 +258,18 @@ def sweep_cmd(ra_text, solver_list, resolution, out, runner):
               help="Per solver ladders: fd=21/41/81,fem=8/16/32 (default: each ladder).")
 @click.option("--repeats", type=int, default=1, show_default=True,
               help="Runs per case; the median wall time is used.")
+@name_option
 @out_option
 @with_runner
-def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, out, runner):
+def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, name, out, runner):
     """Error against wall time and memory: Pareto fronts, cost to reach 10/1/0.1/0.01 %."""
     from .tradeoff import TradeoffStudy
 
     solvers = parse_solvers(solver_list)
     ladders = ResolutionSpec.parse(resolutions, "--resolutions").ladders(solvers)
     run_and_write(TradeoffStudy(solvers, parse_numbers(ra_text, "--ra", 0),
-                                {s: v for s, v in ladders.items() if v}, repeats), runner, out)
+                                {s: v for s, v in ladders.items() if v}, repeats), runner, out,
+                  name)
 
 
 @cli.command("stability")
@@ -272,10 +284,11 @@ def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, out, runner):
               "minimum and first ladder steps).")
 @click.option("--time-step", "dt_text", default=None, help="Factors on each solver's time "
               "step (its time-step option: dt_safety, dt, rk_tolerance...): 0.5,1,2,4.")
+@name_option
 @out_option
 @with_runner
-def stability_cmd(solver_list, x_axis, y_axis, ra_text, pr_text, resolutions, dt_text, out,
-                  runner):
+def stability_cmd(solver_list, x_axis, y_axis, ra_text, pr_text, resolutions, dt_text, name,
+                  out, runner):
     """Stability map: every cell stable / diverged / unsteady / timeout, never a hang."""
     from .stability import StabilityStudy
 
@@ -284,7 +297,7 @@ def stability_cmd(solver_list, x_axis, y_axis, ra_text, pr_text, resolutions, dt
     run_and_write(StabilityStudy(parse_solvers(solver_list), x_axis, y_axis,
                                  parse_numbers(ra_text, "--ra", 0),
                                  parse_numbers(pr_text, "--pr", 0, exclusive=True), ladder,
-                                 steps, runner.hard_timeout), runner, out)
+                                 steps, runner.hard_timeout), runner, out, name)
 
 
 @cli.command("transient")
@@ -297,10 +310,11 @@ def stability_cmd(solver_list, x_axis, y_axis, ra_text, pr_text, resolutions, dt
                    "instants from each solver's history (before the first Nu peak, at it, at "
                    "the minimum after it, at the end).")
 @click.option("--history-interval", type=float, default=0.002, show_default=True)
+@name_option
 @out_option
 @with_runner
-def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_interval, out,
-                  runner):
+def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_interval, name,
+                  out, runner):
     """Nu_m(t) on both walls, snapshots, time to steady, time-step check (seed Figs. 4-8)."""
     from .transient import TransientStudy
 
@@ -308,7 +322,7 @@ def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_in
     times = None if snapshots.strip() == "auto" else parse_numbers(snapshots, "--snapshots")
     run_and_write(TransientStudy(solvers, parse_number(ra_text, "--ra", 0),
                                  ResolutionSpec.parse(resolution).single(solvers), t_end,
-                                 history_interval, times), runner, out)
+                                 history_interval, times), runner, out, name)
 
 
 @cli.command("reference")
@@ -325,10 +339,11 @@ def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_in
               help="Largest relative change of Nu, u_max, v_max between the two finest runs.")
 @click.option("--cross-check", "cross_check", default="fem", show_default=True,
               help="Solver of the Richardson cross-check shown beside it ('none': none).")
+@name_option
 @out_option
 @with_runner
 def reference_cmd(ra_text, pr_text, aspect_text, walls, solver_name, resolutions, tolerance,
-                  cross_check, out, runner):
+                  cross_check, name, out, runner):
     """Build the in-house reference of a scene and the profile errors of every run."""
     from .grammar import parse_fraction
     from .inhouse import ReferenceStudy
@@ -345,7 +360,7 @@ def reference_cmd(ra_text, pr_text, aspect_text, walls, solver_name, resolutions
     run_and_write(ReferenceStudy(parse_number(ra_text, "--ra", 0), solver, ladder,
                                  tolerance=parse_fraction(tolerance, "--tolerance"),
                                  cross_check=check,
-                                 **scene_fields(pr_text, aspect_text, walls)), runner, out)
+                                 **scene_fields(pr_text, aspect_text, walls)), runner, out, name)
 
 
 @cli.command("onset")
@@ -364,10 +379,11 @@ def reference_cmd(ra_text, pr_text, aspect_text, walls, solver_name, resolutions
               help="Solver option KEY=VALUE for every run (repeatable).")
 @click.option("--json", "as_json", is_flag=True, help="Print ra_c, omega_c and their "
               "uncertainties as JSON.")
+@name_option
 @out_option
 @with_runner
 def onset_cmd(solver_name, pr_text, aspect_text, walls, resolutions, ra_start, factor, rtol,
-              options, as_json, out, runner):
+              options, as_json, name, out, runner):
     """The Rayleigh number and frequency of the onset of unsteadiness (Hopf bifurcation)."""
     import json
 
@@ -383,7 +399,7 @@ def onset_cmd(solver_name, pr_text, aspect_text, walls, resolutions, ra_start, f
                        factor=parse_number(factor, "--factor", 1),
                        rtol=parse_fraction(rtol, "--rtol"), options=parse_options(options),
                        **scene_fields(pr_text, aspect_text, walls))
-    record, report = run_study(study, runner)
+    record, report = run_study(study, runner, name)
     md, html = write_report(report, Path(out), record.stem)
     if as_json:
         click.echo(json.dumps(result_json(record, runner.result_store()), indent=1))

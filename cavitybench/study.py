@@ -177,10 +177,12 @@ class Study(ABC):
         """The :class:`~cavitybench.report.Report` of a stored study, from the store alone."""
 
     # ---------------------------------------------------------------- running
-    def run(self, runner: Runner) -> StudyRecord:
-        """Execute the study and store its record."""
+    def run(self, runner: Runner, name: str | None = None) -> StudyRecord:
+        """Execute the study and store its record, under ``name`` if given (else
+        :meth:`stem`)."""
+        stem = self.stem() if name is None else study_name(name)
         cases = self.execute(runner)
-        record = StudyRecord(self.kind, self.stem(), self.params(),
+        record = StudyRecord(self.kind, stem, self.params(),
                              list(dict.fromkeys(c.key for c in cases)))
         record.save(runner.store)
         return record
@@ -191,9 +193,24 @@ def render(record: StudyRecord, store: ResultStore):
     return Study.from_name(record.kind).render(record, store)
 
 
-def run_study(study: Study, runner: Runner):
-    """Run ``study`` and build its report: (record, report)."""
-    record = study.run(runner)
+def study_name(name: str) -> str:
+    """``name`` as a study's name (the stem of its record and report files): letters, digits,
+    '.', '_' and '-', not starting with '.' or '-', at most 100 characters; an InputError
+    naming --name otherwise."""
+    import re
+
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9._-]{0,99}", name):
+        raise InputError("--name", name, "letters, digits, '.', '_' and '-' (at most 100, "
+                                         "not starting with '.' or '-')")
+    return name
+
+
+def run_study(study: Study, runner: Runner, name: str | None = None):
+    """Run ``study`` (under ``name``, see :meth:`Study.run`) and build its report:
+    (record, report)."""
+    if name is not None:
+        study_name(name)  # checked before any run
+    record = study.run(runner, name)
     return record, render(record, runner.result_store())
 
 

@@ -142,3 +142,32 @@ def test_run_exits_3_when_the_run_fails(tmp_path):
               "steady_method=march", "--option", "dt_safety=8", "--json", cwd=tmp_path)
     assert out.returncode == 3, out.stderr
     assert json.loads(out.stdout)["status"] == "diverged"
+
+
+@pytest.mark.parametrize("name", ["../up", ".hidden", "-dash", "a b", "x" * 101, "", "ü"])
+def test_bad_study_name_exit_2_before_any_run(name, tmp_path):
+    out = cli("sweep", "--ra", "1e3", "--solvers", "fd", "--resolution", "11", "--name", name,
+              "--store", str(tmp_path / "st"), "--out", str(tmp_path / "rep"), cwd=tmp_path)
+    assert out.returncode == 2, out.stderr
+    assert "Traceback" not in out.stderr and "--name" in out.stderr
+    assert not (tmp_path / "st" / "runs").exists() or \
+        not list((tmp_path / "st" / "runs").iterdir())
+
+
+def test_named_studies_do_not_overwrite_each_other(tmp_path):
+    """Two sweeps with different parameters under --name keep both records and reports, and
+    `report` re-renders both."""
+    common = ["--solvers", "fd", "--resolution", "11", "--store", str(tmp_path / "st"),
+              "--out", str(tmp_path / "rep")]
+    for name, ra in (("sweep-low", "1e3"), ("sweep-high", "1e4")):
+        out = cli("sweep", "--ra", ra, "--name", name, *common, cwd=tmp_path)
+        assert out.returncode == 0, out.stderr
+    studies = sorted(p.name for p in (tmp_path / "st" / "studies").glob("*.json"))
+    assert studies == ["sweep-high.json", "sweep-low.json"]
+    low = (tmp_path / "rep" / "sweep-low.md").read_text()
+    high = (tmp_path / "rep" / "sweep-high.md").read_text()
+    assert low != high
+    out = cli("report", "--store", str(tmp_path / "st"), "--out", str(tmp_path / "again"),
+              cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "again" / "sweep-low.md").read_text() == low
