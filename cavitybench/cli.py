@@ -86,6 +86,31 @@ def out_option(f):
                         show_default=True, help="Where the report files go.")(f)
 
 
+def name_from_options(kind: str, options: tuple) -> str | None:
+    """The name of a study whose command was given some of ``options`` (parameter names)
+    explicitly: ``kind`` and each given option's name and value, file-safe (``sweep-ra-1e3-1e5-
+    3-log-solvers-fd``); None when every one took its default (the study's plain name). Long
+    names are cut, with 8 hex digits of the full name's hash, to 100 characters."""
+    import hashlib
+    import re
+
+    ctx = click.get_current_context()
+    parts = [kind]
+    for name in options:
+        if ctx.get_parameter_source(name) is click.core.ParameterSource.COMMANDLINE:
+            value = ctx.params[name]
+            text = ",".join(map(str, value)) if isinstance(value, (list, tuple)) else str(value)
+            label = next(o for p in ctx.command.params if p.name == name
+                         for o in p.opts).lstrip("-")
+            parts += [label, re.sub(r"[^A-Za-z0-9.]+", "-", text).strip("-.")]
+    if len(parts) == 1:
+        return None
+    full = "-".join(p for p in parts if p)
+    if len(full) > 100:
+        full = full[:91].rstrip("-.") + "-" + hashlib.sha256(full.encode()).hexdigest()[:8]
+    return full
+
+
 def name_option(f):
     return click.option("--name", default=None,
                         help="Name of the stored study and its report files (default: from "
@@ -247,6 +272,8 @@ def sweep_cmd(ra_text, solver_list, resolution, name, out, runner):
     from .sweep import SweepStudy
 
     solvers = parse_solvers(solver_list)
+    if name is None:  # a sweep with other parameters must not replace the default one
+        name = name_from_options("sweep", ("ra_text", "solver_list", "resolution"))
     run_and_write(SweepStudy(solvers, parse_numbers(ra_text, "--ra", 0),
                              ResolutionSpec.parse(resolution).single(solvers)), runner, out, name)
 
@@ -267,6 +294,9 @@ def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, name, out, runner):
 
     solvers = parse_solvers(solver_list)
     ladders = ResolutionSpec.parse(resolutions, "--resolutions").ladders(solvers)
+    if name is None:
+        name = name_from_options("tradeoff", ("ra_text", "solver_list", "resolutions",
+                                              "repeats"))
     run_and_write(TradeoffStudy(solvers, parse_numbers(ra_text, "--ra", 0),
                                 {s: v for s, v in ladders.items() if v}, repeats), runner, out,
                   name)
@@ -294,6 +324,9 @@ def stability_cmd(solver_list, x_axis, y_axis, ra_text, pr_text, resolutions, dt
 
     ladder = ResolutionSpec.parse(resolutions, "--resolutions").every or None
     steps = parse_numbers(dt_text, "--time-step", 0, exclusive=True) if dt_text else None
+    if name is None:
+        name = name_from_options(f"stability-{x_axis}-{y_axis}",
+                                 ("solver_list", "ra_text", "pr_text", "resolutions", "dt_text"))
     run_and_write(StabilityStudy(parse_solvers(solver_list), x_axis, y_axis,
                                  parse_numbers(ra_text, "--ra", 0),
                                  parse_numbers(pr_text, "--pr", 0, exclusive=True), ladder,

@@ -166,4 +166,5 @@ def test_report_on_a_damaged_store_keeps_working(tmp_path, monkeypatch, capfd):
     main(["report"])  # renders, naming the set-aside run once
     err = capfd.readouterr().err
     assert err.count("warning: store") == 1
-    assert "not run" in (tmp_path / "results" / "reports" / "sweep.md").read_text()
+    assert "not run" in (tmp_path / "results" / "reports" /
+                         "sweep-ra-1e3-1e4-solvers-fd-resolution-11.md").read_text()

@@ -7,24 +7,29 @@ from cavitybench.store import ResultStore
 def test_sweep_tradeoff_stability_reports_and_rerender(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     main(["sweep", "--ra", "1e3:1e5:log", "--solvers", "fd", "--resolution", "11"])
-    md = (tmp_path / "results" / "reports" / "sweep.md").read_text()
-    assert "Nu hot mean against Ra" in md and "sweep-fig1.png" in md
-    assert (tmp_path / "results" / "reports" / "sweep-fig1.png").read_bytes()[:4] == b"\x89PNG"
-    html = (tmp_path / "results" / "reports" / "sweep.html").read_text()
+    # a study given parameters is named by them (the default one keeps the plain name)
+    sweep = "sweep-ra-1e3-1e5-log-solvers-fd-resolution-11"
+    md = (tmp_path / "results" / "reports" / f"{sweep}.md").read_text()
+    assert "Nu hot mean against Ra" in md and f"{sweep}-fig1.png" in md
+    assert (tmp_path / "results" / "reports" / f"{sweep}-fig1.png").read_bytes()[:4] == \
+        b"\x89PNG"
+    html = (tmp_path / "results" / "reports" / f"{sweep}.html").read_text()
     assert "data:image/png;base64," in html
     main(["tradeoff", "--ra", "1e4", "--solvers", "fd", "--resolutions", "fd=11/21/41"])
-    md = (tmp_path / "results" / "reports" / "tradeoff.md").read_text()
+    tradeoff = "tradeoff-ra-1e4-solvers-fd-resolutions-fd-11-21-41"
+    md = (tmp_path / "results" / "reports" / f"{tradeoff}.md").read_text()
     assert "cost to reach" in md and "cheapest solver" in md
     main(["stability", "--solvers", "fd", "--ra", "0,1e3,1e5", "--resolutions", "5,9",
           "--hard-timeout", "60"])
-    md = (tmp_path / "results" / "reports" / "stability-ra-resolution.md").read_text()
+    stability = "stability-ra-resolution-solvers-fd-ra-0-1e3-1e5-resolutions-5-9"
+    md = (tmp_path / "results" / "reports" / f"{stability}.md").read_text()
     assert md.count("| stable |") == 6
     n_rows = len(ResultStore(tmp_path / "results").keys())
     for f in (tmp_path / "results" / "reports").iterdir():
         f.unlink()
     main(["report"])  # re-renders every study from the store, running nothing
     assert len(ResultStore(tmp_path / "results").keys()) == n_rows
-    for stem in ("sweep", "tradeoff", "stability-ra-resolution"):
+    for stem in (sweep, tradeoff, stability):
         assert (tmp_path / "results" / "reports" / f"{stem}.html").exists()
 
 
@@ -73,9 +78,10 @@ def test_a_study_from_python_equals_the_command_line(tmp_path, monkeypatch):
 
     monkeypatch.chdir(tmp_path)
     main(["sweep", "--ra", "1e3,1e4", "--solvers", "fd", "--resolution", "11"])
-    cli_md = (tmp_path / "results" / "reports" / "sweep.md").read_text()
+    stem = "sweep-ra-1e3-1e4-solvers-fd-resolution-11"
+    cli_md = (tmp_path / "results" / "reports" / f"{stem}.md").read_text()
     _, report = run_study(SweepStudy(["fd"], [1e3, 1e4], {"fd": 11}), Runner("results"))
-    assert to_markdown(report, "sweep") == cli_md
+    assert to_markdown(report, stem) == cli_md
 
 
 def test_a_comparison_stored_before_studies_is_migrated(tmp_path, monkeypatch):
