@@ -125,7 +125,7 @@ class ReusedFactorisation:
     nested-dissection order, :class:`cavitybench.sparse_lu.SymmetricOrderLU`). A fresh
     solve whose residual is above ``fresh_rtol`` |b| (a poor pivot of a threshold-free
     factorisation) is refined by GMRES on its own factors; if that fails, A is factorised
-    again by ``fallback`` (SuperLU with partial pivoting).
+    again by SuperLU with COLAMD and partial pivoting.
 
     Attributes ``factorisations``, ``reused`` and ``gmres_iterations`` count the work.
     """

@@ -18,7 +18,6 @@ from datetime import datetime, timezone
 import numpy as np
 
 from . import __version__, registry
-from .memory import release_freed_memory
 from .metrics import compute_metrics, metric_names
 from .scene import Scene
 from .solver import Progress, Solution, Status
@@ -216,9 +215,6 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
     row = make_row(case, solution)
     row.update(row_extra or {})
     if store is not None:
-        # the solver's freed temporaries go back to the system before the store's imports
-        # (pyarrow: ~75 MB resident at its first table) add to the process's peak
-        release_freed_memory()
         arrays = solution_arrays(case.scene, solution)
         row["has_arrays"] = bool(arrays)
         store.write(row, arrays)

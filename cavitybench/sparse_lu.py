@@ -83,14 +83,9 @@ class SymmetricOrderLU:
         return self._lu.solve(b)
 
 
-def factorise_ordered(A, perm: np.ndarray | None = None, pivot_threshold: float = 0.01):
-    """A solve function for A x = b from the factors of A[perm][:, perm] (symmetric mode).
-
-    With ``perm`` None, A is taken to be in its order already. The returned function takes and
-    returns vectors in A's own order.
-    """
-    if perm is None:
-        return SymmetricOrderLU(A.tocsc(), pivot_threshold).solve
+def factorise_ordered(A, perm: np.ndarray, pivot_threshold: float = 0.01):
+    """A solve function for A x = b from the factors of A[perm][:, perm] (symmetric mode);
+    it takes and returns vectors in A's own order."""
     lu = SymmetricOrderLU(A.tocsr()[perm][:, perm].tocsc(), pivot_threshold)
 
     def solve(v):

@@ -60,9 +60,9 @@ def _residual(v, q, s, w):
             + dot(U, grad(TT)) * s + dot(grad(TT), grad(s)))
 
 
-# The linear part (Stokes with viscosity Pr, continuity, conduction) and the buoyancy coupling
-# are assembled once per mesh; a Newton step adds only the convective terms
-# (:mod:`.assembly`, vectorised on a pattern built once).
+# The buoyancy coupling is assembled once per mesh; the linear part K (Stokes with viscosity Pr,
+# continuity, conduction) and the convective terms are computed element by element where they
+# are needed (:mod:`.assembly`, vectorised on a pattern built once).
 @fem.BilinearForm
 def _laplace(T, s, w):
     return dot(grad(T), grad(s))
@@ -152,8 +152,8 @@ class TaylorHood:
         self._grid_probes = None
         # Newton's linear solver (factors reused across iterations), shared by the copies of
         # :meth:`with_ra`; the Ra of the factors is its reuse key
-        self._free = np.setdiff1d(np.arange(self.N), self.dirichlet)
-        self.free_order = self._nested_dissection(self._free)
+        self.free_order = self._nested_dissection(np.setdiff1d(np.arange(self.N),
+                                                               self.dirichlet))
         from .assembly import PatternAssembly
 
         self.assembly = PatternAssembly(self, self.free_order)
@@ -256,10 +256,6 @@ class TaylorHood:
     def K_times(self, z) -> np.ndarray:
         """K z (the linear part: viscous, pressure, continuity and conduction terms)."""
         return self.assembly.K_times(z)
-
-    def K_matrix(self) -> sp.csr_matrix:
-        """K as a global CSR matrix (for the tests and the one-form comparisons)."""
-        return self.assembly.element_matrix()
 
     def jacobian_free(self, z, shift: float = 0.0, mass=None):
         """The free block of J(z) (+ ``shift`` times the mass, as pattern data ``mass``) in
