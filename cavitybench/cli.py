@@ -131,8 +131,22 @@ def run_and_write(study, runner, out: str, name: str | None = None) -> None:
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="cavitybench")
-def cli():
+@click.option("--solvers-file", type=click.Path(dir_okay=False), default=None,
+              help="A TOML file registering external programs as solvers (the command "
+                   "protocol; also the environment variable CAVITYBENCH_SOLVERS_FILE). Never "
+                   "read from the current folder unless named.")
+def cli(solvers_file):
     """Benchmark solvers for the differentially heated square cavity."""
+    if solvers_file is not None:
+        import os
+
+        from . import registry
+        from .command import SOLVERS_FILE_ENV, load_solvers_file
+
+        load_solvers_file(solvers_file)  # a bad file is an input error before any work
+        # the runs' child processes read the same file
+        os.environ[SOLVERS_FILE_ENV] = str(Path(solvers_file).resolve())
+        registry.forget_loaded()
 
 
 @cli.command("solvers")

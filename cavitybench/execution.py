@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import InputError
+from .external import kill_session
 from .scene import Scene
 from .solver import Solution, Status
 from .store import ResultStore, normalise_row
@@ -117,13 +118,18 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
         json.dump(vars(spec), fh)
         path = fh.name
     t0 = time.perf_counter()
+    # the child leads a session of its own: the external programs it starts (in process
+    # groups of their own) stay in it, and end with it (:func:`cavitybench.external.
+    # kill_session`)
     proc = subprocess.Popen([sys.executable, "-m", "cavitybench.execution", path, store_root],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True,
                             env={**os.environ, "CAVITYBENCH_MEMORY_LIMIT_MB":
                                  str(memory_limit_mb or "")})
     try:
         status, err = _wait(proc, hard_timeout)
     finally:
+        kill_session(proc.pid)  # nothing the run started outlives it
         os.unlink(path)
     wall = time.perf_counter() - t0
     row = store.get(key)
@@ -155,7 +161,7 @@ def _wait(proc: subprocess.Popen, hard_timeout: float | None) -> tuple[str, str]
         try:
             _, err = proc.communicate(timeout=GRACE_S)
         except subprocess.TimeoutExpired:
-            proc.kill()
+            kill_session(proc.pid)  # the child and whatever it started (they hold the pipe)
             _, err = proc.communicate()
         return "timeout", err or ""
 

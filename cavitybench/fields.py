@@ -177,3 +177,68 @@ def streamfunction_from_u(y: np.ndarray, U: np.ndarray) -> np.ndarray:
     psi = np.zeros_like(U, dtype=float)
     psi[:, 1:] = np.cumsum(0.5 * (U[:, 1:] + U[:, :-1]) * dy, axis=1)
     return psi
+
+
+def wall_derivative(s0: float, s: np.ndarray, values0, values) -> np.ndarray:
+    """d f / d s at a wall ``s0`` from the wall value and the first two points off it.
+
+    The second-order one-sided difference on unequal spacing (the derivative at ``s0`` of
+    the parabola through the three points): with h1 = s[0] - s0 and h2 = s[1] - s[0],
+    f'(s0) = -(2 h1 + h2) / (h1 (h1 + h2)) f0 + (h1 + h2) / (h1 h2) f1
+    - h1 / (h2 (h1 + h2)) f2. ``values`` has the two points along its first axis; ``s``
+    may run away from the wall in either direction (h1 < 0 on a wall at the far end).
+    """
+    h1, h2 = float(s[0] - s0), float(s[1] - s[0])
+    f0, f1, f2 = np.asarray(values0, float), np.asarray(values[0], float), np.asarray(
+        values[1], float)
+    return (-(2 * h1 + h2) / (h1 * (h1 + h2)) * f0 + (h1 + h2) / (h1 * h2) * f1
+            - h1 / (h2 * (h1 + h2)) * f2)
+
+
+def grid_fields(x, y, u, v, T, psi=None, p=None) -> TensorGridFields:
+    """The fields the metrics read (u, v, T, psi, qx) from velocity and temperature on a
+    tensor grid that includes the walls, for solvers that give only those (the external
+    codes' adapters): psi from u when not given (:func:`streamfunction_from_u`), qx = u T -
+    dT/dx with second-order differences (one-sided at the walls, NumPy's ``gradient``)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    u, v, T = (np.asarray(a, float) for a in (u, v, T))
+    if psi is None:
+        psi = streamfunction_from_u(y, u)
+    Tx = np.gradient(T, x, axis=0, edge_order=2)
+    arrays = {"u": u, "v": v, "T": T, "psi": np.asarray(psi, float), "qx": u * T - Tx}
+    if p is not None:
+        arrays["p"] = np.asarray(p, float)
+    return TensorGridFields(x, y, arrays)
+
+
+def consistent_wall_nusselt(y, r) -> tuple[np.ndarray, np.ndarray]:
+    """Local Nu on a wall from the variationally consistent flux of a P2 finite-element
+    temperature: the wall DOFs' residuals ``r`` (positive into the fluid) at the P2 trace
+    nodes ``y`` (any order), projected onto the continuous P1 trace. Returns the wall
+    vertices and Nu there.
+
+    The residual of the energy equation at a wall DOF is the flux tested with that DOF's
+    basis function. Its L2 projection onto the P2 trace zig-zags between vertex and mid-edge
+    nodes (24^2, Ra = 1e6: 17.49 / 17.40 / 17.47 near the peak), so the location of Nu_max
+    jumps under refinement. Tested with the P1 hats instead, whose restriction to the wall is
+    phi_v + (phi_m- + phi_m+) / 2 in the P2 trace basis, the load is R_v + (R_m- + R_m+) / 2,
+    and the projection (tridiagonal P1 mass matrix) is smooth: Nu_max and its location then
+    converge monotonically (measured with the fem solver 16^2 ... 64^2 at Ra = 1e6: 17.640,
+    17.620, 17.586, 17.558, 17.549 at y = 0.0446 ... 0.0396; Le Quere 17.54 at 0.039).
+    """
+    from scipy.linalg import solve_banded
+
+    y, r = np.asarray(y, float), np.asarray(r, float)
+    order = np.argsort(y)
+    y, r = y[order], r[order]  # vertices at even places, edge midpoints at odd ones
+    load = r[0::2].copy()
+    load[:-1] += 0.5 * r[1::2]
+    load[1:] += 0.5 * r[1::2]
+    yv = y[0::2]
+    h = np.diff(yv)
+    diag = np.zeros(yv.size)
+    diag[:-1] += h / 3
+    diag[1:] += h / 3
+    bands = np.zeros((3, yv.size))
+    bands[0, 1:], bands[1], bands[2, :-1] = h / 6, diag, h / 6
+    return yv, solve_banded((1, 1), bands, load)

@@ -3,7 +3,10 @@
 Listing names reads installed package metadata only; a solver class is imported when it is
 first asked for, and a plugin whose import fails is listed as unavailable with the reason.
 :func:`register_solver` adds a solver by hand (notebooks, tests); it takes precedence over an
-entry point of the same name.
+entry point of the same name. External programs join through a solvers file named explicitly
+(:mod:`cavitybench.command`); their names may not shadow an installed solver's. A solver
+whose external program is missing (:meth:`cavitybench.solver.Solver.unavailable`) is listed
+as unavailable with the reason, which says how to install it.
 """
 
 from __future__ import annotations
@@ -47,9 +50,22 @@ def _entry_points() -> dict:
     return {ep.name: ep for ep in entry_points(group=GROUP)}
 
 
+def _command_solvers() -> dict:
+    """The solvers of the solvers file named by ``CAVITYBENCH_SOLVERS_FILE``
+    (:mod:`cavitybench.command`); none without one."""
+    from .command import command_solvers, solvers_file
+
+    found = command_solvers()
+    for name in found:
+        if name in _entry_points():
+            raise InputError(f"solvers file {solvers_file()}: solvers.{name}", name,
+                             "a name no installed solver has")
+    return found
+
+
 def solver_names() -> list[str]:
     """Names of every registered solver (available or not); imports no solver."""
-    return sorted(set(_entry_points()) | set(_manual))
+    return sorted(set(_entry_points()) | set(_manual) | set(_command_solvers()))
 
 
 def register_solver(cls: type[Solver], name: str | None = None) -> type[Solver]:
@@ -77,9 +93,14 @@ def entry(name: str) -> SolverEntry:
     """The registry entry of ``name``, loading its class on first use."""
     if name in _loaded:
         return _loaded[name]
+    commands = _command_solvers()
     if name in _manual:
         result = SolverEntry(name, f"{_manual[name].__module__}.{_manual[name].__qualname__}",
                              _manual[name])
+    elif name in commands and name not in _entry_points():
+        from .command import solvers_file
+
+        result = SolverEntry(name, f"solvers file {solvers_file()}", commands[name])
     else:
         eps = _entry_points()
         if name not in eps:
@@ -90,12 +111,21 @@ def entry(name: str) -> SolverEntry:
             cls = ep.load()
             if not (isinstance(cls, type) and issubclass(cls, Solver)):
                 raise TypeError(f"{ep.value} is not a cavitybench.Solver subclass")
-            result.cls = cls
+            missing = cls.unavailable()
+            if missing:
+                result.reason = missing
+            else:
+                result.cls = cls
         except Exception as exc:  # a broken plugin is listed, not fatal
             last = traceback.format_exception_only(type(exc), exc)[-1].strip()
             result.reason = f"import failed: {last}"
     _loaded[name] = result
     return result
+
+
+def forget_loaded() -> None:
+    """Drop the loaded entries (after the solvers file changed)."""
+    _loaded.clear()
 
 
 def entries() -> list[SolverEntry]:

@@ -114,15 +114,36 @@ def seed_global_generators(seed: int) -> None:
     random.seed(seed)
 
 
+def _cpu_s() -> tuple[float, float]:
+    """(this process's CPU seconds, its reaped children's), user + system."""
+    import resource
+
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime, kids.ru_utime + kids.ru_stime
+
+
 def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, float | None]:
-    """Run the solver; never raises for a failure inside it. Returns (solution, peak MB)."""
+    """Run the solver; never raises for a failure inside it. Returns (solution, peak MB).
+
+    The run's peak memory is this process's peak resident set during the solve plus the
+    largest of the external programs the solver ran (:mod:`cavitybench.external`; the
+    Python side holds its memory while it waits for them). Its CPU time (``run.extra
+    ["cpu_s"]``) is this process's and its children's over the solve; ``process_cpu_s``
+    adds what this process spent before (its imports), the whole-process figure that a
+    comparison with another code's whole process needs.
+    """
+    from . import external
+
     progress = progress or Progress()
     solver = case.cls()
     why = solver.why_not(case.scene)
     if why:
         return Solution.failed(case.solver_name, case.resolution, Status.SKIPPED, why), None
     exact_peak = _peak_rss_reset()
+    external.reset_accounts()
     seed_global_generators(case.seed)  # nothing drawn before this run counts
+    cpu0 = _cpu_s()
     t0 = time.perf_counter()
     try:
         with np.errstate(all="ignore"):
@@ -134,9 +155,16 @@ def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, 
         last = traceback.format_exception_only(type(exc), exc)[-1].strip()
         solution = Solution.failed(case.solver_name, case.resolution, Status.ERROR, last,
                                    solve_s=time.perf_counter() - t0)
+    cpu1 = _cpu_s()
+    programs = external.accounted()
+    extra = solution.run.extra
+    extra["cpu_s"] = (cpu1[0] - cpu0[0]) + (cpu1[1] - cpu0[1])
+    extra["process_cpu_s"] = cpu1[0] + (cpu1[1] - cpu0[1])
+    if programs["programs"]:
+        extra["programs"] = programs
     peak = _peak_rss_mb()
-    if solution.run.peak_memory_mb is None:
-        solution.run.peak_memory_mb = peak if exact_peak else None
+    if solution.run.peak_memory_mb is None and exact_peak and peak is not None:
+        solution.run.peak_memory_mb = peak + programs["peak_rss_mb"]
     return solution, solution.run.peak_memory_mb
 
 
@@ -184,6 +212,8 @@ def make_row(case: Case, solution: Solution) -> dict:
         "solve_s": run.solve_s,
         "wall_s": run.setup_s + run.warmup_s + run.solve_s,
         "peak_memory_mb": plain(run.peak_memory_mb),
+        "cpu_s": plain(run.extra.get("cpu_s")),
+        "process_cpu_s": plain(run.extra.get("process_cpu_s")),
         "run_extra": run.extra,
         "uncertainty": {k: plain(v) for k, v in solution.uncertainty.items()},
         "uncertainty_kind": dict(solution.uncertainty_kind),
@@ -240,7 +270,8 @@ def row_to_json(row: dict, store_root=None) -> dict:
         "uncertainty_kind": {k: (row.get("uncertainty_kind") or {}).get(k)
                              for k in metric_names()},
         "timing": {"setup_s": row["setup_s"], "warmup_s": row["warmup_s"],
-                   "solve_s": row["solve_s"]},
+                   "solve_s": row["solve_s"], "cpu_s": row.get("cpu_s"),
+                   "process_cpu_s": row.get("process_cpu_s")},
         "peak_memory_mb": plain(row["peak_memory_mb"]),
         "verdict": _verdicts(row, store_root),
         "key": row["key"],

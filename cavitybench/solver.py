@@ -485,6 +485,13 @@ class Solver(ABC):
                              f"an integer >= {cls.min_resolution} ({cls.resolution_meaning})")
         return int(resolution)
 
+    @classmethod
+    def unavailable(cls) -> str | None:
+        """Why the solver cannot run on this machine (an external program it needs is
+        missing: the reason says how to install it), or None. The registry lists such a
+        solver as unavailable with this reason."""
+        return None
+
     def why_not(self, scene: Scene) -> str | None:
         """The reason this solver cannot run the scene, or None."""
         return self.capabilities.why_not(scene)

@@ -57,7 +57,8 @@ def test_run_json_contract(tmp_path):
                 "nu_min_y", "u_max", "u_max_y", "v_max", "v_max_x", "psi_mid", "psi_max",
                 "psi_max_x", "psi_max_y", "u_max_node", "u_max_y_node", "nu_max_node"):
         assert isinstance(data["metrics"][key], float), key
-    assert set(data["timing"]) == {"setup_s", "warmup_s", "solve_s"}
+    assert set(data["timing"]) == {"setup_s", "warmup_s", "solve_s", "cpu_s", "process_cpu_s"}
+    assert data["timing"]["cpu_s"] > 0 and data["timing"]["process_cpu_s"] >= data["timing"]["cpu_s"]
     assert data["scene"]["ra"] == 1000.0 and data["status"] == "converged"
 
 

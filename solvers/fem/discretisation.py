@@ -26,13 +26,10 @@ import scipy.sparse as sp
 import skfem as fem
 from skfem.helpers import ddot, div, dot, grad
 
+from cavitybench.fields import consistent_wall_nusselt
+from cavitybench.meshes import graded_points
 from cavitybench.newton import ReusedFactorisation
 from cavitybench.sparse_lu import SymmetricOrderLU, grid_nested_dissection
-
-
-def graded_points(n: int, grading: float, length: float = 1.0) -> np.ndarray:
-    s = np.linspace(0.0, 1.0, n + 1)
-    return length * ((1 - grading) * s + grading * (1 - np.cos(np.pi * s)) / 2)
 
 
 def _conv(gradU, U):
@@ -304,35 +301,14 @@ class TaylorHood:
 
     def local_nusselt(self, z, R=None):
         """Local Nu on the hot and cold walls: the consistent (residual) wall flux projected
-        onto the continuous P1 trace of the wall. Returns (y, Nu_hot(y)), (y, Nu_cold(y)) at
-        the wall vertices.
-
-        The residual of the energy equation at a wall DOF is the flux tested with that DOF's
-        basis function. Its L2 projection onto the P2 trace zig-zags between vertex and
-        mid-edge nodes (24^2, Ra = 1e6: 17.49 / 17.40 / 17.47 near the peak), so the
-        location of Nu_max jumps under refinement. Tested with the P1 hats instead, whose
-        restriction to the wall is phi_v + (phi_m- + phi_m+) / 2 in the P2 trace basis, the
-        load is R_v + (R_m- + R_m+) / 2, and the projection (tridiagonal P1 mass matrix) is
-        smooth: Nu_max and its location then converge monotonically (measured 16^2 ... 64^2
-        at Ra = 1e6: 17.640, 17.620, 17.586, 17.558, 17.549 at y = 0.0446 ... 0.0396; Le
-        Quere 17.54 at 0.039). The wall means stay the residual's sums, unchanged.
-        """
+        onto the continuous P1 trace of the wall (:func:`cavitybench.fields.
+        consistent_wall_nusselt`). Returns (y, Nu_hot(y)), (y, Nu_cold(y)) at the wall
+        vertices. The wall means stay the residual's sums (:meth:`nusselt`)."""
         R = self.residual(z) if R is None else R
         out = []
         for dofs, sign in ((self.hot_T, 1.0), (self.cold_T, -1.0)):
             y = self.bT.doflocs[1][self._T_local[dofs]]
-            order = np.argsort(y)
-            y, r = y[order], sign * R[dofs][order]  # vertices at even, midpoints at odd places
-            load = r[0::2].copy()
-            load[:-1] += 0.5 * r[1::2]
-            load[1:] += 0.5 * r[1::2]
-            yv = y[0::2]
-            h = np.diff(yv)
-            diag = np.zeros(yv.size)
-            diag[:-1] += h / 3
-            diag[1:] += h / 3
-            M = sp.diags([h / 6, diag, h / 6], [-1, 0, 1], format="csc")
-            out.append((yv, sp.linalg.spsolve(M, load)))
+            out.append(consistent_wall_nusselt(y, sign * R[dofs]))
         return out[0], out[1]
 
     def sample_grid(self):
