@@ -51,3 +51,17 @@ def test_conducting_walls_and_aspect_match_fem():
     dx, _ = _metrics("dolfinx", scene, 6)
     for m in ("nu_hot_mean", "nu_cold_mean", "u_max", "v_max"):
         assert abs(dx[m] / fem[m] - 1) < 1e-9, (m, dx[m], fem[m])
+
+
+def test_unavailable_says_how_to_install(monkeypatch):
+    import cavitybench_solvers.dolfinx as adapter
+
+    monkeypatch.setattr(adapter, "_found", {})
+    monkeypatch.setenv(adapter.PYTHON_ENV, "/nonexistent/python")
+    reason = adapter.DolfinxSolver.unavailable()
+    assert "cannot import dolfinx" in reason
+    monkeypatch.setattr(adapter, "_found", {})
+    monkeypatch.delenv(adapter.PYTHON_ENV)
+    monkeypatch.setattr(adapter, "_has_dolfinx", lambda python: False)
+    assert "apt-get install -y python3-dolfinx-real" in adapter.DolfinxSolver.unavailable()
+    monkeypatch.setattr(adapter, "_found", {})
