@@ -299,10 +299,13 @@ def sweep_cmd(ra_text, solver_list, resolution, name, out, runner):
               help="Per solver ladders: fd=21/41/81,fem=8/16/32 (default: each ladder).")
 @click.option("--repeats", type=int, default=1, show_default=True,
               help="Runs per case; the median wall time is used.")
+@click.option("--cost", default="wall", show_default=True,
+              help="Cost axis: wall (wall time) or cpu (whole-process CPU time, external "
+                   "programs included).")
 @name_option
 @out_option
 @with_runner
-def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, name, out, runner):
+def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, cost, name, out, runner):
     """Error against wall time and memory: Pareto fronts, cost to reach 10/1/0.1/0.01 %."""
     from .tradeoff import TradeoffStudy
 
@@ -310,10 +313,10 @@ def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, name, out, runner):
     ladders = ResolutionSpec.parse(resolutions, "--resolutions").ladders(solvers)
     if name is None:
         name = name_from_options("tradeoff", ("ra_text", "solver_list", "resolutions",
-                                              "repeats"))
+                                              "repeats", "cost"))
     run_and_write(TradeoffStudy(solvers, parse_numbers(ra_text, "--ra", 0),
-                                {s: v for s, v in ladders.items() if v}, repeats), runner, out,
-                  name)
+                                {s: v for s, v in ladders.items() if v}, repeats, cost), runner,
+                  out, name)
 
 
 @cli.command("stability")

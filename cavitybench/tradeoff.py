@@ -10,6 +10,13 @@ the cheapest solver at each accuracy.
 Timing protocol: each row times setup, warm-up and solve separately (see the runs table);
 with ``--repeats k`` each case runs k times and the median wall time is used. Thread counts
 and BLAS are in every row; throughput is unknowns x steps per second of solve time.
+
+The cost axis is the run's wall time (``--cost wall``, the default) or its whole-process CPU
+time (``--cost cpu``: user + system time of the run's process, its imports included, and of
+the external programs it ran, :func:`cavitybench.runner.solve_case`), the measure that puts a
+solver and an external code's whole process on one footing (``fem`` against ``dolfinx``).
+Solvers that mean the same thing by their resolution (the same mesh) are set side by side at
+the resolutions they share, with their cost ratio.
 """
 
 from __future__ import annotations
@@ -25,6 +32,8 @@ from .scene import scene_for_ra
 from .study import Study
 
 TARGETS = (0.1, 0.01, 0.001, 0.0001)
+#: Cost axes: name -> (row column, axis label).
+COSTS = {"wall": ("wall_s", "wall time"), "cpu": ("process_cpu_s", "whole-process CPU time")}
 
 
 def pareto_front(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -79,9 +88,12 @@ def _median_rows(recs: list[dict]) -> list[dict]:
         rec = dict(g[0])
         ok = [r for r in g if r["status"] == "converged"]
         if ok:
-            walls = [r["wall_s"] for r in ok]
-            rec["wall_s"] = float(statistics.median(walls))
-            rec["wall_lo"], rec["wall_hi"] = min(walls), max(walls)
+            for column, _ in COSTS.values():
+                values = [r[column] for r in ok if r.get(column) is not None]
+                if values:
+                    rec[column] = float(statistics.median(values))
+                    rec[f"{column}_lo"], rec[f"{column}_hi"] = min(values), max(values)
+            rec["wall_lo"], rec["wall_hi"] = rec["wall_s_lo"], rec["wall_s_hi"]
             rec["solve_s"] = float(statistics.median(r["solve_s"] for r in ok))
             rec["status"] = "converged"
         for _, metric in METRICS:
@@ -153,13 +165,13 @@ def _paths(here: list, solvers: list, metric: str, ref, cost: str) -> dict:
     return out
 
 
-def _bars(here: list, solvers: list, metric: str, ref) -> dict:
-    """solver -> (wall-time range offsets over the repeats, error uncertainty) per run."""
+def _bars(here: list, solvers: list, metric: str, ref, cost: str = "wall_s") -> dict:
+    """solver -> (cost range offsets over the repeats, error uncertainty) per run."""
     out = {}
     for s in solvers:
-        mine = _path_rows(here, s, metric, "wall_s")
-        lo = [r["wall_s"] - r.get("wall_lo", r["wall_s"]) for r in mine]
-        hi = [r.get("wall_hi", r["wall_s"]) - r["wall_s"] for r in mine]
+        mine = _path_rows(here, s, metric, cost)
+        lo = [r[cost] - r.get(f"{cost}_lo", r[cost]) for r in mine]
+        hi = [r.get(f"{cost}_hi", r[cost]) - r[cost] for r in mine]
         u = [float("nan") if r.get(f"u_{metric}") is None else r[f"u_{metric}"] / abs(ref.value)
              for r in mine]
         out[s] = ([lo, hi], u)
@@ -177,19 +189,21 @@ def _reach_line(label: str, metric: str, s: str, path, cheapest: dict) -> list[s
     return line + ["—"] * (len(TARGETS) - len(_targets(metric)))
 
 
-def _pareto_figures(label: str, ra: float, points: dict, memory: dict, bars: dict) -> list:
+def _pareto_figures(label: str, ra: float, points: dict, memory: dict, bars: dict,
+                    cost_label: str = "wall time") -> list:
     from . import plots
 
     def front(pts):
         return pareto_front([(c, e) for c_, e_, _ in pts.values() for c, e in zip(c_, e_)])
 
-    fig = plots.pareto(points, front(points), f"Ra = {ra_tag(ra)}: {label} error against wall time",
-                       bars=bars)
+    fig = plots.pareto(points, front(points), f"Ra = {ra_tag(ra)}: {label} error against "
+                       f"{cost_label}", xlabel=f"{cost_label} (s)", bars=bars)
     fig.caption = ("Each point one run (labels: resolution). A coarse run can be accurate by a "
                    "cancellation of errors; the front shows it as measured, the cost table "
                    "counts an accuracy only where every finer run keeps it. Error bars: the "
                    "range of the wall time over the repeats, and the expanded uncertainty "
                    "(about 95 %) of the error where the run or its seeded repeats give one.")
+    fig.caption = fig.caption.replace("wall time", cost_label)
     figures = [fig]
     if memory:
         figures.append(plots.pareto(memory, front(memory), f"Ra = {ra_tag(ra)}: {label} error "
@@ -205,8 +219,50 @@ def _cheapest_table(ra: float, cheapest: dict) -> Table:
                  ["metric", "target", "cheapest solver", "cost"], rows)
 
 
-def _ra_section(ra: float, recs: list, solvers: list) -> tuple[list, list]:
+def _shared_resolutions_table(ra: float, here: list, solvers: list, cost: str,
+                              cost_label: str) -> Table | None:
+    """Solvers with the same resolution meaning (the same mesh) side by side at the
+    resolutions they share: cost of each and their ratio (the first solver's over the
+    other's), Nu of both."""
+    from . import registry
+
+    def meaning(s):
+        try:
+            return registry.get_solver_class(s).resolution_meaning
+        except Exception:  # a solver no longer installed: its rows still render
+            return None
+
+    rows = []
+    for i, a in enumerate(solvers):
+        for b in solvers[i + 1:]:
+            if meaning(a) is None or meaning(a) != meaning(b):
+                continue
+            ra_rows = {s: {r["resolution"]: r for r in here if r["solver"] == s and r.get(cost)}
+                       for s in (a, b)}
+            for n in sorted(set(ra_rows[a]) & set(ra_rows[b])):
+                ra_, rb = ra_rows[a][n], ra_rows[b][n]
+                rng = ""
+                if ra_.get(f"{cost}_lo") is not None and rb.get(f"{cost}_hi"):
+                    rng = (f" ({ra_[f'{cost}_lo'] / rb[f'{cost}_hi']:.3g}-"
+                           f"{ra_[f'{cost}_hi'] / rb[f'{cost}_lo']:.3g})")
+                rows.append([f"{a} / {b}", str(n), fmt(ra_[cost], 3), fmt(rb[cost], 3),
+                             f"{ra_[cost] / rb[cost]:.3g}{rng}",
+                             fmt(ra_.get("peak_memory_mb"), 4), fmt(rb.get("peak_memory_mb"), 4),
+                             fmt(ra_.get("nu_hot_mean"), 9), fmt(rb.get("nu_hot_mean"), 9)])
+    if not rows:
+        return None
+    return Table(f"Ra = {ra_tag(ra)}: the same mesh, two solvers ({cost_label})",
+                 ["solvers", "resolution", "first s", "second s", "ratio (range)",
+                  "first peak MB", "second peak MB", "first Nu", "second Nu"], rows,
+                 notes=[f"Solvers whose resolution means the same mesh. Cost: {cost_label}, the "
+                        "median over the repeats; the ratio's range pairs the extremes of "
+                        "the repeats (the most and least favourable)."])
+
+
+def _ra_section(ra: float, recs: list, solvers: list, cost_name: str = "wall") -> tuple[list,
+                                                                                           list]:
     """Tables and figures of one Ra."""
+    cost, cost_label = COSTS[cost_name]
     here = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] == "converged"]
     failed = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] != "converged"]
     reach_rows, cheapest, figures = [], {}, []
@@ -214,21 +270,25 @@ def _ra_section(ra: float, recs: list, solvers: list) -> tuple[list, list]:
         ref = reference.primary(ra, metric)
         if ref is None:
             continue
-        points = _paths(here, solvers, metric, ref, "wall_s")
+        points = _paths(here, solvers, metric, ref, cost)
         for s, (costs, errs, _) in points.items():
             reach_rows.append(_reach_line(label, metric, s, list(zip(costs, errs)), cheapest))
         if points and metric == "nu_hot_mean":
             figures += _pareto_figures(label, ra, points,
                                        _paths(here, list(points), metric, ref, "peak_memory_mb"),
-                                       _bars(here, list(points), metric, ref))
+                                       _bars(here, list(points), metric, ref, cost), cost_label)
     tables = [_runs_table(ra, here, failed), Table(
-        f"Ra = {ra_tag(ra)}: cost to reach an error (interpolated along each refinement path)",
+        f"Ra = {ra_tag(ra)}: cost to reach an error ({cost_label}, interpolated along each "
+        "refinement path)",
         ["metric", "solver"] + [f"{100 * t:g} %" for t in TARGETS], reach_rows,
         notes=["0.01 % only for Nu: the velocity references carry 3-4 digits. Reached means "
                "for good: from that resolution on every finer run stays below the target "
                "(a lucky coarse run does not count). '≤, coarsest': the whole path is "
                "below the target (the coarsest cost is an upper bound)."]),
         _cheapest_table(ra, cheapest)]
+    shared = _shared_resolutions_table(ra, here, solvers, cost, cost_label)
+    if shared is not None:
+        tables.append(shared)
     return tables, figures
 
 
@@ -243,15 +303,18 @@ def _intro(recs: list) -> list[str]:
     return intro
 
 
-def build_tradeoff_report(recs: list[dict], solvers: list[str], ras: list[float]) -> Report:
-    """The trade-off report of stored refinement runs (repeats folded into median timings)."""
+def build_tradeoff_report(recs: list[dict], solvers: list[str], ras: list[float],
+                          cost: str = "wall") -> Report:
+    """The trade-off report of stored refinement runs (repeats folded into median timings),
+    on the cost axis ``cost`` (:data:`COSTS`)."""
     recs = _median_rows(recs)
     tables, figures = [], []
     for ra in ras:
-        t, f = _ra_section(ra, recs, solvers)
+        t, f = _ra_section(ra, recs, solvers, cost)
         tables += t
         figures += f
-    return Report(title="cavitybench tradeoff: error against cost", intro=_intro(recs),
+    intro = _intro(recs) + [f"Cost axis: {COSTS[cost][1]} (--cost {cost})."]
+    return Report(title="cavitybench tradeoff: error against cost", intro=intro,
                   tables=tables, figures=figures)
 
 
@@ -263,12 +326,15 @@ class TradeoffStudy(Study):
     ras: list = dataclasses.field(default_factory=lambda: [1e5, 1e6])
     ladders: dict = dataclasses.field(default_factory=dict)
     repeats: int = 1
+    cost: str = "wall"
 
     kind = "tradeoff"
 
     def __post_init__(self):
         from .errors import InputError
 
+        if self.cost not in COSTS:
+            raise InputError("--cost", self.cost, f"one of {sorted(COSTS)}")
         if isinstance(self.repeats, bool) or not isinstance(self.repeats, int) or \
                 self.repeats < 1:
             raise InputError("--repeats", self.repeats, "an integer >= 1")
@@ -277,14 +343,18 @@ class TradeoffStudy(Study):
         from . import registry
         from .runner import Case
 
+        # repeats outermost: each pass runs every case once, so a drift of the machine over
+        # the study falls on every solver alike (interleaved timing)
         cases = []
-        for s in self.solvers:
-            ladder = self.ladders.get(s) or list(registry.get_solver_class(s).refinement_ladder)
-            cases += [Case(s, scene_for_ra(ra), n, repeat=k) for ra in self.ras for n in ladder
-                      for k in range(self.repeats)]
+        for k in range(self.repeats):
+            for s in self.solvers:
+                ladder = (self.ladders.get(s)
+                          or list(registry.get_solver_class(s).refinement_ladder))
+                cases += [Case(s, scene_for_ra(ra), n, repeat=k) for ra in self.ras
+                          for n in ladder]
         return cases
 
     @classmethod
     def render(cls, record, store) -> Report:
         return build_tradeoff_report(store.records(record.keys), record.params["solvers"],
-                                     record.params["ras"])
+                                     record.params["ras"], record.params.get("cost", "wall"))

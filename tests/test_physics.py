@@ -37,11 +37,23 @@ CHANGES = {"pr": (3e4, {"pr": 2.0}), "aspect": (1e4, {"aspect": 2.0}),
 #: Measured misses, kept as strict xfails (they must keep failing until fixed): (solver, change)
 #: -> what was measured.
 KNOWN_MISSES = {
+    # OpenFOAM at 64^2 (grading 4, central convection): its Ra = 1e4 base error is small by a
+    # cancellation (Nu -1e-5, where 32^2 has -1.1e-4), so twice it is a bar the changed
+    # scenes' ordinary second-order errors do not pass
+    ("openfoam", "aspect"): (
+        "OpenFOAM 64^2, aspect 2, Ra = 1e4: Nu moves x1.047759 against the reference's "
+        "x1.047709 (4.8e-5), twice its base error being 2.0e-5"),
+    ("openfoam", "walls"): (
+        "OpenFOAM 64^2, conducting walls, Ra = 1e4: Nu moves x0.778515 against the "
+        "reference's x0.778687 (2.2e-4), twice its base error being 2.0e-5"),
     ("lagrangian-isph", "aspect"): (
         "Lagrangian ISPH at 40 per side, aspect 2, Ra = 1e4: Nu moves x1.0432 against the "
         "reference's x1.0477 (0.43 %), twice its base error being 0.12 % (its base error "
         "+0.06 % is well inside its own batch-means uncertainty, about 0.5 %)"),
 }
+
+#: Solvers whose default-resolution runs take long for the fast tier: solver -> why.
+SLOW = {"openfoam": "SIMPLE at 64^2 needs about 2400 iterations at Ra = 1e4 (20-30 s a scene)"}
 
 _cache: dict = {}
 
@@ -73,7 +85,8 @@ def _params():
         cls = registry.get_solver_class(name)
         if "steady" not in cls.capabilities.modes:
             continue
-        marks = [pytest.mark.slow] if cls.determinism_case is not None else []
+        slow = cls.determinism_case is not None or name in SLOW
+        marks = [pytest.mark.slow] if slow else []
         for change in CHANGES:
             miss = KNOWN_MISSES.get((name, change))
             extra = [pytest.mark.xfail(strict=True, reason=miss)] if miss else []

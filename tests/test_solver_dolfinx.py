@@ -7,7 +7,8 @@ import pytest
 from cavitybench.runner import Case, solve_case
 from cavitybench.scene import Scene
 
-METRICS = ("nu_hot_mean", "nu_cold_mean", "u_max", "v_max", "psi_mid", "nu_max", "nu_bar")
+METRICS = ("nu_hot_mean", "nu_cold_mean", "u_max", "v_max", "psi_mid", "nu_max", "nu_bar",
+           "psi_max")
 
 
 @pytest.fixture(autouse=True)
@@ -47,9 +48,9 @@ def test_exact_quadrature_differs_from_fem_only_at_high_order():
 
 def test_conducting_walls_and_aspect_match_fem():
     scene = Scene(ra=1e4, aspect=2.0, horizontal_walls="conducting", pr=7.0)
-    fem, _ = _metrics("fem", scene, 6)
-    dx, _ = _metrics("dolfinx", scene, 6)
-    for m in ("nu_hot_mean", "nu_cold_mean", "u_max", "v_max"):
+    fem, _ = _metrics("fem", scene, 8)
+    dx, _ = _metrics("dolfinx", scene, 8)
+    for m in METRICS + ("psi_max", "u_max_y", "v_max_x"):
         assert abs(dx[m] / fem[m] - 1) < 1e-9, (m, dx[m], fem[m])
 
 

@@ -16,8 +16,10 @@ With the same mesh and the same equations, ``dolfinx`` and ``fem`` give the same
 solution (tested: Nu to 1e-6 relative on 8^2 and 16^2): this solver is the instrument that
 times ``fem`` against DOLFINx inside cavitybench's own tradeoff report (cost axis ``cpu``:
 whole-process CPU time of both). The program's setup time (mesh, spaces and the form
-compilation by FFCx, whose cache lives in ``~/.cache/fenics``) is reported as ``setup_s``;
-the first run on a machine compiles the forms (seconds), later ones load them.
+compilation by FFCx, whose cache lives in ``~/.cache/fenics``) is reported as ``setup_s``
+and is not counted in the run's time budget (the program's own deadline starts after it;
+:data:`SETUP_ALLOWANCE_S` more before it is ended from outside); the first run on a machine
+compiles the forms (seconds), later ones load them.
 """
 
 from __future__ import annotations
@@ -38,6 +40,10 @@ from cavitybench.solver import Capabilities, OptionSpec, RunInfo, Solution, Solv
 
 PROGRAM = Path(__file__).with_name("program.py")
 PYTHON_ENV = "CAVITYBENCH_DOLFINX_PYTHON"
+#: Seconds the program may run past the run's time budget: its imports and the form
+#: compilation, which the budget does not count (the program ends itself with status
+#: timeout once its solve overruns; past this allowance it is ended from outside).
+SETUP_ALLOWANCE_S = 120.0
 INSTALL = ("install Debian's DOLFINx (apt-get install -y python3-dolfinx-real) or set "
            f"{PYTHON_ENV} to an interpreter that imports dolfinx")
 _found: dict = {}
@@ -129,8 +135,10 @@ class DolfinxSolver(Solver):
             inp, out, log = work / "input.json", work / "result.npz", work / "dolfinx.log"
             inp.write_text(json.dumps(spec))
             env = {**os.environ, "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1")}
+            deadline = (None if progress.deadline is None
+                        else progress.deadline + SETUP_ALLOWANCE_S)
             ran = run_program([python, str(PROGRAM), str(inp), str(out)], log_path=log,
-                              cwd=work, env=env, deadline=progress.deadline)
+                              cwd=work, env=env, deadline=deadline)
             extra = {"python": python, "program_cpu_s": ran.cpu_s,
                      "program_peak_rss_mb": ran.peak_rss_mb, "log": ran.log_tail(40)}
             wall = time.perf_counter() - t0

@@ -201,17 +201,23 @@ def continuation(m, spec, deadline):
 
 def outputs(m, spec):
     """Fields on the P2 node grid, the wall residuals and the heat-flux integral."""
-    w, S, V, Q = m["w"], m["S"], m["V"], m["Q"]
+    w, S, V = m["w"], m["S"], m["V"]
     uh, ph, Th = w.sub(0).collapse(), w.sub(1).collapse(), w.sub(2).collapse()
     xyS = S.tabulate_dof_coordinates()[:, :2]
-    x2 = np.unique(np.round(xyS[:, 0], 14))
-    y2 = np.unique(np.round(xyS[:, 1], 14))
+
+    def axis(values):  # the distinct coordinates (the mesh's are at least 1e-9 apart)
+        v = np.sort(values)
+        return v[np.concatenate([[True], np.diff(v) > 1e-9])]
+
+    x2, y2 = axis(xyS[:, 0]), axis(xyS[:, 1])
 
     def grid_of(xy, values):
-        i = np.searchsorted(x2, np.round(xy[:, 0], 14))
-        j = np.searchsorted(y2, np.round(xy[:, 1], 14))
+        i = np.searchsorted(0.5 * (x2[1:] + x2[:-1]), xy[:, 0])
+        j = np.searchsorted(0.5 * (y2[1:] + y2[:-1]), xy[:, 1])
         out = np.full((x2.size, y2.size), np.nan)
         out[i, j] = values
+        if np.isnan(out).any():
+            raise RuntimeError("the P2 nodes are not a tensor grid")
         return out
 
     xyV = V.tabulate_dof_coordinates()[:, :2]
@@ -256,11 +262,12 @@ def main(argv):
     with open(argv[1]) as fh:
         spec = json.load(fh)
     budget = spec.get("time_budget_s")
-    deadline = None if budget is None else T_START + float(budget)
     t0 = time.perf_counter()
     m = build(spec)
-    # the forms are compiled (FFCx, cached on disk) in build(): setup time
+    # the forms are compiled (FFCx, cached on disk) in build(): setup time, which the time
+    # budget allows for (it counts from here)
     setup = time.perf_counter() - t0
+    deadline = None if budget is None else time.perf_counter() + float(budget)
     t1 = time.perf_counter()
     out = {"import_s": IMPORT_S, "setup_s": setup}
     try:
