@@ -228,6 +228,7 @@ class CommandSolver(Solver):
 
     name = "command"
     description = "an external program"
+    external = True
     resolution_meaning = "as the program defines it"
     default_resolution = 8
     min_resolution = 1

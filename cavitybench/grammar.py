@@ -171,11 +171,12 @@ def parse_options(pairs) -> dict[str, str]:
 
 
 def parse_solvers(text: str | None) -> list[str]:
-    """``--solvers a,b``: registered names, checked (default: every available solver)."""
+    """``--solvers a,b``: registered names, checked (default: every available solver that
+    runs no external code, :func:`cavitybench.registry.default_solvers`)."""
     from . import registry
 
     if text is None:
-        return registry.available_solvers()
+        return registry.default_solvers()
     solvers = list(dict.fromkeys(s.strip() for s in text.split(",") if s.strip()))
     if not solvers:
         raise InputError("--solvers", text, "at least one solver name")

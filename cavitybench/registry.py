@@ -136,6 +136,12 @@ def available_solvers() -> list[str]:
     return [e.name for e in entries() if e.available]
 
 
+def default_solvers() -> list[str]:
+    """The studies' default solver set: every available solver but those that run an
+    external code (:attr:`cavitybench.solver.Solver.external`)."""
+    return [e.name for e in entries() if e.available and not e.cls.external]
+
+
 def get_solver_class(name: str) -> type[Solver]:
     """The solver class; InputError if unknown or unavailable."""
     e = entry(name)

@@ -127,8 +127,8 @@ def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, 
     """Run the solver; never raises for a failure inside it. Returns (solution, peak MB).
 
     The run's peak memory is this process's peak resident set during the solve plus the
-    largest of the external programs the solver ran (:mod:`cavitybench.external`; the
-    Python side holds its memory while it waits for them). Its CPU time (``run.extra
+    largest of the programs the solver ran through :mod:`cavitybench.external` (the Python
+    side holds its memory while it waits for them). Its CPU time (``run.extra
     ["cpu_s"]``) is this process's and its children's over the solve; ``process_cpu_s``
     adds what this process spent before (its imports), the whole-process figure that a
     comparison with another code's whole process needs.

@@ -413,6 +413,10 @@ class Solver(ABC):
     #: cheap first refinement of ``cavitybench plan --explore``). See
     #: :func:`cavitybench.registry.preferred_solver`.
     preferred_for: ClassVar[tuple[str, ...]] = ()
+    #: Whether the solver runs an external code (OpenFOAM, DOLFINx, a user's program): such a
+    #: solver is left out of the default solver set of the studies (named, it runs), so the
+    #: main job's defaults do not depend on what else is installed.
+    external: ClassVar[bool] = False
     #: Largest |Nu - 1| the solver promises for pure conduction (Ra = 0) at its smoke
     #: resolution (conformance check): round-off for a consistent discretisation.
     conduction_tol: ClassVar[float] = 1e-8
@@ -509,6 +513,7 @@ class Solver(ABC):
             "resolution_from_scene": cls.resolution_for.__func__ is not
             Solver.resolution_for.__func__,
             "min_resolution": cls.min_resolution,
+            "external": cls.external,
             "refinement_ladder": list(cls.refinement_ladder),
             "options": [spec.to_dict() for spec in cls.options],
         }

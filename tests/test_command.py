@@ -188,3 +188,14 @@ def test_cooperative_budget_is_a_timeout_row(tmp_path, solvers_file):
     sol, _ = solve_case(Case("bad-hang", Scene(ra=1e3)), Progress(time_budget=1.0))
     assert sol.status == "timeout" and "program ended" in sol.run.reason
     assert time.perf_counter() - t0 < 10
+
+
+def test_external_codes_are_not_in_the_default_solver_set(solvers_file):
+    from cavitybench.grammar import parse_solvers
+
+    solvers_file(EXAMPLE)
+    default = parse_solvers(None)
+    assert "stream-fd" not in default
+    assert "openfoam" not in default and "dolfinx" not in default
+    assert {"fd", "fem", "spectral"} <= set(default)
+    assert parse_solvers("stream-fd,fd") == ["stream-fd", "fd"]  # named, they run

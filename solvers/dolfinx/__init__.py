@@ -87,6 +87,7 @@ class DolfinxSolver(Solver):
                    "the fem solver's graded mesh; Newton with PETSc LU (MUMPS), continuation")
     version = "1"
     capabilities = Capabilities(modes=("steady",))
+    external = True
     resolution_meaning = "elements per side (each square split into two triangles)"
     default_resolution = 24
     min_resolution = 2

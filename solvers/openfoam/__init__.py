@@ -55,6 +55,7 @@ class OpenFOAMSolver(Solver):
                    "finite volumes on a wall-graded blockMesh, second-order schemes")
     version = "1"
     capabilities = Capabilities()
+    external = True
     resolution_meaning = "cells per side (times the aspect ratio in y)"
     default_resolution = 64
     min_resolution = 4
