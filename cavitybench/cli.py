@@ -63,8 +63,8 @@ def with_runner(f):
 
 
 def scene_options(f):
-    """--pr, --aspect, --walls: the physical fields of a study's scene beyond Ra (the
-    literature's scene by default)."""
+    """--scene, --pr, --aspect, --walls: the study's scene beyond Ra (the literature's scene by
+    default): a scene file (or preset) gives the base, the options given override it."""
     f = click.option("--walls", "walls", type=click.Choice(["adiabatic", "conducting"]),
                      default="adiabatic", show_default=True,
                      help="Horizontal walls: adiabatic or perfectly conducting.")(f)
@@ -72,13 +72,69 @@ def scene_options(f):
                      help="Height over width of the cavity.")(f)
     f = click.option("--pr", "pr_text", default="0.71", show_default=True,
                      help="Prandtl number.")(f)
+    f = click.option("--scene", "scene_spec", default=None,
+                     help="A scene file (TOML) or preset whose Pr, aspect ratio and walls the "
+                          "study takes (and its Ra where --ra is not given); --pr, --aspect, "
+                          "--walls given as well override it.")(f)
     return f
 
 
-def scene_fields(pr_text: str, aspect_text: str, walls: str) -> dict:
-    """The scene fields of :func:`scene_options`, parsed (Scene checks their ranges)."""
-    return {"pr": parse_number(pr_text, "--pr"), "aspect": parse_number(aspect_text, "--aspect"),
-            "horizontal_walls": walls}
+def scene_fields(pr_text: str, aspect_text: str, walls: str,
+                 scene_spec: str | None = None) -> dict:
+    """The scene fields of :func:`scene_options`, parsed (Scene checks their ranges): the
+    scene file's (:data:`STUDY_FIELDS`), overridden by the options given on the command line.
+    A scene file whose mode, outputs or steady-state tolerance differ from a study's (steady,
+    the defaults) is refused: a study sets those itself."""
+    from .inhouse import STUDY_FIELDS
+
+    given = {"pr": ("pr_text", lambda: parse_number(pr_text, "--pr")),
+             "aspect": ("aspect_text", lambda: parse_number(aspect_text, "--aspect")),
+             "horizontal_walls": ("walls", lambda: walls)}
+    fields = {}
+    if scene_spec is not None:
+        fields = {k: v for k, v in _study_base(scene_spec).items() if k in STUDY_FIELDS}
+    ctx = click.get_current_context(silent=True)
+    for key, (param, value) in given.items():
+        explicit = ctx is None or ctx.get_parameter_source(param) is \
+            click.core.ParameterSource.COMMANDLINE
+        if scene_spec is None or explicit:
+            fields[key] = value()
+    return fields
+
+
+def _study_base(scene_spec: str) -> dict:
+    """The key fields of a study's base scene file, checked (:func:`scene_fields`)."""
+    from .scene import Scene, load_scene
+
+    scene = load_scene(scene_spec)
+    default = Scene()
+    for key in ("mode", "outputs", "steady_tol"):
+        if getattr(scene, key) != getattr(default, key):
+            raise InputError(f"--scene {scene_spec}: {key}", getattr(scene, key),
+                             f"{getattr(default, key)!r} (a study sets Ra, Pr, the aspect "
+                             "ratio and the walls of its scenes; run a scene with other "
+                             "settings with `cavitybench run`)")
+    return scene.to_dict()
+
+
+def _study_ra(ra_text: str, scene_spec: str | None) -> float:
+    """The one Ra of a study: ``--ra`` where given on the command line or without a scene
+    file, else the scene file's."""
+    ctx = click.get_current_context()
+    if scene_spec is None or ctx.get_parameter_source("ra_text") is \
+            click.core.ParameterSource.COMMANDLINE:
+        return parse_number(ra_text, "--ra", 0)
+    return float(_study_base(scene_spec)["ra"])
+
+
+def scene_ras(ra_text: str | None, scene_spec: str | None, default: list, field="--ra"):
+    """The Ra list of a study: ``--ra`` where given, else the scene file's Ra, else
+    ``default``."""
+    if ra_text:
+        return parse_numbers(ra_text, field, 0)
+    if scene_spec is not None:
+        return [float(_study_base(scene_spec)["ra"])]
+    return list(default)
 
 
 def out_option(f):
@@ -237,8 +293,8 @@ def _print_run(out: dict, sc, reused: bool) -> None:
 @name_option
 @out_option
 @with_runner
-def compare_cmd(solver_list, ras, resolution, reference, pr_text, aspect_text, walls, name,
-                out, runner):
+def compare_cmd(solver_list, ras, resolution, reference, scene_spec, pr_text, aspect_text, walls,
+                name, out, runner):
     """Run solvers over Ra and compare them with the literature (Table 1 style)."""
     from .compare import DEFAULT_RAS, CompareStudy, summary_lines
     from .report import write_report
@@ -246,9 +302,9 @@ def compare_cmd(solver_list, ras, resolution, reference, pr_text, aspect_text, w
 
     writable_directory(out, "--out")
     solvers = parse_solvers(solver_list)
-    study = CompareStudy(solvers, parse_numbers(",".join(ras), "--ra", 0) if ras else
-                         list(DEFAULT_RAS), ResolutionSpec.parse(resolution).single(solvers),
-                         reference, scene=scene_fields(pr_text, aspect_text, walls))
+    study = CompareStudy(solvers, scene_ras(",".join(ras), scene_spec, DEFAULT_RAS),
+                         ResolutionSpec.parse(resolution).single(solvers), reference,
+                         scene=scene_fields(pr_text, aspect_text, walls, scene_spec))
     record, report = run_study(study, runner, name)
     md, html = write_report(report, Path(out), record.stem)
     for line in summary_lines(record, runner.result_store()):
@@ -261,16 +317,20 @@ def compare_cmd(solver_list, ras, resolution, reference, pr_text, aspect_text, w
 @click.option("--ra", "ra_text", default="1e5", show_default=True, help="Rayleigh number.")
 @click.option("--resolutions", default=None,
               help="Resolutions, e.g. 41,81,161 (default: the solver's refinement ladder).")
+@scene_options
 @name_option
 @out_option
 @with_runner
-def refine_cmd(solver_name, ra_text, resolutions, name, out, runner):
+def refine_cmd(solver_name, ra_text, resolutions, scene_spec, pr_text, aspect_text, walls, name,
+               out, runner):
     """Grid refinement with observed orders, Richardson extrapolation and GCI."""
     from .refine import RefineStudy
 
     solver = parse_solvers(solver_name)[0]
     ladder = ResolutionSpec.parse(resolutions, "--resolutions").ladders([solver], 3)[solver]
-    run_and_write(RefineStudy(solver, parse_number(ra_text, "--ra", 0), ladder), runner, out, name)
+    run_and_write(RefineStudy(solver, _study_ra(ra_text, scene_spec), ladder,
+                              scene_fields(pr_text, aspect_text, walls, scene_spec)),
+                  runner, out, name)
 
 
 @cli.command("sweep")
@@ -278,18 +338,49 @@ def refine_cmd(solver_name, ra_text, resolutions, name, out, runner):
               help="Ra values: A:B:log (per decade), A:B:N:log, or a list.")
 @click.option("--solvers", "solver_list", default=None, help="Comma-separated solver names.")
 @click.option("--resolution", default=None, help="One value or per solver: fd=81,fem=32.")
+@click.option("--scene", "scene_spec", default=None,
+              help="A scene file (TOML) or preset: the base Pr, aspect ratio and walls (and "
+                   "its Ra where --ra is not given).")
+@click.option("--pr", "pr_text", default=None,
+              help="Prandtl numbers to sweep as well: a list (0.71,2,7) or a range (A:B:log).")
+@click.option("--aspect", "aspect_text", default=None,
+              help="Aspect ratios to sweep as well: a list or a range.")
+@click.option("--walls", "walls_text", default=None,
+              help="Horizontal walls to sweep as well: adiabatic,conducting.")
 @name_option
 @out_option
 @with_runner
-def sweep_cmd(ra_text, solver_list, resolution, name, out, runner):
-    """Metrics against Ra per solver, references overlaid."""
+def sweep_cmd(ra_text, solver_list, resolution, scene_spec, pr_text, aspect_text, walls_text,
+              name, out, runner):
+    """Metrics over Ra (and Pr, aspect ratio, walls) per solver, references overlaid."""
     from .sweep import SweepStudy
 
     solvers = parse_solvers(solver_list)
     if name is None:  # a sweep with other parameters must not replace the default one
-        name = name_from_options("sweep", ("ra_text", "solver_list", "resolution"))
-    run_and_write(SweepStudy(solvers, parse_numbers(ra_text, "--ra", 0),
-                             ResolutionSpec.parse(resolution).single(solvers)), runner, out, name)
+        name = name_from_options("sweep", ("ra_text", "solver_list", "resolution",
+                                           "scene_spec", "pr_text", "aspect_text",
+                                           "walls_text"))
+    base = {}
+    if scene_spec is not None:
+        from .inhouse import STUDY_FIELDS
+
+        base = {k: v for k, v in _study_base(scene_spec).items() if k in STUDY_FIELDS}
+    vary = {}
+    if pr_text is not None:
+        vary["pr"] = parse_numbers(pr_text, "--pr", 0, exclusive=True)
+    if aspect_text is not None:
+        vary["aspect"] = parse_numbers(aspect_text, "--aspect", 0, exclusive=True)
+    if walls_text is not None:
+        walls = list(dict.fromkeys(w.strip() for w in walls_text.split(",") if w.strip()))
+        for w in walls or [walls_text]:
+            if w not in ("adiabatic", "conducting"):
+                raise InputError("--walls", w, "a list drawn from ['adiabatic', 'conducting']")
+        vary["horizontal_walls"] = walls
+    ctx = click.get_current_context()
+    explicit_ra = ctx.get_parameter_source("ra_text") is click.core.ParameterSource.COMMANDLINE
+    ras = scene_ras(ra_text if explicit_ra or scene_spec is None else None, scene_spec, [])
+    run_and_write(SweepStudy(solvers, ras, ResolutionSpec.parse(resolution).single(solvers),
+                             base, vary), runner, out, name)
 
 
 @cli.command("tradeoff")
@@ -302,10 +393,12 @@ def sweep_cmd(ra_text, solver_list, resolution, name, out, runner):
 @click.option("--cost", default="wall", show_default=True,
               help="Cost axis: wall (wall time) or cpu (whole-process CPU time, external "
                    "programs included).")
+@scene_options
 @name_option
 @out_option
 @with_runner
-def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, cost, name, out, runner):
+def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, cost, scene_spec, pr_text,
+                 aspect_text, walls, name, out, runner):
     """Error against wall time and memory: Pareto fronts, cost to reach 10/1/0.1/0.01 %."""
     from .tradeoff import TradeoffStudy
 
@@ -313,10 +406,14 @@ def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, cost, name, out, ru
     ladders = ResolutionSpec.parse(resolutions, "--resolutions").ladders(solvers)
     if name is None:
         name = name_from_options("tradeoff", ("ra_text", "solver_list", "resolutions",
-                                              "repeats", "cost"))
-    run_and_write(TradeoffStudy(solvers, parse_numbers(ra_text, "--ra", 0),
-                                {s: v for s, v in ladders.items() if v}, repeats, cost), runner,
-                  out, name)
+                                              "repeats", "cost", "scene_spec", "pr_text",
+                                              "aspect_text", "walls"))
+    explicit_ra = click.get_current_context().get_parameter_source("ra_text") is \
+        click.core.ParameterSource.COMMANDLINE
+    ras = scene_ras(ra_text if explicit_ra or scene_spec is None else None, scene_spec, [])
+    run_and_write(TradeoffStudy(solvers, ras, {s: v for s, v in ladders.items() if v}, repeats,
+                                cost, scene_fields(pr_text, aspect_text, walls, scene_spec)),
+                  runner, out, name)
 
 
 @cli.command("stability")
@@ -392,8 +489,8 @@ def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_in
 @name_option
 @out_option
 @with_runner
-def reference_cmd(ra_text, pr_text, aspect_text, walls, solver_name, resolutions, tolerance,
-                  cross_check, name, out, runner):
+def reference_cmd(ra_text, scene_spec, pr_text, aspect_text, walls, solver_name, resolutions,
+                  tolerance, cross_check, name, out, runner):
     """Build the in-house reference of a scene and the profile errors of every run."""
     from .grammar import parse_fraction
     from .inhouse import ReferenceStudy
@@ -407,10 +504,11 @@ def reference_cmd(ra_text, pr_text, aspect_text, walls, solver_name, resolutions
         ladder = ResolutionSpec.parse(resolutions, "--resolutions").ladders([solver],
                                                                             needed)[solver]
     check = None if cross_check.strip().lower() == "none" else parse_solvers(cross_check)[0]
-    run_and_write(ReferenceStudy(parse_number(ra_text, "--ra", 0), solver, ladder,
+    run_and_write(ReferenceStudy(_study_ra(ra_text, scene_spec), solver, ladder,
                                  tolerance=parse_fraction(tolerance, "--tolerance"),
                                  cross_check=check,
-                                 **scene_fields(pr_text, aspect_text, walls)), runner, out, name)
+                                 **scene_fields(pr_text, aspect_text, walls, scene_spec)),
+                  runner, out, name)
 
 
 @cli.command("onset")
@@ -432,7 +530,7 @@ def reference_cmd(ra_text, pr_text, aspect_text, walls, solver_name, resolutions
 @name_option
 @out_option
 @with_runner
-def onset_cmd(solver_name, pr_text, aspect_text, walls, resolutions, ra_start, factor, rtol,
+def onset_cmd(solver_name, scene_spec, pr_text, aspect_text, walls, resolutions, ra_start, factor, rtol,
               options, as_json, name, out, runner):
     """The Rayleigh number and frequency of the onset of unsteadiness (Hopf bifurcation)."""
     import json
@@ -448,7 +546,7 @@ def onset_cmd(solver_name, pr_text, aspect_text, walls, resolutions, ra_start, f
     study = OnsetStudy(solver, ladder, ra_start=parse_number(ra_start, "--ra-start", 0),
                        factor=parse_number(factor, "--factor", 1),
                        rtol=parse_fraction(rtol, "--rtol"), options=parse_options(options),
-                       **scene_fields(pr_text, aspect_text, walls))
+                       **scene_fields(pr_text, aspect_text, walls, scene_spec))
     record, report = run_study(study, runner, name)
     md, html = write_report(report, Path(out), record.stem)
     if as_json:

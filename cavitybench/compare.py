@@ -262,10 +262,9 @@ class CompareStudy(Study):
     def __post_init__(self):
         if self.reference is not None and self.reference not in reference.sources():
             raise InputError("--reference", self.reference, f"one of {reference.sources()}")
-        unknown = sorted(set(self.scene) - {"pr", "aspect", "horizontal_walls"})
-        if unknown:
-            raise InputError("compare scene field", unknown[0],
-                             "one of ['pr', 'aspect', 'horizontal_walls']")
+        from .inhouse import check_study_fields
+
+        check_study_fields(self.scene, "compare")
         self.scenes()  # the fields checked now
 
     def scenes(self) -> list:
@@ -292,13 +291,9 @@ class CompareStudy(Study):
     def execute(self, runner) -> list:
         """Outside the literature, the in-house (spectral) reference of each scene first, so
         that every run has errors to report (:func:`cavitybench.profiles.reference_for`)."""
-        if self.outside_literature():
-            from .inhouse import ReferenceStudy
-            from .profiles import load_reference
+        from .inhouse import ensure_references
 
-            for scene in self.scenes():
-                if load_reference(runner.store, scene.key_dict()) is None:
-                    ReferenceStudy(scene.ra, cross_check=None, **self.scene).run(runner)
+        ensure_references(self.scenes(), runner)
         return super().execute(runner)
 
     @classmethod

@@ -153,6 +153,37 @@ def study_scene(ra: float, pr: float = 0.71, aspect: float = 1.0,
     return scene
 
 
+#: The scene fields a study takes beyond Ra (:func:`study_scene`).
+STUDY_FIELDS = ("pr", "aspect", "horizontal_walls")
+
+
+def check_study_fields(fields: dict, where: str) -> None:
+    """InputError unless ``fields`` holds only :data:`STUDY_FIELDS`."""
+    from .errors import InputError
+
+    unknown = sorted(set(fields) - set(STUDY_FIELDS))
+    if unknown:
+        raise InputError(f"{where} scene field", unknown[0], f"one of {list(STUDY_FIELDS)}")
+
+
+def ensure_references(scenes, runner) -> None:
+    """The in-house reference of every scene outside the literature that the store lacks,
+    built first (a :class:`ReferenceStudy` without cross-check), so that every run of a study
+    has errors to report (:func:`cavitybench.profiles.reference_for`)."""
+    from . import reference
+    from .profiles import load_reference
+
+    done = set()
+    for scene in scenes:
+        sd = scene.key_dict()
+        if reference.literature_scene(sd) or scene.key() in done:
+            continue
+        done.add(scene.key())
+        if load_reference(runner.store, sd) is None:
+            ReferenceStudy(scene.ra, cross_check=None, pr=scene.pr, aspect=scene.aspect,
+                           horizontal_walls=scene.horizontal_walls).run(runner)
+
+
 @dataclasses.dataclass
 class ReferenceStudy(Study):
     """The in-house reference of one scene.

@@ -109,8 +109,10 @@ def profiles(entries: list[tuple[str, dict]], title: str) -> Figure | None:
     return Figure(title, png(fig))
 
 
-def metric_against_ra(series: dict, references: dict, metric: str, title: str) -> Figure:
-    """``series``: label -> (ra array, values); ``references``: label -> (ra, values)."""
+def metric_against_ra(series: dict, references: dict, metric: str, title: str,
+                      xlabel: str = "Ra") -> Figure:
+    """``series``: label -> (ra array, values); ``references``: label -> (ra, values); the x
+    axis (log) is Ra, or the field ``xlabel`` names (a sweep over Pr or the aspect ratio)."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 3.6))
     for label, (ra, val) in series.items():
@@ -119,7 +121,7 @@ def metric_against_ra(series: dict, references: dict, metric: str, title: str) -
         ax.plot(ra, val, "k", marker="x", ls="none", label=label, ms=7)
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("Ra")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel(metric)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)

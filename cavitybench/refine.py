@@ -8,22 +8,20 @@ from __future__ import annotations
 
 import dataclasses
 
-from . import reference
 from .convergence import ORDER_TOLERANCE, TRIPLE_AGREEMENT, asymptotic_check, three_grid
 from .errors import InputError
-from .formatting import fmt, fmt_int, ra_tag
+from .formatting import fmt, fmt_int
 from .metrics import QUANTITIES
 from .report import Report, Table
-from .scene import scene_for_ra
 from .study import Study
 
 
-def _values_table(recs, ra) -> Table:
+def _values_table(recs, ref_of) -> Table:
     cols = ["quantity", "reference"] + [f"{r['resolution']} (h_eff {fmt(r['h_eff'], 3)})"
                                         for r in recs]
     rows = []
     for label, metric, _ in QUANTITIES:
-        ref = reference.primary(ra, metric)
+        ref = ref_of(metric)
         line = [label, "—" if ref is None else f"{ref.value:.6g} ({ref.source})"]
         for r in recs:
             v = r.get(metric)
@@ -55,10 +53,10 @@ def _formal_order(solver: str, metric: str) -> float | None:
         return None
 
 
-def _three_grid_table(ok, ra, solver) -> Table:
+def _three_grid_table(ok, ref_of, solver) -> Table:
     rows = []
     for label, metric, _ in QUANTITIES:
-        ref = reference.primary(ra, metric)
+        ref = ref_of(metric)
         pts = [(r["h_eff"], r[metric], r["resolution"]) for r in ok if r.get(metric) is not None]
         rows += [_triplet_row(label, pts[k:k + 3], ref) for k in range(len(pts) - 2)]
     return Table("Three-grid analysis (Celik et al. 2008)",
@@ -97,18 +95,17 @@ def _runs_table(recs) -> Table:
                  notes=["Run key: what `cavitybench export KEY` takes."])
 
 
-def _figure(ok, solver, ra):
+def _figure(ok, solver, label, ref_of):
     from . import plots
 
     series = {}
     for label, metric, _ in QUANTITIES:
-        ref = reference.primary(ra, metric)
+        ref = ref_of(metric)
         pts = [(r["h_eff"], abs(r[metric] / ref.value - 1)) for r in ok
                if ref is not None and r.get(metric) is not None]
         if len(pts) >= 2:
             series[label] = ([p[0] for p in pts], [p[1] for p in pts])
-    return plots.convergence(series, f"{solver}, Ra = {ra_tag(ra)}: error against the primary "
-                             "reference")
+    return plots.convergence(series, f"{solver}, {label}: error against the reference")
 
 
 def _knob_line(recs: list, solver: str) -> str:
@@ -128,14 +125,14 @@ def _knob_line(recs: list, solver: str) -> str:
     return "NOT held fixed along the ladder: " + "; ".join(sorted(knobs))
 
 
-def _self_convergence_table(ok, ra) -> Table:
+def _self_convergence_table(ok, ref_of) -> Table:
     """For an exponentially converging solver: every value to ten digits and its relative
     change against the finest run (no Richardson: there is no algebraic order to use)."""
     cols = ["quantity", "reference"] + [str(r["resolution"]) for r in ok] + \
         ["change between the two finest"]
     rows = []
     for label, metric, _ in QUANTITIES:
-        ref = reference.primary(ra, metric)
+        ref = ref_of(metric)
         vals = [r.get(metric) for r in ok]
         if not vals or vals[-1] is None:
             continue
@@ -154,25 +151,36 @@ def _self_convergence_table(ok, ra) -> Table:
         "one's error generously. Reference values as printed."])
 
 
-def build_refine_report(recs: list[dict], solver: str, ra: float) -> Report:
-    """The refinement report of one solver's stored runs at one Ra (any order given)."""
+def build_refine_report(recs: list[dict], solver: str, ra: float, scene: dict | None = None,
+                        store_root=None) -> Report:
+    """The refinement report of one solver's stored runs at one scene (Ra and the physical
+    fields ``scene``; any order given), judged against the scene's reference
+    (:func:`cavitybench.profiles.reference_for`: the literature, else the in-house one)."""
     from . import registry
+    from .inhouse import scene_label, study_scene
+    from .profiles import reference_for
+
+    sd = study_scene(ra, **(scene or {})).key_dict()
+    label = scene_label(sd)
+
+    def ref_of(metric):
+        return reference_for(sd, metric, store_root)
 
     recs = sorted(recs, key=lambda r: -(r["h_eff"] or 0.0))
     ok = [r for r in recs if r["status"] == "converged"]
-    fig = _figure(ok, solver, ra)
+    fig = _figure(ok, solver, label, ref_of)
     try:
         exponential = registry.get_solver_class(solver).convergence == "exponential"
     except Exception:  # a plugin no longer installed
         exponential = False
-    analysis = [_self_convergence_table(ok, ra)] if exponential else \
-        [_three_grid_table(ok, ra, solver), _asymptotic_table(ok, solver)]
+    analysis = [_self_convergence_table(ok, ref_of)] if exponential else \
+        [_three_grid_table(ok, ref_of, solver), _asymptotic_table(ok, solver)]
     return Report(
         figures=[fig] if fig is not None else [],
-        title=f"cavitybench refine: {solver} at Ra = {ra_tag(ra)}",
+        title=f"cavitybench refine: {solver} at {label}",
         intro=["Grid refinement along the solver's ladder; h_eff = sqrt(aspect / unknowns per "
                "scalar field) puts solvers on one axis.", _knob_line(recs, solver)],
-        tables=[_values_table(recs, ra), *analysis, _runs_table(recs)])
+        tables=[_values_table(recs, ref_of), *analysis, _runs_table(recs)])
 
 
 @dataclasses.dataclass
@@ -182,26 +190,45 @@ class RefineStudy(Study):
     solver: str
     ra: float = 1e5
     resolutions: list | None = None
+    #: Physical fields beyond Ra (pr, aspect, horizontal_walls); empty: the literature's scene.
+    scene: dict = dataclasses.field(default_factory=dict)
 
     kind = "refine"
 
     def __post_init__(self):
         from . import registry
+        from .inhouse import check_study_fields
 
+        check_study_fields(self.scene, "refine")
         if self.resolutions is None:
             self.resolutions = list(registry.get_solver_class(self.solver).refinement_ladder)
         if len(self.resolutions) < 3:
             raise InputError("--resolutions", self.resolutions, "at least three resolutions")
+        self.the_scene()  # the fields checked now
+
+    def the_scene(self):
+        from .inhouse import study_scene
+
+        return study_scene(self.ra, **self.scene)
 
     def stem(self) -> str:
-        return f"refine-{self.solver}-ra{ra_tag(self.ra)}"
+        from .inhouse import scene_tag
+
+        return f"refine-{self.solver}-{scene_tag(self.the_scene().key_dict())}"
 
     def cases(self) -> list:
         from .runner import Case
 
-        return [Case(self.solver, scene_for_ra(self.ra), n) for n in self.resolutions]
+        return [Case(self.solver, self.the_scene(), n) for n in self.resolutions]
+
+    def execute(self, runner) -> list:
+        from .inhouse import ensure_references
+
+        ensure_references([self.the_scene()], runner)
+        return super().execute(runner)
 
     @classmethod
     def render(cls, record, store) -> Report:
-        return build_refine_report(store.records(record.keys), record.params["solver"],
-                                   record.params["ra"])
+        p = record.params
+        return build_refine_report(store.records(record.keys), p["solver"], p["ra"],
+                                   p.get("scene") or {}, store.root)

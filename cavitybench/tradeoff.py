@@ -28,7 +28,6 @@ from . import reference
 from .formatting import fmt, ra_tag
 from .metrics import HEADLINE as METRICS
 from .report import Report, Table
-from .scene import scene_for_ra
 from .study import Study
 
 TARGETS = (0.1, 0.01, 0.001, 0.0001)
@@ -117,13 +116,13 @@ def _error(r: dict, metric: str, ref) -> float:
     return abs(r[metric] / ref.value - 1)
 
 
-def _run_line(r: dict, ra: float) -> list[str]:
+def _run_line(r: dict, ref_of) -> list[str]:
     unknowns = 1.0 / r["h_eff"] ** 2 if r.get("h_eff") else None
     thr = (unknowns * max(r.get("steps") or 1, 1) / r["solve_s"]
            if unknowns and r.get("solve_s") else None)
     errs = []
     for _, metric in METRICS:
-        ref = reference.primary(ra, metric)
+        ref = ref_of(metric)
         v, u = r.get(metric), r.get(f"u_{metric}")
         errs.append("—" if ref is None or v is None else f"{100 * (v / ref.value - 1):+.4f}"
                     + ("" if u is None else f" ± {100 * u / abs(ref.value):.2g}"))
@@ -134,9 +133,9 @@ def _run_line(r: dict, ra: float) -> list[str]:
             "—" if thr is None else f"{thr:.3g}"] + errs
 
 
-def _runs_table(ra: float, here: list, failed: list) -> Table:
+def _runs_table(ra: float, here: list, failed: list, ref_of) -> Table:
     order = lambda r: (r["solver"], r["resolution"])  # noqa: E731
-    rows = [_run_line(r, ra) for r in sorted(here, key=order)]
+    rows = [_run_line(r, ref_of) for r in sorted(here, key=order)]
     rows += [[r["solver"], str(r["resolution"]), fmt(r.get("wall_s"), 3), "", "", "0",
               fmt(r.get("peak_memory_mb"), 4), "", f"{r['status']}: {r.get('reason') or ''}",
               "", ""] for r in sorted(failed, key=order)]
@@ -259,15 +258,19 @@ def _shared_resolutions_table(ra: float, here: list, solvers: list, cost: str,
                         "the repeats (the most and least favourable)."])
 
 
-def _ra_section(ra: float, recs: list, solvers: list, cost_name: str = "wall") -> tuple[list,
-                                                                                           list]:
-    """Tables and figures of one Ra."""
+def _ra_section(ra: float, recs: list, solvers: list, cost_name: str = "wall",
+                ref_of=None) -> tuple[list, list]:
+    """Tables and figures of one Ra; ``ref_of(metric)`` the reference of its scene (default:
+    the primary literature value)."""
     cost, cost_label = COSTS[cost_name]
+    if ref_of is None:
+        def ref_of(metric):
+            return reference.primary(ra, metric)
     here = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] == "converged"]
     failed = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] != "converged"]
     reach_rows, cheapest, figures = [], {}, []
     for label, metric in METRICS:
-        ref = reference.primary(ra, metric)
+        ref = ref_of(metric)
         if ref is None:
             continue
         points = _paths(here, solvers, metric, ref, cost)
@@ -277,7 +280,7 @@ def _ra_section(ra: float, recs: list, solvers: list, cost_name: str = "wall") -
             figures += _pareto_figures(label, ra, points,
                                        _paths(here, list(points), metric, ref, "peak_memory_mb"),
                                        _bars(here, list(points), metric, ref, cost), cost_label)
-    tables = [_runs_table(ra, here, failed), Table(
+    tables = [_runs_table(ra, here, failed, ref_of), Table(
         f"Ra = {ra_tag(ra)}: cost to reach an error ({cost_label}, interpolated along each "
         "refinement path)",
         ["metric", "solver"] + [f"{100 * t:g} %" for t in TARGETS], reach_rows,
@@ -304,13 +307,21 @@ def _intro(recs: list) -> list[str]:
 
 
 def build_tradeoff_report(recs: list[dict], solvers: list[str], ras: list[float],
-                          cost: str = "wall") -> Report:
+                          cost: str = "wall", scene: dict | None = None,
+                          store_root=None) -> Report:
     """The trade-off report of stored refinement runs (repeats folded into median timings),
-    on the cost axis ``cost`` (:data:`COSTS`)."""
+    on the cost axis ``cost`` (:data:`COSTS`), at the scenes of ``ras`` with the physical
+    fields ``scene``, each judged against its reference
+    (:func:`cavitybench.profiles.reference_for`)."""
+    from .inhouse import study_scene
+    from .profiles import reference_for
+
     recs = _median_rows(recs)
     tables, figures = [], []
     for ra in ras:
-        t, f = _ra_section(ra, recs, solvers, cost)
+        sd = study_scene(ra, **(scene or {})).key_dict()
+        t, f = _ra_section(ra, recs, solvers, cost,
+                           lambda metric, sd=sd: reference_for(sd, metric, store_root))
         tables += t
         figures += f
     intro = _intro(recs) + [f"Cost axis: {COSTS[cost][1]} (--cost {cost})."]
@@ -327,12 +338,16 @@ class TradeoffStudy(Study):
     ladders: dict = dataclasses.field(default_factory=dict)
     repeats: int = 1
     cost: str = "wall"
+    #: Physical fields beyond Ra (pr, aspect, horizontal_walls); empty: the literature's scene.
+    scene: dict = dataclasses.field(default_factory=dict)
 
     kind = "tradeoff"
 
     def __post_init__(self):
         from .errors import InputError
+        from .inhouse import check_study_fields
 
+        check_study_fields(self.scene, "tradeoff")
         if self.cost not in COSTS:
             raise InputError("--cost", self.cost, f"one of {sorted(COSTS)}")
         if isinstance(self.repeats, bool) or not isinstance(self.repeats, int) or \
@@ -350,11 +365,22 @@ class TradeoffStudy(Study):
             for s in self.solvers:
                 ladder = (self.ladders.get(s)
                           or list(registry.get_solver_class(s).refinement_ladder))
-                cases += [Case(s, scene_for_ra(ra), n, repeat=k) for ra in self.ras
-                          for n in ladder]
+                cases += [Case(s, sc, n, repeat=k) for sc in self.scenes() for n in ladder]
         return cases
+
+    def scenes(self) -> list:
+        from .inhouse import study_scene
+
+        return [study_scene(ra, **self.scene) for ra in self.ras]
+
+    def execute(self, runner) -> list:
+        from .inhouse import ensure_references
+
+        ensure_references(self.scenes(), runner)
+        return super().execute(runner)
 
     @classmethod
     def render(cls, record, store) -> Report:
-        return build_tradeoff_report(store.records(record.keys), record.params["solvers"],
-                                     record.params["ras"], record.params.get("cost", "wall"))
+        p = record.params
+        return build_tradeoff_report(store.records(record.keys), p["solvers"], p["ras"],
+                                     p.get("cost", "wall"), p.get("scene") or {}, store.root)
