@@ -27,7 +27,7 @@ def test_sweep_over_pr_and_walls_with_in_house_references(tmp_path, monkeypatch)
     # spectral in-house reference for the three others
     for label in ("Ra = 1e4 |", "Ra = 1e4, Pr = 2 |", "conducting"):
         assert label in md, label
-    assert md.count("inhouse") >= 3 * 5  # five metrics, three off-literature scenes
+    assert md.count("in-house spectral") >= 3 * 5  # five metrics, three off-literature scenes
     assert "not run" not in md
     keys = len(ResultStore(tmp_path / "results").keys())
     for f in _reports(tmp_path).iterdir():
@@ -43,7 +43,7 @@ def test_scene_file_drives_refine_tradeoff_and_compare(tmp_path, monkeypatch):
     scene.write_text("ra = 1e4\naspect = 2.0\n")
     main(["refine", "--solver", "fd", "--scene", str(scene), "--resolutions", "11,21,41"])
     md = (_reports(tmp_path) / "refine-fd-ra1e4-aspect2.md").read_text()
-    assert "aspect" in md.splitlines()[0] and "inhouse" in md
+    assert "aspect" in md.splitlines()[0] and "in-house spectral" in md
     main(["tradeoff", "--solvers", "fd", "--scene", str(scene), "--resolutions",
           "fd=11/21/41"])
     tradeoff = [p for p in _reports(tmp_path).glob("tradeoff-*.md")]
