@@ -39,22 +39,22 @@ def test_sweep_over_pr_and_walls_with_in_house_references(tmp_path, monkeypatch)
 
 def test_scene_file_drives_refine_tradeoff_and_compare(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    scene = tmp_path / "tall.toml"
-    scene.write_text("ra = 1e4\naspect = 2.0\n")
+    scene = tmp_path / "conducting.toml"
+    scene.write_text("ra = 1e4\nhorizontal_walls = 'conducting'\n")
     main(["refine", "--solver", "fd", "--scene", str(scene), "--resolutions", "11,21,41"])
-    md = (_reports(tmp_path) / "refine-fd-ra1e4-aspect2.md").read_text()
-    assert "aspect" in md.splitlines()[0] and "in-house spectral" in md
+    md = (_reports(tmp_path) / "refine-fd-ra1e4-conducting.md").read_text()
+    assert "conducting" in md.splitlines()[0] and "in-house spectral" in md
     main(["tradeoff", "--solvers", "fd", "--scene", str(scene), "--resolutions",
           "fd=11/21/41"])
     tradeoff = [p for p in _reports(tmp_path).glob("tradeoff-*.md")]
     assert len(tradeoff) == 1 and "cost to reach" in tradeoff[0].read_text()
     # an option given beside the file overrides it
-    main(["compare", "--solvers", "fd", "--scene", str(scene), "--aspect", "1",
+    main(["compare", "--solvers", "fd", "--scene", str(scene), "--walls", "adiabatic",
           "--resolution", "21"])
-    assert (_reports(tmp_path) / "compare.md").exists()  # Ra 1e4 from the file, square
+    assert (_reports(tmp_path) / "compare.md").exists()  # Ra 1e4 from the file, adiabatic
     records = {r.kind: r for r in load_records(tmp_path / "results")}
     assert records["compare"].params["ras"] == [1e4]
-    assert records["refine"].params["scene"]["aspect"] == 2.0
+    assert records["refine"].params["scene"]["horizontal_walls"] == "conducting"
 
 
 def cli(*args, cwd):
