@@ -10,7 +10,9 @@ names defined here, never a string of its own.
 - the picture grid: ``picture_psi`` and ``picture_T`` on ``picture_x`` x ``picture_y``
   (:data:`PICTURE_POINTS` per unit length), for the report figures;
 - the history: ``history_<series>`` (``history_t``, ``history_nu_hot``, ...), for transient runs;
-- the solver's own fields, when the scene asks for ``fields``.
+- the solver's own fields on its own nodes (``x``, ``y``, ``field_<name>``), for every run
+  with fields (the scene's ``fields`` output is kept for old scene files and changes
+  nothing more).
 """
 
 from __future__ import annotations
@@ -69,7 +71,10 @@ def solution_arrays(scene, solution) -> dict:
         for name in ("psi", "T"):
             out[picture(name)] = np.asarray(f.sample(name, X.ravel(), Y.ravel()),
                                             float).reshape(X.shape)
-    if f is not None and "fields" in scene.outputs:
+    if f is not None:
+        # the solver's own fields on its own nodes, for `cavitybench export`: every run keeps
+        # them (a few hundred kB compressed at the default resolutions), so the run key in a
+        # report's runs table is all a user needs to look at a run in ParaView
         out.update(f.arrays())
     if solution.history is not None:
         out.update({history(k): v for k, v in solution.history.to_dict().items()})

@@ -130,7 +130,7 @@ def _study_ra(ra_text: str, scene_spec: str | None) -> float:
 def scene_ras(ra_text: str | None, scene_spec: str | None, default: list, field="--ra"):
     """The Ra list of a study: ``--ra`` where given, else the scene file's Ra, else
     ``default``."""
-    if ra_text:
+    if ra_text is not None:
         return parse_numbers(ra_text, field, 0)
     if scene_spec is not None:
         return [float(_study_base(scene_spec)["ra"])]
@@ -302,7 +302,8 @@ def compare_cmd(solver_list, ras, resolution, reference, scene_spec, pr_text, as
 
     writable_directory(out, "--out")
     solvers = parse_solvers(solver_list)
-    study = CompareStudy(solvers, scene_ras(",".join(ras), scene_spec, DEFAULT_RAS),
+    study = CompareStudy(solvers, scene_ras(",".join(ras) if ras else None, scene_spec,
+                                            DEFAULT_RAS),
                          ResolutionSpec.parse(resolution).single(solvers), reference,
                          scene=scene_fields(pr_text, aspect_text, walls, scene_spec))
     record, report = run_study(study, runner, name)
@@ -590,8 +591,9 @@ def report_cmd(store, out):
     nothing."""
     from .report import write_report
     from .store import ResultStore
-    from .study import load_records, render
+    from .study import load_records, render, writable_directory
 
+    writable_directory(out, "--out")
     if not Path(store, "runs").is_dir():
         raise InputError("--store", store, "a result store written by `cavitybench compare`")
     st = ResultStore(store)
@@ -612,14 +614,17 @@ def report_cmd(store, out):
               help="Output file (default KEY.vtu); the suffix picks the format.")
 def export_cmd(key, store, out_path):
     """Export a stored run's fields to VTK (meshio) for ParaView."""
-    from .export import export_vtk
+    from .export import check_out_path, export_vtk
     from .store import ResultStore
 
+    out = check_out_path(out_path or f"{key}.vtu")
+    if not Path(store, "runs").is_dir():
+        raise InputError("--store", store, "a result store written by `cavitybench compare`")
     st = ResultStore(store)
     if st.get(key) is None:
         raise InputError("KEY", key, f"a run key in {store} (see the runs tables)")
-    path = export_vtk(st.arrays(key), Path(out_path or f"{key}.vtu"))
-    click.echo(f"wrote {path}")
+    path, which = export_vtk(st.arrays(key), out)
+    click.echo(f"wrote {path} ({which})")
 
 
 @cli.command("dashboard")

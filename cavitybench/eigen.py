@@ -31,6 +31,11 @@ EIGEN_TRACK = OptionSpec("eigen_track", 0.0, "one more shift at i times this fre
                          "frequency", minimum=0.0)
 
 
+def computes_eigenvalues(solver_class) -> bool:
+    """Whether a solver computes eigenvalues: it declares the search's options."""
+    return EIGEN_SHIFTS.name in solver_class.option_specs()
+
+
 def default_shifts(ra: float, pr: float, count: int = 4, track: float = 0.0) -> list[complex]:
     """0 and ``count`` points on the imaginary axis up to 1.5 sqrt(Ra Pr); with ``track`` > 0
     one more at i ``track`` (a frequency where a pair is expected: the onset search puts the

@@ -77,8 +77,9 @@ def parse_numbers(text: str, field: str = "--ra", minimum: float | None = None,
     (``exclusive``: strictly above it)."""
     values: list[float] = []
     for item in (t.strip() for t in str(text).split(",")):
-        if item:
-            values += _range(item, field) if ":" in item else [_number(item, field)]
+        if not item:  # "1e3,,1e4" or "": a value lost in typing, not a shorter list
+            raise InputError(field, text, f"{NUMBERS_ALLOWED} (no empty entries)")
+        values += _range(item, field) if ":" in item else [_number(item, field)]
         if len(values) > MAX_VALUES:
             raise InputError(field, text, f"at most {MAX_VALUES} values")
     if not values:

@@ -98,7 +98,15 @@ class OnsetStudy(Study):
     def __post_init__(self):
         from .registry import get_solver_class
 
-        get_solver_class(self.solver).resolve_options(self.options)  # checked now
+        from .eigen import computes_eigenvalues
+        from .registry import available_solvers
+
+        cls = get_solver_class(self.solver)
+        cls.resolve_options(self.options)  # checked now
+        if not computes_eigenvalues(cls):
+            able = [n for n in available_solvers() if computes_eigenvalues(get_solver_class(n))]
+            raise InputError("--solver", self.solver, f"a solver that computes eigenvalues "
+                             f"(one of {able})")
         if not self.resolutions:
             raise InputError("--resolutions", self.resolutions, "at least one resolution")
         for name, value, ok, allowed in (

@@ -70,7 +70,9 @@ class Scene:
         Which of ``metrics``, ``profiles``, ``fields``, ``history``, ``eigenvalues`` are
         wanted (``eigenvalues``: the rightmost eigenvalues of the steady state's
         linearisation, from a solver that computes them; the row's ``growth_rate`` and
-        ``frequency`` are the leading one's, in units alpha / L^2).
+        ``frequency`` are the leading one's, in units alpha / L^2). Every run keeps its
+        solver's own fields (:func:`cavitybench.arrays.solution_arrays`), so ``fields``
+        adds nothing; it stays valid for the scene files that name it.
     steady_tol : float
         Tolerance of the common steady-state criterion (:mod:`cavitybench.steady`): relative
         change per unit time of u, T (max norm) and of the hot-wall mean Nu.

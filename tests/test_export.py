@@ -18,6 +18,35 @@ def test_export_vtk_round_trip(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     main(["export", row["key"], "--out", "f.vtu"])
     mesh = meshio.read(tmp_path / "f.vtu")
-    assert mesh.points.shape[0] == 41 * 41 and {"psi", "T"} <= set(mesh.point_data)
-    assert np.allclose(mesh.point_data["T"].reshape(41, 41),
-                       store.arrays(row["key"])[picture("T")])
+    # the solver's own 11 x 11 nodes, velocity included, exactly as stored
+    arrays = store.arrays(row["key"])
+    assert mesh.points.shape[0] == 11 * 11
+    assert {"u", "v", "T", "psi", "velocity"} <= set(mesh.point_data)
+    for name in ("u", "v", "T", "psi"):
+        assert np.array_equal(mesh.point_data[name].reshape(11, 11), arrays[f"field_{name}"])
+    assert np.array_equal(mesh.point_data["velocity"][:, 0], mesh.point_data["u"])
+    assert np.allclose(mesh.points[:, 0].reshape(11, 11)[:, 0], arrays["x"])
+
+
+def test_export_of_a_run_stored_without_its_fields_writes_the_picture_grid(tmp_path,
+                                                                         monkeypatch, capsys):
+    """Stores from before every run kept its fields: the picture grid, and the output says
+    so."""
+    import meshio
+
+    from cavitybench.runner import Case, run_case
+    from cavitybench.scene import scene_for_ra
+
+    store = ResultStore(tmp_path / "results")
+    row, _, _ = run_case(Case("fd", scene_for_ra(1e3), 11), store)
+    path = next((tmp_path / "results").rglob(f"{row['key']}*.npz"))
+    kept = {k: v for k, v in np.load(path).items() if k not in ("x", "y")
+            and not k.startswith("field_")}
+    np.savez_compressed(path, **kept)
+    monkeypatch.chdir(tmp_path)
+    capsys.readouterr()
+    main(["export", row["key"], "--out", "f.vtk"])
+    assert "picture grid" in capsys.readouterr().out
+    mesh = meshio.read(tmp_path / "f.vtk")
+    assert mesh.points.shape[0] == 41 * 41
+    assert np.allclose(mesh.point_data["T"].reshape(41, 41), kept[picture("T")])
