@@ -1,5 +1,7 @@
 """The plan: error estimates from stored refinements and the cheapest way to a tolerance."""
 
+import math
+
 import pytest
 
 from cavitybench.cli import main
@@ -25,7 +27,7 @@ def test_plan_run_dvd_1e4_at_one_percent(tmp_path, monkeypatch, capsys):
     worst = [line for line in out.splitlines() if line.startswith("achieved:")]
     assert worst and "achieved: within the tolerance" in worst[0]
     measured = [float(line.split()[-2]) for line in out.splitlines()
-                if "measured error against the primary reference" in line]
+                if "measured error against the reference" in line]
     assert len(measured) == 3 and max(measured) < 1.0
 
 
@@ -53,3 +55,60 @@ def test_plan_refuses_a_steady_model_past_the_onset(tmp_path):
     below = explore_and_plan(load_scene("lequere-1e8"), 0.01, Runner(str(tmp_path / "s")),
                              explore=False)
     assert "refused" not in below.advice
+
+
+def test_predicted_resolution_follows_the_formal_order():
+    """Bounds 4x the tolerance at order 2: h halves (10 % margin), the ladder's parity kept."""
+    from cavitybench.plan import predicted_resolution
+    from cavitybench.registry import get_solver_class
+
+    fd = get_solver_class("fd")  # ladder 21, 41, 81: odd node counts, order 2
+    bounds = {"nu_hot_mean": 0.04, "u_max": 0.01, "v_max": 0.02}
+    assert predicted_resolution(fd, 21, bounds, 0.01) == 47  # ceil(1.1 * 2 * 21) = 47
+    fem = get_solver_class("fem")  # Nu at its formal order (3 for the P2 flux), even ladder
+    n = math.ceil(1.1 * 4 ** (1 / fem.order_of("nu_hot_mean")) * 8)
+    assert predicted_resolution(fem, 8, bounds, 0.01) == n + n % 2
+    # already within: at least one step finer, never the same run again
+    assert predicted_resolution(fd, 21, {"nu_hot_mean": 1e-4}, 0.01) == 23
+
+
+def test_plan_uses_a_single_run_measured_against_the_reference(tmp_path):
+    """What compare stores (one run per solver and scene) is enough: its error against the
+    literature bounds the error, with no refinement."""
+    from cavitybench.plan import make_plan
+    from cavitybench.runner import Case, run_case
+    from cavitybench.scene import load_scene
+    from cavitybench.store import ResultStore
+
+    store = ResultStore(tmp_path / "s")
+    scene = load_scene("dvd-1e4")
+    row, _, _ = run_case(Case("fd", scene, 41), store)
+    plan = make_plan(store.records(), scene, 0.01, store.root)
+    fd = next(c for c in plan.candidates if c.solver == "fd")
+    assert fd.basis == "measured" and fd.resolution == 41
+    # the bound is the measured error plus the printed reference's half unit
+    from cavitybench.reference import primary
+    ref = primary(1e4, "nu_hot_mean")
+    expected = abs(row["nu_hot_mean"] / ref.value - 1) + ref.uncertainty / ref.value
+    assert fd.estimates["nu_hot_mean"] == pytest.approx(expected, rel=1e-12)
+    assert plan.chosen.solver == "fd"
+
+
+def test_explore_extends_the_ladder_until_the_tolerance_is_met(tmp_path, monkeypatch, capsys):
+    """Stored runs that miss the tolerance: the plan predicts a finer resolution, --explore
+    runs it (never the refinement already stored) and --run reports what it achieved."""
+    from cavitybench.runner import Case, run_case
+    from cavitybench.scene import load_scene
+    from cavitybench.store import ResultStore
+
+    monkeypatch.chdir(tmp_path)
+    store = ResultStore(tmp_path / "results")
+    run_case(Case("fd", load_scene("dvd-1e4"), 21), store)
+    main(["plan", "dvd-1e4", "--tolerance", "0.3%"])
+    out = capsys.readouterr().out
+    assert "chosen: fd at resolution" in out and "predicted" in out
+    main(["plan", "dvd-1e4", "--tolerance", "0.3%", "--explore", "--run"])
+    out = capsys.readouterr().out
+    assert "exploring: fd at" in out and "exploring: fd at 21" not in out
+    assert "achieved: within the tolerance" in out
+    assert "(measured" in [line for line in out.splitlines() if line.startswith("chosen:")][0]
