@@ -25,8 +25,14 @@ DEFAULT_STORE = "results"
 DEFAULT_OUT = "results/reports"
 
 
+ALLOW_LARGE_HELP = ("Run a case even when its solver's cost model estimates more memory than "
+                    "this machine has (refused otherwise, before any run).")
+
+
 def execution_options(f):
-    """--jobs, --executor, --scheduler, --hard-timeout, --time-budget, --force, --store."""
+    """--jobs, --executor, --scheduler, --hard-timeout, --time-budget, --force, --store,
+    --allow-large."""
+    f = click.option("--allow-large", is_flag=True, help=ALLOW_LARGE_HELP)(f)
     f = click.option("--force", is_flag=True, help="Rerun cases the store already has.")(f)
     f = click.option("--time-budget", type=float, default=None,
                      help="Seconds each run may take (cooperative: status timeout with the "
@@ -237,7 +243,8 @@ def solvers_cmd(as_json):
 @click.option("--store", type=click.Path(file_okay=False), default=None,
               help="Result store to record the run in (and reuse it from).")
 @click.option("--force", is_flag=True, help="Rerun even if the store has the run.")
-def run_cmd(scene, solver_name, resolution, options, as_json, store, force):
+@click.option("--allow-large", is_flag=True, help=ALLOW_LARGE_HELP)
+def run_cmd(scene, solver_name, resolution, options, as_json, store, force, allow_large):
     """Run one case: SCENE is a preset name or a TOML scene file. Exit code 3 when the run
     did not succeed (any status but converged); 2 stays bad input."""
     from .runner import Case, row_to_json, run_case
@@ -247,7 +254,10 @@ def run_cmd(scene, solver_name, resolution, options, as_json, store, force):
 
     sc = load_scene(scene)
     res = ResolutionSpec.parse(resolution).single([solver_name])[solver_name]
+    from .cost import check_affordable
+
     case = Case(solver_name, sc, res, parse_options(options))
+    check_affordable([case], allow_large)
     if store:
         writable_directory(store, "--store")
     row, _, reused = run_case(case, ResultStore(store) if store else None, force=force)

@@ -220,19 +220,88 @@ def _profile_table(solvers, ras, by, store) -> list[Table]:
                          "polynomial, the others' by a cubic spline."])]
 
 
-def _figures(solvers, ras, by, store) -> list:
+def _profile_reference(solvers, ra, by, store):
+    """The profiles the comparison's are drawn against: the scene's stored in-house
+    reference, else the comparison's own converged run of an exponentially converging solver
+    (spectral), else None. Returns (arrays, label, key of the run that is the reference)."""
+    from .profiles import load_reference, profile_method
+
+    rec0 = next((by[(s, ra)] for s in solvers if (s, ra) in by), None)
+    if rec0 is None:
+        return None
+    ref = load_reference(store.root, rec0["scene"])
+    if ref is not None:
+        meta = ref["meta"]
+        arrays = dict(ref["arrays"], __method__=profile_method(meta["solver"]))
+        return arrays, f"in-house {meta['solver']} {meta['resolutions'][-1]}", None
+    for s in solvers:
+        rec = by.get((s, ra))
+        if rec is not None and rec["status"] == "converged" and \
+                profile_method(s) == "polynomial":
+            arrays = dict(store.arrays(rec["key"]), __method__="polynomial")
+            return arrays, f"{s} {rec['resolution']} of this comparison", rec["key"]
+    return None
+
+
+def _literature_points(ra: float, scene_dict: dict) -> dict:
+    """Panel label -> [(source, position, value)]: the literature's extrema on the profiles
+    (u_max at its y on x = 1/2, v_max at its x on y = 1/2, Nu_max and Nu_min at their y)."""
+    from .profiles import PROFILES
+
+    if not reference.literature_scene(scene_dict):
+        return {}
+    u_lab, v_lab, _, nu_lab = (lab for lab, _, _ in PROFILES)
+    out: dict = {}
+    for label, src in LITERATURE_COLUMNS:
+        for panel, metric, coord in ((u_lab, "u_max", "y"), (v_lab, "v_max", "x"),
+                                     (nu_lab, "nu_max", "y"), (nu_lab, "nu_min", "y")):
+            ref = reference.get(src, ra, metric)
+            if ref is not None and ref.usable_as_criterion and \
+                    isinstance(ref.location.get(coord), float):
+                out.setdefault(panel, []).append((label, ref.location[coord], ref.value))
+    return out
+
+
+def _figures(solvers, ras, by, store, override=None) -> list:
     from . import plots
+    from .profiles import profile_method, reference_for
 
     figures = []
     for ra in ras:
-        entries = [(f"{s} ({by[(s, ra)]['resolution']})", store.arrays(by[(s, ra)]["key"]))
-                   for s in solvers
-                   if (s, ra) in by and by[(s, ra)]["status"] == "converged"]
+        runs = [(s, by[(s, ra)]) for s in solvers
+                if (s, ra) in by and by[(s, ra)]["status"] == "converged"]
+        entries = [(f"{s} ({rec['resolution']})", store.arrays(rec["key"])) for s, rec in runs]
         label = f"Ra = {ra_tag(ra)}"
-        for fig in (plots.field_pictures(entries, f"{label}: streamlines and isotherms"),
-                    plots.profiles(entries, f"{label}: mid-line profiles")):
-            if fig is not None:
-                figures.append(fig)
+        fig = plots.field_pictures(entries, f"{label}: streamlines and isotherms")
+        if fig is not None:
+            figures.append(fig)
+        found = _profile_reference(solvers, ra, by, store)
+        if found is None:
+            fig = plots.profiles(entries, f"{label}: mid-line profiles")
+        else:
+            arrays, ref_label, ref_key = found
+            fig = plots.profile_differences(
+                [(lab, a, profile_method(s)) for (lab, a), (s, rec) in zip(entries, runs)
+                 if rec["key"] != ref_key], arrays, ref_label,
+                _literature_points(ra, runs[0][1]["scene"] if runs else {}),
+                f"{label}: profiles minus the reference")
+        if fig is not None:
+            figures.append(fig)
+    points = {}
+    for s in solvers:
+        for ra in ras:
+            rec = by.get((s, ra))
+            if rec is None or rec["status"] != "converged" or rec.get("nu_hot_mean") is None:
+                continue
+            ref = reference_for(rec["scene"], "nu_hot_mean", store.root, override)
+            if ref is not None:
+                points.setdefault(s, []).append(
+                    (f"Ra = {ra_tag(ra)}", rec.get("wall_s"),
+                     abs(rec["nu_hot_mean"] / ref.value - 1)))
+    fig = plots.speed_accuracy(points, "Speed against accuracy: |error of the hot-wall Nu| "
+                                       "against wall time, each run of the comparison")
+    if fig is not None:
+        figures.append(fig)
     return figures
 
 
@@ -322,7 +391,7 @@ class CompareStudy(Study):
                     _error_table(solvers, ras, by, p.get("reference"), ladder, scene_of,
                                  store),
                     *_profile_table(solvers, ras, by, store), _runs_table(solvers, ras, by)],
-            figures=_figures(solvers, ras, by, store))
+            figures=_figures(solvers, ras, by, store, p.get("reference")))
 
 
 def summary_lines(record, store) -> list[str]:

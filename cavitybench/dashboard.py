@@ -43,6 +43,26 @@ def load_history(folder: Path) -> list[BenchRun]:
     return runs
 
 
+def display_name(bench: dict) -> str:
+    """A benchmark's name as the dashboard shows it: the solver it times (from its module,
+    ``tests/benchmarks/test_bench_<solver>.py``), what it times, and its parameters with the
+    resolution named (``fem: steady ra1e6 (resolution 30, grading cosine)``). Benchmarks
+    outside that layout keep their test name."""
+    import re
+
+    full = bench.get("fullname") or bench["name"]
+    module = full.split("::")[0].rsplit("/", 1)[-1].removesuffix(".py")
+    test = bench["name"].split("[")[0]
+    if not module.startswith("test_bench_"):
+        return bench["name"]
+    solver = module.removeprefix("test_bench_").replace("_", "-")
+    what = re.sub(r"^test_(bench_)?", "", test).replace("_", " ")
+    params = bench.get("params") or {}
+    shown = [f"resolution {v}" if k in ("n", "resolution") else f"{k} {v}"
+             for k, v in params.items() if k != "bound"]
+    return f"{solver}: {what}" + (f" ({', '.join(shown)})" if shown else "")
+
+
 def _accuracy(extra: dict) -> str:
     keys = [k for k in extra if any(w in k for w in ("err", "nu", "accuracy"))]
     return ", ".join(f"{k} {extra[k]:.4g}" if isinstance(extra[k], float) else f"{k} {extra[k]}"
@@ -53,7 +73,7 @@ def _benchmark_rows(name: str, mine: list, threshold: float) -> tuple[list, list
     """Rows of one benchmark across the runs of one machine, its medians, its flags."""
     rows, medians, flags, prev = [], [], 0, None
     for r in mine:
-        b = next((b for b in r.benchmarks if b["name"] == name), None)
+        b = next((b for b in r.benchmarks if display_name(b) == name), None)
         if b is None:
             continue
         med = b["stats"]["median"]
@@ -75,7 +95,7 @@ def build_dashboard(runs: list[BenchRun], threshold: float) -> Report:
     for machine in sorted({r.machine for r in runs}):
         mine = [r for r in runs if r.machine == machine]
         rows, series = [], {}
-        for name in sorted({b["name"] for r in mine for b in r.benchmarks}):
+        for name in sorted({display_name(b) for r in mine for b in r.benchmarks}):
             these, series[name], n = _benchmark_rows(name, mine, threshold)
             rows += these
             flags += n
@@ -95,14 +115,21 @@ def _trend(series: dict, machine: str):
     from .plots import png, pyplot
     from .report import Figure
 
+    from matplotlib.ticker import MaxNLocator
+
+    from .plots import MARKERS
+
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.6))
-    for name, meds in series.items():
-        ax.plot(range(1, len(meds) + 1), meds, "o-", label=name, ms=4, lw=1)
+    for k, (name, meds) in enumerate(series.items()):
+        ax.plot(range(1, len(meds) + 1), meds, lw=1, ms=4, label=name, color=f"C{k % 10}",
+                marker=MARKERS[k % len(MARKERS)])
     ax.set_yscale("log")
     ax.set_xlabel("saved run (in time order)")
     ax.set_ylabel("median s")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # runs are counted, not measured
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=6)
+    # beside the axes, not over the data: a dashboard has a dozen benchmarks or more
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
     ax.set_title(machine, fontsize=9)
     return Figure(f"Median time per run: {machine}", png(fig))

@@ -169,8 +169,14 @@ def _wait(proc: subprocess.Popen, hard_timeout: float | None) -> tuple[str, str]
 def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str = "local",
               scheduler: str | None = None, hard_timeout: float | None = None,
               time_budget: float | None = None, force: bool = False, desc: str = "runs",
-              in_process: bool = False, memory_limit_mb: float | None = None) -> dict:
+              in_process: bool = False, memory_limit_mb: float | None = None,
+              allow_large: bool = False) -> dict:
     """Run every case not yet in the store; returns {key: row} for all of them.
+
+    Before any run, every case to run is checked against the machine's memory by its
+    solver's cost model (:func:`cavitybench.cost.check_affordable`; ``allow_large`` skips
+    that); the runs go longest-expected first when several run at once (the makespan), and the
+    progress estimate weighs each run by its expected cost.
 
     Parameters
     ----------
@@ -191,8 +197,6 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
         Run in this process (no isolation, no hard limit): for debugging. Solvers registered
         by hand (:func:`cavitybench.registry.register_solver`) always run here.
     """
-    from tqdm import tqdm
-
     if jobs < 1:
         raise InputError("--jobs", jobs, "an integer >= 1")
     if executor not in ("local", "dask"):
@@ -213,7 +217,12 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
                 retried.add(case.key)  # a harness limit caused it and is lifted now
             todo.append(case)
     reused = dict(rows)
+    from .cost import check_affordable, expected_seconds
     from .registry import registered_by_hand
+
+    check_affordable(todo, allow_large)
+    if jobs > 1:  # longest first: the last runs to start are the short ones
+        todo.sort(key=expected_seconds, reverse=True)
 
     # solvers registered by hand exist in this process only: they run here
     here = [c for c in todo if in_process or registered_by_hand(c.solver_name)]
@@ -222,20 +231,18 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
     specs = [CaseSpec.of(c, time_budget, parallel_jobs=parallel, hard_timeout=hard_timeout,
                          memory_limit_mb=memory_limit_mb, retry=c.key in retried)
              for c in todo]
-    bar = _Feedback(tqdm(total=len(specs) + len(here), desc=desc, unit="run", file=sys.stderr,
-                         disable=None, postfix=f"{len(rows)} reused"), desc,
-                    len(specs) + len(here))
+    bar = _Feedback(desc, here + todo, len(rows))
     try:
         if here:
             from .runner import run_case
             from .solver import Progress
 
             for case in here:
-                bar.set_postfix_str(_label(CaseSpec.of(case)))
+                bar.started(case)
                 row, _, _ = run_case(case, store, force=True,
                                      progress=Progress(time_budget=time_budget))
                 rows[case.key] = row
-                bar.done(row)
+                bar.done(case, row)
         if todo and executor == "dask":
             rows.update(_run_dask(todo, specs, store, scheduler, hard_timeout, bar, force))
         elif todo:
@@ -264,22 +271,53 @@ def summary_line(desc: str, rows: dict, reused: dict, retried: set) -> str:
 
 
 class _Feedback:
-    """Progress on a terminal (the tqdm bar, labelled with the run in progress) or, off a
+    """Progress on a terminal (a tqdm bar labelled with the run in progress, its estimate
+    weighted by each run's expected cost, :func:`cavitybench.cost.expected_seconds`) or, off a
     terminal, one log line per finished run."""
 
-    def __init__(self, bar, desc: str, total: int):
-        self.bar, self.desc, self.total, self.count = bar, desc, total, 0
+    def __init__(self, desc: str, cases: list, reused: int):
+        import threading
 
-    def set_postfix_str(self, text: str) -> None:
-        self.bar.set_postfix_str(text)
+        from tqdm import tqdm
 
-    def done(self, row: dict) -> None:
-        self.count += 1
-        self.bar.update()
-        if self.bar.disable:  # not a terminal: a line a log keeps
-            print(f"{self.desc} [{self.count}/{self.total}] {row['solver']} "
-                  f"{row.get('scene_name', '')} res {row['resolution']}: {row['status']} in "
-                  f"{(row.get('wall_s') or 0.0):.3g} s", file=sys.stderr, flush=True)
+        from .cost import expected_seconds
+
+        self.cost = {c.key: max(expected_seconds(c), 1e-3) for c in cases}
+        self.desc, self.total, self.count, self.reused = desc, len(cases), 0, reused
+        self.running: dict = {}
+        self.lock = threading.Lock()
+        # the bar counts expected seconds, so its rate and remaining time follow the cost
+        self.bar = tqdm(total=sum(self.cost.values()), desc=desc, file=sys.stderr,
+                        disable=None, unit="s", unit_scale=False,
+                        bar_format="{desc}: {percentage:3.0f}%|{bar}| "
+                                   "[{elapsed}<{remaining}]{postfix}")
+        self._label()
+
+    def _label(self) -> None:
+        now = ", ".join(_label(CaseSpec.of(c)) for c in self.running.values()) or "—"
+        self.bar.set_postfix_str(f"{self.count}/{self.total} runs ({self.reused} reused); "
+                                 f"running {now}")
+
+    def started(self, case) -> None:
+        with self.lock:
+            self.running[case.key] = case
+            self._label()
+
+    def stopped(self, case) -> None:
+        """The case's run ended (called where it ran, before its row is handed on)."""
+        with self.lock:
+            self.running.pop(case.key, None)
+
+    def done(self, case, row: dict) -> None:
+        with self.lock:
+            self.running.pop(case.key, None)
+            self.count += 1
+            self.bar.update(self.cost.get(case.key, 0.0))
+            self._label()
+            if self.bar.disable:  # not a terminal: a line a log keeps
+                print(f"{self.desc} [{self.count}/{self.total}] {row['solver']} "
+                      f"{row.get('scene_name', '')} res {row['resolution']}: {row['status']} "
+                      f"in {(row.get('wall_s') or 0.0):.3g} s", file=sys.stderr, flush=True)
 
     def close(self) -> None:
         self.bar.close()
@@ -302,7 +340,10 @@ def _lifted(row: dict, hard_timeout, time_budget, memory_limit_mb) -> bool:
 
 
 def _label(spec: CaseSpec) -> str:
-    return f"{spec.solver} Ra={spec.scene.get('ra', 0):g} n={spec.resolution}"
+    from .formatting import ra_tag
+
+    where = spec.scene.get("name") or f"Ra={ra_tag(spec.scene.get('ra', 0))}"
+    return f"{spec.solver} {where} n={spec.resolution}"
 
 
 def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None,
@@ -311,15 +352,20 @@ def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None
 
     # threads only wait on child processes: the work happens in the children
     out = {}
+
+    def run(case, spec):
+        bar.started(case)
+        try:
+            return run_in_child(spec, str(store.root), hard_timeout, memory_limit_mb, force)
+        finally:
+            bar.stopped(case)
+
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(run_in_child, spec, str(store.root), hard_timeout,
-                               memory_limit_mb, force): case
-                   for case, spec in zip(todo, specs)}
+        futures = {pool.submit(run, case, spec): case for case, spec in zip(todo, specs)}
         for fut in as_completed(futures):
             case = futures[fut]
             out[case.key] = fut.result()
-            bar.set_postfix_str(_label(CaseSpec.of(case)))
-            bar.done(out[case.key])
+            bar.done(case, out[case.key])
     return out
 
 
@@ -340,7 +386,7 @@ def _run_dask(todo, specs, store, scheduler, hard_timeout, bar, force=False) -> 
         for fut in as_completed(list(futures)):
             case = futures[fut]
             out[case.key] = fut.result()
-            bar.done(out[case.key])
+            bar.done(case, out[case.key])
     finally:
         client.close()
     return out

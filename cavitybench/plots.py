@@ -5,6 +5,9 @@ its figures and re-renders them from the store without running anything:
 
 - :func:`field_pictures`: streamlines and isotherms per solver side by side (seed Figs. 2-3);
 - :func:`profiles`: mid-line T, u and v profiles per solver (seed Figs. 2-3, right panels);
+- :func:`profile_differences`: each solver's mid-line and wall profiles minus the reference's,
+  one panel per quantity, with the literature's extrema as points;
+- :func:`speed_accuracy`: |error| against wall time, one colour per solver, one marker per Ra;
 - :func:`metric_against_ra`: a metric against Ra per solver with the references overlaid;
 - :func:`convergence`: |error| against h_eff per metric, log-log, with slope guides;
 - :func:`pareto`: error against wall time (or memory), Pareto front marked;
@@ -106,6 +109,101 @@ def profiles(entries: list[tuple[str, dict]], title: str) -> Figure | None:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.suptitle(title, fontsize=9)
+    return Figure(title, png(fig))
+
+
+#: Markers that tell solvers apart where colours are not enough (print, colour blindness).
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "<", ">")
+
+
+def profile_differences(entries: list, reference: dict, ref_label: str, literature: dict,
+                        title: str) -> Figure | None:
+    """Profiles as differences from the reference: one panel per quantity of
+    :data:`cavitybench.profiles.PROFILES` (u(y) at x = 1/2, v(x) and T(x) at y = 1/2, the hot
+    wall's Nu(y)).
+
+    ``entries``: (label, arrays, resampling method) per run; ``reference``: arrays holding the
+    reference's profiles (an in-house reference, or the comparison's own spectral run), with
+    ``ref_label`` naming it; ``literature``: panel label -> [(source, position, value)], points
+    such as de Vahl Davis's (y, u_max), drawn at value minus the reference there. Each run is
+    resampled on the reference's points (:func:`cavitybench.profiles.resample`)."""
+    from .profiles import PROFILES, resample
+
+    panels = [(lab, name, coord) for lab, name, coord in PROFILES if name in reference]
+    entries = [e for e in entries if any(name in e[1] for _, name, _ in panels)]
+    if not panels or not entries:
+        return None
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.3 * len(panels), 3.4))
+    axes = np.atleast_1d(axes)
+    ref_method = reference.get("__method__", "spline")
+    for ax, (lab, name, coord) in zip(axes, panels):
+        s = np.asarray(reference[coord], float)
+        s = np.linspace(s.min(), s.max(), 201)
+        g = resample(reference, name, coord, s, ref_method)
+        vertical = lab.startswith("u(") or lab.startswith("Nu(")
+        for k, (label, arrays, method) in enumerate(entries):
+            f = resample(arrays, name, coord, s, method)
+            if f is None:
+                continue
+            d = f - g
+            xy = (d, s) if vertical else (s, d)
+            ax.plot(*xy, lw=1, marker=MARKERS[k % len(MARKERS)], markevery=(k * 3 % 20, 20),
+                    ms=4, label=label, color=f"C{k % 10}")
+        for j, (source, at, value) in enumerate(literature.get(lab, [])):
+            ref_at = float(resample(reference, name, coord, np.array([at]), ref_method)[0])
+            xy = (value - ref_at, at) if vertical else (at, value - ref_at)
+            ax.plot(*xy, "k", marker="x+1234"[j % 6], ms=8, ls="none", label=source)
+        (ax.axvline if vertical else ax.axhline)(0.0, color="k", lw=0.6)
+        ax.set_title(f"{lab}: minus reference", fontsize=8)
+        ax.set_xlabel("difference" if vertical else coord_label(coord), fontsize=8)
+        ax.set_ylabel(coord_label(coord) if vertical else "difference", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    handles, labels = axes[0].get_legend_handles_labels()
+    for ax in axes[1:]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=4,
+               fontsize=7, frameon=False)
+    fig.suptitle(f"{title} (reference: {ref_label})", fontsize=9)
+    fig.tight_layout()
+    return Figure(title, png(fig))
+
+
+def coord_label(coord: str) -> str:
+    """The axis label of a stored profile's coordinate array."""
+    return "y" if coord in (names.profile("x0.5", "u")[1], names.wall_nu("hot")[1]) else "x"
+
+
+def speed_accuracy(points: dict, title: str, xlabel: str = "wall time (s)",
+                   ylabel: str = "|relative error of Nu|") -> Figure | None:
+    """``points``: solver -> [(label, cost, |error|)]: one colour per solver, one marker per
+    label (the Ra of a comparison, in the order first given), log-log."""
+    points = {s: [(lab, c, e) for lab, c, e in pts if c and e and c > 0 and e > 0]
+              for s, pts in points.items()}
+    points = {s: pts for s, pts in points.items() if pts}
+    if not points:
+        return None
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.2, 4.0))
+    labels = list(dict.fromkeys(lab for pts in points.values() for lab, _, _ in pts))
+    marker = {lab: MARKERS[k % len(MARKERS)] for k, lab in enumerate(labels)}
+    for k, (solver, pts) in enumerate(points.items()):
+        for lab, c, e in pts:
+            ax.plot(c, e, marker[lab], color=f"C{k % 10}", ms=6, ls="none")
+        ax.plot([], [], "o", color=f"C{k % 10}", label=solver)
+    for lab in labels:
+        ax.plot([], [], marker[lab], color="0.4", ls="none", label=lab)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5), frameon=False)
+    ax.set_title(title, fontsize=9)
     return Figure(title, png(fig))
 
 

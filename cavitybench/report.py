@@ -4,11 +4,18 @@ A :class:`Report` is a title, an introduction, a list of :class:`Table` and a li
 :class:`Figure` (PNG bytes, made by :mod:`cavitybench.plots`); the renderers know nothing about
 cavities. HTML goes through Jinja2 with autoescaping, so strings that come from scene files
 cannot inject markup; figures are embedded as data URIs (the page needs no network and no
-side files). Markdown links the same figures written beside it as PNG files.
+side files). Markdown links the same figures written beside it as PNG files; its titles and
+cells are backslash-escaped (CommonMark), so a scene name or a failure reason stays text
+there too (introductions and notes are the report's own Markdown and are kept as written).
+
+Cells that carry a verdict's mark (:data:`cavitybench.uncertainty.CELL_MARKS`: an error above
+10 % or 1 %, an uncertainty that does not cover the error) and cells of failed runs stand out:
+coloured in HTML, bold in Markdown.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,8 +54,33 @@ class Report:
     figures: list[Figure] = field(default_factory=list)
 
 
-def _md_cell(text: str) -> str:
-    return str(text).replace("|", "\\|").replace("\n", " ")
+#: Failed-run statuses, shown like a large error where they stand alone in a cell.
+FAILED_STATUSES = ("diverged", "timeout", "error", "max_steps")
+
+#: ASCII punctuation that Markdown would read as markup.
+_MD_SPECIAL = re.compile(r"([\\`*_{}\[\]<>#|!~])")
+
+
+def md_escape(text) -> str:
+    """``text`` as literal Markdown: CommonMark backslash escapes, one line."""
+    return _MD_SPECIAL.sub(r"\\\1", str(text)).replace("\r", " ").replace("\n", " ")
+
+
+def cell_class(text) -> str:
+    """The CSS class of a cell: a verdict's mark (``bad``, ``warn``, ``uncovered``), ``bad``
+    for a failed run's status, else ''."""
+    from .uncertainty import CELL_MARKS
+
+    text = str(text)
+    for mark, css in CELL_MARKS:
+        if mark in text:
+            return css
+    return "bad" if text in FAILED_STATUSES else ""
+
+
+def _md_cell(text) -> str:
+    out = md_escape(text)
+    return f"**{out}**" if cell_class(text) and out else out
 
 
 def figure_file(stem: str, k: int) -> str:
@@ -56,12 +88,12 @@ def figure_file(stem: str, k: int) -> str:
 
 
 def to_markdown(report: Report, stem: str = "report") -> str:
-    lines = [f"# {report.title}", ""]
+    lines = [f"# {md_escape(report.title)}", ""]
     for p in report.intro:
         lines += [p, ""]
     for t in report.tables:
-        lines += [f"## {t.title}", ""]
-        lines.append("| " + " | ".join(_md_cell(c) for c in t.columns) + " |")
+        lines += [f"## {md_escape(t.title)}", ""]
+        lines.append("| " + " | ".join(md_escape(c) for c in t.columns) + " |")
         lines.append("|" + "|".join("---" for _ in t.columns) + "|")
         for r in t.rows:
             lines.append("| " + " | ".join(_md_cell(c) for c in r) + " |")
@@ -69,7 +101,8 @@ def to_markdown(report: Report, stem: str = "report") -> str:
         for n in t.notes:
             lines += [n, ""]
     for k, fig in enumerate(report.figures):
-        lines += [f"## {fig.title}", "", f"![{_md_cell(fig.title)}]({figure_file(stem, k)})", ""]
+        lines += [f"## {md_escape(fig.title)}", "",
+                  f"![{md_escape(fig.title)}]({figure_file(stem, k)})", ""]
         if fig.caption:
             lines += [fig.caption, ""]
     for p in report.footer:
@@ -82,10 +115,12 @@ _env = jinja2.Environment(
     autoescape=jinja2.select_autoescape(["html"]),
     keep_trailing_newline=True,
 )
+_env.filters["cell_class"] = cell_class
 
 
 def to_html(report: Report) -> str:
-    return _env.get_template("report.html").render(report=report)
+    marked = any(cell_class(c) for t in report.tables for r in t.rows for c in r)
+    return _env.get_template("report.html").render(report=report, marked=marked)
 
 
 def write_report(report: Report, out_dir: Path, stem: str) -> tuple[Path, Path]:

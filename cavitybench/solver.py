@@ -13,7 +13,7 @@ import enum
 import math
 import time
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, ClassVar
 
 import numpy as np
@@ -420,6 +420,10 @@ class Solver(ABC):
     #: Largest |Nu - 1| the solver promises for pure conduction (Ra = 0) at its smoke
     #: resolution (conformance check): round-off for a consistent discretisation.
     conduction_tol: ClassVar[float] = 1e-8
+    #: What a run costs before it starts (:class:`cavitybench.cost.CostModel`: peak memory and
+    #: wall time from the resolution); the memory estimate is the solver's resolution ceiling
+    #: on a machine. None: unknown (an external program), never refused.
+    cost_model: ClassVar[Any] = None
 
     # ------------------------------------------------------------------ helpers
     @classmethod
@@ -516,6 +520,7 @@ class Solver(ABC):
             "external": cls.external,
             "refinement_ladder": list(cls.refinement_ladder),
             "options": [spec.to_dict() for spec in cls.options],
+            "cost_model": None if cls.cost_model is None else asdict(cls.cost_model),
         }
 
     # ------------------------------------------------------------------ the one method

@@ -101,6 +101,8 @@ class Runner:
     memory_limit: float | None = None
     time_budget: float | None = None
     force: bool = False
+    #: run cases whose estimated memory exceeds the machine's (:mod:`cavitybench.cost`)
+    allow_large: bool = False
 
     def __post_init__(self):
         """Every limit and path checked before any work starts."""
@@ -125,7 +127,7 @@ class Runner:
         return run_cases(cases, self.result_store(), jobs=self.jobs, executor=self.executor,
                          scheduler=self.scheduler, hard_timeout=self.hard_timeout,
                          time_budget=self.time_budget, force=self.force, desc=desc,
-                         memory_limit_mb=self.memory_limit)
+                         memory_limit_mb=self.memory_limit, allow_large=self.allow_large)
 
 
 class Study(ABC):

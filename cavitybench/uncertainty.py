@@ -31,6 +31,10 @@ COVERAGE = ("about 95 % (k standard errors, k the Student-t factor of their degr
 #: Relative errors that flag a value.
 FLAGS = ((0.10, "> 10 %"), (0.01, "> 1 %"))
 
+#: The marks a verdict's cell text carries (:meth:`Verdict.text`) and how a report shows them
+#: (:mod:`cavitybench.report`: an HTML cell class, a bold Markdown cell), worst first.
+CELL_MARKS = (("[> 10 %]", "bad"), ("[> 1 %]", "warn"), ("[u < |e|]", "uncovered"))
+
 #: Safety factor of the grid convergence index for three grids (Roache 1997).
 SAFETY_FACTOR = 1.25
 

@@ -89,6 +89,15 @@ def _cases():
     # resolutions and options
     add(["compare", *fd, "--resolution", "fd=3"], "resolution", "compare-res-below-min")
     add(["compare", *fd, "--resolution", "many"], "--resolution", "compare-res-text")
+    # resolutions above the machine's memory (the cost model's ceiling)
+    add(["run", "dvd-1e3", "--solver", "fd", "--resolution", "100000"], "--allow-large",
+        "run-res-above-ceiling")
+    add(["compare", *fd, "--resolution", "fd=100000"], "--allow-large", "compare-res-ceiling")
+    add(["sweep", *fd, "--resolution", "100000"], "--allow-large", "sweep-res-ceiling")
+    add(["refine", "--solver", "spectral", "--resolutions", "24,32,1000"], "--allow-large",
+        "refine-res-ceiling")
+    add(["tradeoff", "--solvers", "fem", "--resolutions", "fem=8/16/9000"], "--allow-large",
+        "tradeoff-res-ceiling")
     add(["refine", "--solver", "fd", "--resolutions", "21,41"], "--resolutions",
         "refine-two-resolutions")
     add(["tradeoff", *fd, "--resolutions", "fd=21/x"], "--resolutions", "tradeoff-res-text")

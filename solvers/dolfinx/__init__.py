@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cavitybench.cost import CostModel
 from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, NEWTON_TOL, STAGE_TOL
 from cavitybench.solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
 
@@ -92,6 +93,9 @@ class DolfinxSolver(Solver):
     default_resolution = 24
     min_resolution = 2
     refinement_ladder = (8, 16, 32, 64)
+    #: Peak memory and wall time from the resolution (the resolution ceiling on a machine).
+    cost_model = CostModel(150, 0.038, 2.1, 1.2, 1.25e-4, 2.8,
+                           fitted_to="dolfinx 16, 32, 64 at dvd-1e5 on the project's 2-core machine, 2026-12-18 (MUMPS LU)")
     smoke_resolution = 4
     conduction_tol = 1e-10
     # the fem solver's discretisation, hence its orders

@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 
+from cavitybench.cost import CostModel
 from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, NEWTON_TOL
 from cavitybench.solver import (TIME_STEP, Capabilities, OptionSpec, RunInfo, Solution, Solver,
                                 Status)
@@ -32,6 +33,9 @@ class FiniteDifferenceSolver(Solver):
     default_resolution = 81
     min_resolution = 5
     refinement_ladder = (21, 41, 81, 161)
+    #: Peak memory and wall time from the resolution (the resolution ceiling on a machine).
+    cost_model = CostModel(60, 0.0045, 2.1, 1.0, 7e-5, 2.2,
+                           fitted_to="fd 41, 81, 161, 241 at dvd-1e5 on the project's 2-core machine, 2026-12-18 (sparse LU: ~n^2 log n)")
     conduction_tol = 1e-12
     preferred_for = ("explore",)  # the cheapest steady refinement of the registry
     smoke_resolution = 11

@@ -11,6 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from cavitybench.cost import CostModel
 from cavitybench.eigen import EIGEN_SHIFTS, EIGEN_TRACK
 from cavitybench.memory import limit_heap_retention, release_freed_memory
 from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, NEWTON_TOL, STAGE_TOL
@@ -31,6 +32,9 @@ class FiniteElementSolver(Solver):
     default_resolution = 24
     min_resolution = 2
     refinement_ladder = (8, 16, 32, 64)
+    #: Peak memory and wall time from the resolution (the resolution ceiling on a machine).
+    cost_model = CostModel(62, 0.047, 2.05, 0.6, 0.003, 2.0,
+                           fitted_to="fem 16, 32, 48, 64 at dvd-1e5 on the project's 2-core machine, 2026-12-18 (sparse LU in nested-dissection order)")
     conduction_tol = 1e-12
     # P2 point values O(h^3); wall means by the consistent (residual) flux are functionals,
     # O(h^4); local wall fluxes are derivatives on the boundary, O(h^2)

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from cavitybench.cost import CostModel
 from cavitybench.newton import CONTINUATION_FACTOR, NEWTON_TOL, STAGE_TOL
 from cavitybench.solver import (PERFORMANCE, TIME_STEP, Capabilities, OptionSpec, RunInfo,
                                 Solution, Solver, Status)
@@ -28,6 +29,9 @@ class GridISPHSolver(Solver):
     default_resolution = 41
     min_resolution = 9
     refinement_ladder = (21, 41, 81, 161)
+    #: Peak memory and wall time from the resolution (the resolution ceiling on a machine).
+    cost_model = CostModel(170, 0.086, 1.85, 1.8, 7.4e-5, 2.8,
+                           fitted_to="grid-isph 21, 41, 81 at dvd-1e5 on the project's 2-core machine, 2026-12-18, 161 in reports/refine-grid-isph-ra1e6")
     conduction_tol = 1e-12
     smoke_resolution = 13
     options = (

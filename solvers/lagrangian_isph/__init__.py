@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from cavitybench.cost import CostModel
 from cavitybench.solver import (PERFORMANCE, TIME_STEP, Capabilities, OptionSpec, Solution,
                                 Solver, Status)
 
@@ -37,6 +38,9 @@ class LagrangianISPHSolver(Solver):
     default_resolution = 40
     min_resolution = 8
     refinement_ladder = (20, 40, 80, 160)
+    #: Peak memory and wall time from the resolution (the resolution ceiling on a machine).
+    cost_model = CostModel(240, 0.0073, 2.0, 5.0, 1.2e-3, 3.0,
+                           fitted_to='lagrangian-isph 20, 40, 80, 160 in reports/refine-lagrangian-isph-ra1e5/1e6 (steps grow with n and with Ra)')
     smoke_resolution = 12
     # kernel-gradient-corrected operators are exact for linear fields on disordered particles:
     # first-order consistent

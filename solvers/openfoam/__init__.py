@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cavitybench.cost import CostModel
 from cavitybench.solver import (TIME_STEP, Capabilities, History, OptionSpec, RunInfo,
                                 Solution, Solver, Status)
 
@@ -60,6 +61,9 @@ class OpenFOAMSolver(Solver):
     default_resolution = 64
     min_resolution = 4
     refinement_ladder = (16, 32, 64, 128)
+    #: Peak memory and wall time from the resolution (the resolution ceiling on a machine).
+    cost_model = CostModel(132, 0.0017, 2.0, 0.5, 5e-5, 3.0,
+                           fitted_to="openfoam 16, 32, 64 at dvd-1e5 on the project's 2-core machine, 2026-12-18 (SIMPLE iterations ~ n, each ~ n^2)")
     smoke_resolution = 8
     # a linear T solves conduction to the linear solvers' tolerance and SIMPLE's residual
     # control (1e-7 relative): measured |Nu - 1| 2e-7 at 8^2

@@ -15,6 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from cavitybench.cost import CostModel
 from cavitybench.eigen import EIGEN_SHIFTS, EIGEN_TRACK
 from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, STAGE_TOL
 from cavitybench.solver import PERFORMANCE, Capabilities, OptionSpec, Solver
@@ -41,6 +42,9 @@ class SpectralSolver(Solver):
     default_resolution = 48
     min_resolution = 4
     refinement_ladder = (32, 48, 64, 80)
+    #: Peak memory and wall time from the resolution (the resolution ceiling on a machine).
+    cost_model = CostModel(75, 1.53e-5, 4.0, 1.0, 3.2e-11, 6.0,
+                           fitted_to="spectral 32, 48, 64, 80 at dvd-1e5 on the project's 2-core machine, 2026-12-18 (dense LU of the half system: n^4 numbers, n^6 work; 128 at Ra = 1e8: 4.0 GB, reports/refine-spectral-ra1e8)")
     conduction_tol = 1e-12
     thread_invariant = False  # the dense LU is multithreaded BLAS
     # Exponential convergence: no algebraic order; a refinement's asymptotic check sets the
