@@ -145,6 +145,9 @@ class OptionSpec:
             raise ValueError(f"time-step option {self.name} needs a refine_factor in (0, 1)")
         if self.role == PERFORMANCE and self.invariance_tol is None:
             raise ValueError(f"performance option {self.name} needs an invariance_tol")
+        if self.choices is not None and self.default not in self.choices:
+            raise ValueError(f"option {self.name}: default {self.default!r} is not one of "
+                             f"its choices {list(self.choices)}")
 
     @property
     def kind(self) -> type:

@@ -108,3 +108,12 @@ def test_register_solver_by_hand():
         registry.unregister_solver("tiny-test")
     with pytest.raises(InputError, match="solver"):
         registry.get_solver_class("tiny-test")
+
+
+def test_an_option_whose_default_is_not_a_choice_is_refused_at_declaration():
+    import pytest
+
+    from cavitybench.solver import OptionSpec
+
+    with pytest.raises(ValueError, match="default 'auto' is not one of"):
+        OptionSpec("preconditioner", "auto", "x", choices=("amg", "lu"))

@@ -39,6 +39,15 @@ def _bin(points, radius):
 @numba.njit(cache=True)
 def _cell_pairs(targets, sources, radius, include_coincident):
     x0, y0, ncx, ncy, order, start = _bin(sources, radius)
+    # the sources' coordinates in cell order: the candidates of a target are then read from
+    # three contiguous runs (cells (ax, cy - 1 .. cy + 1) are adjacent in the order) instead
+    # of gathered from all over the array
+    m = order.size
+    sx = np.empty(m)
+    sy = np.empty(m)
+    for k in range(m):
+        sx[k] = sources[order[k], 0]
+        sy[k] = sources[order[k], 1]
     n = targets.shape[0]
     r2 = radius * radius
     counts = np.zeros(n + 1, np.int64)
@@ -56,25 +65,28 @@ def _cell_pairs(targets, sources, radius, include_coincident):
             xi, yi = targets[i, 0], targets[i, 1]
             cx = int(np.floor((xi - x0) / radius))
             cy = int(np.floor((yi - y0) / radius))
+            lo_y, hi_y = max(cy - 1, 0), min(cy + 1, ncy - 1)
             pos = counts[i] if sweep == 1 else 0
+            found = 0
             for ax in range(max(cx - 1, 0), min(cx + 2, ncx)):
-                for ay in range(max(cy - 1, 0), min(cy + 2, ncy)):
-                    c = ax * ncy + ay
-                    for k in range(start[c], start[c + 1]):
-                        j = order[k]
-                        dx = xi - sources[j, 0]
-                        dy = yi - sources[j, 1]
-                        d2 = dx * dx + dy * dy
-                        if d2 < r2 and (d2 > 0.0 or include_coincident):
-                            if sweep == 0:
-                                counts[i + 1] += 1
-                            else:
-                                ii[pos] = i
-                                jj[pos] = j
-                                ddx[pos] = dx
-                                ddy[pos] = dy
-                                rr[pos] = np.sqrt(d2)
-                                pos += 1
+                if lo_y > hi_y:
+                    break
+                for k in range(start[ax * ncy + lo_y], start[ax * ncy + hi_y + 1]):
+                    dx = xi - sx[k]
+                    dy = yi - sy[k]
+                    d2 = dx * dx + dy * dy
+                    if d2 < r2 and (d2 > 0.0 or include_coincident):
+                        if sweep == 0:
+                            found += 1
+                        else:
+                            ii[pos] = i
+                            jj[pos] = order[k]
+                            ddx[pos] = dx
+                            ddy[pos] = dy
+                            rr[pos] = np.sqrt(d2)
+                            pos += 1
+            if sweep == 0:
+                counts[i + 1] = found
     return counts, ii, jj, ddx, ddy, rr
 
 

@@ -32,7 +32,7 @@ class LagrangianISPHSolver(Solver):
     description = ("Lagrangian ISPH: moving particles, projection with an AMG-CG pressure "
                    "solve, mirror walls, Fickian shifting; window-averaged steady state")
     # bumped whenever stored results change; the git log says what changed
-    version = "2"
+    version = "3"
     capabilities = Capabilities()
     resolution_meaning = "particles per side (at cell centres, none on the walls)"
     default_resolution = 40
@@ -77,13 +77,18 @@ class LagrangianISPHSolver(Solver):
                    maximum=10.0),
         # performance knobs: the PPE is solved to ppe_tol whichever way (on the conformance
         # case the metrics agree to ~1e-10)
-        OptionSpec("ppe_preconditioner", "amg", "CG preconditioner for the PPE",
-                   choices=("amg", "jacobi", "none"), role=PERFORMANCE, invariance_tol=1e-8),
+        OptionSpec("ppe_preconditioner", "auto", "CG preconditioner for the PPE (auto: the LU "
+                   "factors of a recent PPE matrix up to 6400 particles, AMG above)",
+                   choices=("auto", "lu", "amg", "jacobi", "none"), role=PERFORMANCE,
+                   invariance_tol=1e-8),
         OptionSpec("ppe_tol", 1e-8, "relative CG tolerance of the PPE", minimum=1e-14,
                    maximum=1e-3),
         OptionSpec("amg_reuse", 20, "steps an AMG hierarchy is reused (rebuilt earlier when "
                    "CG needs more than twice its first iteration count)", minimum=1,
                    role=PERFORMANCE, invariance_tol=1e-8, probe=(1,)),
+        OptionSpec("lu_reuse", 10, "steps the LU preconditioner is reused (rebuilt earlier when "
+                   "CG needs more than 40 iterations on it)", minimum=1, role=PERFORMANCE,
+                   invariance_tol=1e-8, probe=(1,)),
         OptionSpec("pressure_mirror", "buoyant_midpoint", "ghost pressure: p_s + f . dr with "
                    "f at the midpoint, at the source, or a plain Neumann copy",
                    choices=("buoyant_midpoint", "buoyant_source", "neumann")),
@@ -126,7 +131,7 @@ class LagrangianISPHSolver(Solver):
         settings = Settings(**{k: options[k] for k in (
             "h_ratio", "eta", "kernel_gradient_correction", "dt_safety", "shifting",
             "shift_coefficient", "shift_cap", "shift_floor", "ppe_preconditioner", "ppe_tol",
-            "amg_reuse", "pressure_mirror", "diffusion_laplacian", "wall_guard",
+            "amg_reuse", "lu_reuse", "pressure_mirror", "diffusion_laplacian", "wall_guard",
             "density_invariance")})
         model = LagrangianISPH(resolution, scene.ra, scene.pr, scene.horizontal_walls,
                                settings, scene.aspect)

@@ -64,9 +64,10 @@ class Settings:
     shift_coefficient: float = 6.0
     shift_cap: float = 0.1
     shift_floor: float = 0.3
-    ppe_preconditioner: str = "amg"
+    ppe_preconditioner: str = "auto"
     ppe_tol: float = 1e-8
     amg_reuse: int = 20
+    lu_reuse: int = 10
     pressure_mirror: str = "buoyant_midpoint"
     diffusion_laplacian: str = "cleary_monaghan"
     wall_guard: str = "reflect"
@@ -157,9 +158,11 @@ class LagrangianISPH:
         self.p = np.zeros(self.n)
         self.t = 0.0
         self.timings = Timings()
-        self._amg = None
-        self._amg_age = 0
-        self._amg_iterations = None
+        # the PPE preconditioner (an AMG hierarchy or LU factors of a recent matrix), its age
+        # in steps and the CG iterations it took when fresh
+        self._prec = None
+        self._prec_age = 0
+        self._prec_iterations = None
         self.wall_reflections = 0
         self.pin = 0  # the particle whose pressure is fixed at 0 (a fixed label: reproducible)
         # the kernel sum of the initial lattice (mirror images complete it: the same at every
@@ -279,31 +282,58 @@ class LagrangianISPH:
                           callback=cb)
         if info != 0 or not np.all(np.isfinite(p)):
             raise FloatingPointError(f"PPE: CG did not converge (info {info})")
-        if self._amg_iterations is None:
-            self._amg_iterations = count[0]
-        elif count[0] > 2 * self._amg_iterations + 5:
-            self._amg = None  # the reused hierarchy has gone stale: rebuild next step
+        if self._prec_iterations is None:
+            self._prec_iterations = count[0]
+        elif count[0] > self._stale_after():
+            self._prec = None  # the reused preconditioner has gone stale: rebuild next step
         self.timings.ppe += time.perf_counter() - t1
         self.timings.ppe_iterations += count[0]
         return p, off
 
-    def _preconditioner(self, M):
+    #: Particles up to which ``ppe_preconditioner = "auto"`` takes the LU factors (measured:
+    #: at 40^2 and Ra = 1e6, 9.0 ms a step against AMG's 16; at 80^2 41 against 44 ms; the
+    #: LU's fill grows faster than AMG's work beyond).
+    LU_UP_TO = 6400
+
+    def preconditioner_kind(self) -> str:
         kind = self.s.ppe_preconditioner
+        if kind == "auto":
+            return "lu" if self.n <= self.LU_UP_TO else "amg"
+        return kind
+
+    def _stale_after(self) -> int:
+        """CG iterations beyond which a reused preconditioner is rebuilt early: twice its
+        fresh count plus 5 for AMG; for LU factors, whose fresh count is 1 or 2 and rises
+        steadily as the particles move, 40 (where they no longer save the factorisation)."""
+        return 40 if self.preconditioner_kind() == "lu" else 2 * self._prec_iterations + 5
+
+    def _preconditioner(self, M):
+        kind = self.preconditioner_kind()
         if kind == "jacobi":
             d = 1.0 / M.diagonal()
             return spla.LinearOperator(M.shape, lambda x: d * x)
         if kind == "none":
             return None
-        if self._amg is None or self._amg_age >= self.s.amg_reuse:
-            import pyamg
+        reuse = self.s.lu_reuse if kind == "lu" else self.s.amg_reuse
+        if self._prec is None or self._prec_age >= reuse:
+            if kind == "lu":
+                # the sparse LU of a recent PPE matrix: the particles move little in a few
+                # steps, so CG converges in a few iterations on it, each two triangular solves
+                # in C (AMG's V-cycles are Python at this size); M is symmetric positive
+                # definite once pinned: diagonal pivots, a symmetric ordering
+                lu = spla.splu(M.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                               options={"SymmetricMode": True})
+                self._prec = spla.LinearOperator(M.shape, lu.solve)
+            else:
+                import pyamg
 
-            self._amg = pyamg.smoothed_aggregation_solver(M, symmetry="hermitian",
-                                                          max_coarse=200).aspreconditioner()
-            self._amg_age = 0
-            self._amg_iterations = None
+                self._prec = pyamg.smoothed_aggregation_solver(
+                    M, symmetry="hermitian", max_coarse=200).aspreconditioner()
+            self._prec_age = 0
+            self._prec_iterations = None
             self.timings.amg_setups += 1
-        self._amg_age += 1
-        return self._amg
+        self._prec_age += 1
+        return self._prec
 
     def diffusion(self, st, f_src, f, part="all"):
         """The Laplacian of the viscous and heat terms (``part``: all pairs, or only those
