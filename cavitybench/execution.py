@@ -231,7 +231,7 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
     specs = [CaseSpec.of(c, time_budget, parallel_jobs=parallel, hard_timeout=hard_timeout,
                          memory_limit_mb=memory_limit_mb, retry=c.key in retried)
              for c in todo]
-    bar = _Feedback(desc, here + todo, len(rows))
+    bar = _Feedback(desc, here + todo, rows)
     try:
         if here:
             from .runner import run_case
@@ -275,7 +275,7 @@ class _Feedback:
     weighted by each run's expected cost, :func:`cavitybench.cost.expected_seconds`) or, off a
     terminal, one log line per finished run."""
 
-    def __init__(self, desc: str, cases: list, reused: int):
+    def __init__(self, desc: str, cases: list, reused: dict):
         import threading
 
         from tqdm import tqdm
@@ -283,7 +283,7 @@ class _Feedback:
         from .cost import expected_seconds
 
         self.cost = {c.key: max(expected_seconds(c), 1e-3) for c in cases}
-        self.desc, self.total, self.count, self.reused = desc, len(cases), 0, reused
+        self.desc, self.total, self.count, self.reused = desc, len(cases), 0, len(reused)
         self.running: dict = {}
         self.lock = threading.Lock()
         # the bar counts expected seconds, so its rate and remaining time follow the cost
@@ -292,6 +292,14 @@ class _Feedback:
                         bar_format="{desc}: {percentage:3.0f}%|{bar}| "
                                    "[{elapsed}<{remaining}]{postfix}")
         self._label()
+        if self.bar.disable:  # a log says what it did not run, too
+            for row in reused.values():
+                self._log("reused", row)
+
+    def _log(self, what: str, row: dict) -> None:
+        print(f"{self.desc} [{what}] {row['solver']} {row.get('scene_name', '')} res "
+              f"{row['resolution']}: {row['status']} in {(row.get('wall_s') or 0.0):.3g} s",
+              file=sys.stderr, flush=True)
 
     def _label(self) -> None:
         now = ", ".join(_label(CaseSpec.of(c)) for c in self.running.values()) or "—"
@@ -315,9 +323,7 @@ class _Feedback:
             self.bar.update(self.cost.get(case.key, 0.0))
             self._label()
             if self.bar.disable:  # not a terminal: a line a log keeps
-                print(f"{self.desc} [{self.count}/{self.total}] {row['solver']} "
-                      f"{row.get('scene_name', '')} res {row['resolution']}: {row['status']} "
-                      f"in {(row.get('wall_s') or 0.0):.3g} s", file=sys.stderr, flush=True)
+                self._log(f"{self.count}/{self.total}", row)
 
     def close(self) -> None:
         self.bar.close()

@@ -111,12 +111,12 @@ def _solver_section(solver: str, recs: list, store, p: dict) -> tuple:
         rows.append([f"{xv:g}", f"{yv:g}", st,
                      "" if r.get("steps") is None else str(int(r["steps"])),
                      fmt(r.get("t_final"), 4), fmt(r.get("wall_s"), 3),
-                     detail or (r.get("reason") or "")])
+                     detail or (r.get("reason") or ""), r["key"]])
     xs, ys = sorted({k[1] for k in cells}), sorted({k[0] for k in cells})
     fig = plots.status_map(ys, xs, cells, f"{solver}: {ya} against {xa}", xa, ya)
     rows.sort(key=lambda r: (float(r[1]), float(r[0])))
     table = Table(f"{solver}: every cell", [xa, ya, "status", "steps", "t final", "wall s",
-                                             "reason / oscillation"], rows)
+                                             "reason / oscillation", "run key"], rows)
     return table, fig
 
 

@@ -130,7 +130,7 @@ def _run_line(r: dict, ref_of) -> list[str]:
                                   if r.get("repeats", 1) > 1 else "")
     return [r["solver"], str(r["resolution"]), wall, fmt(r.get("setup_s"), 3),
             fmt(r.get("solve_s"), 3), str(r["repeats"]), fmt(r.get("peak_memory_mb"), 4),
-            "—" if thr is None else f"{thr:.3g}"] + errs
+            "—" if thr is None else f"{thr:.3g}"] + errs + [r["key"]]
 
 
 def _runs_table(ra: float, here: list, failed: list, ref_of) -> Table:
@@ -138,14 +138,15 @@ def _runs_table(ra: float, here: list, failed: list, ref_of) -> Table:
     rows = [_run_line(r, ref_of) for r in sorted(here, key=order)]
     rows += [[r["solver"], str(r["resolution"]), fmt(r.get("wall_s"), 3), "", "", "0",
               fmt(r.get("peak_memory_mb"), 4), "", f"{r['status']}: {r.get('reason') or ''}",
-              "", ""] for r in sorted(failed, key=order)]
+              "", "", r["key"]] for r in sorted(failed, key=order)]
     return Table(f"Ra = {ra_tag(ra)}: error against cost",
                  ["solver", "resolution", "wall s (median, range)", "setup s", "solve s",
                   "repeats", "peak MB", "unknowns x steps / s"]
-                 + [f"{lab} error % ± u" for lab, _ in METRICS], rows,
+                 + [f"{lab} error % ± u" for lab, _ in METRICS] + ["run key"], rows,
                  notes=["u: expanded uncertainty (about 95 %) of the error: the mean of seeded "
                         "repeats' (Student-t), or the run's own time-average error; the wall "
-                        "time is the median over the repeats with its range."])
+                        "time is the median over the repeats with its range.",
+                        "Run key: the first repeat's (`cavitybench export KEY`)."])
 
 
 def _path_rows(here: list, s: str, metric: str, cost: str) -> list:

@@ -98,7 +98,7 @@ def _summary_line(k: str, v: dict, row: dict, roles: dict, rows: dict, store) ->
     return [v["solver"], str(row["resolution"]), row["status"], fmt(row.get("t_final"), 4),
             fmt(row.get("nu_hot_mean"), 5), fmt(row.get("nu_cold_mean"), 5),
             "not steady by t final" if tts is None else f"{tts:.4g}",
-            "—" if diff is None else f"{100 * diff:.3g} %", fmt(row.get("wall_s"), 3)]
+            "—" if diff is None else f"{100 * diff:.3g} %", fmt(row.get("wall_s"), 3), k]
 
 
 def _snapshot_figures(snaps: list, rows: dict, store) -> list:
@@ -134,7 +134,8 @@ def build_transient_report(recs: list[dict], p: dict, store) -> Report:
     summary = [_summary_line(k, v, rows[k], roles, rows, store) for k, v in mains]
     table = Table(f"Transient runs to t = {p['t_end']:g}", [
         "solver", "resolution", "status", "t final", "Nu hot (t final)", "Nu cold (t final)",
-        "time to steady (1 % band)", "history change with refined dt", "wall s"], summary,
+        "time to steady (1 % band)", "history change with refined dt", "wall s", "run key"],
+        summary,
         notes=["Time to steady: first time after which the hot-wall Nu stays within 1 % of its "
                "value at t final. Refined dt: the run with each solver's time step halved "
                "(through its time-step option); the column is the largest relative difference "

@@ -123,6 +123,12 @@ def test_off_a_terminal_every_finished_run_is_a_log_line(tmp_path, capfd):
     lines = [e for e in err if e.startswith("compare [")]
     assert len(lines) == 2 and all("fd" in e and "converged in" in e for e in lines)
     assert err[-1] == "compare: 2 run, 0 reused, 0 failed"
+    # repeated, with one more case: the stored runs are named as reused, the new one as run
+    run_cases(cases + [Case("fd", scene_for_ra(1e5), 11)], store, desc="compare")
+    err = capfd.readouterr().err.splitlines()
+    assert sum(e.startswith("compare [reused] fd dvd-1e") for e in err) == 2
+    assert sum(e.startswith("compare [1/1] fd dvd-1e5 res 11: converged in") for e in err) == 1
+    assert err[-1] == "compare: 1 run, 2 reused, 0 failed"
 
 
 @pytest.mark.parametrize("damage", ["truncated row", "empty row", "truncated arrays",

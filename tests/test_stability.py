@@ -26,7 +26,7 @@ def test_stability_over_time_step_and_prandtl(tmp_path, monkeypatch):
           "--hard-timeout", "120"])
     md = (tmp_path / "results" / "reports" / ("stability-time_step-resolution-solvers-"
           "lagrangian-isph-ra-1e4-resolutions-12-time-step-1-30.md")).read_text()
-    assert "| 1 | 12 | stable |" in md and "| 30 | 12 | diverged |" in md
+    assert "| 1 | 12 | stable |" in md and "| 30 | 12 | **diverged** |" in md  # marked
     main(["stability", "--solvers", "fd", "--x", "pr", "--y", "ra", "--ra", "1e3,1e5",
           "--pr", "0.01,0.71,1000", "--resolutions", "11"])
     md = (tmp_path / "results" / "reports" /

@@ -12,7 +12,7 @@ def test_transient_study(tmp_path, monkeypatch):
     main(["transient", "--ra", "1e4", "--solvers", "fd,grid-isph", "--resolution", "13",
           "--t-end", "0.03", "--snapshots", "0.01,0.03", "--history-interval", "0.002"])
     md = (tmp_path / "results" / "reports" / "transient-ra1e4.md").read_text()
-    assert "Nu_m(t) on both walls" in md and "t = 0.01: streamlines and isotherms" in md
+    assert "Nu\\_m(t) on both walls" in md and "t = 0.01: streamlines and isotherms" in md
     assert md.count("| converged |") == 2
     # the time-step check ran: a refined-dt row exists for both solvers
     df = ResultStore(tmp_path / "results").load()
