@@ -231,8 +231,11 @@ def _profile_reference(solvers, ra, by, store):
         return None
     ref = load_reference(store.root, rec0["scene"])
     if ref is not None:
+        # a stored reference's profiles are on uniform points (profiles.POINTS): a spline
+        # between them, whatever solver made it (a polynomial through uniform points would
+        # oscillate: Runge)
         meta = ref["meta"]
-        arrays = dict(ref["arrays"], __method__=profile_method(meta["solver"]))
+        arrays = dict(ref["arrays"], __method__="spline")
         return arrays, f"in-house {meta['solver']} {meta['resolutions'][-1]}", None
     for s in solvers:
         rec = by.get((s, ra))
