@@ -304,6 +304,14 @@ def _figures(solvers, ras, by, store, override=None) -> list:
     fig = plots.speed_accuracy(points, "Speed against accuracy: |error of the hot-wall Nu| "
                                        "against wall time, each run of the comparison")
     if fig is not None:
+        floors = [reference_for(by[(s, ra)]["scene"], "nu_hot_mean", store.root, override)
+                  for s in solvers for ra in ras if (s, ra) in by]
+        floors = [r.uncertainty / abs(r.value) for r in floors if r is not None]
+        if floors:
+            fig.caption = (f"Errors against the reference of each Ra (the relative-error table "
+                           f"above); the references are known to {min(floors):.1g} to "
+                           f"{max(floors):.1g} relative, so an error below that is not "
+                           "resolved. Wall time: the run's own, one process, this machine.")
         figures.append(fig)
     return figures
 

@@ -80,3 +80,42 @@ def test_markdown_escapes_user_strings_and_marks_large_errors():
     assert '<td class="warn">+1.5 [&gt; 1 %]</td>' in html
     assert '<td class="bad">diverged</td>' in html and "<td>+0.1</td>" in html
     assert "Marked cells" in html and "Marked cells" not in to_html(Report("plain"))
+
+
+def test_compare_draws_profiles_against_the_reference_and_speed_against_accuracy(tmp_path,
+                                                                               monkeypatch):
+    """With a spectral run in the comparison, the profile figure shows every other solver's
+    profiles minus the spectral ones, with the literature's extrema at their measured offset
+    (a few percent of u_max at 11^2, not the whole value); one speed-against-accuracy figure."""
+    from cavitybench import plots
+    from cavitybench.report import Figure
+
+    drawn = {}
+
+    def spy(entries, reference, ref_label, literature, title):
+        drawn[title] = (entries, reference, ref_label, literature)
+        return Figure(title, b"")
+    monkeypatch.setattr(plots, "profile_differences", spy)
+    monkeypatch.chdir(tmp_path)
+    main(["compare", "--solvers", "fd,spectral", "--ra", "1e3", "--resolution",
+          "fd=11,spectral=24"])
+    md = (tmp_path / "results" / "reports" / "compare.md").read_text()
+    assert "Ra = 1e3: profiles minus the reference" in md and "Speed against accuracy" in md
+    entries, reference, ref_label, literature = drawn["Ra = 1e3: profiles minus the reference"]
+    assert ref_label == "spectral 24 of this comparison" and [e[0] for e in entries] == ["fd (11)"]
+    from cavitybench.profiles import resample
+    source, y, u_max = next(p for p in literature["u(y) at x = 0.5"]
+                            if p[0] == "de Vahl Davis 1983")
+    at = resample(reference, "profile_x0.5_u", "profile_x0.5_u_s", np.array([y]),
+                  reference["__method__"])[0]
+    assert abs(u_max - at) < 0.01 * u_max  # the spectral profile passes through the extremum
+    # with the scene's in-house reference stored, it is the reference (on uniform points:
+    # interpolated by a spline; a polynomial through them put this point off by u_max itself)
+    main(["reference", "--ra", "1e3", "--resolutions", "24,32", "--cross-check", "none"])
+    main(["compare", "--solvers", "fd,spectral", "--ra", "1e3", "--resolution",
+          "fd=11,spectral=24"])
+    entries, reference, ref_label, literature = drawn["Ra = 1e3: profiles minus the reference"]
+    assert ref_label == "in-house spectral 32" and len(entries) == 2
+    at = resample(reference, "profile_x0.5_u", "profile_x0.5_u_s", np.array([y]),
+                  reference["__method__"])[0]
+    assert abs(u_max - at) < 0.01 * u_max
