@@ -68,14 +68,15 @@ def md_escape(text) -> str:
 
 def cell_class(text) -> str:
     """The CSS class of a cell: a verdict's mark (``bad``, ``warn``, ``uncovered``), ``bad``
-    for a failed run's status, else ''."""
+    for a failed run's status (alone, or followed by ': reason'), else ''."""
     from .uncertainty import CELL_MARKS
 
     text = str(text)
     for mark, css in CELL_MARKS:
         if mark in text:
             return css
-    return "bad" if text in FAILED_STATUSES else ""
+    failed = text in FAILED_STATUSES or any(text.startswith(f"{st}: ") for st in FAILED_STATUSES)
+    return "bad" if failed else ""
 
 
 def _md_cell(text) -> str:

@@ -29,6 +29,7 @@ from .formatting import fmt, ra_tag
 from .metrics import HEADLINE as METRICS
 from .report import Report, Table
 from .study import Study
+from .uncertainty import error_flag
 
 TARGETS = (0.1, 0.01, 0.001, 0.0001)
 #: Cost axes: name -> (row column, axis label).
@@ -124,8 +125,13 @@ def _run_line(r: dict, ref_of) -> list[str]:
     for _, metric in METRICS:
         ref = ref_of(metric)
         v, u = r.get(metric), r.get(f"u_{metric}")
-        errs.append("—" if ref is None or v is None else f"{100 * (v / ref.value - 1):+.4f}"
-                    + ("" if u is None else f" ± {100 * u / abs(ref.value):.2g}"))
+        if ref is None or v is None:
+            errs.append("—")
+            continue
+        e = v / ref.value - 1
+        flag = error_flag(e)
+        errs.append(f"{100 * e:+.4f}" + ("" if u is None else f" ± {100 * u / abs(ref.value):.2g}")
+                    + (f" [{flag}]" if flag else ""))
     wall = fmt(r["wall_s"], 3) + (f" ({fmt(r['wall_lo'], 3)}-{fmt(r['wall_hi'], 3)})"
                                   if r.get("repeats", 1) > 1 else "")
     return [r["solver"], str(r["resolution"]), wall, fmt(r.get("setup_s"), 3),

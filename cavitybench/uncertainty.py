@@ -71,13 +71,18 @@ class Verdict:
         return out
 
 
+def error_flag(error: float) -> str:
+    """The flag of a relative error (:data:`FLAGS`): "> 10 %", "> 1 %" or ""."""
+    return next((label for limit, label in FLAGS if abs(error) > limit), "")
+
+
 def verdict(value: float, u_run: float | None, ref) -> Verdict:
     """The verdict of ``value`` (with expanded uncertainty ``u_run``, absolute) against a
     :class:`~cavitybench.reference.ReferenceValue`."""
     e = value / ref.value - 1
     u_ref = ref.uncertainty / abs(ref.value)
     rel_run = None if u_run is None else abs(u_run / ref.value)
-    flag = next((label for limit, label in FLAGS if abs(e) > limit), "")
+    flag = error_flag(e)
     covered = None if rel_run is None else abs(e) <= math.hypot(rel_run, u_ref)
     return Verdict(e, rel_run, u_ref, flag, covered)
 

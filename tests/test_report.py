@@ -69,7 +69,8 @@ def test_markdown_escapes_user_strings_and_marks_large_errors():
     """A scene name with Markdown in it stays text; a verdict above 10 % and a failed run
     stand out (bold in Markdown, a class in HTML); a plain cell does not."""
     rep = Report("scene *bold* _x_", tables=[Table("t [link](x)", ["a|b"], [
-        ["<img src=x>"], ["+20.123 [> 10 %]"], ["+1.5 [> 1 %]"], ["diverged"], ["+0.1"]])])
+        ["<img src=x>"], ["+20.123 [> 10 %]"], ["+1.5 [> 1 %]"], ["diverged"], ["+0.1"],
+        ["timeout: hard time limit 60 s"], ["diverged runs are rows"]])])
     md = to_markdown(rep)
     assert "# scene \\*bold\\* \\_x\\_" in md and "## t \\[link\\](x)" in md
     assert "| a\\|b |" in md and "| \\<img src=x\\> |" in md
@@ -79,6 +80,8 @@ def test_markdown_escapes_user_strings_and_marks_large_errors():
     assert '<td class="bad">+20.123 [&gt; 10 %]</td>' in html
     assert '<td class="warn">+1.5 [&gt; 1 %]</td>' in html
     assert '<td class="bad">diverged</td>' in html and "<td>+0.1</td>" in html
+    assert '<td class="bad">timeout: hard time limit 60 s</td>' in html
+    assert "<td>diverged runs are rows</td>" in html
     assert "Marked cells" in html and "Marked cells" not in to_html(Report("plain"))
 
 
