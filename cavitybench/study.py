@@ -182,7 +182,13 @@ class Study(ABC):
     def run(self, runner: Runner, name: str | None = None) -> StudyRecord:
         """Execute the study and store its record, under ``name`` if given (else
         :meth:`stem`)."""
+        from .cost import check_affordable
+
         stem = self.stem() if name is None else study_name(name)
+        # what the study will run, checked against the machine before anything runs (a
+        # study that runs in stages, such as compare's references first, checks each stage
+        # again as it goes)
+        check_affordable(self.cases(), getattr(runner, "allow_large", False))
         cases = self.execute(runner)
         record = StudyRecord(self.kind, stem, self.params(),
                              list(dict.fromkeys(c.key for c in cases)))

@@ -94,6 +94,9 @@ def _cases():
         "run-res-above-ceiling")
     add(["compare", *fd, "--resolution", "fd=100000"], "--allow-large", "compare-res-ceiling")
     add(["sweep", *fd, "--resolution", "100000"], "--allow-large", "sweep-res-ceiling")
+    # outside the literature compare builds the scene's reference first: refused before it
+    add(["compare", *fd, "--pr", "2", "--ra", "3e4", "--resolution", "fd=100000"],
+        "--allow-large", "compare-res-ceiling-before-reference")
     add(["refine", "--solver", "spectral", "--resolutions", "24,32,1000"], "--allow-large",
         "refine-res-ceiling")
     add(["tradeoff", "--solvers", "fem", "--resolutions", "fem=8/16/9000"], "--allow-large",
