@@ -83,7 +83,7 @@ def _table1(solvers, ras, by, ladder, scene_of, store) -> Table:
 
     columns = ["Ra", "quantity"] + [label(s) for s in solvers] + ["in-house reference"] + \
         [lab for lab, _ in literature]
-    rows = [[f"{ra:.0e}", lab]
+    rows = [[ra_tag(ra), lab]
             + [_cell_from_row(by.get((s, ra)), metric, locs, ladder) for s in solvers]
             + [inhouse_cell(ra, metric, locs)]
             + [_cell_from_ref(reference.get(src, ra, metric), locs)
@@ -133,7 +133,7 @@ def _error_table(solvers, ras, by, override, ladder, scene_of, store) -> Table:
                 beside = f"± {inhouse.uncertainty:.2g}"
             # a computed reference has more digits than a printed one
             digits = 8 if ref.stated_uncertainty is not None else 6
-            rows.append([f"{ra:.0e}", lab, source, f"{ref.value:.{digits}g}", beside]
+            rows.append([ra_tag(ra), lab, source, f"{ref.value:.{digits}g}", beside]
                         + [_error_cell(by.get((s, ra)), metric, ref, ladder)
                            for s in solvers])
     first = ("Primary references per (Ra, quantity): reference_data/primary.csv (Nu: de Vahl "
@@ -164,10 +164,10 @@ def _runs_table(solvers, ras, by) -> Table:
         for ra in ras:
             rec = by.get((s, ra))
             if rec is None:
-                rows.append([s, f"{ra:.0e}", "—", "", "—", "not run", "", "", "", "", "", "",
+                rows.append([s, ra_tag(ra), "—", "", "—", "not run", "", "", "", "", "", "",
                              "", ""])
                 continue
-            rows.append([s, f"{ra:.0e}", str(rec["resolution"]), _knobs(rec),
+            rows.append([s, ra_tag(ra), str(rec["resolution"]), _knobs(rec),
                          fmt(rec.get("h_eff"), 3),
                          rec["status"], rec.get("reason") or "", fmt_int(rec.get("steps")),
                          fmt(rec.get("setup_s"), 3), fmt(rec.get("warmup_s"), 3),
@@ -206,7 +206,7 @@ def _profile_table(solvers, ras, by, store) -> list[Table]:
             if ref is None:
                 continue
             errs = profile_errors(store.arrays(rec["key"]), ref, profile_method(s))
-            rows.append([f"{ra:.0e}", s] + [
+            rows.append([ra_tag(ra), s] + [
                 "—" if lab not in errs else f"{100 * errs[lab][0]:.3g} / {100 * errs[lab][1]:.3g}"
                 for lab, _, _ in PROFILES])
     if not rows:
@@ -417,7 +417,7 @@ def summary_lines(record, store) -> list[str]:
                             record.params.get("reference"))
         nu = rec.get("nu_hot_mean")
         err = fmt_error(nu, ref.value) if ref is not None else "—"
-        lines.append(f"{rec['solver']:<10} {rec['ra']:>6.0e} {rec['resolution']:>5} "
+        lines.append(f"{rec['solver']:<10} {ra_tag(rec['ra']):>6} {rec['resolution']:>5} "
                      f"{rec['status']:<10} {fmt(nu, 6):>9} {err:>7} {fmt(rec['wall_s'], 3):>8}")
     counts: dict = {}
     for rec in recs:

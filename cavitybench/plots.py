@@ -287,8 +287,15 @@ def pareto(points: dict, front: list, title: str, xlabel: str = "wall time (s)",
 
 
 def status_map(rows: list, cols: list, cells: dict, title: str, xlabel: str,
-               ylabel: str) -> Figure:
-    """``cells``: (row value, col value) -> status; one coloured cell each."""
+               ylabel: str, labels=None) -> Figure:
+    """``cells``: (row value, col value) -> status; one coloured cell each; ``labels``:
+    (row label, column label) functions of a value (default: the number)."""
+    row_label, col_label = labels or (None, None)
+
+    def text(v, fn):
+        if fn is not None:
+            return fn(v)
+        return f"{v:g}" if isinstance(v, float) else str(v)
     plt = pyplot()
     from matplotlib.patches import Patch
 
@@ -302,10 +309,9 @@ def status_map(rows: list, cols: list, cells: dict, title: str, xlabel: str,
     ax.set_xlim(0, len(cols))
     ax.set_ylim(0, len(rows))
     ax.set_xticks(np.arange(len(cols)) + 0.5)
-    ax.set_xticklabels([f"{c:g}" if isinstance(c, float) else str(c) for c in cols],
-                       fontsize=7, rotation=45)
+    ax.set_xticklabels([text(c, col_label) for c in cols], fontsize=7, rotation=45)
     ax.set_yticks(np.arange(len(rows)) + 0.5)
-    ax.set_yticklabels([f"{r:g}" if isinstance(r, float) else str(r) for r in rows], fontsize=7)
+    ax.set_yticklabels([text(r, row_label) for r in rows], fontsize=7)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     used = sorted({s for s in cells.values()})

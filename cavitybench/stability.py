@@ -108,16 +108,24 @@ def _solver_section(solver: str, recs: list, store, p: dict) -> tuple:
         st, detail = classify(r, store.arrays(r["key"]), physical_onset(r["scene"], store))
         xv, yv = axis_value(r, xa, factors), axis_value(r, ya, factors)
         cells[(yv, xv)] = st
-        rows.append([f"{xv:g}", f"{yv:g}", st,
+        rows.append([axis_label(xv, xa), axis_label(yv, ya), st,
                      "" if r.get("steps") is None else str(int(r["steps"])),
                      fmt(r.get("t_final"), 4), fmt(r.get("wall_s"), 3),
                      detail or (r.get("reason") or ""), r["key"]])
     xs, ys = sorted({k[1] for k in cells}), sorted({k[0] for k in cells})
-    fig = plots.status_map(ys, xs, cells, f"{solver}: {ya} against {xa}", xa, ya)
+    fig = plots.status_map(ys, xs, cells, f"{solver}: {ya} against {xa}", xa, ya,
+                           labels=(lambda v: axis_label(v, ya), lambda v: axis_label(v, xa)))
     rows.sort(key=lambda r: (float(r[1]), float(r[0])))
     table = Table(f"{solver}: every cell", [xa, ya, "status", "steps", "t final", "wall s",
                                              "reason / oscillation", "run key"], rows)
     return table, fig
+
+
+def axis_label(value, axis: str) -> str:
+    """A map axis value as text: Ra in the reports' one notation (1e5), the rest as numbers."""
+    from .formatting import ra_tag
+
+    return ra_tag(float(value)) if axis == "ra" else f"{value:g}"
 
 
 def build_stability_report(recs: list[dict], p: dict, store) -> Report:

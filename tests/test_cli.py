@@ -77,7 +77,7 @@ def test_compare_then_report_rerenders_identically(tmp_path):
     md = (tmp_path / "rep" / "compare.md").read_text()
     html = (tmp_path / "rep" / "compare.html").read_text()
     assert "Table 1" in md and "<table>" in html and "Hortmann" in md
-    assert "| 1e+04 | Nu hot mean | 2." in md
+    assert "| 1e4 | Nu hot mean | 2." in md
     # reuse: the second compare runs nothing
     again = cli("compare", "--solvers", "fd", "--ra", "1e3,1e4", "--resolution", "17",
                 "--out", "rep2", "--store", "st", cwd=tmp_path)
