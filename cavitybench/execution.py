@@ -121,7 +121,10 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
     # the child leads a session of its own: the external programs it starts (in process
     # groups of their own) stay in it, and end with it (:func:`cavitybench.external.
     # kill_session`)
-    proc = subprocess.Popen([sys.executable, "-m", "cavitybench.execution", path, store_root],
+    # -P: the child does not put the current folder first on its path, so it runs the
+    # installed cavitybench, never a `cavitybench/` folder wherever the user happens to be
+    proc = subprocess.Popen([sys.executable, "-P", "-m", "cavitybench.execution", path,
+                             store_root],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True,
                             env={**os.environ, "CAVITYBENCH_MEMORY_LIMIT_MB":

@@ -174,3 +174,16 @@ def test_report_on_a_damaged_store_keeps_working(tmp_path, monkeypatch, capfd):
     assert err.count("warning: store") == 1
     assert "not run" in (tmp_path / "results" / "reports" /
                          "sweep-ra-1e3-1e4-solvers-fd-resolution-11.md").read_text()
+
+
+def test_a_run_child_ignores_a_cavitybench_folder_in_the_current_directory(tmp_path,
+                                                                          monkeypatch):
+    """The child process runs the installed package, not a `cavitybench/` folder where the
+    user stands (python -m would put the current folder first on its path)."""
+    fake = tmp_path / "work" / "cavitybench"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text("raise RuntimeError('the wrong cavitybench')\n")
+    monkeypatch.chdir(tmp_path / "work")
+    case = Case("fd", scene_for_ra(1e3), 11)
+    rows = run_cases([case], ResultStore(tmp_path / "store"), desc="t")
+    assert rows[case.key]["status"] == "converged", rows[case.key].get("reason")
