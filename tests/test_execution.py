@@ -58,7 +58,8 @@ def test_interrupted_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
     runs = store_dir / "runs"
     deadline = time.time() + 600  # generous: on a loaded machine the first runs are slow
     while time.time() < deadline:
-        if runs.is_dir() and len(list(runs.glob("*.json"))) >= 2:
+        # finished rows only: the atomic writer's ".tmp-*.json" is a row being written
+        if runs.is_dir() and sum(not p.name.startswith(".") for p in runs.glob("*.json")) >= 2:
             break
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its running child
