@@ -223,7 +223,8 @@ def _profile_table(solvers, ras, by, store) -> list[Table]:
 def _profile_reference(solvers, ra, by, store):
     """The profiles the comparison's are drawn against: the scene's stored in-house
     reference, else the comparison's own converged run of an exponentially converging solver
-    (spectral), else None. Returns (arrays, label, key of the run that is the reference)."""
+    (spectral), else None. Returns (arrays, how they are resampled, label, key of the run that
+    is the reference)."""
     from .profiles import load_reference, profile_method
 
     rec0 = next((by[(s, ra)] for s in solvers if (s, ra) in by), None)
@@ -235,14 +236,14 @@ def _profile_reference(solvers, ra, by, store):
         # between them, whatever solver made it (a polynomial through uniform points would
         # oscillate: Runge)
         meta = ref["meta"]
-        arrays = dict(ref["arrays"], __method__="spline")
-        return arrays, f"in-house {meta['solver']} {meta['resolutions'][-1]}", None
+        return ref["arrays"], "spline", f"in-house {meta['solver']} {meta['resolutions'][-1]}", \
+            None
     for s in solvers:
         rec = by.get((s, ra))
         if rec is not None and rec["status"] == "converged" and \
                 profile_method(s) == "polynomial":
-            arrays = dict(store.arrays(rec["key"]), __method__="polynomial")
-            return arrays, f"{s} {rec['resolution']} of this comparison", rec["key"]
+            return store.arrays(rec["key"]), "polynomial", \
+                f"{s} {rec['resolution']} of this comparison", rec["key"]
     return None
 
 
@@ -282,15 +283,15 @@ def _figures(solvers, ras, by, store, override=None) -> list:
         if found is None:
             fig = plots.profiles(entries, f"{label}: mid-line profiles")
         else:
-            arrays, ref_label, ref_key = found
+            arrays, ref_method, ref_label, ref_key = found
             fig = plots.profile_differences(
                 [(lab, a, profile_method(s)) for (lab, a), (s, rec) in zip(entries, runs)
-                 if rec["key"] != ref_key], arrays, ref_label,
+                 if rec["key"] != ref_key], arrays, ref_method, ref_label,
                 _literature_points(ra, runs[0][1]["scene"] if runs else {}),
                 f"{label}: profiles minus the reference")
         if fig is not None:
             figures.append(fig)
-    points = {}
+    points, floors = {}, []
     for s in solvers:
         for ra in ras:
             rec = by.get((s, ra))
@@ -301,17 +302,14 @@ def _figures(solvers, ras, by, store, override=None) -> list:
                 points.setdefault(s, []).append(
                     (f"Ra = {ra_tag(ra)}", rec.get("wall_s"),
                      abs(rec["nu_hot_mean"] / ref.value - 1)))
+                floors.append(ref.uncertainty / abs(ref.value))
     fig = plots.speed_accuracy(points, "Speed against accuracy: |error of the hot-wall Nu| "
                                        "against wall time, each run of the comparison")
     if fig is not None:
-        floors = [reference_for(by[(s, ra)]["scene"], "nu_hot_mean", store.root, override)
-                  for s in solvers for ra in ras if (s, ra) in by]
-        floors = [r.uncertainty / abs(r.value) for r in floors if r is not None]
-        if floors:
-            fig.caption = (f"Errors against the reference of each Ra (the relative-error table "
-                           f"above); the references are known to {min(floors):.1g} to "
-                           f"{max(floors):.1g} relative, so an error below that is not "
-                           "resolved. Wall time: the run's own, one process, this machine.")
+        fig.caption = (f"Errors against the reference of each Ra (the relative-error table "
+                       f"above); the references are known to {min(floors):.1g} to "
+                       f"{max(floors):.1g} relative, so an error below that is not "
+                       "resolved. Wall time: the run's own, one process, this machine.")
         figures.append(fig)
     return figures
 

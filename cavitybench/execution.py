@@ -305,7 +305,7 @@ class _Feedback:
               file=sys.stderr, flush=True)
 
     def _label(self) -> None:
-        now = ", ".join(_label(CaseSpec.of(c)) for c in self.running.values()) or "—"
+        now = ", ".join(_label(c) for c in self.running.values()) or "—"
         self.bar.set_postfix_str(f"{self.count}/{self.total} runs ({self.reused} reused); "
                                  f"running {now}")
 
@@ -348,11 +348,12 @@ def _lifted(row: dict, hard_timeout, time_budget, memory_limit_mb) -> bool:
     return False
 
 
-def _label(spec: CaseSpec) -> str:
+def _label(case) -> str:
+    """A running case as the progress bar names it: solver, scene, resolution."""
     from .formatting import ra_tag
 
-    where = spec.scene.get("name") or f"Ra={ra_tag(spec.scene.get('ra', 0))}"
-    return f"{spec.solver} {where} n={spec.resolution}"
+    where = case.scene.name or f"Ra={ra_tag(case.scene.ra)}"
+    return f"{case.solver_name} {where} n={case.resolution}"
 
 
 def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None,

@@ -12,9 +12,9 @@ refine, sweep or an earlier plan) is evidence. For every solver that can run the
 2. the cheapest stored run whose bounds all meet the tolerance is the solver's candidate;
 3. where no stored run meets it, the resolution that should: the finest bounded run's worst
    ratio (bound / tolerance) shrunk at the solver's formal order, h_new = h (tol / e)^(1/p)
-   (an exponentially converging solver: a quarter more points per step), with its cost
-   extrapolated from the stored wall times (t ~ N^q, q fitted on the two finest runs, 2 to 6);
-   such a candidate is marked *predicted*.
+   (an exponentially converging solver: a quarter more points per step), with its cost the
+   finest run's wall time scaled by the solver's cost model (:mod:`cavitybench.cost`); such a
+   candidate is marked *predicted*.
 
 The solver with the least measured (else predicted) wall time wins; ``--run`` runs it and
 judges what it achieved against the reference, ``--explore`` first makes the data the plan
@@ -146,14 +146,15 @@ def error_bounds(rows: list[dict], scene, store_root) -> dict[int, tuple[dict, s
     return out
 
 
-def _cost_exponent(rows: list[dict]) -> float:
-    """q of t ~ N^q from the two finest runs (2 to 6; 3 with one run)."""
-    if len(rows) < 2:
-        return 3.0
-    (n1, t1), (n2, t2) = [(int(r["resolution"]), r["wall_s"]) for r in rows[-2:]]
-    if not (t1 and t2 and t1 > 0 and t2 > 0 and n2 > n1):
-        return 3.0
-    return min(6.0, max(2.0, math.log(t2 / t1) / math.log(n2 / n1)))
+def predicted_wall(cls, scene, finest: dict, n_new: int) -> float:
+    """The wall time of a run at ``n_new``: the finest stored run's, scaled by the solver's
+    cost model (:mod:`cavitybench.cost`; t ~ N^3 for a solver without one)."""
+    n, wall = int(finest["resolution"]), finest["wall_s"]
+    model = cls.cost_model
+    if model is None:
+        return wall * (n_new / n) ** 3
+    aspect = float(scene.aspect)
+    return wall * model.seconds(n_new, aspect) / model.seconds(n, aspect)
 
 
 def predicted_resolution(cls, n: int, bounds: dict, tolerance: float) -> int:
@@ -207,7 +208,7 @@ def make_plan(records: list[dict], scene, tolerance: float, store_root=None) -> 
                                         note=f"(misses the tolerance; {n_new} needed: {exc})",
                                         basis=bounds[finest][1]))
             continue
-        wall = by_n[finest]["wall_s"] * (n_new / finest) ** _cost_exponent(rows)
+        wall = predicted_wall(cls, scene, by_n[finest], n_new)
         candidates.append(Candidate(s, n_new, wall, {m: tolerance for m in PLAN_METRICS},
                                     basis="predicted"))
     measured = [c for c in candidates if c.usable and c.basis != "predicted"]

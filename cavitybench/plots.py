@@ -116,17 +116,18 @@ def profiles(entries: list[tuple[str, dict]], title: str) -> Figure | None:
 MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "<", ">")
 
 
-def profile_differences(entries: list, reference: dict, ref_label: str, literature: dict,
-                        title: str) -> Figure | None:
+def profile_differences(entries: list, reference: dict, ref_method: str, ref_label: str,
+                        literature: dict, title: str) -> Figure | None:
     """Profiles as differences from the reference: one panel per quantity of
     :data:`cavitybench.profiles.PROFILES` (u(y) at x = 1/2, v(x) and T(x) at y = 1/2, the hot
     wall's Nu(y)).
 
     ``entries``: (label, arrays, resampling method) per run; ``reference``: arrays holding the
-    reference's profiles (an in-house reference, or the comparison's own spectral run), with
-    ``ref_label`` naming it; ``literature``: panel label -> [(source, position, value)], points
-    such as de Vahl Davis's (y, u_max), drawn at value minus the reference there. Each run is
-    resampled on the reference's points (:func:`cavitybench.profiles.resample`)."""
+    reference's profiles (an in-house reference, or the comparison's own spectral run),
+    resampled by ``ref_method`` and named by ``ref_label``; ``literature``: panel label ->
+    [(source, position, value)], points such as de Vahl Davis's (y, u_max), drawn at value
+    minus the reference there. Runs and reference are resampled on 201 uniform points over the
+    reference's span (:func:`cavitybench.profiles.resample`)."""
     from .profiles import PROFILES, resample
 
     panels = [(lab, name, coord) for lab, name, coord in PROFILES if name in reference]
@@ -136,7 +137,6 @@ def profile_differences(entries: list, reference: dict, ref_label: str, literatu
     plt = pyplot()
     fig, axes = plt.subplots(1, len(panels), figsize=(3.3 * len(panels), 3.4))
     axes = np.atleast_1d(axes)
-    ref_method = reference.get("__method__", "spline")
     for ax, (lab, name, coord) in zip(axes, panels):
         s = np.asarray(reference[coord], float)
         s = np.linspace(s.min(), s.max(), 201)
@@ -150,10 +150,14 @@ def profile_differences(entries: list, reference: dict, ref_label: str, literatu
             xy = (d, s) if vertical else (s, d)
             ax.plot(*xy, lw=1, marker=MARKERS[k % len(MARKERS)], markevery=(k * 3 % 20, 20),
                     ms=4, label=label, color=f"C{k % 10}")
-        for j, (source, at, value) in enumerate(literature.get(lab, [])):
-            ref_at = float(resample(reference, name, coord, np.array([at]), ref_method)[0])
-            xy = (value - ref_at, at) if vertical else (at, value - ref_at)
-            ax.plot(*xy, "k", marker="x+1234"[j % 6], ms=8, ls="none", label=source)
+        points = literature.get(lab, [])
+        if points:
+            at = np.array([p[1] for p in points])
+            offset = np.array([p[2] for p in points]) - resample(reference, name, coord, at,
+                                                                 ref_method)
+            for j, ((source, _, _), a, o) in enumerate(zip(points, at, offset)):
+                xy = (o, a) if vertical else (a, o)
+                ax.plot(*xy, "k", marker="x+1234"[j % 6], ms=8, ls="none", label=source)
         (ax.axvline if vertical else ax.axhline)(0.0, color="k", lw=0.6)
         ax.set_title(f"{lab}: minus reference", fontsize=8)
         ax.set_xlabel("difference" if vertical else coord_label(coord), fontsize=8)

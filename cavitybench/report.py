@@ -22,6 +22,7 @@ from pathlib import Path
 import jinja2
 
 from .atomic import write_bytes, write_text
+from .solver import Status
 
 
 @dataclass
@@ -54,8 +55,10 @@ class Report:
     figures: list[Figure] = field(default_factory=list)
 
 
-#: Failed-run statuses, shown like a large error where they stand alone in a cell.
-FAILED_STATUSES = ("diverged", "timeout", "error", "max_steps")
+#: Failed-run statuses (:class:`cavitybench.solver.Status`), shown like a large error where
+#: they stand alone in a cell (or before ': reason'); skipped and unsteady are not failures.
+FAILED_STATUSES = tuple(s.value for s in (Status.DIVERGED, Status.MAX_STEPS, Status.TIMEOUT,
+                                          Status.ERROR, Status.NOT_STEADY))
 
 #: ASCII punctuation that Markdown would read as markup.
 _MD_SPECIAL = re.compile(r"([\\`*_{}\[\]<>#|!~])")

@@ -95,8 +95,8 @@ def test_compare_draws_profiles_against_the_reference_and_speed_against_accuracy
 
     drawn = {}
 
-    def spy(entries, reference, ref_label, literature, title):
-        drawn[title] = (entries, reference, ref_label, literature)
+    def spy(entries, reference, ref_method, ref_label, literature, title):
+        drawn[title] = (entries, reference, ref_method, ref_label, literature)
         return Figure(title, b"")
     monkeypatch.setattr(plots, "profile_differences", spy)
     monkeypatch.chdir(tmp_path)
@@ -104,21 +104,23 @@ def test_compare_draws_profiles_against_the_reference_and_speed_against_accuracy
           "fd=11,spectral=24"])
     md = (tmp_path / "results" / "reports" / "compare.md").read_text()
     assert "Ra = 1e3: profiles minus the reference" in md and "Speed against accuracy" in md
-    entries, reference, ref_label, literature = drawn["Ra = 1e3: profiles minus the reference"]
+    entries, reference, ref_method, ref_label, literature = \
+        drawn["Ra = 1e3: profiles minus the reference"]
     assert ref_label == "spectral 24 of this comparison" and [e[0] for e in entries] == ["fd (11)"]
     from cavitybench.profiles import resample
     source, y, u_max = next(p for p in literature["u(y) at x = 0.5"]
                             if p[0] == "de Vahl Davis 1983")
     at = resample(reference, "profile_x0.5_u", "profile_x0.5_u_s", np.array([y]),
-                  reference["__method__"])[0]
+                  ref_method)[0]
     assert abs(u_max - at) < 0.01 * u_max  # the spectral profile passes through the extremum
     # with the scene's in-house reference stored, it is the reference (on uniform points:
     # interpolated by a spline; a polynomial through them put this point off by u_max itself)
     main(["reference", "--ra", "1e3", "--resolutions", "24,32", "--cross-check", "none"])
     main(["compare", "--solvers", "fd,spectral", "--ra", "1e3", "--resolution",
           "fd=11,spectral=24"])
-    entries, reference, ref_label, literature = drawn["Ra = 1e3: profiles minus the reference"]
+    entries, reference, ref_method, ref_label, literature = \
+        drawn["Ra = 1e3: profiles minus the reference"]
     assert ref_label == "in-house spectral 32" and len(entries) == 2
     at = resample(reference, "profile_x0.5_u", "profile_x0.5_u_s", np.array([y]),
-                  reference["__method__"])[0]
+                  ref_method)[0]
     assert abs(u_max - at) < 0.01 * u_max
