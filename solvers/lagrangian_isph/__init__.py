@@ -219,7 +219,7 @@ class LagrangianISPHSolver(Solver):
             "dt_limiting_steps": dt_limits,
             "cost_us_per_particle_step": tm.per_particle_step_us(model.n),
             "ppe_iterations_per_step": tm.ppe_iterations / max(tm.steps, 1),
-            "amg_setups": tm.amg_setups,
+            "preconditioner_setups": tm.preconditioner_setups,
             "window_means_nu_hot": hot_monitor.means[-2 * hot_monitor.batches:],
             "window_means_nu_cold": cold_monitor.means[-2 * cold_monitor.batches:],
             "drift_nu_hot": hot_monitor.drift if np.isfinite(hot_monitor.drift) else None,

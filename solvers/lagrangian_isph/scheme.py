@@ -84,7 +84,7 @@ class Timings:
     rest: float = 0.0
     steps: int = 0
     ppe_iterations: int = 0
-    amg_setups: int = 0
+    preconditioner_setups: int = 0
 
     def per_particle_step_us(self, n: int) -> dict:
         k = max(self.steps, 1) * n
@@ -331,7 +331,7 @@ class LagrangianISPH:
                     M, symmetry="hermitian", max_coarse=200).aspreconditioner()
             self._prec_age = 0
             self._prec_iterations = None
-            self.timings.amg_setups += 1
+            self.timings.preconditioner_setups += 1
         self._prec_age += 1
         return self._prec
 
