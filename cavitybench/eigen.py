@@ -29,6 +29,11 @@ EIGEN_SHIFTS = OptionSpec("eigen_shifts", 4, "shifts on the imaginary axis, up t
 EIGEN_TRACK = OptionSpec("eigen_track", 0.0, "one more shift at i times this frequency "
                          "(alpha/L^2; 0: none); the onset search sets it to the last pair's "
                          "frequency", minimum=0.0)
+EIGEN_SEARCH = OptionSpec("eigen_search", "spread", "where the eigenvalue search looks: "
+                          "'spread' (0, the eigen_shifts spread and the eigen_track shift) or "
+                          "'tracked' (only the eigen_track shift, when it is set: one "
+                          "factorisation a class, for following one pair near its crossing)",
+                          choices=("spread", "tracked"))
 
 
 def computes_eigenvalues(solver_class) -> bool:
@@ -36,11 +41,15 @@ def computes_eigenvalues(solver_class) -> bool:
     return EIGEN_SHIFTS.name in solver_class.option_specs()
 
 
-def default_shifts(ra: float, pr: float, count: int = 4, track: float = 0.0) -> list[complex]:
+def default_shifts(ra: float, pr: float, count: int = 4, track: float = 0.0,
+                   tracked_only: bool = False) -> list[complex]:
     """0 and ``count`` points on the imaginary axis up to 1.5 sqrt(Ra Pr); with ``track`` > 0
     one more at i ``track`` (a frequency where a pair is expected: the onset search puts the
     last one it found there, so that a dense band of damped modes between the spread shifts
-    cannot hide it)."""
+    cannot hide it). ``tracked_only`` (with ``track`` > 0): that shift alone, which finds the
+    eigenvalues nearest it and says nothing of the spectrum elsewhere."""
+    if tracked_only and track > 0:
+        return [1j * track]
     top = 1.5 * math.sqrt(max(ra * pr, 1.0))
     shifts = [0j] + [1j * top * k / count for k in range(1, count + 1)]
     return shifts + ([1j * track] if track > 0 else [])
@@ -137,8 +146,10 @@ def record_eigenvalues(run, scene, options: dict, leading) -> None:
     if "eigenvalues" not in scene.outputs:
         return
     t0 = time.perf_counter()
-    run.extra["eigenvalues"] = leading(default_shifts(scene.ra, scene.pr,
-                                                      options["eigen_shifts"],
-                                                      options["eigen_track"]))
+    shifts = default_shifts(scene.ra, scene.pr, options["eigen_shifts"],
+                            options["eigen_track"],
+                            options.get("eigen_search", "spread") == "tracked")
+    run.extra["eigenvalues"] = leading(shifts)
+    run.extra["eigen_shift_list"] = [[s.real, s.imag] for s in shifts]
     run.extra["eigenvalues_s"] = time.perf_counter() - t0
     run.solve_s += run.extra["eigenvalues_s"]

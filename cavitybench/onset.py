@@ -10,7 +10,13 @@ locates the zero of the pair's growth rate g(Ra) in log Ra:
    g(log Ra) until the bracket is narrower than ``rtol`` (relative).
 
 Every run after the first adds a shift at the frequency of the pair the previous run found
-(the solver option ``eigen_track``), so the pair is followed from one Ra to the next.
+(the solver option ``eigen_track``; one given with ``--option`` is the first run's), so the
+pair is followed from one Ra to the next. With ``--option eigen_search=tracked`` that shift is
+the only one after the first run, in the pair's symmetry class where the solver has classes
+(one factorisation a case instead of one per shift and class: what makes
+the adiabatic onset near Ra = 1.8e8 affordable at the degrees it needs), which follows that pair
+and no other: the first run's spread says it is the leading one there, and a last spread run at
+the final bracket's stable end checks that no other eigenvalue crossed before it.
 
 Ra_c is the zero of the straight line through the final bracket's two runs, and the angular
 frequency omega_c (units alpha / L^2) is interpolated the same way; both are recomputed from
@@ -140,16 +146,21 @@ class OnsetStudy(Study):
         from .registry import get_solver_class
         from .runner import Case
 
-        tracks = "eigen_track" in get_solver_class(self.solver).option_specs()
+        specs = get_solver_class(self.solver).option_specs()
+        tracks, by_class = "eigen_track" in specs, "eigen_classes" in specs
         cases = []
         for n in self.resolutions:
             rows = []
             last = {}
 
-            def run(ra, n=n, rows=rows, last=last):
+            def run(ra, n=n, rows=rows, last=last, spread=False):
                 options = dict(self.options)
-                if tracks and "omega" in last and "eigen_track" not in options:
+                if options.get("eigen_search") == "tracked" and ("omega" not in last or spread):
+                    options["eigen_search"] = "spread"  # the first run looks everywhere
+                if tracks and "omega" in last:
                     options["eigen_track"] = round(last["omega"], 6)  # follow the pair
+                    if options.get("eigen_search") == "tracked" and by_class:
+                        options["eigen_classes"] = last["class"]  # in its symmetry class
                 case = Case(self.solver, self._scene(ra), n, options)
                 cases.append(case)
                 row = runner([case], f"onset {n}")[case.key]
@@ -159,7 +170,10 @@ class OnsetStudy(Study):
                     raise InputError("onset", f"{self.solver} {n} at Ra = {ra:.6g}",
                                      "a converged steady state with eigenvalues (status "
                                      f"{row.get('status')}: {row.get('reason')})")
+                if spread:
+                    return row
                 last["omega"] = pair[1]
+                last["class"] = row["run_extra"]["eigenvalues"].get("leading_pair_class")
                 return pair[0]
 
             ra, g = self.ra_start, run(self.ra_start)
@@ -195,7 +209,24 @@ class OnsetStudy(Study):
                     if side == 1:
                         g_lo /= 2
                     side = 1
+            if self.options.get("eigen_search") == "tracked":
+                self._check_nothing_else_crossed(run, lo, n)
         return cases
+
+    def _check_nothing_else_crossed(self, run, lo: float, n: int) -> None:
+        """A tracked search follows one pair; another may cross first (at low resolution or
+        far from the onset the leading pair changes mode and symmetry class as Ra grows). The
+        bracket's stable end is run again with the spread search in every class: any
+        eigenvalue there with a positive real part makes the tracked crossing a later one."""
+        row = run(lo, spread=True)
+        lead = row["run_extra"]["eigenvalues"]["leading"]
+        if lead[0] >= 0:
+            raise InputError("onset", f"{self.solver} {n}: eigen_search=tracked", "a search "
+                             f"whose stable end is stable (at Ra = {lo:.6g} the spread search "
+                             f"finds {lead[0]:.4g} {lead[1]:+.4g}i growing in the "
+                             f"{row['run_extra']['eigenvalues']['leading_class']} class: "
+                             "another pair crossed first; start nearer the onset or search "
+                             "with eigen_search=spread)")
 
     @classmethod
     def result(cls, record, store) -> dict:

@@ -92,6 +92,62 @@ def test_onset_with_conducting_walls_is_winters(tmp_path, monkeypatch, capsys):
     assert (tmp_path / "results" / "reports" / "onset-spectral-conducting.md").exists()
 
 
+def test_a_tracked_search_finds_the_spread_search_pair_with_one_factorisation():
+    """eigen_search=tracked: one shift at the frequency followed, in one class; it returns the
+    pair the spread over both classes found (the onset search's economy must not move Ra_c),
+    and the tracked shift alone is what it factorises."""
+    from cavitybench.eigen import default_shifts
+
+    scene = Scene(ra=1e6)
+    model, z, _ = steady_state(SpectralSolver, scene, 32, SpectralSolver.resolve_options({}),
+                               Progress())
+    spread = leading_eigenvalues(model, z, 1e6)
+    pair, cls = spread["leading_pair"], spread["leading_pair_class"]
+    shifts = default_shifts(1e6, 0.71, 4, round(pair[1], 1), tracked_only=True)
+    assert shifts == [1j * round(pair[1], 1)]
+    tracked = leading_eigenvalues(model, z, 1e6, shifts, classes=cls)
+    assert list(tracked) == [cls, "leading", "leading_class", "leading_pair",
+                             "leading_pair_class"]
+    assert abs(complex(*tracked["leading_pair"]) - complex(*pair)) < 1e-9 * abs(complex(*pair))
+    assert default_shifts(1e6, 0.71, 4, 0.0, tracked_only=True)[0] == 0j  # nothing to track
+
+
+def test_a_tracked_onset_search_finds_the_spread_one(tmp_path, monkeypatch, capsys):
+    """The onset with eigen_search=tracked (after a first run that spreads its shifts, one
+    shift in one class a case) lands on the same crossing as the search that spreads every
+    case's shifts, its tracked runs record that one shift and that one class, and a start so
+    far below the onset that the leading pair there is not the one that crosses first (at
+    degree 20 the antisymmetric pair near 1426i at Ra = 1.5e6, which crosses at 2.19e6, after
+    the symmetric one near 1957i at 2.12e6) is refused, not answered wrongly."""
+    from cavitybench.store import ResultStore
+
+    monkeypatch.chdir(tmp_path)
+    out = {}
+    for search, start, factor in (("spread", "2.05e6", "1.05"), ("tracked", "2.05e6", "1.05"),
+                                  ("tracked", "1.5e6", "1.3")):
+        capsys.readouterr()
+        argv = ["onset", "--walls", "conducting", "--resolutions", "20", "--ra-start", start,
+                "--factor", factor, "--rtol", "1e-3", "--option", f"eigen_search={search}",
+                "--name", f"onset-{search}-{start}", "--json"]
+        if start == "1.5e6":
+            with pytest.raises(SystemExit) as exc:
+                main(argv)
+            assert exc.value.code == 2
+            assert "another pair crossed first" in capsys.readouterr().err
+            break
+        main(argv)
+        text = capsys.readouterr()
+        out[search] = json.loads(text.out[text.out.index("{"):])
+        if search == "tracked":
+            assert abs(out["tracked"]["ra_c"] / out["spread"]["ra_c"] - 1) < 1e-9, out
+            rows = [r for r in ResultStore(tmp_path / "results").records()
+                    if r["options"].get("eigen_search") == "tracked"]
+            assert rows and all(len(r["run_extra"]["eigen_shift_list"]) == 1 for r in rows)
+            assert all(set(r["run_extra"]["eigenvalues"]) == {
+                "symmetric", "leading", "leading_class", "leading_pair", "leading_pair_class"}
+                for r in rows)
+
+
 # ---------------------------------------------------------------------- FEM against spectral
 def test_fem_conduction_spectrum_converges_to_the_exact_one():
     """FEM at Ra = 0: the slowest heat mode -pi^2 and the slowest Stokes mode -52.3447 Pr;

@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 
 from cavitybench.cost import CostModel
-from cavitybench.eigen import EIGEN_SHIFTS, EIGEN_TRACK
+from cavitybench.eigen import EIGEN_SEARCH, EIGEN_SHIFTS, EIGEN_TRACK
 from cavitybench.memory import limit_heap_retention, release_freed_memory
 from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, NEWTON_TOL, STAGE_TOL
 from cavitybench.solver import (PERFORMANCE, TIME_STEP, Capabilities, OptionSpec, RunInfo,
@@ -57,6 +57,7 @@ class FiniteElementSolver(Solver):
         STAGE_TOL,
         replace(EIGEN_SHIFTS, added_in="3"),
         replace(EIGEN_TRACK, added_in="3"),
+        replace(EIGEN_SEARCH, added_in="3"),
     )
 
     def solve(self, scene, resolution, options, progress):

@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from cavitybench.cost import CostModel
-from cavitybench.eigen import EIGEN_SHIFTS, EIGEN_TRACK
+from cavitybench.eigen import EIGEN_SEARCH, EIGEN_SHIFTS, EIGEN_TRACK
 from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, STAGE_TOL
 from cavitybench.solver import PERFORMANCE, Capabilities, OptionSpec, Solver
 
@@ -67,6 +67,10 @@ class SpectralSolver(Solver):
                    maximum=1.0, role=PERFORMANCE, invariance_tol=1e-9, probe=(1.0,)),
         EIGEN_SHIFTS,
         replace(EIGEN_TRACK, added_in="1"),
+        replace(EIGEN_SEARCH, added_in="1"),
+        OptionSpec("eigen_classes", "both", "the symmetry classes the eigenvalue search "
+                   "looks in (the centro-symmetric reduction splits the linearisation in two)",
+                   choices=("both", "symmetric", "antisymmetric"), added_in="1"),
         OptionSpec("symmetry_reduction", True, "Newton on the centro-symmetric half of the "
                    "unknowns (False: the full system)", role=PERFORMANCE,
                    invariance_tol=1e-9),

@@ -22,12 +22,16 @@ CLASSES = {"symmetric": +1, "antisymmetric": -1}
 
 
 def leading_eigenvalues(model, z: np.ndarray, ra: float, shifts=None, k: int = 10,
-                        keep: int = 6) -> dict:
+                        keep: int = 6, classes: str = "both") -> dict:
     """The rightmost eigenvalues of each symmetry class at the steady state ``z``
     (:func:`cavitybench.eigen.search`; a full model has one class, "full"; ``shifts`` None:
-    :func:`cavitybench.eigen.default_shifts`)."""
+    :func:`cavitybench.eigen.default_shifts`; ``classes``: "both" or one name of
+    :data:`CLASSES`, which halves the search when the class of the pair followed is known)."""
     shifts = default_shifts(ra, model.pr) if shifts is None else shifts
-    classes = CLASSES if model.sym.reduced else {"full": +1}
+    if not model.sym.reduced:
+        classes = {"full": +1}
+    else:
+        classes = CLASSES if classes == "both" else {classes: CLASSES[classes]}
     pencils = {name: (lambda p=parity: (model.jacobian(z, ra, p), model.mass(p)))
                for name, parity in classes.items()}
     return search(pencils, shifts, k, keep)

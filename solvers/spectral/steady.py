@@ -81,7 +81,8 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
     from .stability import leading_eigenvalues
 
     record_eigenvalues(run, scene, options,
-                       lambda shifts: leading_eigenvalues(fine, z, scene.ra, shifts))
+                       lambda shifts: leading_eigenvalues(fine, z, scene.ra, shifts,
+                                                          classes=options["eigen_classes"]))
     nodal = fine.nodal_fields(z)
     wall = wall_nusselt(fine, nodal)
     fields = SpectralFields(fine.x, fine.y, {k: nodal[k] for k in ("u", "v", "T", "psi", "qx")},
