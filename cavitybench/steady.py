@@ -83,13 +83,18 @@ class BatchMeansMonitor:
     errors from the spread of the batch means, s = std(m, ddof=1) / sqrt(K) (the batch-means
     estimate of the standard error of a time average: Flyvbjerg & Petersen 1989, valid for
     batches longer than the correlation time of the noise), the drift of the running mean is
-    |B - A| with standard error sqrt(s_A^2 + s_B^2). The run is steady once, after at least
-    2K windows, the drift is below its own standard error (or below ``floor`` |B|: a signal
-    without noise is steady once its drift is negligible):
+    |B - A|. Were the signal stationary, its standard error would be sqrt(s_A^2 + s_B^2), with
+    s_A = s_B; it is estimated as sqrt(2) s_B, from the later half alone, because a transient
+    in the earlier half inflates s_A and with it the error it is tested against: with
+    sqrt(s_A^2 + s_B^2), Lagrangian ISPH at Pr = 2, Ra = 3e4 stopped at the earliest possible
+    window (drift 0.252 against an error 0.265 made of the first half's transient, while the
+    second half's batch means agreed to 1e-3). The run is steady once, after at least 2K
+    windows, the drift is below its standard error (or below ``floor`` |B|: a signal without
+    noise is steady once its drift is negligible):
 
-        |B - A| <= max(sqrt(s_A^2 + s_B^2), floor * max(|B|, 1))
+        |B - A| <= max(sqrt(2) s_B, floor * max(|B|, 1))
 
-    A trend inflates s as well as the drift, but the drift by more (a linear trend of a per
+    A trend inflates s_B as well as the drift, but the drift by more (a linear trend of a per
     window gives |B - A| = K a against about 0.9 a for K = 4), so a drifting signal is never
     steady; identical runs stop at identical windows. The result is B with standard error s_B.
 
@@ -156,12 +161,11 @@ class BatchMeansMonitor:
 
     @property
     def drift_error(self) -> float:
-        """The standard error of the drift, sqrt(s_A^2 + s_B^2) (nan before 2K windows)."""
+        """The standard error of the drift, sqrt(2) s_B (nan before 2K windows)."""
         if len(self.means) < 2 * self.batches:
             return float("nan")
-        a, b = self._halves()
-        K = self.batches
-        return float(np.sqrt((np.var(a, ddof=1) + np.var(b, ddof=1)) / K))
+        _, b = self._halves()
+        return float(np.sqrt(2.0 / self.batches) * np.std(b, ddof=1))
 
     @property
     def is_steady(self) -> bool:

@@ -89,6 +89,26 @@ def test_batch_means_decaying_transient_stops_once_noise_dominates():
     assert np.exp(-(t1 - 0.1) / 0.05) < 1e-2  # the transient at the start of the span is gone
 
 
+def test_batch_means_a_transient_in_the_first_half_does_not_hide_the_drift():
+    """A start-up transient that decays within the first half (3 e^{-t/0.01}) over noise 1e-3:
+    with the first half's spread in the drift's error (the criterion before) the run passes
+    at t = 0.25 with the transient's tail, e^{-5}, still in the first half; measured against
+    the later half's noise the drift waits until both halves are past the transient."""
+    from cavitybench.steady import BatchMeansMonitor
+
+    rng = np.random.default_rng(6)
+    noise = rng.normal(0.0, 1e-3, 200_000)
+
+    def signal(t):
+        return 3.2 + 3.0 * np.exp(-t / 0.01) + noise[int(round(t * 1000))]
+
+    m = BatchMeansMonitor(0.025, 4)
+    t = _feed(m, signal)
+    assert t is not None and t > 0.2 + 1e-9  # not at the first chance
+    assert m.drift <= m.drift_error and np.exp(-(t - 0.2) / 0.01) < 1e-3
+    assert abs(m.mean - 3.2) < 4 * m.stderr
+
+
 def test_batch_means_without_noise_uses_the_floor():
     from cavitybench.steady import BatchMeansMonitor
 

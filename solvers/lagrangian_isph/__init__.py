@@ -7,7 +7,8 @@ neighbour search, pair sums, shifting, moment-corrected interpolation) in :mod:`
 Steady state under particle noise, by batch means (:class:`cavitybench.steady.BatchMeansMonitor`):
 windows of dimensionless time 0.025 are batches of the hot-wall Nusselt number; the run is
 steady once the mean of the last four batches differs from the mean of the four before by
-less than the standard error of that difference. The reported Nusselt numbers, profiles and
+less than the standard error of that difference (from the later four: a start-up transient in
+the earlier ones would inflate it). The reported Nusselt numbers, profiles and
 fields are averages over the last four windows; every metric carries its uncertainty at 95 %,
 k batch-means standard errors (the spread of the metric over those four windows / 2, k = 3.18
 the Student-t factor of four batches). A run
@@ -32,7 +33,7 @@ class LagrangianISPHSolver(Solver):
     description = ("Lagrangian ISPH: moving particles, projection with an AMG-CG pressure "
                    "solve, mirror walls, Fickian shifting; window-averaged steady state")
     # bumped whenever stored results change; the git log says what changed
-    version = "3"
+    version = "4"
     capabilities = Capabilities()
     resolution_meaning = "particles per side (at cell centres, none on the walls)"
     default_resolution = 40
@@ -190,6 +191,7 @@ class LagrangianISPHSolver(Solver):
                     break
                 next_history += scene.history_interval
             if not transient:
+                grid.add_wall_exchange(dt)
                 if t >= next_sample - 1e-12:
                     grid.accumulate()
                     next_sample += sample_every
@@ -245,12 +247,13 @@ class LagrangianISPHSolver(Solver):
             grid.windows.clear()
             grid.reset()
             grid.accumulate()
+            grid.add_wall_exchange(1.0)  # the last step's
             grid.close_window()
             nu_hot, nu_cold = float(last["nu_hot"]), float(last["nu_cold"])
         else:
             nu_hot, nu_cold = hot_monitor.mean, cold_monitor.mean
         fields, wall_nu = grid.result()
-        run.extra["nu_hot_mls_gradient"] = float(grid.wall_mean(wall_nu["hot"][1]))
+        run.extra["nu_hot_mls_gradient"] = float(grid.wall_mean(grid.mls_wall_gradient))
         sol = Solution(**common, run=run, nu_hot_mean=float(nu_hot), nu_cold_mean=float(nu_cold),
                        wall_nu=wall_nu, fields=fields)
         sol.history = history
@@ -287,7 +290,21 @@ class LagrangianISPHSolver(Solver):
 
 
 class _OutputGrid:
-    """Window averages of the moment-corrected fields on the node grid i/N (walls included)."""
+    """Window averages on the node grid i/N (walls included): the moment-corrected fields,
+    sampled, and the local wall Nu from every step's wall exchange.
+
+    The local Nu(y) is the heat the particles exchange with the wall images
+    (:meth:`.scheme.LagrangianISPH.wall_exchange`, each pair's exchange where it crosses the
+    wall), time-averaged over the window as a load on the P1 hats phi_k of the wall nodes and
+    divided by their integrals: the hat-weighted local mean of the exchange, positive where
+    the exchange is, second order in the node spacing for a smooth flux, and its trapezoid
+    wall mean is the discrete wall flux the monitors average, exactly. (The L2 projection of
+    these point loads, the FEM's choice for its nodal residuals, zig-zags: 10.0, 22.8, 12.2,
+    14.5 at the first four nodes, Ra = 1e6 on 40^2.) The moment-corrected -dT/dx at the wall
+    nodes, the profile before solver version 4, put Nu_max in the bottom corner at Ra = 1e6
+    (19.16 at y = 0 on 40^2, where the spectral profile has 16.52 against its peak 17.54 at
+    y = 0.038), and its wall mean is not the reported Nu (9.11 against 8.37 on 40^2).
+    """
 
     def __init__(self, model, keep: int = 1):
         from collections import deque
@@ -305,6 +322,16 @@ class _OutputGrid:
     def reset(self):
         self.sums = None
         self.count = 0
+        self.loads = {"hot": np.zeros(self.y.size), "cold": np.zeros(self.y.size)}
+        self.load_time = 0.0
+
+    def add_wall_exchange(self, dt: float):
+        """The last step's wall exchange, weighted by its time step, into the window's loads."""
+        from cavitybench.fields import p1_point_load
+
+        for wall, (y, q) in self.model.wall_exchange().items():
+            self.loads[wall] += dt * p1_point_load(self.y, y, q)
+        self.load_time += dt
 
     def accumulate(self):
         s = self.model.sample(self.points)
@@ -320,7 +347,10 @@ class _OutputGrid:
 
     def close_window(self):
         if self.count:
-            self.windows.append({k: val / self.count for k, val in self.sums.items()})
+            window = {k: val / self.count for k, val in self.sums.items()}
+            for wall, load in self.loads.items():
+                window[f"load_{wall}"] = load / max(self.load_time, 1e-300)
+            self.windows.append(window)
         self.reset()
 
     def wall_mean(self, nu):
@@ -332,10 +362,14 @@ class _OutputGrid:
         """Fields and wall Nu: of one stored window, or averaged over all of them."""
         from cavitybench.fields import TensorGridFields, streamfunction_from_u
 
+        from cavitybench.fields import trapezoid_weights
+
         chosen = list(self.windows) if window is None else [self.windows[window]]
-        f = {k: sum(w[k] for w in chosen).reshape(self.shape) / len(chosen)
-             for k in chosen[0]}
-        Tx = f.pop("Tx")
+        mean = {k: sum(w[k] for w in chosen) / len(chosen) for k in chosen[0]}
+        hats = trapezoid_weights(self.y)  # the integrals of the hats
+        wall_nu = {wall: (self.y.copy(), mean.pop(f"load_{wall}") / hats)
+                   for wall in ("hot", "cold")}
+        f = {k: val.reshape(self.shape) for k, val in mean.items()}
+        self.mls_wall_gradient = -f.pop("Tx")[0]
         f["psi"] = streamfunction_from_u(self.y, f["u"])
-        wall_nu = {"hot": (self.y.copy(), -Tx[0].copy()), "cold": (self.y.copy(), -Tx[-1].copy())}
         return TensorGridFields(self.x, self.y, f), wall_nu
