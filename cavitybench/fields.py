@@ -236,18 +236,6 @@ def consistent_wall_nusselt(y, r) -> tuple[np.ndarray, np.ndarray]:
     return yv, p1_projection(yv, load)
 
 
-def p1_point_load(nodes, points, weights) -> np.ndarray:
-    """The load sum_i w_i phi_k(p_i) of point values ``weights`` at ``points`` on the P1 hats
-    phi_k of the increasing ``nodes`` (points outside the nodes' span go to the end node)."""
-    nodes = np.asarray(nodes, float)
-    points = np.clip(np.asarray(points, float), nodes[0], nodes[-1])
-    weights = np.asarray(weights, float)
-    k = np.clip(np.searchsorted(nodes, points, side="right") - 1, 0, nodes.size - 2)
-    frac = (points - nodes[k]) / (nodes[k + 1] - nodes[k])
-    return (np.bincount(k, weights * (1.0 - frac), minlength=nodes.size)
-            + np.bincount(k + 1, weights * frac, minlength=nodes.size))
-
-
 def p1_projection(nodes, load) -> np.ndarray:
     """The L2 projection onto the continuous P1 functions on ``nodes`` of the functional whose
     values on the hats are ``load``: M c = load with the tridiagonal P1 mass matrix, so that

@@ -43,22 +43,3 @@ def test_a_small_fd_run_does_not_import_scipy_interpolate():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
-
-
-def test_p1_projection_of_point_loads_recovers_a_linear_density_and_keeps_the_integral():
-    """A flux density q(y) = 3 + 2 y carried by point values (midpoint rule on 4000 points,
-    as a particle set carries the wall exchange) and projected onto the P1 hats of 11 unequal
-    nodes is q itself (P1 holds it; what remains is the midpoint rule's error), and the
-    projection's integral is the points' total to round-off whatever they carry."""
-    from cavitybench.fields import p1_point_load, p1_projection
-
-    # unequal nodes on point-cell boundaries, so that the midpoint rule meets no kink
-    nodes = np.unique(np.concatenate([[0.0, 1.0], np.round(
-        np.random.default_rng(3).uniform(0, 1, 9) * 400) / 400]))
-    m = 4000
-    points = (np.arange(m) + 0.5) / m
-    c = p1_projection(nodes, p1_point_load(nodes, points, (3 + 2 * points) / m))
-    assert np.max(np.abs(c - (3 + 2 * nodes))) < 2e-6  # measured 4.7e-7: O(1/m^2)
-    w = np.random.default_rng(4).standard_normal(m)
-    c = p1_projection(nodes, p1_point_load(nodes, points, w))
-    assert abs(np.trapezoid(c, nodes) - w.sum()) < 1e-12 * np.abs(w).sum()

@@ -128,13 +128,6 @@ def test_cavity_ra_1e5_coarse():
         # at steady state both walls carry the same heat: the cold wall against the hot's
         ref = reference.primary(1e5, key.replace("cold", "hot")).value
         assert abs(m[key] / ref - 1) < tol, (key, m[key], ref)
-    # the local wall Nu is the wall exchange itself: its wall mean is the reported Nu, exactly
-    from cavitybench.fields import trapezoid_weights
-
-    for wall in ("hot", "cold"):
-        y, nu = sol.wall_nu[wall]
-        assert abs(trapezoid_weights(y) @ nu - getattr(sol, f"nu_{wall}_mean")) < 1e-12 * nu.max()
-        assert np.all(nu > 0)
 
 
 def test_transient_history_follows_an_independent_solver():

@@ -191,7 +191,6 @@ class LagrangianISPHSolver(Solver):
                     break
                 next_history += scene.history_interval
             if not transient:
-                grid.add_wall_exchange(dt)
                 if t >= next_sample - 1e-12:
                     grid.accumulate()
                     next_sample += sample_every
@@ -247,13 +246,12 @@ class LagrangianISPHSolver(Solver):
             grid.windows.clear()
             grid.reset()
             grid.accumulate()
-            grid.add_wall_exchange(1.0)  # the last step's
             grid.close_window()
             nu_hot, nu_cold = float(last["nu_hot"]), float(last["nu_cold"])
         else:
             nu_hot, nu_cold = hot_monitor.mean, cold_monitor.mean
         fields, wall_nu = grid.result()
-        run.extra["nu_hot_mls_gradient"] = float(grid.wall_mean(grid.mls_wall_gradient))
+        run.extra["nu_hot_mls_gradient"] = float(grid.wall_mean(wall_nu["hot"][1]))
         sol = Solution(**common, run=run, nu_hot_mean=float(nu_hot), nu_cold_mean=float(nu_cold),
                        wall_nu=wall_nu, fields=fields)
         sol.history = history
@@ -290,20 +288,21 @@ class LagrangianISPHSolver(Solver):
 
 
 class _OutputGrid:
-    """Window averages on the node grid i/N (walls included): the moment-corrected fields,
-    sampled, and the local wall Nu from every step's wall exchange.
+    """Window averages of the moment-corrected fields on the node grid i/N (walls included).
 
-    The local Nu(y) is the heat the particles exchange with the wall images
-    (:meth:`.scheme.LagrangianISPH.wall_exchange`, each pair's exchange where it crosses the
-    wall), time-averaged over the window as a load on the P1 hats phi_k of the wall nodes and
-    divided by their integrals: the hat-weighted local mean of the exchange, positive where
-    the exchange is, second order in the node spacing for a smooth flux, and its trapezoid
-    wall mean is the discrete wall flux the monitors average, exactly. (The L2 projection of
-    these point loads, the FEM's choice for its nodal residuals, zig-zags: 10.0, 22.8, 12.2,
-    14.5 at the first four nodes, Ra = 1e6 on 40^2.) The moment-corrected -dT/dx at the wall
-    nodes, the profile before solver version 4, put Nu_max in the bottom corner at Ra = 1e6
-    (19.16 at y = 0 on 40^2, where the spectral profile has 16.52 against its peak 17.54 at
-    y = 0.038), and its wall mean is not the reported Nu (9.11 against 8.37 on 40^2).
+    The local wall Nu is the moment-corrected -dT/dx at the wall nodes. Its wall mean is not
+    the reported Nu, the discrete wall exchange (9.11 against 8.37 at Ra = 1e6 on 40^2), and
+    it puts Nu_max in the bottom corner at Ra = 1e6 (19.16 at y = 0 on 40^2; the spectral
+    profile has 16.52 there and its peak 17.54 at y = 0.038). The consistent alternative, the
+    exchange itself pair by pair where each pair crosses the wall, averaged onto the wall
+    nodes' hats (exact at conduction: 1.0008 at every node, the lattice factor), was tried
+    and is worse: the Cleary-Monaghan exchange is not consistent on disordered particles, so
+    near the wall, where particles move slowly, it zig-zags from node to node (Ra = 1e3 on
+    40^2: 1.64, 1.36, 1.60, 1.50 at y = 0.05 ... 0.125, where this profile has 1.527 ... 1.522
+    and the spectral one 1.505), and it spikes at the first node above the bottom corner at
+    every Ra (Nu_max +9 %, +4 %, +10 %, +12 % at Ra = 1e3 ... 1e6 on 40^2, against +1.7 %,
+    +2.2 %, +4.2 %, +9.2 % with this profile, version 3), where particles crowd the wall (at Ra = 1e6 the first layer
+    holds 1.7 times its share and comes to 0.13 dx of the wall, 0.22 dx elsewhere).
     """
 
     def __init__(self, model, keep: int = 1):
@@ -322,16 +321,6 @@ class _OutputGrid:
     def reset(self):
         self.sums = None
         self.count = 0
-        self.loads = {"hot": np.zeros(self.y.size), "cold": np.zeros(self.y.size)}
-        self.load_time = 0.0
-
-    def add_wall_exchange(self, dt: float):
-        """The last step's wall exchange, weighted by its time step, into the window's loads."""
-        from cavitybench.fields import p1_point_load
-
-        for wall, (y, q) in self.model.wall_exchange().items():
-            self.loads[wall] += dt * p1_point_load(self.y, y, q)
-        self.load_time += dt
 
     def accumulate(self):
         s = self.model.sample(self.points)
@@ -347,10 +336,7 @@ class _OutputGrid:
 
     def close_window(self):
         if self.count:
-            window = {k: val / self.count for k, val in self.sums.items()}
-            for wall, load in self.loads.items():
-                window[f"load_{wall}"] = load / max(self.load_time, 1e-300)
-            self.windows.append(window)
+            self.windows.append({k: val / self.count for k, val in self.sums.items()})
         self.reset()
 
     def wall_mean(self, nu):
@@ -362,14 +348,10 @@ class _OutputGrid:
         """Fields and wall Nu: of one stored window, or averaged over all of them."""
         from cavitybench.fields import TensorGridFields, streamfunction_from_u
 
-        from cavitybench.fields import trapezoid_weights
-
         chosen = list(self.windows) if window is None else [self.windows[window]]
-        mean = {k: sum(w[k] for w in chosen) / len(chosen) for k in chosen[0]}
-        hats = trapezoid_weights(self.y)  # the integrals of the hats
-        wall_nu = {wall: (self.y.copy(), mean.pop(f"load_{wall}") / hats)
-                   for wall in ("hot", "cold")}
-        f = {k: val.reshape(self.shape) for k, val in mean.items()}
-        self.mls_wall_gradient = -f.pop("Tx")[0]
+        f = {k: sum(w[k] for w in chosen).reshape(self.shape) / len(chosen)
+             for k in chosen[0]}
+        Tx = f.pop("Tx")
         f["psi"] = streamfunction_from_u(self.y, f["u"])
+        wall_nu = {"hot": (self.y.copy(), -Tx[0].copy()), "cold": (self.y.copy(), -Tx[-1].copy())}
         return TensorGridFields(self.x, self.y, f), wall_nu

@@ -28,8 +28,7 @@ symmetric positive definite), and solved by CG preconditioned with smoothed-aggr
 
 The wall heat flux is the discrete one: the heat the Laplacian exchanges between the particles
 and the mirror images across the hot (cold) wall. Interior exchanges cancel pairwise, so the
-energy balance closes exactly: at steady state hot and cold fluxes agree to the noise. The local
-wall Nu(y) is the same exchange, particle by particle (:meth:`LagrangianISPH.wall_exchange`).
+energy balance closes exactly: at steady state hot and cold fluxes agree to the noise.
 """
 
 from __future__ import annotations
@@ -399,11 +398,10 @@ class LagrangianISPH:
         Ttsrc = self._temp(st, Tt)
         R1 = lap(Ttsrc, Tt)
         T1 = T + 0.5 * dt * (R0 + R1)
-        hot = (self.diffusion(st, Tsrc, T, "hot"), self.diffusion(st, Ttsrc, Tt, "hot"))
-        cold = (self.diffusion(st, Tsrc, T, "cold"), self.diffusion(st, Ttsrc, Tt, "cold"))
-        flux_hot = 0.5 * V * (hot[0].sum() + hot[1].sum())
-        flux_cold = -0.5 * V * (cold[0].sum() + cold[1].sum())
-        self.last_exchange = (st, self.pos, (Tsrc, T), (Ttsrc, Tt))
+        flux_hot = 0.5 * V * (self.diffusion(st, Tsrc, T, "hot").sum()
+                              + self.diffusion(st, Ttsrc, Tt, "hot").sum())
+        flux_cold = -0.5 * V * (self.diffusion(st, Tsrc, T, "cold").sum()
+                                + self.diffusion(st, Ttsrc, Tt, "cold").sum())
         new_pos = self.pos + 0.5 * dt * np.column_stack([u + u1, v + v1])
         if self.s.shifting:
             speed = np.hypot(u1, v1)
@@ -480,32 +478,6 @@ class LagrangianISPH:
                 "volume_drift": float(np.sum(V / C) / self.aspect - 1.0),
                 "kinetic_energy": float(0.5 * V * np.sum(u**2 + v**2)),
                 "max_div": float(np.max(np.abs(div)))}
-
-    def wall_exchange(self) -> dict:
-        """The last step's heat exchange across the hot and the cold wall, pair by pair (the
-        pairs of a particle and a mirror image across that wall, corner images included; Heun's
-        two stages, as in the step's wall fluxes, which are their sums; positive into the
-        fluid): wall -> (heights, exchanges). Each exchange sits where the segment from the
-        particle to the image crosses the wall, folded back into [0, H] across the horizontal
-        walls (a corner image's segment crosses the wall's mirror extension; the flux there
-        is the mirror image of the flux inside): a local wall flux whose integral is the wall
-        flux itself."""
-        st, pos, (Tsrc0, T0), (Tsrc1, T1) = self.last_exchange
-        sources = np.vstack([pos, st.ghosts.positions])
-        H = self.aspect
-        out = {}
-        for wall, w, sign in (("hot", st.wL_hot, 1.0), ("cold", st.wL_cold, -1.0)):
-            k = np.flatnonzero(w)
-            i, jj = np.searchsorted(st.indptr, k, side="right") - 1, st.j[k]
-            q = sign * 0.5 * self.volume * w[k] * (Tsrc0[jj] - T0[i] + Tsrc1[jj] - T1[i])
-            xw = 0.0 if wall == "hot" else 1.0
-            xi, yi = pos[i, 0], pos[i, 1]
-            xj, yj = sources[jj, 0], sources[jj, 1]
-            y = yi + (yj - yi) * (xw - xi) / (xj - xi)
-            y = np.abs(y)  # across the bottom wall
-            y = H - np.abs(H - y)  # across the top wall
-            out[wall] = (y, q)
-        return out
 
     def number_density(self, st) -> np.ndarray:
         """C_i = sum_j V W_ij over the particle itself, its neighbours and mirror images
