@@ -285,7 +285,36 @@ class OnsetStudy(Study):
                             f"{p['horizontal_walls']} walls, Pr = {p['pr']:g}",
                       intro=intro, tables=[Table("Onset per resolution", [
                           "resolution", "Ra_c", "omega_c", "final bracket",
-                          "growth rates at its ends"], rows)])
+                          "growth rates at its ends"], rows), cls._runs_table(record, store)])
+
+    @staticmethod
+    def _runs_table(record, store) -> Table:
+        """Every run of the search, in its order: where it looked (the spread of shifts over
+        both classes, or the one tracked shift in one class) and what it found."""
+        rows = []
+        for r in store.records(record.keys):
+            ev = (r.get("run_extra") or {}).get("eigenvalues") or {}
+            o = r.get("options") or {}
+            track = float(o.get("eigen_track", 0))
+            tracked = o.get("eigen_search") == "tracked" and track > 0
+            where = (f"tracked: {track:.6g}i" if tracked else "spread"
+                     + (f" + {track:.6g}i" if track > 0 else "")) + \
+                (f", {o['eigen_classes']}" if o.get("eigen_classes", "both") != "both" else "")
+            pair, lead = ev.get("leading_pair"), ev.get("leading")
+            rows.append([str(r["resolution"]), f"{float(r['ra']):.6g}", where,
+                         "—" if pair is None else f"{pair[0]:.4g} ± {pair[1]:.6g}i "
+                         f"({ev.get('leading_pair_class')})",
+                         "—" if lead is None or tracked else f"{lead[0]:.4g} "
+                         f"({ev.get('leading_class')})",
+                         f"{(r.get('run_extra') or {}).get('eigenvalues_s', float('nan')):.3g}",
+                         r["key"]])
+        return Table("Runs of the search", ["resolution", "Ra", "shifts", "leading pair",
+                                            "rightmost overall", "eigen s", "run key"], rows,
+                     notes=["A tracked run looks only near the frequency the previous run "
+                            "found, in that pair's symmetry class; the first run of each "
+                            "resolution and, with eigen_search=tracked, a last one at the "
+                            "final bracket's stable end look everywhere (rightmost overall: "
+                            "nothing there may grow)."])
 
 
 def result_json(record, store) -> dict:

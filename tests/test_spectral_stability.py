@@ -146,6 +146,9 @@ def test_a_tracked_onset_search_finds_the_spread_one(tmp_path, monkeypatch, caps
             assert all(set(r["run_extra"]["eigenvalues"]) == {
                 "symmetric", "leading", "leading_class", "leading_pair", "leading_pair_class"}
                 for r in rows)
+            report = (tmp_path / "results" / "reports" / f"onset-tracked-{start}.md").read_text()
+            runs = report[report.index("## Runs of the search"):]
+            assert runs.count("| tracked: ") == len(rows) and runs.count("| spread") == 2
 
 
 # ---------------------------------------------------------------------- FEM against spectral
