@@ -253,7 +253,8 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
 
 def row_to_json(row: dict, store_root=None) -> dict:
     """The ``run --json`` object of a (decoded) row: solver, resolution, h_eff, scene,
-    status, metrics, timing."""
+    status, metrics, timing, and the eigenvalues where the scene asks for them (None
+    otherwise)."""
     return {
         "solver": row["solver"],
         "resolution": row["resolution"],
@@ -273,6 +274,7 @@ def row_to_json(row: dict, store_root=None) -> dict:
                    "solve_s": row["solve_s"], "cpu_s": row.get("cpu_s"),
                    "process_cpu_s": row.get("process_cpu_s")},
         "peak_memory_mb": plain(row["peak_memory_mb"]),
+        "eigenvalues": (row.get("run_extra") or {}).get("eigenvalues"),
         "verdict": _verdicts(row, store_root),
         "key": row["key"],
     }

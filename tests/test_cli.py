@@ -60,6 +60,19 @@ def test_run_json_contract(tmp_path):
     assert set(data["timing"]) == {"setup_s", "warmup_s", "solve_s", "cpu_s", "process_cpu_s"}
     assert data["timing"]["cpu_s"] > 0 and data["timing"]["process_cpu_s"] >= data["timing"]["cpu_s"]
     assert data["scene"]["ra"] == 1000.0 and data["status"] == "converged"
+    assert data["eigenvalues"] is None  # the scene does not ask for them
+
+
+def test_run_json_prints_the_eigenvalues_a_scene_asks_for(tmp_path):
+    """Without a store too: a single run is how one probes one Ra near an onset."""
+    p = tmp_path / "scene.toml"
+    p.write_text('ra = 1e5\noutputs = ["metrics", "eigenvalues"]\n')
+    out = cli("run", str(p), "--solver", "spectral", "--resolution", "16", "--json",
+              cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    ev = json.loads(out.stdout)["eigenvalues"]
+    assert ev["leading_pair"][0] < 0 and ev["leading_pair"][1] > 0
+    assert {"symmetric", "antisymmetric", "leading"} <= set(ev)
 
 
 def test_solvers_json(tmp_path):
