@@ -226,6 +226,8 @@ def consistent_wall_nusselt(y, r) -> tuple[np.ndarray, np.ndarray]:
     converge monotonically (measured with the fem solver 16^2 ... 64^2 at Ra = 1e6: 17.640,
     17.620, 17.586, 17.558, 17.549 at y = 0.0446 ... 0.0396; Le Quere 17.54 at 0.039).
     """
+    from scipy.linalg import solve_banded
+
     y, r = np.asarray(y, float), np.asarray(r, float)
     order = np.argsort(y)
     y, r = y[order], r[order]  # vertices at even places, edge midpoints at odd ones
@@ -233,20 +235,10 @@ def consistent_wall_nusselt(y, r) -> tuple[np.ndarray, np.ndarray]:
     load[:-1] += 0.5 * r[1::2]
     load[1:] += 0.5 * r[1::2]
     yv = y[0::2]
-    return yv, p1_projection(yv, load)
-
-
-def p1_projection(nodes, load) -> np.ndarray:
-    """The L2 projection onto the continuous P1 functions on ``nodes`` of the functional whose
-    values on the hats are ``load``: M c = load with the tridiagonal P1 mass matrix, so that
-    the projection's integral is sum(load) exactly (the hats sum to one)."""
-    from scipy.linalg import solve_banded
-
-    nodes = np.asarray(nodes, float)
-    h = np.diff(nodes)
-    diag = np.zeros(nodes.size)
+    h = np.diff(yv)
+    diag = np.zeros(yv.size)
     diag[:-1] += h / 3
     diag[1:] += h / 3
-    bands = np.zeros((3, nodes.size))
+    bands = np.zeros((3, yv.size))
     bands[0, 1:], bands[1], bands[2, :-1] = h / 6, diag, h / 6
-    return solve_banded((1, 1), bands, np.asarray(load, float))
+    return yv, solve_banded((1, 1), bands, load)

@@ -297,9 +297,12 @@ class OnsetStudy(Study):
             o = r.get("options") or {}
             track = float(o.get("eigen_track", 0))
             tracked = o.get("eigen_search") == "tracked" and track > 0
-            where = (f"tracked: {track:.6g}i" if tracked else "spread"
-                     + (f" + {track:.6g}i" if track > 0 else "")) + \
-                (f", {o['eigen_classes']}" if o.get("eigen_classes", "both") != "both" else "")
+            if tracked:
+                where = f"tracked: {track:.6g}i"
+            else:
+                where = "spread" + (f" + {track:.6g}i" if track > 0 else "")
+            if o.get("eigen_classes", "both") != "both":
+                where += f", {o['eigen_classes']}"
             pair, lead = ev.get("leading_pair"), ev.get("leading")
             rows.append([str(r["resolution"]), f"{float(r['ra']):.6g}", where,
                          "—" if pair is None else f"{pair[0]:.4g} ± {pair[1]:.6g}i "

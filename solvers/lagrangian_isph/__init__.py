@@ -290,19 +290,13 @@ class LagrangianISPHSolver(Solver):
 class _OutputGrid:
     """Window averages of the moment-corrected fields on the node grid i/N (walls included).
 
-    The local wall Nu is the moment-corrected -dT/dx at the wall nodes. Its wall mean is not
-    the reported Nu, the discrete wall exchange (9.11 against 8.37 at Ra = 1e6 on 40^2), and
-    it puts Nu_max in the bottom corner at Ra = 1e6 (19.16 at y = 0 on 40^2; the spectral
-    profile has 16.52 there and its peak 17.54 at y = 0.038). The consistent alternative, the
-    exchange itself pair by pair where each pair crosses the wall, averaged onto the wall
-    nodes' hats (exact at conduction: 1.0008 at every node, the lattice factor), was tried
-    and is worse: the Cleary-Monaghan exchange is not consistent on disordered particles, so
-    near the wall, where particles move slowly, it zig-zags from node to node (Ra = 1e3 on
-    40^2: 1.64, 1.36, 1.60, 1.50 at y = 0.05 ... 0.125, where this profile has 1.527 ... 1.522
-    and the spectral one 1.505), and it spikes at the first node above the bottom corner at
-    every Ra (Nu_max +9 %, +4 %, +10 %, +12 % at Ra = 1e3 ... 1e6 on 40^2, against +1.7 %,
-    +2.2 %, +4.2 %, +9.2 % with this profile, version 3), where particles crowd the wall (at Ra = 1e6 the first layer
-    holds 1.7 times its share and comes to 0.13 dx of the wall, 0.22 dx elsewhere).
+    The local wall Nu is the moment-corrected -dT/dx at the wall nodes; its wall mean is not
+    the reported Nu (the discrete wall exchange), and at Ra = 1e6 on 40^2 its maximum sits in
+    the bottom corner. The consistent alternative, the wall exchange itself pair by pair where
+    each pair crosses the wall, averaged onto the wall nodes, was tried (commit 6c08642) and is
+    worse: exact at conduction, but the Cleary-Monaghan exchange is not consistent on
+    disordered particles, so it zig-zags from node to node where particles move slowly (Ra =
+    1e3) and spikes above the bottom corner, where particles crowd the wall, at every Ra.
     """
 
     def __init__(self, model, keep: int = 1):
