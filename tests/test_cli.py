@@ -185,3 +185,19 @@ def test_named_studies_do_not_overwrite_each_other(tmp_path):
               cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "again" / "sweep-low.md").read_text() == low
+
+
+def test_a_small_run_imports_only_what_it_needs(tmp_path):
+    """The cost of starting (issue 14): ``run --json`` of a small fd case, the command every
+    child process of a study resembles, imports none of the packages that only reports,
+    stores or other solvers need (pandas alone was 0.2 s of every child process)."""
+    code = ("import sys; from cavitybench.cli import main\n"
+            "try:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+            "heavy = ('pandas', 'matplotlib', 'pyarrow', 'skfem', 'numba', 'pde', 'pyamg',\n"
+            "         'scipy.interpolate', 'scipy.optimize', 'scipy.special', 'jinja2')\n"
+            "print(sorted(m for m in heavy if m in sys.modules), file=sys.stderr)")
+    out = subprocess.run([sys.executable, "-c", code, "run", "dvd-1e3", "--solver", "fd",
+                          "--resolution", "21", "--json"], capture_output=True, text=True,
+                         cwd=tmp_path)
+    assert json.loads(out.stdout)["status"] == "converged"
+    assert out.stderr.strip().splitlines()[-1] == "[]"

@@ -1,0 +1,38 @@
+"""The cost of starting (issue 14): a small run as a whole process, beside the floor every
+run pays whatever cavitybench does, the imports of NumPy and SciPy's sparse LU (pytest-
+benchmark; speed recorded, never asserted). The ratio of the two medians is what cavitybench
+adds; the floor itself is SciPy's (its vendored array_api_compat imports every NumPy submodule,
+numpy.f2py and numpy.testing among them) and the machine's."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+pytestmark = pytest.mark.benchmark
+
+SMALL_RUN = ["run", "dvd-1e3", "--solver", "fd", "--resolution", "21", "--json"]
+
+
+def _process(argv):
+    out = subprocess.run([sys.executable, *argv], capture_output=True, text=True, check=True)
+    return out.stdout
+
+
+def test_bench_import_floor(benchmark):
+    """``import numpy, scipy.sparse.linalg`` in a fresh interpreter."""
+    benchmark.pedantic(_process, args=(["-c", "import numpy, scipy.sparse.linalg"],),
+                       rounds=7, iterations=1)
+
+
+def test_bench_small_run(benchmark):
+    """``cavitybench run dvd-1e3 --solver fd --resolution 21 --json``, the whole process."""
+    code = "import sys; from cavitybench.cli import main; main(sys.argv[1:])"
+    out = benchmark.pedantic(_process, args=(["-c", code, *SMALL_RUN],), rounds=7,
+                             iterations=1)
+    row = json.loads(out)
+    # what the timing bought: Nu against the scene's primary reference (reference_data/),
+    # within 0.5 % (fd at 21^2 is -0.09 % from it)
+    assert row["status"] == "converged"
+    assert abs(row["verdict"]["nu_hot_mean"]["error"]) < 5e-3
