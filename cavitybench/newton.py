@@ -299,14 +299,24 @@ def ra_schedule(ra: float, factor: float, start: float = 1e3) -> list[float]:
 def continuation(solve_at: Callable[[float, Any], Any], ra: float, factor: float,
                  start: float = 1e3, min_ratio: float = 1.02,
                  on_stage: Callable[[float], None] | None = None,
-                 first_floor: float | None = None) -> tuple[Any, list[float]]:
+                 first_floor: float | None = None,
+                 hard_stage: int = 8) -> tuple[Any, list[float]]:
     """Continuation in Ra: ``state = solve_at(r, previous_state)`` along :func:`ra_schedule`.
 
     A stage that raises NewtonFailure is retried half-way (in log Ra) from the last converged
-    stage; once the step ratio falls below ``min_ratio`` the continuation has stalled.
-    ``solve_at`` gets ``None`` as the previous state at the first stage. If the first stage
-    fails and ``first_floor`` is given, the first stage is retried half-way (in log Ra)
-    between ``first_floor`` and it (a bolder ``start`` with a safe fallback).
+    stage, and the rest of the schedule is replanned with that halved step: a jump that failed
+    once is not tried again from the same state (at high Ra a failed stage costs up to
+    ``max_newton`` factorisations). Once the step ratio falls below ``min_ratio`` the
+    continuation has stalled. ``solve_at`` gets ``None`` as the previous state at the first
+    stage. If the first stage fails and ``first_floor`` is given, the first stage is retried
+    half-way (in log Ra) between ``first_floor`` and it (a bolder ``start`` with a safe
+    fallback).
+
+    ``solve_at`` returns the new state, or the :class:`NewtonResult` whose ``x`` is the state:
+    then a stage that took more than ``hard_stage`` Newton iterations halves (in log Ra) the
+    steps after it, before the next one fails: Newton's contraction worsens as the step
+    leaves its basin (the iteration-count steplength control of den Heijer & Rheinboldt
+    1981, SIAM J. Numer. Anal. 18, 925-948, in its simplest form). Steps never grow again.
 
     Returns
     -------
@@ -324,14 +334,21 @@ def continuation(solve_at: Callable[[float, Any], Any], ra: float, factor: float
                     todo.insert(0, math.sqrt(r * first_floor))
                     continue
                 raise NewtonFailure(f"{exc} at Ra = {r:.4g}") from None
-            mid = math.sqrt(r * prev)
-            if mid / prev < min_ratio:
+            ratio = math.sqrt(r / prev)
+            if ratio < min_ratio:
                 raise NewtonFailure(f"continuation stall at Ra = {prev:.4g}: {exc}") from None
-            todo.insert(0, mid)
+            todo = ra_schedule(ra, ratio, prev)[1:]
             continue
+        iterations = None
+        if isinstance(new, NewtonResult):
+            new, iterations = new.x, new.iterations
         state, prev = new, r
         stages.append(r)
         todo.pop(0)
         if on_stage is not None:
             on_stage(r)
+        if iterations is not None and iterations > hard_stage and todo:
+            ratio = math.sqrt(todo[0] / r)
+            if ratio >= min_ratio:
+                todo = ra_schedule(ra, ratio, r)[1:]
     return state, stages

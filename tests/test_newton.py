@@ -198,3 +198,42 @@ def test_approximate_factorisation_with_an_ordering_gives_the_same_solution():
     x1, x2 = plain.solve(A, b), ordered.solve(A, b)
     assert np.linalg.norm(A @ x2 - b) <= 1e-12 * np.linalg.norm(b)
     assert np.allclose(x1, x2, rtol=0, atol=1e-10 * np.abs(x1).max())
+
+
+
+def test_a_failed_jump_is_not_tried_again_from_the_same_state():
+    """After a failure the rest of the schedule is replanned with the halved step (in log
+    Ra): a jump that failed is not attempted again (the old rule went back to its plan after
+    the half-way stage and failed 1e6 -> 1e8 a second time)."""
+    failed = []
+
+    def solve_at(r, state):
+        if state is not None and r / state > 12:
+            failed.append(r)
+            raise NewtonFailure("too far")
+        return r
+
+    state, stages = continuation(solve_at, 1e8, 1e4, start=1e4)
+    assert state == 1e8 and stages == pytest.approx([1e4, 1e5, 1e6, 1e7, 1e8])
+    assert failed == pytest.approx([1e8, 1e6])  # ratios 1e4 and 100, each once
+
+
+def test_a_hard_stage_shortens_the_steps_after_it():
+    """A stage whose Newton took more than ``hard_stage`` iterations halves the following
+    steps (in log Ra), so the jump that would fail is not tried; a solver that returns plain
+    states keeps its plan and pays the failure."""
+    from cavitybench.newton import NewtonResult
+
+    failed = []
+
+    def solve_at(r, state):
+        if state is not None and r / state > 12 and r > 1e6:  # big jumps fail above 1e6
+            failed.append(r)
+            raise NewtonFailure("too far")
+        return NewtonResult(r, 12 if r == 1e6 else 4, 0.0)  # the jump to 1e6 was laboured
+
+    state, stages = continuation(solve_at, 1e8, 100.0, start=1e4)
+    assert state == 1e8 and not failed
+    assert stages == pytest.approx([1e4, 1e6, 1e7, 1e8])
+    _, plain = continuation(lambda r, s: solve_at(r, s).x, 1e8, 100.0, start=1e4)
+    assert plain == pytest.approx([1e4, 1e6, 1e7, 1e8]) and failed == pytest.approx([1e8])

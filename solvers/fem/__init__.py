@@ -93,7 +93,7 @@ class FiniteElementSolver(Solver):
             res = newton_solve(m.reduced_residual, m.newton_update, z, tol,
                                options["max_newton"], deadline)
             last.update(its=last["its"] + res.iterations, res=res.residual)
-            return res.x
+            return res  # its iteration count steers the continuation's steps
 
         try:
             z, stages = continuation(stage, scene.ra, options["continuation_factor"],
