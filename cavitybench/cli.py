@@ -529,7 +529,8 @@ def reference_cmd(ra_text, scene_spec, pr_text, aspect_text, walls, solver_name,
 @click.option("--resolutions", default="40,48", show_default=True,
               help="Its ladder (the two finest give the uncertainty).")
 @click.option("--ra-start", "ra_start", default="1e5", show_default=True,
-              help="First Ra of the bracketing search (below the onset).")
+              help="First Ra of the bracketing search (below the onset): one number, or "
+              "N=RA for each resolution (80=1.72e8,96=1.75e8).")
 @click.option("--factor", default="2", show_default=True,
               help="Ra ratio between the bracketing runs.")
 @click.option("--rtol", default="1e-3", show_default=True,
@@ -546,7 +547,7 @@ def onset_cmd(solver_name, scene_spec, pr_text, aspect_text, walls, resolutions,
     """The Rayleigh number and frequency of the onset of unsteadiness (Hopf bifurcation)."""
     import json
 
-    from .grammar import parse_fraction
+    from .grammar import parse_fraction, parse_per_resolution
     from .onset import OnsetStudy, result_json
     from .report import write_report
     from .study import run_study, writable_directory
@@ -554,7 +555,8 @@ def onset_cmd(solver_name, scene_spec, pr_text, aspect_text, walls, resolutions,
     writable_directory(out, "--out")
     solver = parse_solvers(solver_name)[0]
     ladder = ResolutionSpec.parse(resolutions, "--resolutions").ladders([solver], 1)[solver]
-    study = OnsetStudy(solver, ladder, ra_start=parse_number(ra_start, "--ra-start", 0),
+    study = OnsetStudy(solver, ladder,
+                       ra_start=parse_per_resolution(ra_start, "--ra-start", 0),
                        factor=parse_number(factor, "--factor", 1),
                        rtol=parse_fraction(rtol, "--rtol"), options=parse_options(options),
                        **scene_fields(pr_text, aspect_text, walls, scene_spec))

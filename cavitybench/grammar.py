@@ -18,6 +18,12 @@ Resolutions (``--resolution``, ``--resolutions``)::
 ladder for every solver), ``fd=21/41/81,fem=8/16`` (a ladder each). A command that runs one
 resolution per solver takes one value per solver; a refinement takes a ladder.
 
+Per-resolution numbers (``--ra-start`` of onset)::
+
+    SPEC  := NUMBER | N "=" NUMBER ("," N "=" NUMBER)*
+
+One number for every resolution, or one for each (``80=1.72e8,96=1.75e8``).
+
 Every error is an :class:`~cavitybench.errors.InputError` naming the option, the value and what
 is allowed.
 """
@@ -98,6 +104,25 @@ def parse_number(text: str, field: str = "--ra", minimum: float | None = None,
     if len(values) != 1:
         raise InputError(field, text, "one number")
     return values[0]
+
+
+PER_RESOLUTION_ALLOWED = "a number, or N=NUMBER for each resolution (80=1.72e8,96=1.75e8)"
+
+
+def parse_per_resolution(text: str, field: str, minimum: float | None = None,
+                         exclusive: bool = False) -> float | dict[str, float]:
+    """One number, or ``{resolution (as text): number}`` from ``N=X,N=X`` (see above)."""
+    text = str(text)
+    if "=" not in text:
+        return parse_number(text, field, minimum, exclusive)
+    out: dict[str, float] = {}
+    for entry in (t.strip() for t in text.split(",")):
+        res, sep, value = entry.partition("=")
+        res = res.strip()
+        if not sep or not res.isdigit() or res in out:
+            raise InputError(field, text, PER_RESOLUTION_ALLOWED)
+        out[str(int(res))] = parse_number(value.strip(), field, minimum, exclusive)
+    return out
 
 
 def _ints(text: str, field: str) -> list[int]:

@@ -5,7 +5,8 @@ the steady state's linearisation crosses the imaginary axis. For each resolution
 steady cases that ask for ``eigenvalues`` (a solver that computes them: the spectral one) and
 locates the zero of the pair's growth rate g(Ra) in log Ra:
 
-1. bracketing: from ``ra_start`` up by ``factor`` until g > 0 (at most ``max_bracket`` runs);
+1. bracketing: from ``ra_start`` (one for every resolution, or one each) up by ``factor``
+   until g > 0 (at most ``max_bracket`` runs);
 2. the Illinois variant of regula falsi (Dowell & Jarratt 1971, BIT 11, 168-174) on
    g(log Ra) until the bracket is narrower than ``rtol`` (relative).
 
@@ -78,8 +79,10 @@ class OnsetStudy(Study):
         At least one; the two finest give the uncertainty.
     pr, aspect, horizontal_walls :
         The scene's physical fields besides Ra.
-    ra_start : float
-        First Ra of the bracketing (below the onset).
+    ra_start : float or dict
+        First Ra of the bracketing (below the onset): one for every resolution, or
+        ``{str(resolution): Ra}`` naming each (a finer grid's onset can be far from a coarser
+        one's: FEM's adiabatic onset moves by 2 % from 80^2 to 96^2).
     factor : float
         Ra ratio between bracketing runs (> 1).
     rtol : float
@@ -91,7 +94,7 @@ class OnsetStudy(Study):
     pr: float = 0.71
     aspect: float = 1.0
     horizontal_walls: str = "adiabatic"
-    ra_start: float = 1e5
+    ra_start: float | dict = 1e5
     factor: float = 2.0
     rtol: float = 1e-3
     max_bracket: int = 16
@@ -115,13 +118,27 @@ class OnsetStudy(Study):
                              f"(one of {able})")
         if not self.resolutions:
             raise InputError("--resolutions", self.resolutions, "at least one resolution")
+        if isinstance(self.ra_start, dict):
+            self.ra_start = {str(k): v for k, v in self.ra_start.items()}
+            if sorted(self.ra_start, key=int) != sorted(str(n) for n in self.resolutions):
+                raise InputError("--ra-start", self.ra_start, "one value for every resolution "
+                                 f"or one for each of {list(self.resolutions)}")
+        starts = (list(self.ra_start.values()) if isinstance(self.ra_start, dict)
+                  else [self.ra_start])
         for name, value, ok, allowed in (
-                ("--ra-start", self.ra_start, self.ra_start > 0, "a number > 0"),
+                *(("--ra-start", v, isinstance(v, (int, float)) and v > 0, "a number > 0")
+                  for v in starts),
                 ("--factor", self.factor, self.factor > 1, "a number > 1"),
                 ("--rtol", self.rtol, 0 < self.rtol < 1, "a number in (0, 1)")):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
                 raise InputError(name, value, allowed)
-        self._scene(self.ra_start)  # the physical fields checked now
+        self._scene(starts[0])  # the physical fields checked now
+
+    def start(self, n: int) -> float:
+        """The first Ra of resolution ``n``'s bracketing."""
+        if isinstance(self.ra_start, dict):
+            return float(self.ra_start[str(n)])
+        return float(self.ra_start)
 
     def _scene(self, ra: float):
         from .inhouse import study_scene
@@ -139,7 +156,7 @@ class OnsetStudy(Study):
     def cases(self) -> list:
         from .runner import Case
 
-        return [Case(self.solver, self._scene(self.ra_start), n, self.options)
+        return [Case(self.solver, self._scene(self.start(n)), n, self.options)
                 for n in self.resolutions]
 
     def execute(self, runner) -> list:
@@ -176,9 +193,10 @@ class OnsetStudy(Study):
                 last["class"] = row["run_extra"]["eigenvalues"].get("leading_pair_class")
                 return pair[0]
 
-            ra, g = self.ra_start, run(self.ra_start)
+            ra = self.start(n)
+            g = run(ra)
             if g >= 0:
-                raise InputError("--ra-start", self.ra_start, "a Rayleigh number below the "
+                raise InputError("--ra-start", ra, f"a Rayleigh number below resolution {n}'s "
                                  f"onset (the growth rate there is {g:.4g} >= 0)")
             lo, g_lo, hi, g_hi = ra, g, None, None
             for _ in range(self.max_bracket):

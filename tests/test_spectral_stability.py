@@ -151,6 +151,28 @@ def test_a_tracked_onset_search_finds_the_spread_one(tmp_path, monkeypatch, caps
             assert runs.count("| tracked: ") == len(rows) and runs.count("| spread") == 2
 
 
+
+def test_onset_starts_each_resolution_where_told(tmp_path, monkeypatch, capsys):
+    """``--ra-start N=RA,...``: each resolution's bracketing begins at its own start (a finer
+    grid's onset can be far from a coarser one's), and a start list that misses a resolution
+    or is not numbers is refused before any run."""
+    from cavitybench.store import ResultStore
+
+    monkeypatch.chdir(tmp_path)
+    base = ["onset", "--walls", "conducting", "--resolutions", "20,22", "--factor", "1.05",
+            "--rtol", "1e-2"]
+    for bad in ("20=2.05e6", "20=2.05e6,22=x", "20=2e6,22=2e6,24=2e6", "20:2e6,22:2e6"):
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as exc:
+            main(base + ["--ra-start", bad])
+        assert exc.value.code == 2 and "--ra-start" in capsys.readouterr().err
+    assert not (tmp_path / "results" / "runs").exists()  # refused before any run
+    main(base + ["--ra-start", "20=2.05e6,22=1.95e6"])
+    first = {}
+    for r in ResultStore(tmp_path / "results").records():
+        first[r["resolution"]] = min(first.get(r["resolution"], math.inf), r["scene"]["ra"])
+    assert first == {20: 2.05e6, 22: 1.95e6}
+
 # ---------------------------------------------------------------------- FEM against spectral
 def test_fem_conduction_spectrum_converges_to_the_exact_one():
     """FEM at Ra = 0: the slowest heat mode -pi^2 and the slowest Stokes mode -52.3447 Pr;
