@@ -120,7 +120,7 @@ class OnsetStudy(Study):
             raise InputError("--resolutions", self.resolutions, "at least one resolution")
         if isinstance(self.ra_start, dict):
             self.ra_start = {str(k): v for k, v in self.ra_start.items()}
-            if sorted(self.ra_start, key=int) != sorted(str(n) for n in self.resolutions):
+            if set(self.ra_start) != {str(n) for n in self.resolutions}:
                 raise InputError("--ra-start", self.ra_start, "one value for every resolution "
                                  f"or one for each of {list(self.resolutions)}")
         starts = (list(self.ra_start.values()) if isinstance(self.ra_start, dict)

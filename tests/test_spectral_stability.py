@@ -161,6 +161,10 @@ def test_onset_starts_each_resolution_where_told(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     base = ["onset", "--walls", "conducting", "--resolutions", "20,22", "--factor", "1.05",
             "--rtol", "1e-2"]
+    from cavitybench.onset import OnsetStudy
+
+    study = OnsetStudy("spectral", [8, 96, 112], ra_start={112: 3e6, 8: 1e6, 96: 2e6})
+    assert [study.start(n) for n in (8, 96, 112)] == [1e6, 2e6, 3e6]  # keys in any order
     for bad in ("20=2.05e6", "20=2.05e6,22=x", "20=2e6,22=2e6,24=2e6", "20:2e6,22:2e6"):
         capsys.readouterr()
         with pytest.raises(SystemExit) as exc:
