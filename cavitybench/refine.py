@@ -14,6 +14,7 @@ from .formatting import fmt, fmt_int
 from .metrics import QUANTITIES
 from .report import Report, Table
 from .study import Study
+from .uncertainty import COVERAGE, row_cell
 
 
 def _values_table(recs, ref_of) -> Table:
@@ -23,16 +24,13 @@ def _values_table(recs, ref_of) -> Table:
     for label, metric, _ in QUANTITIES:
         ref = ref_of(metric)
         line = [label, "—" if ref is None else f"{ref.value:.6g} ({ref.source})"]
-        for r in recs:
-            v = r.get(metric)
-            if v is None:
-                line.append(r["status"])
-            elif ref is not None:
-                line.append(f"{fmt(v, 6)} ({100 * (v / ref.value - 1):+.3f} %)")
-            else:
-                line.append(fmt(v, 6))
+        line += [row_cell(r, metric, ref) for r in recs]
         rows.append(line)
-    return Table("Values on each grid (error against the primary reference)", cols, rows)
+    return Table("Values on each grid (error against the primary reference)", cols, rows,
+                 notes=[f"Cells: value ± u (the run's own uncertainty where it has one, "
+                        f"{COVERAGE}) and the error in %, flagged [> 1 %], [> 10 %] and "
+                        "[u < |e|] where the run's and the reference's uncertainties do not "
+                        "cover the error."])
 
 
 def _triplet_row(label, trip, ref) -> list[str]:

@@ -7,21 +7,11 @@ import dataclasses
 from .formatting import fmt, ra_tag
 from .report import Report, Table
 from .study import Study
-from .uncertainty import COVERAGE, run_uncertainty, verdict, with_uncertainty
+from .uncertainty import COVERAGE, row_cell
 
 #: Metrics a sweep tabulates and plots.
 SWEEP_METRICS = (("Nu hot mean", "nu_hot_mean"), ("u_max at x = 0.5", "u_max"),
                  ("v_max at y = 0.5", "v_max"), ("Nu_max", "nu_max"), ("|psi| mid", "psi_mid"))
-
-
-def _cell(r: dict | None, metric: str, ref) -> str:
-    if r is None:
-        return "not run"
-    if r.get(metric) is None:
-        return r["status"]
-    v = r[metric]
-    return with_uncertainty(v, run_uncertainty(r, metric)[0], 6) + (
-        "" if ref is None else f" ({verdict(v, run_uncertainty(r, metric)[0], ref).text()} %)")
 
 
 #: Scene fields a sweep varies besides Ra, with their labels.
@@ -51,7 +41,7 @@ def _metric_table(label, metric, scenes, solvers, by, ref_of) -> Table:
         ref = ref_of(sc, metric)
         rows.append([scene_label(sc.key_dict()),
                      "—" if ref is None else f"{ref.value:.6g} ({ref.source})"]
-                    + [_cell(by.get((s, sc.key())), metric, ref) for s in solvers])
+                    + [row_cell(by.get((s, sc.key())), metric, ref) for s in solvers])
     return Table(f"{label} over the sweep", ["scene", "reference"] + solvers, rows)
 
 

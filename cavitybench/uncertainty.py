@@ -114,6 +114,19 @@ def with_uncertainty(value, u, digits: int = 5) -> str:
     return f"{fmt(value, digits)} ± {u:.2g}"
 
 
+def row_cell(row: dict | None, metric: str, ref, digits: int = 6) -> str:
+    """A run's value in a report cell: ``value ± u`` (its stored expanded uncertainty, where
+    it has one) and, against ``ref``, the error in % with its verdict's flags (:meth:`Verdict.
+    text`); the run's status where it has no value, "not run" without a row."""
+    if row is None:
+        return "not run"
+    if row.get(metric) is None:
+        return row["status"]
+    v, u = row[metric], run_uncertainty(row, metric)[0]
+    return with_uncertainty(v, u, digits) + (
+        "" if ref is None else f" ({verdict(v, u, ref).text()} %)")
+
+
 def estimate_errors(rows: list[dict], metrics=("nu_hot_mean", "u_max", "v_max")) -> dict[int, dict] | None:
     """Error estimate of every run (rows sorted coarse to fine), from the finest three.
 

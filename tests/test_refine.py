@@ -1,0 +1,27 @@
+"""The refinement report's values table: every cell says how uncertain it is and how far off."""
+
+from cavitybench.refine import build_refine_report
+
+
+def _row(n, nu, u=None, status="converged"):
+    return {"solver": "lagrangian-isph", "resolution": n, "h_eff": 1.0 / n, "status": status,
+            "reason": "", "steps": 10, "wall_s": 1.0, "peak_memory_mb": 100.0, "key": f"k{n}",
+            "options": {}, "nu_hot_mean": nu if status == "converged" else None,
+            "uncertainty": {} if u is None else {"nu_hot_mean": u},
+            "uncertainty_kind": {} if u is None else {"nu_hot_mean": "time average"}}
+
+
+def test_values_carry_their_uncertainty_and_flags():
+    """Against Hortmann's Nu = 4.5216 at Ra = 1e5: 4.40 ± 0.01 is -2.7 %, flagged > 1 % and
+    not covered by its uncertainty; 4.52 ± 0.01 is within it and unflagged; a value without
+    an uncertainty has no ± and no coverage mark; a failed run shows its status."""
+    rows = [_row(20, 0.0, status="diverged"), _row(40, 4.40, 0.01), _row(80, 4.52, 0.01),
+            _row(160, 4.5216)]
+    report = build_refine_report(rows, "lagrangian-isph", 1e5)
+    table = report.tables[0]
+    nu = next(r for r in table.rows if r[0] == "Nu hot mean")
+    assert nu[2] == "diverged"
+    assert nu[3] == "4.40000 ± 0.01 (-2.689 [> 1 %] [u < |e|] %)"
+    assert nu[4] == "4.52000 ± 0.01 (-0.035 %)"
+    assert nu[5] == "4.52160 (+0.000 %)"
+    assert any("value ± u" in note for note in table.notes)
