@@ -82,7 +82,7 @@ class OnsetStudy(Study):
     ra_start : float or dict
         First Ra of the bracketing (below the onset): one for every resolution, or
         ``{str(resolution): Ra}`` naming each (a finer grid's onset can be far from a coarser
-        one's: FEM's adiabatic onset moves by 2 % from 80^2 to 96^2).
+        one's: FEM's adiabatic onset moves by 1.4 % from 80^2 to 96^2).
     factor : float
         Ra ratio between bracketing runs (> 1).
     rtol : float
