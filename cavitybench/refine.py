@@ -14,7 +14,7 @@ from .formatting import fmt, fmt_int
 from .metrics import QUANTITIES
 from .report import Report, Table
 from .study import Study
-from .uncertainty import COVERAGE, row_cell
+from .uncertainty import ROW_CELL_NOTE, row_cell
 
 
 def _values_table(recs, ref_of) -> Table:
@@ -27,10 +27,7 @@ def _values_table(recs, ref_of) -> Table:
         line += [row_cell(r, metric, ref) for r in recs]
         rows.append(line)
     return Table("Values on each grid (error against the primary reference)", cols, rows,
-                 notes=[f"Cells: value ± u (the run's own uncertainty where it has one, "
-                        f"{COVERAGE}) and the error in %, flagged [> 1 %], [> 10 %] and "
-                        "[u < |e|] where the run's and the reference's uncertainties do not "
-                        "cover the error."])
+                 notes=[ROW_CELL_NOTE])
 
 
 def _triplet_row(label, trip, ref) -> list[str]:

@@ -7,7 +7,7 @@ import dataclasses
 from .formatting import fmt, ra_tag
 from .report import Report, Table
 from .study import Study
-from .uncertainty import COVERAGE, row_cell
+from .uncertainty import ROW_CELL_NOTE, row_cell
 
 #: Metrics a sweep tabulates and plots.
 SWEEP_METRICS = (("Nu hot mean", "nu_hot_mean"), ("u_max at x = 0.5", "u_max"),
@@ -115,9 +115,7 @@ def build_sweep_report(recs: list[dict], solvers: list[str], ras: list[float],
                          "against each scene's reference: the primary literature value "
                          "(reference_data/primary.csv) where the literature covers the scene, "
                          "else its in-house (spectral) reference, built before the runs.",
-                         f"Cells: value ± u ({COVERAGE}; where the run gives one) and the "
-                         "error in %, flagged [> 1 %], [> 10 %] and [u < |e|] where the "
-                         "uncertainties do not cover the error."],
+                         ROW_CELL_NOTE],
                   tables=tables + [_runs_table(recs)], figures=figures)
 
 

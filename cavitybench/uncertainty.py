@@ -114,6 +114,12 @@ def with_uncertainty(value, u, digits: int = 5) -> str:
     return f"{fmt(value, digits)} ± {u:.2g}"
 
 
+#: What a :func:`row_cell` shows, for a report's notes.
+ROW_CELL_NOTE = ("Cells: value ± u (the run's own uncertainty where it has one, " + COVERAGE
+                 + ") and the error in %, flagged [> 1 %], [> 10 %] and [u < |e|] where the "
+                 "run's and the reference's uncertainties do not cover the error.")
+
+
 def row_cell(row: dict | None, metric: str, ref, digits: int = 6) -> str:
     """A run's value in a report cell: ``value ± u`` (its stored expanded uncertainty, where
     it has one) and, against ``ref``, the error in % with its verdict's flags (:meth:`Verdict.
