@@ -299,11 +299,40 @@ class OnsetStudy(Study):
                 intro.append(f"Literature: {anchor.source} Ra_c = {anchor.value:.3g} "
                              f"({anchor.status}); ours differs by "
                              f"{100 * (res['ra_c'] / anchor.value - 1):+.2f} %.")
+            judge = cls._in_house_reference(record, store, res)
+            if judge is not None:
+                intro.append(judge)
         return Report(title=f"cavitybench onset of unsteadiness: {p['solver']}, "
                             f"{p['horizontal_walls']} walls, Pr = {p['pr']:g}",
                       intro=intro, tables=[Table("Onset per resolution", [
                           "resolution", "Ra_c", "omega_c", "final bracket",
                           "growth rates at its ends"], rows), cls._runs_table(record, store)])
+
+    @staticmethod
+    def _in_house_reference(record, store, res) -> str | None:
+        """The sentence that sets this onset against a more accurate one stored for the same
+        scene (another solver's, or this solver's finer search; :func:`stored_onsets`), with
+        the difference and whether the two uncertainties (in quadrature) cover it; None when
+        no stored onset is more accurate than this one."""
+        p = record.params
+        u = res["ra_c_uncertainty"]
+        for other, ref in stored_onsets(store, p["pr"], p["aspect"], p["horizontal_walls"]):
+            u_ref = ref["ra_c_uncertainty"]
+            if other.stem == record.stem or u_ref is None or \
+                    (u is not None and u_ref / ref["ra_c"] >= u / res["ra_c"]):
+                continue
+            d = res["ra_c"] - ref["ra_c"]
+            text = (f"In-house reference: {other.params['solver']} onset ({other.stem}) "
+                    f"Ra_c = {ref['ra_c']:.6g} ± {u_ref:.2g}, omega_c = {ref['omega_c']:.6g}; "
+                    f"ours differs by {100 * d / ref['ra_c']:+.2f} % in Ra_c and "
+                    f"{100 * (res['omega_c'] / ref['omega_c'] - 1):+.2f} % in omega_c")
+            if u is None:
+                return text + " (ours has no uncertainty: one resolution)."
+            both = math.hypot(u, u_ref)
+            return text + (f"; the two uncertainties together (± {both:.2g}) "
+                           + ("cover the difference." if abs(d) <= both
+                              else "do not cover the difference."))
+        return None
 
     @staticmethod
     def _runs_table(record, store) -> Table:
@@ -348,25 +377,46 @@ def result_json(record, store) -> dict:
                                for n, c in res["per_resolution"].items()}}
 
 
-def physical_onset(scene_dict: dict, store=None, with_frequency: bool = False):
-    """(Ra_c, where it comes from) for the scene's Pr, aspect and walls: the finest stored
-    onset study of this store for them, else the literature anchor (Pr = 0.71, the square),
-    else None. ``with_frequency``: (Ra_c, source, omega_c), omega_c None for an anchor."""
-    from . import reference
+def stored_onsets(store, pr: float, aspect: float, walls: str) -> list:
+    """[(record, result)] of every onset study in ``store`` for the scene (Pr, aspect, walls)
+    that found a crossing, the most accurate first: by the relative uncertainty of Ra_c, a
+    study without one (a single resolution) after every study with one. A store may hold
+    several (the spectral reference and a FEM search of the same scene); what judges the others
+    must be the one that knows the onset best, not the first file name."""
     from .study import load_records
+
+    found = []
+    for record in load_records(store.root):
+        p = record.params
+        if record.kind == "onset" and (p["pr"], p["aspect"], p["horizontal_walls"]) == \
+                (pr, aspect, walls):
+            res = OnsetStudy.result(record, store)
+            if res["ra_c"] is not None:
+                found.append((record, res))
+
+    def accuracy(item):
+        u = item[1]["ra_c_uncertainty"]
+        return (u is None, math.inf if u is None else u / item[1]["ra_c"], item[0].stem)
+
+    return sorted(found, key=accuracy)
+
+
+def physical_onset(scene_dict: dict, store=None, with_frequency: bool = False):
+    """(Ra_c, where it comes from) for the scene's Pr, aspect and walls: the most accurate
+    stored onset study of this store for them (:func:`stored_onsets`), else the literature
+    anchor (Pr = 0.71, the square), else None. ``with_frequency``: (Ra_c, source, omega_c),
+    omega_c None for an anchor."""
+    from . import reference
 
     pr = float(scene_dict.get("pr", 0.71))
     aspect = float(scene_dict.get("aspect", 1.0))
     walls = scene_dict.get("horizontal_walls", "adiabatic")
     if store is not None:
-        for record in load_records(store.root):
-            p = record.params
-            if record.kind == "onset" and (p["pr"], p["aspect"], p["horizontal_walls"]) == \
-                    (pr, aspect, walls):
-                res = OnsetStudy.result(record, store)
-                if res["ra_c"] is not None:
-                    found = (res["ra_c"], f"cavitybench onset ({record.stem})", res["omega_c"])
-                    return found if with_frequency else found[:2]
+        onsets = stored_onsets(store, pr, aspect, walls)
+        if onsets:
+            record, res = onsets[0]
+            found = (res["ra_c"], f"cavitybench onset ({record.stem})", res["omega_c"])
+            return found if with_frequency else found[:2]
     source, quantity = ANCHORS.get(walls, (None, None))
     if source is None or aspect != 1.0:
         return None

@@ -1,0 +1,82 @@
+"""cavitybench.onset: the crossing from stored rows, and which stored onset judges the others.
+
+The eigenvalue searches themselves run in tests/test_spectral_stability.py; here the rows are
+written by hand (a growth rate linear in log Ra through a chosen zero), so that the choice of
+the reference onset is tested on its own."""
+
+import math
+
+from cavitybench.onset import OnsetStudy, crossing, physical_onset, stored_onsets
+from cavitybench.store import ResultStore
+from cavitybench.study import StudyRecord
+
+ADIABATIC = {"pr": 0.71, "aspect": 1.0, "horizontal_walls": "adiabatic"}
+
+
+def _rows(solver, n, ra_c, omega_c, width=1e-3):
+    """Two converged rows of resolution ``n`` bracketing ``ra_c`` (relative ``width``), with
+    the pair's growth rate 1e3 ln(Ra / ra_c) and its frequency omega_c at the zero."""
+    rows = []
+    for ra in (ra_c / (1 + width / 2), ra_c * (1 + width / 2)):
+        g = 1e3 * math.log(ra / ra_c)
+        rows.append({"key": f"{solver}-{n}-{ra:.9g}", "solver": solver, "resolution": n,
+                     "ra": ra, "status": "converged", "scene": dict(ADIABATIC, ra=ra),
+                     "run_extra": {"eigenvalues": {"leading_pair": [g, omega_c + g / 10]}}})
+    return rows
+
+
+def _study(store, solver, stem, per_resolution):
+    """An onset study record over hand-written rows: {n: (ra_c, omega_c)}."""
+    keys = []
+    for n, (ra_c, omega_c) in per_resolution.items():
+        for row in _rows(solver, n, ra_c, omega_c):
+            store.write(row)
+            keys.append(row["key"])
+    record = StudyRecord("onset", stem, dict(ADIABATIC, solver=solver,
+                                             resolutions=list(per_resolution)), keys)
+    record.save(store.root)
+    return record
+
+
+def test_crossing_is_the_zero_of_the_growth_rate_in_log_ra():
+    c = crossing(_rows("spectral", 80, 1.8e8, 3950.0))
+    assert abs(c["ra_c"] / 1.8e8 - 1) < 1e-12 and abs(c["omega_c"] - 3950.0) < 1e-9
+    assert crossing(_rows("spectral", 80, 1.8e8, 3950.0)[:1]) is None  # no bracket
+
+
+def test_the_most_accurate_stored_onset_judges_the_others(tmp_path):
+    """A store with a FEM search (80/96: Ra_c moves by 1.4 %) and the spectral one (80/96:
+    0.05 %) of the same scene: the stability map's onset is the spectral one, whatever the
+    file names' order ('onset-fem...' sorts first), and the FEM report states its difference
+    from it and whether the two uncertainties cover it; the spectral report names no
+    in-house reference (nothing stored knows the onset better)."""
+    store = ResultStore(tmp_path)
+    fem = _study(store, "fem", "onset-fem-adiabatic", {80: (1.787e8, 3884.0),
+                                                       96: (1.811e8, 3930.6)})
+    spectral = _study(store, "spectral", "onset-spectral-adiabatic",
+                      {80: (1.8240e8, 3955.5), 96: (1.8231e8, 3954.9)})
+    assert [r.stem for r, _ in stored_onsets(store, 0.71, 1.0, "adiabatic")] == [
+        "onset-spectral-adiabatic", "onset-fem-adiabatic"]
+    ra_c, source = physical_onset(dict(ADIABATIC, ra=2e8), store)
+    assert source == "cavitybench onset (onset-spectral-adiabatic)"
+    assert abs(ra_c / 1.8231e8 - 1) < 1e-9
+    assert physical_onset(dict(ADIABATIC, horizontal_walls="conducting"), store)[1] == \
+        "Winters1987"  # another scene: the stored ones do not apply
+
+    fem_intro = " ".join(OnsetStudy.render(fem, store).intro)
+    d = 100 * (1.811e8 / 1.8231e8 - 1)
+    assert ("In-house reference: spectral onset (onset-spectral-adiabatic) Ra_c = 1.8231e+08"
+            in fem_intro) and f"ours differs by {d:+.2f} % in Ra_c" in fem_intro
+    # |1.811e8 - 1.8231e8| = 1.21e6 against hypot(2.4e6, 9e4): covered
+    assert "cover the difference." in fem_intro and "do not cover" not in fem_intro
+    assert "In-house reference" not in " ".join(OnsetStudy.render(spectral, store).intro)
+
+
+def test_an_onset_its_uncertainty_does_not_cover_is_said_so(tmp_path):
+    store = ResultStore(tmp_path)
+    fem = _study(store, "fem", "onset-fem-adiabatic", {80: (1.700e8, 3800.0),
+                                                       96: (1.701e8, 3801.0)})
+    _study(store, "spectral", "onset-spectral-adiabatic",
+           {80: (1.8232e8, 3955.0), 96: (1.8231e8, 3954.9)})
+    intro = " ".join(OnsetStudy.render(fem, store).intro)
+    assert "do not cover the difference." in intro
