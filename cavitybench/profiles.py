@@ -249,8 +249,9 @@ def profile_method(solver: str) -> str:
 
 
 def profile_errors(arrays: dict, ref: dict, method: str = "spline") -> dict:
-    """name -> (relative L2 (RMS), relative max) of a run's profiles against the reference
-    (``method``: how the run's profiles are resampled, :func:`profile_method`)."""
+    """label -> (relative L2 (RMS), relative max, where the max is) of a run's profiles
+    against the reference (``method``: how the run's profiles are resampled,
+    :func:`profile_method`; the place is the profile's coordinate, :func:`profile_axis`)."""
     out = {}
     for label, name, coord in PROFILES:
         if name not in ref["arrays"]:
@@ -261,9 +262,16 @@ def profile_errors(arrays: dict, ref: dict, method: str = "spline") -> dict:
             continue
         g = ref["arrays"][name]
         scale = max(np.max(np.abs(g)), 1e-300)
+        worst = int(np.argmax(np.abs(f - g)))
         out[label] = (float(np.sqrt(np.mean((f - g) ** 2)) / scale),
-                      float(np.max(np.abs(f - g)) / scale))
+                      float(np.abs(f - g)[worst] / scale), float(s[worst]))
     return out
+
+
+def profile_axis(label: str) -> str:
+    """"y" for a profile that runs over the cavity's height (u on x = 1/2, the wall Nu), else
+    "x"."""
+    return next("y" if coord in _VERTICAL else "x" for lab, _, coord in PROFILES if lab == label)
 
 
 def scene_rows(records: list[dict], scene_dict: dict, steady_only: bool = True) -> list[dict]:

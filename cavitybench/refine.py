@@ -146,6 +146,53 @@ def _self_convergence_table(ok, ref_of) -> Table:
         "one's error generously. Reference values as printed."])
 
 
+def _profile_table(ok, sd, store_root, solver, exponential) -> list[Table]:
+    """The profiles (mid-line velocities and temperature, the local hot-wall Nu) of every
+    converged grid against the scene's stored in-house reference: relative L2 (RMS) and max
+    errors (:func:`cavitybench.profiles.profile_errors`; the max with its place) and, for an
+    algebraically converging solver, the order observed between consecutive grids,
+    p = ln(e_c / e_f) / ln(h_c / h_f).
+    A local value converges only if its whole profile does: this is where a wall flux that
+    zig-zags, or an error concentrated in a corner, shows (the max norm). [] without a stored
+    reference (``cavitybench reference --ra RA`` makes one)."""
+    import math
+
+    from .profiles import PROFILES, load_reference, profile_axis, profile_errors, profile_method
+    from .store import ResultStore
+
+    ref = load_reference(store_root, sd) if store_root is not None else None
+    if ref is None or not ok:
+        return []
+    store = ResultStore(store_root)
+    errs = [profile_errors(store.arrays(r["key"]), ref, profile_method(solver)) for r in ok]
+    rows = []
+    for label, _, _ in PROFILES:
+        for k, norm in enumerate(("L2", "max")):
+            line, prev = [label, norm], None
+            for r, e in zip(ok, errs):
+                if label not in e:
+                    line.append("—")
+                    prev = None
+                    continue
+                cell = f"{100 * e[label][k]:.3g}"
+                if norm == "max":
+                    cell += f" at {profile_axis(label)} = {e[label][2]:.3f}"
+                if prev is not None and not exponential and e[label][k] > 0 and prev[1] > 0:
+                    order = math.log(prev[1] / e[label][k]) / math.log(prev[0] / r["h_eff"])
+                    cell += f" (p {order:.2f})"
+                line.append(cell)
+                prev = (r["h_eff"], e[label][k])
+            rows.append(line)
+    meta = ref["meta"]
+    return [Table("Profile errors against the in-house reference (relative, %)",
+                  ["profile", "norm"] + [str(r["resolution"]) for r in ok], rows, notes=[
+        f"Reference: in-house {meta['solver']} {'/'.join(map(str, meta['resolutions']))} "
+        "(`cavitybench reference`). Errors relative to the reference's max |f| on 201 points"
+        + ("" if exponential else "; p: the order observed from the previous grid") + "; the "
+        "max with where it is. The max norm of Nu(y) is where a local wall value fails to "
+        "converge, in value or place."])]
+
+
 def build_refine_report(recs: list[dict], solver: str, ra: float, scene: dict | None = None,
                         store_root=None) -> Report:
     """The refinement report of one solver's stored runs at one scene (Ra and the physical
@@ -170,6 +217,7 @@ def build_refine_report(recs: list[dict], solver: str, ra: float, scene: dict | 
         exponential = False
     analysis = [_self_convergence_table(ok, ref_of)] if exponential else \
         [_three_grid_table(ok, ref_of, solver), _asymptotic_table(ok, solver)]
+    analysis += _profile_table(ok, sd, store_root, solver, exponential)
     return Report(
         figures=[fig] if fig is not None else [],
         title=f"cavitybench refine: {solver} at {label}",

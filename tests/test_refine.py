@@ -25,3 +25,31 @@ def test_values_carry_their_uncertainty_and_flags():
     assert nu[4] == "4.52000 ± 0.01 (-0.035 %)"
     assert nu[5] == "4.52160 (+0.000 %)"
     assert any("value ± u" in note for note in table.notes)
+
+
+def test_profiles_converge_at_the_solvers_order_against_the_in_house_reference(
+        tmp_path, monkeypatch):
+    """With the scene's in-house reference stored, the report gives every profile's relative
+    L2 and max errors per grid and the order observed between grids: fd (second order) at
+    Ra = 1e3 on 21, 41, 81 nodes shows p = 2 within 0.15 on the two finer grids for every
+    profile and norm, the local hot-wall Nu included (a wall flux that zig-zags, or an error
+    that does not shrink in a corner, would not); without a reference there is no such
+    table."""
+    import re
+
+    from cavitybench.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    main(["refine", "--solver", "fd", "--ra", "1e3", "--resolutions", "21,41,81"])
+    md = (tmp_path / "results" / "reports" / "refine-fd-ra1e3.md").read_text()
+    assert "Profile errors" not in md
+    main(["reference", "--ra", "1e3", "--cross-check", "none"])
+    main(["report"])
+    md = (tmp_path / "results" / "reports" / "refine-fd-ra1e3.md").read_text()
+    table = md[md.index("## Profile errors"):]
+    table = table[:table.index("Reference: in-house spectral")]
+    rows = [line for line in table.splitlines() if " | L2 | " in line or " | max | " in line]
+    assert len(rows) == 8, table
+    for line in rows:
+        orders = [float(p) for p in re.findall(r"\(p (-?[\d.]+)\)", line)]
+        assert len(orders) == 2 and abs(orders[-1] - 2) < 0.15, line
