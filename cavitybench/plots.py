@@ -251,6 +251,14 @@ def convergence(series: dict, title: str) -> Figure | None:
         ax.annotate(f"slope {p}", (hh[0], e0 * (hh[0] / h0) ** p), fontsize=7)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    # the grids' own h as the x labels: a ladder spans less than a decade or two, where the
+    # log axis would label its minor ticks on top of each other
+    from matplotlib.ticker import FixedLocator, NullFormatter
+
+    ticks = np.unique(hs)
+    ax.xaxis.set_major_locator(FixedLocator(ticks))
+    ax.set_xticklabels([f"{h:.3g}" for h in ticks], fontsize=7)
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("h_eff")
     ax.set_ylabel("|relative error|")
     ax.grid(alpha=0.3, which="both")

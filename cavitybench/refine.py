@@ -94,12 +94,12 @@ def _figure(ok, solver, label, ref_of):
     from . import plots
 
     series = {}
-    for label, metric, _ in QUANTITIES:
+    for quantity, metric, _ in QUANTITIES:
         ref = ref_of(metric)
         pts = [(r["h_eff"], abs(r[metric] / ref.value - 1)) for r in ok
                if ref is not None and r.get(metric) is not None]
         if len(pts) >= 2:
-            series[label] = ([p[0] for p in pts], [p[1] for p in pts])
+            series[quantity] = ([p[0] for p in pts], [p[1] for p in pts])
     return plots.convergence(series, f"{solver}, {label}: error against the reference")
 
 

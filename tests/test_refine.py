@@ -53,3 +53,12 @@ def test_profiles_converge_at_the_solvers_order_against_the_in_house_reference(
     for line in rows:
         orders = [float(p) for p in re.findall(r"\(p (-?[\d.]+)\)", line)]
         assert len(orders) == 2 and abs(orders[-1] - 2) < 0.15, line
+
+
+def test_the_figure_is_titled_by_the_scene():
+    """The convergence figure's title names the solver and the scene, not the last quantity
+    of the table (a loop variable once shadowed the scene's label)."""
+    rows = [_row(20, 4.60), _row(40, 4.55), _row(80, 4.53)]
+    report = build_refine_report(rows, "lagrangian-isph", 1e5)
+    assert [f.title for f in report.figures] == [
+        "lagrangian-isph, Ra = 1e5: error against the reference"]
