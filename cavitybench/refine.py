@@ -21,13 +21,23 @@ def _values_table(recs, ref_of) -> Table:
     cols = ["quantity", "reference"] + [f"{r['resolution']} (h_eff {fmt(r['h_eff'], 3)})"
                                         for r in recs]
     rows = []
-    for label, metric, _ in QUANTITIES:
+    for label, metric, locs in QUANTITIES:
         ref = ref_of(metric)
-        line = [label, "—" if ref is None else f"{ref.value:.6g} ({ref.source})"]
-        line += [row_cell(r, metric, ref) for r in recs]
+        line = [label, "—" if ref is None else f"{ref.value:.6g}"
+                + _place(locs, (ref.location or {}).get) + f" ({ref.source})"]
+        line += [row_cell(r, metric, ref) + ("" if r.get(metric) is None else
+                                             _place(locs, lambda c: r.get(f"{metric}_{c}")))
+                 for r in recs]
         rows.append(line)
     return Table("Values on each grid (error against the primary reference)", cols, rows,
-                 notes=[ROW_CELL_NOTE])
+                 notes=[ROW_CELL_NOTE + " An extremum's place follows its value: it has to "
+                        "converge too."])
+
+
+def _place(locs, get) -> str:
+    """", at y = 0.0297" for an extremum's coordinates (``get(coord)``), "" for none."""
+    found = [(c, get(c)) for c in locs if isinstance(get(c), (int, float))]
+    return ", at " + ", ".join(f"{c} = {v:.3g}" for c, v in found) if found else ""
 
 
 def _triplet_row(label, trip, ref) -> list[str]:

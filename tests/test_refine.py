@@ -62,3 +62,15 @@ def test_the_figure_is_titled_by_the_scene():
     report = build_refine_report(rows, "lagrangian-isph", 1e5)
     assert [f.title for f in report.figures] == [
         "lagrangian-isph, Ra = 1e5: error against the reference"]
+
+
+def test_an_extremum_carries_its_place():
+    """Nu_max's cell ends with where it is (a value can converge while its place does not),
+    and so does the reference's (Le Quere 1991 at Ra = 1e6: 17.54 at y = 0.039)."""
+    rows = [_row(40, 8.4), _row(80, 8.6)]
+    rows[0].update(nu_max=18.97, nu_max_y=0.0)
+    rows[1].update(nu_max=18.2763, nu_max_y=0.0297)
+    table = build_refine_report(rows, "lagrangian-isph", 1e6).tables[0]
+    line = next(r for r in table.rows if r[0] == "Nu_max (y)")
+    assert line[1].startswith("17.54, at y = 0.039 (")
+    assert line[2].endswith(", at y = 0") and line[3].endswith(", at y = 0.0297")
