@@ -64,9 +64,12 @@ def _three_grid_table(ok, ref_of, solver) -> Table:
         ref = ref_of(metric)
         pts = [(r["h_eff"], r[metric], r["resolution"]) for r in ok if r.get(metric) is not None]
         rows += [_triplet_row(label, pts[k:k + 3], ref) for k in range(len(pts) - 2)]
+    missing = [] if rows else [f"Only {len(ok)} converged grid{'s' * (len(ok) != 1)}: a "
+                               "three-grid analysis needs three, so no order, extrapolation "
+                               "or GCI is given."]
     return Table("Three-grid analysis (Celik et al. 2008)",
                  ["quantity", "grids", "behaviour", "observed order", "extrapolated",
-                  "extrapolated vs reference", "GCI fine"], rows, notes=[
+                  "extrapolated vs reference", "GCI fine"], rows, notes=missing + [
         "Observed order p from the fixed-point iteration for unequal refinement ratios; "
         "extrapolated value (r21^p f1 - f2)/(r21^p - 1); GCI fine = 1.25 |e21/f1| / (r21^p - 1). "
         "Oscillatory convergence (e32/e21 < 0) and divergence (no positive order fits) are "

@@ -74,3 +74,9 @@ def test_an_extremum_carries_its_place():
     line = next(r for r in table.rows if r[0] == "Nu_max (y)")
     assert line[1].startswith("17.54, at y = 0.039 (")
     assert line[2].endswith(", at y = 0") and line[3].endswith(", at y = 0.0297")
+
+
+def test_two_grids_say_why_there_is_no_three_grid_analysis():
+    rows = [_row(20, 0.0, status="diverged"), _row(40, 8.4), _row(80, 8.6)]
+    three = build_refine_report(rows, "lagrangian-isph", 1e6).tables[1]
+    assert three.rows == [] and three.notes[0].startswith("Only 2 converged grids")
