@@ -315,24 +315,25 @@ class OnsetStudy(Study):
         the difference and whether the two uncertainties (in quadrature) cover it; None when
         no stored onset is more accurate than this one."""
         p = record.params
-        u = res["ra_c_uncertainty"]
-        for other, ref in stored_onsets(store, p["pr"], p["aspect"], p["horizontal_walls"]):
-            u_ref = ref["ra_c_uncertainty"]
-            if other.stem == record.stem or u_ref is None or \
-                    (u is not None and u_ref / ref["ra_c"] >= u / res["ra_c"]):
-                continue
-            d = res["ra_c"] - ref["ra_c"]
-            text = (f"In-house reference: {other.params['solver']} onset ({other.stem}) "
-                    f"Ra_c = {ref['ra_c']:.6g} ± {u_ref:.2g}, omega_c = {ref['omega_c']:.6g}; "
-                    f"ours differs by {100 * d / ref['ra_c']:+.2f} % in Ra_c and "
-                    f"{100 * (res['omega_c'] / ref['omega_c'] - 1):+.2f} % in omega_c")
-            if u is None:
-                return text + " (ours has no uncertainty: one resolution)."
-            both = math.hypot(u, u_ref)
-            return text + (f"; the two uncertainties together (± {both:.2g}) "
-                           + ("cover the difference." if abs(d) <= both
-                              else "do not cover the difference."))
-        return None
+        others = [(o, r) for o, r in stored_onsets(store, p["pr"], p["aspect"],
+                                                   p["horizontal_walls"]) if o.stem != record.stem]
+        if not others:
+            return None
+        other, ref = others[0]  # the most accurate of the others
+        u, u_ref = res["ra_c_uncertainty"], ref["ra_c_uncertainty"]
+        if u_ref is None or (u is not None and u_ref / ref["ra_c"] >= u / res["ra_c"]):
+            return None
+        d = res["ra_c"] - ref["ra_c"]
+        text = (f"In-house reference: {other.params['solver']} onset ({other.stem}) "
+                f"Ra_c = {ref['ra_c']:.6g} ± {u_ref:.2g}, omega_c = {ref['omega_c']:.6g}; "
+                f"ours differs by {100 * d / ref['ra_c']:+.2f} % in Ra_c and "
+                f"{100 * (res['omega_c'] / ref['omega_c'] - 1):+.2f} % in omega_c")
+        if u is None:
+            return text + " (ours has no uncertainty: one resolution)."
+        both = math.hypot(u, u_ref)
+        return text + (f"; the two uncertainties together (± {both:.2g}) "
+                       + ("cover the difference." if abs(d) <= both
+                          else "do not cover the difference."))
 
     @staticmethod
     def _runs_table(record, store) -> Table:

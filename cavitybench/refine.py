@@ -7,6 +7,7 @@ Built from stored rows, so it re-renders without running anything.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from .convergence import ORDER_TOLERANCE, TRIPLE_AGREEMENT, asymptotic_check, three_grid
 from .errors import InputError
@@ -36,7 +37,7 @@ def _values_table(recs, ref_of) -> Table:
 
 def _place(locs, get) -> str:
     """", at y = 0.0297" for an extremum's coordinates (``get(coord)``), "" for none."""
-    found = [(c, get(c)) for c in locs if isinstance(get(c), (int, float))]
+    found = [(c, v) for c, v in ((c, get(c)) for c in locs) if isinstance(v, (int, float))]
     return ", at " + ", ".join(f"{c} = {v:.3g}" for c, v in found) if found else ""
 
 
@@ -168,8 +169,6 @@ def _profile_table(ok, sd, store_root, solver, exponential) -> list[Table]:
     A local value converges only if its whole profile does: this is where a wall flux that
     zig-zags, or an error concentrated in a corner, shows (the max norm). [] without a stored
     reference (``cavitybench reference --ra RA`` makes one)."""
-    import math
-
     from .profiles import PROFILES, load_reference, profile_axis, profile_errors, profile_method
     from .store import ResultStore
 
