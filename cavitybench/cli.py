@@ -661,6 +661,9 @@ def dashboard_cmd(history, out, threshold):
 
 def main(argv=None):
     """Entry point: InputError -> one line on stderr, exit code 2."""
+    from .startup import defer_unused_numpy_submodules
+
+    defer_unused_numpy_submodules()
     try:
         code = cli.main(args=argv, prog_name="cavitybench", standalone_mode=False)
         if isinstance(code, int) and code:  # click returns an Exit's code without standalone

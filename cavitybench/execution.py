@@ -413,6 +413,9 @@ def _apply_memory_limit() -> None:
 
 
 if __name__ == "__main__":  # the child process
+    from .startup import defer_unused_numpy_submodules
+
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    defer_unused_numpy_submodules()
     _apply_memory_limit()
     sys.exit(_child_main(sys.argv[1], sys.argv[2]))

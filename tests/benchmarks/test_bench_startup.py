@@ -2,9 +2,12 @@
 run pays whatever cavitybench does, the imports of NumPy and SciPy's sparse LU (pytest-
 benchmark; speed recorded, never asserted). The ratio of the two medians is what cavitybench
 adds; the floor itself is SciPy's (its vendored array_api_compat imports every NumPy submodule,
-numpy.f2py and numpy.testing among them) and the machine's."""
+numpy.f2py and numpy.testing among them) and the machine's. The small run defers the NumPy
+submodules no command uses (:mod:`cavitybench.startup`), so it can come in under that floor;
+the same run with ``CAVITYBENCH_EAGER_IMPORTS=1`` shows what the deferral saves."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -15,8 +18,9 @@ pytestmark = pytest.mark.benchmark
 SMALL_RUN = ["run", "dvd-1e3", "--solver", "fd", "--resolution", "21", "--json"]
 
 
-def _process(argv):
-    out = subprocess.run([sys.executable, *argv], capture_output=True, text=True, check=True)
+def _process(argv, env=None):
+    out = subprocess.run([sys.executable, *argv], capture_output=True, text=True, check=True,
+                         env=env)
     return out.stdout
 
 
@@ -26,10 +30,17 @@ def test_bench_import_floor(benchmark):
                        rounds=7, iterations=1)
 
 
-def test_bench_small_run(benchmark):
-    """``cavitybench run dvd-1e3 --solver fd --resolution 21 --json``, the whole process."""
+@pytest.mark.parametrize("imports", ["deferred", "eager"])
+def test_bench_small_run(benchmark, imports):
+    """``cavitybench run dvd-1e3 --solver fd --resolution 21 --json``, the whole process, as
+    it runs (``deferred``) and with every NumPy submodule imported as SciPy asks (``eager``)."""
+    from cavitybench.startup import EAGER_ENV
+
+    env = {k: v for k, v in os.environ.items() if k != EAGER_ENV}
+    if imports == "eager":
+        env[EAGER_ENV] = "1"
     code = "import sys; from cavitybench.cli import main; main(sys.argv[1:])"
-    out = benchmark.pedantic(_process, args=(["-c", code, *SMALL_RUN],), rounds=7,
+    out = benchmark.pedantic(_process, args=(["-c", code, *SMALL_RUN], env), rounds=7,
                              iterations=1)
     row = json.loads(out)
     # what the timing bought: Nu against the scene's primary reference (reference_data/),

@@ -1,0 +1,103 @@
+"""cavitybench.startup: NumPy submodules SciPy's import would execute, loaded on first use.
+
+Each test runs a fresh interpreter (the test process has imported NumPy's submodules long
+before). ``numpy.f2py.crackfortran`` stands for the deferred modules: it is what SciPy's
+star-import of ``numpy`` executes and nothing else here imports.
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+from cavitybench.startup import DEFERRED, EAGER_ENV
+
+PROBE = "numpy.f2py.crackfortran"
+
+
+def _python(code, *args, eager=False):
+    env = {k: v for k, v in os.environ.items() if k != EAGER_ENV}
+    if eager:
+        env[EAGER_ENV] = "1"
+    out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
+                         env=env, check=True)
+    return out.stdout
+
+
+def test_scipy_import_leaves_deferred_modules_unexecuted():
+    out = _python(
+        "import json, sys\n"
+        "from cavitybench.startup import defer_unused_numpy_submodules\n"
+        "deferred = defer_unused_numpy_submodules()\n"
+        "import scipy.sparse.linalg\n"
+        f"print(json.dumps([deferred, {PROBE!r} in sys.modules]))\n")
+    deferred, executed = json.loads(out)
+    assert deferred == list(DEFERRED)
+    assert not executed
+
+
+def test_deferred_module_is_the_module_on_first_use():
+    out = _python(
+        "import json, sys\n"
+        "from cavitybench.startup import defer_unused_numpy_submodules\n"
+        "defer_unused_numpy_submodules()\n"
+        "import numpy as np, scipy.sparse.linalg\n"
+        "np.testing.assert_allclose(1.0, 1.0)\n"
+        "value = float(np.polynomial.Polynomial([1.0, 2.0])(3.0))\n"
+        "from numpy.testing import assert_array_equal\n"
+        "print(json.dumps([value, type(sys.modules['numpy.testing']).__name__,\n"
+        "                  sys.modules['numpy.testing'] is np.testing]))\n")
+    value, kind, same = json.loads(out)
+    assert value == 7.0
+    assert kind == "module"  # loaded: a plain module again, no longer the lazy proxy
+    assert same
+
+
+def test_eager_env_turns_it_off():
+    out = _python(
+        "import json, sys\n"
+        "from cavitybench.startup import defer_unused_numpy_submodules\n"
+        "deferred = defer_unused_numpy_submodules()\n"
+        "import scipy.sparse.linalg\n"
+        f"print(json.dumps([deferred, {PROBE!r} in sys.modules]))\n", eager=True)
+    assert json.loads(out) == [[], True]
+
+
+def test_importing_cavitybench_defers_nothing():
+    """A library import leaves the importing process's imports as they are."""
+    out = _python(
+        "import sys\n"
+        "import cavitybench, cavitybench.cli, cavitybench.execution, cavitybench.runner\n"
+        "import scipy.sparse.linalg\n"
+        f"print({PROBE!r} in sys.modules)\n")
+    assert out.strip() == "True"
+
+
+SMALL_RUN = ["run", "dvd-1e3", "--solver", "fd", "--resolution", "21", "--json"]
+#: what a run measures of itself (time, memory) and so differs between any two runs
+MEASURED = {"timing", "peak_memory_mb"}
+
+
+def _run_row(eager):
+    code = ("import sys\n"
+            "from cavitybench.cli import main\n"
+            "main(sys.argv[1:])\n"
+            f"print({PROBE!r} in sys.modules, file=sys.stderr)\n")
+    env = {k: v for k, v in os.environ.items() if k != EAGER_ENV}
+    if eager:
+        env[EAGER_ENV] = "1"
+    out = subprocess.run([sys.executable, "-c", code, *SMALL_RUN], capture_output=True,
+                         text=True, env=env, check=True)
+    row = json.loads(out.stdout)
+    return {k: v for k, v in row.items() if k not in MEASURED}, out.stderr.strip()
+
+
+def test_cli_defers_and_the_run_is_the_same_either_way():
+    """cli.main defers (the probe stays unexecuted through a whole run) and no value of the
+    run's row depends on it (a performance knob never changes an answer)."""
+    deferred_row, deferred_probe = _run_row(eager=False)
+    eager_row, eager_probe = _run_row(eager=True)
+    assert deferred_probe == "False"
+    assert eager_probe == "True"
+    assert deferred_row["status"] == "converged"
+    assert deferred_row == eager_row
