@@ -16,6 +16,7 @@ from pathlib import Path
 
 import click
 
+from .checkpoint import DEFAULT_INTERVAL_S
 from .errors import InputError
 from .grammar import ResolutionSpec, parse_number, parse_numbers, parse_options, parse_solvers
 
@@ -29,9 +30,16 @@ ALLOW_LARGE_HELP = ("Run a case even when its solver's cost model estimates more
                     "this machine has (refused otherwise, before any run).")
 
 
+CHECKPOINT_HELP = ("Seconds of wall time between the saved states of a marching run "
+                   "(Lagrangian ISPH): a run killed or timed out resumes from its last one "
+                   "when run again, with the same result.")
+
+
 def execution_options(f):
     """--jobs, --executor, --scheduler, --hard-timeout, --time-budget, --force, --store,
-    --allow-large."""
+    --allow-large, --checkpoint-every."""
+    f = click.option("--checkpoint-every", type=float, default=DEFAULT_INTERVAL_S,
+                     show_default=True, help=CHECKPOINT_HELP)(f)
     f = click.option("--allow-large", is_flag=True, help=ALLOW_LARGE_HELP)(f)
     f = click.option("--force", is_flag=True, help="Rerun cases the store already has.")(f)
     f = click.option("--time-budget", type=float, default=None,
@@ -244,7 +252,10 @@ def solvers_cmd(as_json):
               help="Result store to record the run in (and reuse it from).")
 @click.option("--force", is_flag=True, help="Rerun even if the store has the run.")
 @click.option("--allow-large", is_flag=True, help=ALLOW_LARGE_HELP)
-def run_cmd(scene, solver_name, resolution, options, as_json, store, force, allow_large):
+@click.option("--checkpoint-every", type=float, default=DEFAULT_INTERVAL_S, show_default=True,
+              help=CHECKPOINT_HELP + " With --store only.")
+def run_cmd(scene, solver_name, resolution, options, as_json, store, force, allow_large,
+            checkpoint_every):
     """Run one case: SCENE is a preset name or a TOML scene file. Exit code 3 when the run
     did not succeed (any status but converged); 2 stays bad input."""
     from .runner import Case, row_to_json, run_case
@@ -254,13 +265,16 @@ def run_cmd(scene, solver_name, resolution, options, as_json, store, force, allo
 
     sc = load_scene(scene)
     res = ResolutionSpec.parse(resolution).single([solver_name])[solver_name]
+    if not (0 < checkpoint_every < float("inf")):
+        raise InputError("--checkpoint-every", checkpoint_every, "a finite number > 0 (seconds)")
     from .cost import check_affordable
 
     case = Case(solver_name, sc, res, parse_options(options))
     check_affordable([case], allow_large)
     if store:
         writable_directory(store, "--store")
-    row, _, reused = run_case(case, ResultStore(store) if store else None, force=force)
+    row, _, reused = run_case(case, ResultStore(store) if store else None, force=force,
+                              checkpoint_every=checkpoint_every)
     out = row_to_json(row, store)
     if as_json:
         click.echo(json.dumps(out, indent=1))

@@ -32,6 +32,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .checkpoint import DEFAULT_INTERVAL_S
 from .errors import InputError
 from .external import kill_session
 from .scene import Scene
@@ -79,7 +80,8 @@ def _child_main(spec_path: str, store_root: str) -> int:
     case = spec.case()
     extra = {"parallel_jobs": spec.tags.get("parallel_jobs", 1), "limits": _limits(spec)}
     run_case(case, ResultStore(store_root), force=True,
-             progress=Progress(time_budget=spec.time_budget), row_extra=extra)
+             progress=Progress(time_budget=spec.time_budget), row_extra=extra,
+             checkpoint_every=spec.tags.get("checkpoint_every", DEFAULT_INTERVAL_S))
     return 0
 
 
@@ -173,7 +175,8 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
               scheduler: str | None = None, hard_timeout: float | None = None,
               time_budget: float | None = None, force: bool = False, desc: str = "runs",
               in_process: bool = False, memory_limit_mb: float | None = None,
-              allow_large: bool = False) -> dict:
+              allow_large: bool = False,
+              checkpoint_every: float | None = DEFAULT_INTERVAL_S) -> dict:
     """Run every case not yet in the store; returns {key: row} for all of them.
 
     Before any run, every case to run is checked against the machine's memory by its
@@ -196,6 +199,9 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
         Address-space cap of each child (local executor).
     time_budget : float
         The solver's cooperative budget (status timeout, with the state it reached).
+    checkpoint_every : float
+        Seconds between the checkpoints of a marching run (:mod:`cavitybench.checkpoint`):
+        a run killed or timed out resumes from its last one when it runs again.
     in_process : bool
         Run in this process (no isolation, no hard limit): for debugging. Solvers registered
         by hand (:func:`cavitybench.registry.register_solver`) always run here.
@@ -232,7 +238,8 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
     todo = [c for c in todo if c not in here]
     parallel = jobs if executor == "local" else max(jobs, 1)
     specs = [CaseSpec.of(c, time_budget, parallel_jobs=parallel, hard_timeout=hard_timeout,
-                         memory_limit_mb=memory_limit_mb, retry=c.key in retried)
+                         memory_limit_mb=memory_limit_mb, retry=c.key in retried,
+                         checkpoint_every=checkpoint_every)
              for c in todo]
     bar = _Feedback(desc, here + todo, rows)
     try:
@@ -243,7 +250,8 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
             for case in here:
                 bar.started(case)
                 row, _, _ = run_case(case, store, force=True,
-                                     progress=Progress(time_budget=time_budget))
+                                     progress=Progress(time_budget=time_budget),
+                                     checkpoint_every=checkpoint_every)
                 rows[case.key] = row
                 bar.done(case, row)
         if todo and executor == "dask":

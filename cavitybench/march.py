@@ -112,6 +112,14 @@ class MarchControl:
         for k in self.series:
             self.history[k].append(values[k])
 
+    def state(self) -> dict:
+        """The history so far, as JSON values (:mod:`cavitybench.checkpoint`)."""
+        return {"history": {k: [float(x) for x in v] for k, v in self.history.items()}}
+
+    def restore(self, state: dict) -> None:
+        """Hold again the history :meth:`state` returned."""
+        self.history = {k: list(state["history"][k]) for k in self.series}
+
     def history_object(self) -> History:
         arrays = {k: np.asarray(v, dtype=float) for k, v in self.history.items()}
         return History(**{k: arrays.pop(k) for k in HISTORY_SERIES}, extra=arrays)

@@ -102,7 +102,7 @@ def build_converged_reference(rows: list[dict], arrays, scene_dict: dict,
                 if m in change and fine[m])
     aspect = float(scene_dict.get("aspect", 1.0))
     ref = {"meta": {"solver": fine["solver"], "resolutions": [int(r["resolution"]) for r in rows],
-                    "kind": "converged", "tolerance": tolerance, "change": worst,
+                    "run_key": fine["key"], "kind": "converged", "tolerance": tolerance, "change": worst,
                     "converged": bool(worst <= tolerance), "extrapolated": False,
                     "order": None, "scene": physical_part(scene_dict)},
            "arrays": {}, "scalars": {m: fine[m] for m in change}, "uncertainty": change}

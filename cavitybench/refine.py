@@ -176,12 +176,18 @@ def _profile_table(ok, sd, store_root, solver, exponential) -> list[Table]:
     if ref is None or not ok:
         return []
     store = ResultStore(store_root)
-    errs = [profile_errors(store.arrays(r["key"]), ref, profile_method(solver)) for r in ok]
+    meta = ref["meta"]
+    errs = [None if _is_reference_run(r, meta)
+            else profile_errors(store.arrays(r["key"]), ref, profile_method(solver)) for r in ok]
     rows = []
     for label, _, _ in PROFILES:
         for k, norm in enumerate(("L2", "max")):
             line, prev = [label, norm], None
             for r, e in zip(ok, errs):
+                if e is None:
+                    line.append("the reference")
+                    prev = None
+                    continue
                 if label not in e:
                     line.append("—")
                     prev = None
@@ -195,7 +201,6 @@ def _profile_table(ok, sd, store_root, solver, exponential) -> list[Table]:
                 line.append(cell)
                 prev = (r["h_eff"], e[label][k])
             rows.append(line)
-    meta = ref["meta"]
     return [Table("Profile errors against the in-house reference (relative, %)",
                   ["profile", "norm"] + [str(r["resolution"]) for r in ok], rows, notes=[
         f"Reference: in-house {meta['solver']} {'/'.join(map(str, meta['resolutions']))} "
@@ -203,6 +208,23 @@ def _profile_table(ok, sd, store_root, solver, exponential) -> list[Table]:
         + ("" if exponential else "; p: the order observed from the previous grid") + "; the "
         "max with where it is. The max norm of Nu(y) is where a local wall value fails to "
         "converge, in value or place."])]
+
+
+def _is_reference_run(row: dict, meta: dict) -> bool:
+    """Whether ``row`` is the run an in-house reference was taken from (the finest run of a
+    converged ladder: :func:`cavitybench.profiles.converged_reference`), whose errors against
+    itself are round-off and say nothing."""
+    if meta.get("run_key") is not None:
+        return row["key"] == meta["run_key"]
+    # references stored before they named their run: the ladder's solver at its finest grid
+    # with the options the reference command runs it with (the solver's defaults)
+    if not (meta.get("kind") == "converged" and row["solver"] == meta["solver"]
+            and int(row["resolution"]) == int(meta["resolutions"][-1])):
+        return False
+    from .registry import entry
+
+    cls = entry(row["solver"]).cls
+    return cls is not None and row.get("options") == cls.resolve_options({})
 
 
 def build_refine_report(recs: list[dict], solver: str, ra: float, scene: dict | None = None,

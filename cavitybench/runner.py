@@ -18,6 +18,7 @@ from datetime import datetime, timezone
 import numpy as np
 
 from . import __version__, registry
+from .checkpoint import DEFAULT_INTERVAL_S, Checkpoint
 from .metrics import compute_metrics, metric_names
 from .scene import Scene
 from .solver import Progress, Solution, Status
@@ -228,9 +229,15 @@ def make_row(case: Case, solution: Solution) -> dict:
 
 
 def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
-             progress: Progress | None = None,
-             row_extra: dict | None = None) -> tuple[dict, Solution | None, bool]:
+             progress: Progress | None = None, row_extra: dict | None = None,
+             checkpoint_every: float | None = DEFAULT_INTERVAL_S,
+             ) -> tuple[dict, Solution | None, bool]:
     """Run a case, or reuse its stored row.
+
+    A run into a store checkpoints (:mod:`cavitybench.checkpoint`: a solver that marches saves
+    its state every ``checkpoint_every`` seconds, None for only at a timeout, and resumes from
+    it when the case is run again); the checkpoint is removed once the row of a run that did
+    not time out is stored.
 
     Returns
     -------
@@ -241,6 +248,12 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
         row = store.get(case.key)
         if row is not None:
             return row, None, True
+    progress = progress or Progress()
+    if store is not None:
+        progress.checkpoint = Checkpoint(
+            store.root / "checkpoints" / f"{case.key}.npz", checkpoint_every,
+            identity={"key": case.key, "solver": case.solver_name,
+                      "solver_version": case.cls.version})
     solution, _ = solve_case(case, progress)
     row = make_row(case, solution)
     row.update(row_extra or {})
@@ -248,6 +261,8 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
         arrays = solution_arrays(case.scene, solution)
         row["has_arrays"] = bool(arrays)
         store.write(row, arrays)
+        if Status(solution.run.status) != Status.TIMEOUT:
+            progress.checkpoint.discard()
     return normalise_row(row), solution, False
 
 

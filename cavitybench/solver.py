@@ -237,10 +237,14 @@ class OptionSpec:
 
 
 class Progress:
-    """Run control handed to :meth:`Solver.solve`: progress reports and a time budget.
+    """Run control handed to :meth:`Solver.solve`: progress reports, a time budget, and where
+    a long march saves its state.
 
     Solvers call :meth:`update` now and then and stop with status ``timeout`` once
     :meth:`expired` is true (a cooperative budget; the harness may also enforce a hard limit).
+    A solver that marches for long may save its state to :attr:`checkpoint` and resume from
+    it (:mod:`cavitybench.checkpoint`); it is off (saves nothing, finds nothing) unless the
+    run goes into a store.
 
     Parameters
     ----------
@@ -248,12 +252,17 @@ class Progress:
         Called as ``callback(fraction, message)``, fraction in [0, 1] or None.
     time_budget : float, optional
         Seconds of wall time the solve may take.
+    checkpoint : cavitybench.checkpoint.Checkpoint, optional
+        The run's checkpoint (default: off).
     """
 
     def __init__(self, callback: Callable[[float | None, str], None] | None = None,
-                 time_budget: float | None = None):
+                 time_budget: float | None = None, checkpoint=None):
+        from .checkpoint import Checkpoint
+
         self.callback = callback
         self.time_budget = time_budget
+        self.checkpoint = checkpoint if checkpoint is not None else Checkpoint(None)
         self._start = time.perf_counter()
 
     def update(self, fraction: float | None = None, message: str = "") -> None:

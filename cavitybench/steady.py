@@ -121,6 +121,17 @@ class BatchMeansMonitor:
         self._k = 0
         self._sum = self._weight = 0.0
 
+    def state(self) -> dict:
+        """What the monitor holds, as JSON values (:mod:`cavitybench.checkpoint`)."""
+        return {"means": [float(m) for m in self.means], "k": self._k, "sum": self._sum,
+                "weight": self._weight}
+
+    def restore(self, state: dict) -> None:
+        """Hold again what :meth:`state` returned."""
+        self.means = [float(m) for m in state["means"]]
+        self._k = int(state["k"])
+        self._sum, self._weight = float(state["sum"]), float(state["weight"])
+
     def add(self, t: float, dt: float, value: float) -> bool:
         """Add the value held over the step (t - dt, t]; True when a window closed here."""
         self._sum += dt * value

@@ -5,6 +5,8 @@ Layout of a store directory::
     runs/<key>.json      one row (the commit marker of a run)
     runs/<key>.npz       the run's arrays (:mod:`cavitybench.arrays`)
     studies/<stem>.json  stored studies (:mod:`cavitybench.study`)
+    checkpoints/<key>.npz  the saved state of a marching run not yet ended
+                         (:mod:`cavitybench.checkpoint`)
 
 ``key`` is a content hash of what determines the run (solver, solver version, resolution,
 options, scene), so a repeated command finds finished runs and reuses them. Every file goes

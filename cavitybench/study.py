@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import ClassVar
 
 from .atomic import write_text
+from .checkpoint import DEFAULT_INTERVAL_S
 from .errors import InputError
 from .store import ResultStore
 
@@ -103,6 +104,8 @@ class Runner:
     force: bool = False
     #: run cases whose estimated memory exceeds the machine's (:mod:`cavitybench.cost`)
     allow_large: bool = False
+    #: seconds between the checkpoints of a marching run (:mod:`cavitybench.checkpoint`)
+    checkpoint_every: float = DEFAULT_INTERVAL_S
 
     def __post_init__(self):
         """Every limit and path checked before any work starts."""
@@ -110,7 +113,8 @@ class Runner:
 
         for name, value in (("--hard-timeout", self.hard_timeout),
                             ("--time-budget", self.time_budget),
-                            ("--memory-limit", self.memory_limit)):
+                            ("--memory-limit", self.memory_limit),
+                            ("--checkpoint-every", self.checkpoint_every)):
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise InputError(name, value, "a finite number > 0 (seconds; MB for memory)")
         if isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs < 1:
@@ -127,7 +131,8 @@ class Runner:
         return run_cases(cases, self.result_store(), jobs=self.jobs, executor=self.executor,
                          scheduler=self.scheduler, hard_timeout=self.hard_timeout,
                          time_budget=self.time_budget, force=self.force, desc=desc,
-                         memory_limit_mb=self.memory_limit, allow_large=self.allow_large)
+                         memory_limit_mb=self.memory_limit, allow_large=self.allow_large,
+                         checkpoint_every=self.checkpoint_every)
 
 
 class Study(ABC):

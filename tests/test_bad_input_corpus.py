@@ -27,7 +27,7 @@ STUDIES = ("compare", "sweep", "tradeoff")
 LIMITS = [("--hard-timeout", "nan"), ("--hard-timeout", "-1"), ("--hard-timeout", "0"),
           ("--hard-timeout", "inf"), ("--time-budget", "-1"), ("--time-budget", "nan"),
           ("--memory-limit", "-1"), ("--memory-limit", "0"), ("--jobs", "0"),
-          ("--jobs", "many")]
+          ("--jobs", "many"), ("--checkpoint-every", "0"), ("--checkpoint-every", "nan")]
 
 
 def _cases():
@@ -67,6 +67,8 @@ def _cases():
         add([cmd, *extra, "--out", "/proc/x"], "--out", f"{cmd}-out-proc")
         add([cmd, *extra, "--out", "afile/below"], "--out", f"{cmd}-out-under-file")
     add(["run", "dvd-1e3", "--solver", "fd", "--store", "/proc/x"], "--store", "run-store-proc")
+    add(["run", "dvd-1e3", "--solver", "fd", "--checkpoint-every", "-5"], "--checkpoint-every",
+        "run-checkpoint-every")
     add(["report", "--out", "afile/below"], "--out", "report-out-under-file")
     add(["export", "nosuchkey", "--out", "x.foo"], "--out", "export-out-suffix")
     add(["export", "nosuchkey", "--store", "store"], "KEY", "export-unknown-key")

@@ -80,3 +80,40 @@ def test_two_grids_say_why_there_is_no_three_grid_analysis():
     rows = [_row(20, 0.0, status="diverged"), _row(40, 8.4), _row(80, 8.6)]
     three = build_refine_report(rows, "lagrangian-isph", 1e6).tables[1]
     assert three.rows == [] and three.notes[0].startswith("Only 2 converged grids")
+
+
+def test_the_reference_run_is_named_not_judged_against_itself(tmp_path, monkeypatch):
+    """A refinement of the solver the in-house reference comes from holds the reference run
+    itself: its column says so instead of round-off errors against itself (1e-14 %), both for
+    a reference that names its run and for one stored before references did."""
+    import json
+
+    from cavitybench.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    main(["reference", "--ra", "1e3", "--cross-check", "none"])
+    ref_file = next((tmp_path / "results" / "references").glob("*.json"))
+    meta = json.loads(ref_file.read_text())["meta"]
+    finest = meta["resolutions"][-1]
+    ladder = [finest - 16, finest - 8, finest]
+    main(["refine", "--solver", "spectral", "--ra", "1e3", "--resolutions",
+          ",".join(map(str, ladder))])
+
+    def profile_rows():
+        md = (tmp_path / "results" / "reports" / "refine-spectral-ra1e3.md").read_text()
+        table = md[md.index("## Profile errors"):]
+        return [line.split(" | ")[2:] for line in table.splitlines()
+                if " | L2 | " in line or " | max | " in line]
+
+    for rows in (profile_rows(), None):
+        if rows is None:  # the same with the run's key taken out of the stored reference
+            data = json.loads(ref_file.read_text())
+            del data["meta"]["run_key"]
+            ref_file.write_text(json.dumps(data))
+            main(["report"])
+            rows = profile_rows()
+        assert len(rows) == 8
+        for cells in rows:
+            assert cells[-1].strip(" |") == "the reference"
+            # the coarser runs are judged: errors above round-off
+            assert all(float(c.split()[0]) > 1e-12 for c in cells[:-1]), cells

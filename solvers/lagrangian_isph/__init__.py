@@ -123,6 +123,7 @@ class LagrangianISPHSolver(Solver):
     )
 
     def solve(self, scene, resolution, options, progress):
+        from cavitybench.checkpoint import rng_state, set_rng_state
         from cavitybench.march import MarchControl
         from cavitybench.steady import BatchMeansMonitor
 
@@ -162,8 +163,38 @@ class LagrangianISPHSolver(Solver):
                        **{k: d[k] for k in ("kinetic_energy", "max_div", "nn_spread", "nn_min",
                                             "volume_drift")})
 
-        record(last)
-        step = 0
+        # a rerun of a run that was stopped resumes from its last saved state
+        ckpt = progress.checkpoint
+        saved = ckpt.load()
+        step, solved_before, resumed = 0, 0.0, None
+        if saved is None:
+            record(last)
+        else:
+            arrays, state = saved
+            model.restore(_subset(arrays, "model."), state["model"])
+            grid.restore(_subset(arrays, "grid."), state["grid"])
+            ctl.restore(state["ctl"])
+            hot_monitor.restore(state["hot"])
+            cold_monitor.restore(state["cold"])
+            step, next_sample, next_history = state["step"], state["next_sample"], \
+                state["next_history"]
+            last, dt_limits, solved_before = state["last"], state["dt_limits"], state["solve_s"]
+            set_rng_state(state["rng"])  # last: the preconditioner's rebuild drew from it
+            resumed = {"step": step, "t": model.t}
+
+        def save():
+            m_arrays, m_state = model.state()
+            g_arrays, g_state = grid.state()
+            arrays = {**{f"model.{k}": v for k, v in m_arrays.items()},
+                      **{f"grid.{k}": v for k, v in g_arrays.items()}}
+            ckpt.save(arrays, {
+                "model": m_state, "grid": g_state, "ctl": ctl.state(),
+                "hot": hot_monitor.state(), "cold": cold_monitor.state(), "step": step,
+                "next_sample": next_sample, "next_history": next_history,
+                "last": {k: None if v is None else float(v) for k, v in last.items()},
+                "dt_limits": dt_limits, "solve_s": solved_before + time.perf_counter() - t1,
+                "rng": rng_state()})
+
         while ctl.steps_left(step):
             dt, limiting = model.time_step()
             if transient:
@@ -209,10 +240,13 @@ class LagrangianISPHSolver(Solver):
                 break
             if step % 50 == 0:
                 if ctl.out_of_time(step, t):
+                    save()  # the retry under a longer budget goes on from here
                     break
                 if transient:
                     ctl.report(t)
-        solve_s = time.perf_counter() - t1
+            if ckpt.due():
+                save()
+        solve_s = solved_before + time.perf_counter() - t1
         tm = model.timings
         extra = {
             "n_particles": model.n,
@@ -227,7 +261,10 @@ class LagrangianISPHSolver(Solver):
             "drift_error_nu_hot": hot_monitor.drift_error,
             "final_disorder": {k: ctl.history[k][-1] for k in ("nn_spread", "nn_min",
                                                                 "volume_drift")},
+            "checkpoints_saved": ckpt.saves,
         }
+        if resumed is not None:
+            extra["resumed_from"] = resumed
         if ctl.history["t"][-1] < model.t and ctl.status != Status.DIVERGED:
             record(last)
         history = ctl.history_object()
@@ -287,6 +324,11 @@ class LagrangianISPHSolver(Solver):
             sol.uncertainty_kind[key] = kind
 
 
+def _subset(arrays: dict, prefix: str) -> dict:
+    """The entries of ``arrays`` under ``prefix``, the prefix taken off."""
+    return {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
+
+
 class _OutputGrid:
     """Window averages of the moment-corrected fields on the node grid i/N (walls included).
 
@@ -332,6 +374,24 @@ class _OutputGrid:
         if self.count:
             self.windows.append({k: val / self.count for k, val in self.sums.items()})
         self.reset()
+
+    def state(self) -> tuple[dict, dict]:
+        """The windows kept and the open window's sums, as (arrays, JSON values)."""
+        arrays = {f"w{i}.{k}": val for i, w in enumerate(self.windows) for k, val in w.items()}
+        if self.sums is not None:
+            arrays.update({f"sum.{k}": val for k, val in self.sums.items()})
+        return arrays, {"windows": len(self.windows), "count": self.count,
+                        "names": None if self.sums is None else list(self.sums),
+                        "window_names": [list(w) for w in self.windows]}
+
+    def restore(self, arrays: dict, state: dict) -> None:
+        """Hold again what :meth:`state` returned."""
+        self.windows.clear()
+        for i, names in enumerate(state["window_names"]):
+            self.windows.append({k: arrays[f"w{i}.{k}"] for k in names})
+        self.sums = (None if state["names"] is None
+                     else {k: np.array(arrays[f"sum.{k}"]) for k in state["names"]})
+        self.count = int(state["count"])
 
     def wall_mean(self, nu):
         from cavitybench.fields import trapezoid_weights

@@ -163,6 +163,10 @@ class LagrangianISPH:
         self._prec = None
         self._prec_age = 0
         self._prec_iterations = None
+        # the matrix the preconditioner was built from and NumPy's global generator state
+        # before (pyamg draws from it): what rebuilds the same preconditioner on a resume
+        self._prec_matrix = None
+        self._prec_rng = None
         self.wall_reflections = 0
         self.pin = 0  # the particle whose pressure is fixed at 0 (a fixed label: reproducible)
         # the kernel sum of the initial lattice (mirror images complete it: the same at every
@@ -316,24 +320,71 @@ class LagrangianISPH:
             return None
         reuse = self.s.lu_reuse if kind == "lu" else self.s.amg_reuse
         if self._prec is None or self._prec_age >= reuse:
-            if kind == "lu":
-                # the sparse LU of a recent PPE matrix: the particles move little in a few
-                # steps, so CG converges in a few iterations on it, each two triangular solves
-                # in C (AMG's V-cycles are Python at this size); M is symmetric positive
-                # definite once pinned: diagonal pivots, a symmetric ordering
-                lu = spla.splu(M.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                               options={"SymmetricMode": True})
-                self._prec = spla.LinearOperator(M.shape, lu.solve)
-            else:
-                import pyamg
-
-                self._prec = pyamg.smoothed_aggregation_solver(
-                    M, symmetry="hermitian", max_coarse=200).aspreconditioner()
+            # a copy: pyamg sorts the column indices of M in place, and a hierarchy built
+            # from the sorted matrix differs in round-off from one built from M as assembled
+            self._prec_matrix = M.copy() if kind == "amg" else M
+            self._prec_rng = np.random.get_state()
+            self._prec = self._build_preconditioner(M, kind)
             self._prec_age = 0
             self._prec_iterations = None
             self.timings.preconditioner_setups += 1
         self._prec_age += 1
         return self._prec
+
+    @staticmethod
+    def _build_preconditioner(M, kind: str):
+        if kind == "lu":
+            # the sparse LU of a recent PPE matrix: the particles move little in a few
+            # steps, so CG converges in a few iterations on it, each two triangular solves
+            # in C (AMG's V-cycles are Python at this size); M is symmetric positive
+            # definite once pinned: diagonal pivots, a symmetric ordering
+            lu = spla.splu(M.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options={"SymmetricMode": True})
+            return spla.LinearOperator(M.shape, lu.solve)
+        import pyamg
+
+        return pyamg.smoothed_aggregation_solver(
+            M, symmetry="hermitian", max_coarse=200).aspreconditioner()
+
+    # ------------------------------------------------------------------ checkpoints
+    def state(self) -> tuple[dict, dict]:
+        """The particles and the preconditioner in use, as (arrays, JSON values)
+        (:mod:`cavitybench.checkpoint`): :meth:`restore` on a model built with the same
+        arguments continues with the steps this one would take."""
+        arrays = {"pos": self.pos, "u": self.u, "v": self.v, "T": self.T, "p": self.p}
+        meta = {"t": self.t, "wall_reflections": self.wall_reflections,
+                "timings": dict(vars(self.timings)), "prec_age": self._prec_age,
+                "prec_iterations": self._prec_iterations, "prec": None}
+        if self._prec is not None and self._prec_matrix is not None:
+            M = self._prec_matrix
+            arrays.update(prec_data=M.data, prec_indices=M.indices, prec_indptr=M.indptr)
+            kind, keys, pos, has_gauss, cached = self._prec_rng
+            meta["prec"] = {"shape": list(M.shape),
+                            "rng": [kind, keys.tolist(), int(pos), int(has_gauss),
+                                    float(cached)]}
+        return arrays, meta
+
+    def restore(self, arrays: dict, meta: dict) -> None:
+        """Take the state :meth:`state` returned. The preconditioner is rebuilt from its
+        matrix with NumPy's global generator as it was at its first build; the caller sets the
+        generator's state of the checkpoint afterwards."""
+        import scipy.sparse as sp
+
+        for name in ("pos", "u", "v", "T", "p"):
+            setattr(self, name, np.array(arrays[name]))
+        self.t = float(meta["t"])
+        self.wall_reflections = int(meta["wall_reflections"])
+        self.timings = Timings(**meta["timings"])
+        self._prec_age, self._prec_iterations = meta["prec_age"], meta["prec_iterations"]
+        self._prec = self._prec_matrix = self._prec_rng = None
+        if meta["prec"] is not None:
+            M = sp.csr_matrix((arrays["prec_data"], arrays["prec_indices"],
+                               arrays["prec_indptr"]), shape=tuple(meta["prec"]["shape"]))
+            kind, keys, pos, has_gauss, cached = meta["prec"]["rng"]
+            self._prec_rng = (kind, np.asarray(keys, dtype=np.uint32), pos, has_gauss, cached)
+            np.random.set_state(self._prec_rng)
+            self._prec_matrix = M  # as assembled; the build gets a copy (pyamg sorts it)
+            self._prec = self._build_preconditioner(M.copy(), self.preconditioner_kind())
 
     def diffusion(self, st, f_src, f, part="all"):
         """The Laplacian of the viscous and heat terms (``part``: all pairs, or only those

@@ -1,0 +1,187 @@
+"""Checkpoints: a run killed, or stopped by its time budget, resumes and gives the row an
+uninterrupted run gives (cavitybench.checkpoint, and Lagrangian ISPH, the solver that uses it).
+"""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from cavitybench.checkpoint import Checkpoint, rng_state, set_rng_state
+from cavitybench.runner import Case, run_case
+from cavitybench.scene import load_scene
+from cavitybench.solver import Progress
+from cavitybench.steady import BatchMeansMonitor
+from cavitybench.store import ResultStore
+
+IDENTITY = {"key": "k", "solver": "s", "solver_version": "1"}
+
+
+# ------------------------------------------------------------------ the file
+def test_state_survives_the_file_bit_for_bit(tmp_path):
+    ck = Checkpoint(tmp_path / "checkpoints" / "k.npz", identity=IDENTITY)
+    x = np.random.default_rng(1).standard_normal(50)
+    state = {"t": 0.1 + 0.2, "nan": math.nan, "inf": -math.inf, "tiny": 5e-324,
+             "nested": {"list": [1, 2.5, None], "flag": True}}
+    ck.save({"x": x, "i": np.arange(4, dtype=np.int32)}, state)
+    arrays, back = Checkpoint(ck.path, identity=IDENTITY).load()
+    assert np.array_equal(arrays["x"], x) and arrays["i"].dtype == np.int32
+    assert back["t"] == 0.1 + 0.2 and back["tiny"] == 5e-324 and back["inf"] == -math.inf
+    assert math.isnan(back["nan"]) and back["nested"] == state["nested"]
+    assert ck.saves == 1
+
+
+def test_off_without_a_path():
+    ck = Checkpoint(None, interval_s=0.0)
+    assert not ck.enabled and not ck.due() and ck.load() is None
+    ck.save({"x": np.ones(2)}, {})  # a no-op
+    ck.discard()
+
+
+def test_due_after_the_interval(tmp_path):
+    assert Checkpoint(tmp_path / "a.npz", interval_s=0.0).due()
+    assert not Checkpoint(tmp_path / "a.npz", interval_s=1e9).due()
+    assert not Checkpoint(tmp_path / "a.npz", interval_s=None).due()  # only at a timeout
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncated", "another_run"])
+def test_an_unusable_checkpoint_is_set_aside(tmp_path, capsys, damage):
+    path = tmp_path / "checkpoints" / "k.npz"
+    Checkpoint(path, identity=IDENTITY).save({"x": np.arange(1000.0)}, {"t": 1.0})
+    if damage == "garbage":
+        path.write_bytes(b"not a zip file")
+    elif damage == "truncated":
+        path.write_bytes(path.read_bytes()[:300])
+    identity = {**IDENTITY, "key": "other"} if damage == "another_run" else IDENTITY
+    assert Checkpoint(path, identity=identity).load() is None
+    assert not path.exists()
+    assert any(p.name.startswith("checkpoint-k.npz") for p in (tmp_path / "quarantine").iterdir())
+    assert "set aside" in capsys.readouterr().err
+
+
+def test_generator_states_round_trip():
+    import random
+
+    np.random.seed(3)
+    random.seed(3)
+    np.random.rand(7)
+    state = json.loads(json.dumps(rng_state()))
+    expected = (np.random.rand(5), random.random())
+    np.random.seed(99)
+    random.seed(99)
+    set_rng_state(state)
+    got = (np.random.rand(5), random.random())
+    assert np.array_equal(got[0], expected[0]) and got[1] == expected[1]
+
+
+def test_batch_means_monitor_resumes_exactly():
+    t = np.linspace(0.001, 0.5, 500)
+    signal_ = 1.0 + 0.01 * np.sin(40 * t) + np.exp(-20 * t)
+    whole = BatchMeansMonitor(0.025, 4)
+    first = BatchMeansMonitor(0.025, 4)
+    for k, (tk, vk) in enumerate(zip(t, signal_)):
+        whole.add(tk, 0.001, vk)
+        if k < 237:
+            first.add(tk, 0.001, vk)
+    second = BatchMeansMonitor(0.025, 4)
+    second.restore(json.loads(json.dumps(first.state())))
+    for tk, vk in zip(t[237:], signal_[237:]):
+        second.add(tk, 0.001, vk)
+    assert second.means == whole.means
+    assert second.drift == whole.drift and second.stderr == whole.stderr
+
+
+# ------------------------------------------------------------------ Lagrangian ISPH
+#: the solver's determinism case: to steady through preconditioner rebuilds (about 1 500
+#: steps, some 10 s)
+SCENE, RESOLUTION = "dvd-1e5", 20
+
+
+def _case(preconditioner):
+    return Case("lagrangian-isph", load_scene(SCENE), RESOLUTION,
+                {"ppe_preconditioner": preconditioner})
+
+
+def _answer(row, arrays):
+    """What a run computed (metrics, their uncertainties, steps, reason, arrays), not what it
+    measured of itself (times, memory, the checkpoint bookkeeping)."""
+    from cavitybench.metrics import metric_names
+
+    keys = [*metric_names(), "status", "reason", "steps", "t_final", "uncertainty"]
+    return {k: row.get(k) for k in keys}, arrays
+
+
+def _same(a, b):
+    assert a[0] == b[0]
+    assert sorted(a[1]) == sorted(b[1])
+    for name in a[1]:
+        assert np.array_equal(a[1][name], b[1][name], equal_nan=True), name
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The reference runs, one per preconditioner path, never interrupted."""
+    out = {}
+    for kind in ("lu", "amg"):
+        store = ResultStore(tmp_path_factory.mktemp(f"whole-{kind}"))
+        row, _, _ = run_case(_case(kind), store, checkpoint_every=1e9)
+        assert row["status"] == "converged"
+        assert row["run_extra"]["checkpoints_saved"] == 0
+        out[kind] = _answer(row, store.arrays(row["key"]))
+    return out
+
+
+def test_a_timed_out_run_resumes_under_a_longer_budget(tmp_path, uninterrupted):
+    """The AMG path (every run above 6400 particles): the hierarchy is rebuilt from its
+    matrix with the generator state pyamg drew from."""
+    store = ResultStore(tmp_path / "s")
+    case = _case("amg")
+    first, _, _ = run_case(case, store, progress=Progress(time_budget=2.0),
+                           checkpoint_every=None)
+    assert first["status"] == "timeout"
+    ckpt = tmp_path / "s" / "checkpoints" / f"{case.key}.npz"
+    assert ckpt.exists(), "a timeout keeps its checkpoint for the retry"
+    row, _, _ = run_case(case, store, force=True, checkpoint_every=None)
+    assert row["run_extra"]["resumed_from"]["step"] > 0
+    _same(_answer(row, store.arrays(case.key)), uninterrupted["amg"])
+    assert not ckpt.exists(), "a finished run removes its checkpoint"
+
+
+def test_a_killed_run_resumes_where_it_was_saved(tmp_path, uninterrupted):
+    """SIGKILL in the middle of the march (the LU path), then the same command again."""
+    case = _case("lu")
+    store_dir = tmp_path / "s"
+    argv = [sys.executable, "-m", "cavitybench.cli", "run", SCENE, "--solver",
+            "lagrangian-isph", "--resolution", str(RESOLUTION), "--option",
+            "ppe_preconditioner=lu", "--store", str(store_dir), "--checkpoint-every", "0.2",
+            "--json"]
+    ckpt = store_dir / "checkpoints" / f"{case.key}.npz"
+    reader = Checkpoint(ckpt, identity={"key": case.key, "solver": case.solver_name,
+                                        "solver_version": case.cls.version})
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    # the kill lands inside the span the result averages (the last four windows of 0.025
+    # before the steady stop at t = 0.25), so the open window's sums and the kept windows
+    # must come back too
+    while True:
+        assert time.time() < deadline and proc.poll() is None, "not killed in time"
+        saved = reader.load() if ckpt.exists() else None
+        if saved is not None and saved[1]["model"]["t"] > 0.16:
+            break
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    store = ResultStore(store_dir)
+    assert not store.has(case.key), "the run finished before the kill: nothing was tested"
+    out = subprocess.run(argv, capture_output=True, text=True, check=True)
+    assert json.loads(out.stdout)["status"] == "converged"
+    row = store.get(case.key)
+    assert row["run_extra"]["resumed_from"]["step"] > 0
+    _same(_answer(row, store.arrays(case.key)), uninterrupted["lu"])
+    assert not ckpt.exists()
