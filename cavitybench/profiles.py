@@ -251,7 +251,11 @@ def profile_method(solver: str) -> str:
 def profile_errors(arrays: dict, ref: dict, method: str = "spline") -> dict:
     """label -> (relative L2 (RMS), relative max, where the max is) of a run's profiles
     against the reference (``method``: how the run's profiles are resampled,
-    :func:`profile_method`; the place is the profile's coordinate, :func:`profile_axis`)."""
+    :func:`profile_method`; the place is the profile's coordinate, :func:`profile_axis`).
+
+    A tie for the max (within 1e-9 of it, relative: a centro-symmetric solution errs alike at
+    x and 1 - x) goes to the smallest coordinate, so that round-off does not choose the place.
+    """
     out = {}
     for label, name, coord in PROFILES:
         if name not in ref["arrays"]:
@@ -262,9 +266,10 @@ def profile_errors(arrays: dict, ref: dict, method: str = "spline") -> dict:
             continue
         g = ref["arrays"][name]
         scale = max(np.max(np.abs(g)), 1e-300)
-        worst = int(np.argmax(np.abs(f - g)))
+        err = np.abs(f - g)
+        worst = int(np.flatnonzero(err >= (1.0 - 1e-9) * np.max(err))[0])
         out[label] = (float(np.sqrt(np.mean((f - g) ** 2)) / scale),
-                      float(np.abs(f - g)[worst] / scale), float(s[worst]))
+                      float(err[worst] / scale), float(s[worst]))
     return out
 
 

@@ -2,6 +2,8 @@
 
 import json
 
+import numpy as np
+
 import pytest
 
 from cavitybench.cli import main
@@ -91,3 +93,23 @@ def test_reference_study_refuses_a_short_ladder_before_running(tmp_path, monkeyp
         ReferenceStudy(1e4, "fem", [8, 16])
     with pytest.raises(InputError, match="pr"):
         ReferenceStudy(1e4, pr=-1.0)
+
+
+def test_a_tie_for_the_largest_profile_error_goes_to_the_smallest_coordinate():
+    """A centro-symmetric error, as large at x as at 1 - x but for round-off, is placed at the
+    smaller x whichever of the two round-off makes larger (and a clear maximum where it is)."""
+    from cavitybench.profiles import PROFILES
+
+    _, name, coord = next(p for p in PROFILES if p[0] == "T(x) at y = 0.5")
+    s = np.linspace(0.0, 1.0, 201)
+    g = 1.0 - s
+    bump = np.exp(-((s - 0.1) / 0.02) ** 2) + np.exp(-((s - 0.9) / 0.02) ** 2)
+    ref = {"arrays": {name: g, coord: s}}
+    for larger_at in (0.1, 0.9):
+        f = g + 1e-3 * bump
+        f[np.argmin(np.abs(s - larger_at))] += 1e-18 if larger_at < 0.5 else 1e-15
+        err = profile_errors({name: f, coord: s}, ref, "spline")["T(x) at y = 0.5"]
+        assert err[2] == pytest.approx(0.1)
+    f = g + 1e-3 * bump * np.where(s > 0.5, 1.01, 1.0)  # the right one is 1 % larger
+    err = profile_errors({name: f, coord: s}, ref, "spline")["T(x) at y = 0.5"]
+    assert err[2] == pytest.approx(0.9)
