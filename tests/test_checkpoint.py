@@ -185,3 +185,21 @@ def test_a_killed_run_resumes_where_it_was_saved(tmp_path, uninterrupted):
     assert row["run_extra"]["resumed_from"]["step"] > 0
     _same(_answer(row, store.arrays(case.key)), uninterrupted["lu"])
     assert not ckpt.exists()
+
+
+def test_a_study_retries_a_timed_out_run_from_its_checkpoint(tmp_path, uninterrupted):
+    """The study path (each run in a child process, cavitybench.execution): a run stopped by
+    its budget saves on the way out; the study repeated without the budget retries it (a
+    lifted harness limit) and the retry resumes, to the uninterrupted run's answer. The
+    interval reaches the child (periodic saves before the stop)."""
+    from cavitybench.execution import run_cases
+
+    case = _case("lu")
+    store = ResultStore(tmp_path / "s")
+    first = run_cases([case], store, time_budget=2.0, checkpoint_every=0.05)[case.key]
+    assert first["status"] == "timeout"
+    assert first["run_extra"]["checkpoints_saved"] > 1
+    row = run_cases([case], store, checkpoint_every=1e9)[case.key]
+    assert row["run_extra"]["resumed_from"]["step"] > 0
+    assert row["run_extra"]["checkpoints_saved"] == 0
+    _same(_answer(row, store.arrays(case.key)), uninterrupted["lu"])
