@@ -78,7 +78,10 @@ def resample(arrays: dict, name: str, coord: str, s: np.ndarray,
     if method == "polynomial":
         from scipy.interpolate import BarycentricInterpolator
 
-        return BarycentricInterpolator(x, f)(s)
+        # SciPy computes the weights over a random permutation of the nodes (for stability):
+        # unseeded, the resampled profile and so a report's errors would change in round-off
+        # from one rendering to the next, and with them the place of a tied maximum
+        return BarycentricInterpolator(x, f, rng=0)(s)
     from scipy.interpolate import CubicSpline
 
     return CubicSpline(x, f)(s)
@@ -253,8 +256,9 @@ def profile_errors(arrays: dict, ref: dict, method: str = "spline") -> dict:
     against the reference (``method``: how the run's profiles are resampled,
     :func:`profile_method`; the place is the profile's coordinate, :func:`profile_axis`).
 
-    A tie for the max (within 1e-9 of it, relative: a centro-symmetric solution errs alike at
-    x and 1 - x) goes to the smallest coordinate, so that round-off does not choose the place.
+    A tie for the max (within 1e-9 of it, or within 1e-12 of the profile's scale, where the
+    error itself is near round-off: a centro-symmetric solution errs alike at x and 1 - x)
+    goes to the smallest coordinate, so that round-off does not choose the place.
     """
     out = {}
     for label, name, coord in PROFILES:
@@ -267,7 +271,8 @@ def profile_errors(arrays: dict, ref: dict, method: str = "spline") -> dict:
         g = ref["arrays"][name]
         scale = max(np.max(np.abs(g)), 1e-300)
         err = np.abs(f - g)
-        worst = int(np.flatnonzero(err >= (1.0 - 1e-9) * np.max(err))[0])
+        top = np.max(err)
+        worst = int(np.flatnonzero(err >= top - max(1e-9 * top, 1e-12 * scale))[0])
         out[label] = (float(np.sqrt(np.mean((f - g) ** 2)) / scale),
                       float(err[worst] / scale), float(s[worst]))
     return out

@@ -18,7 +18,9 @@ from .study import Study
 from .uncertainty import ROW_CELL_NOTE, row_cell
 
 
-def _values_table(recs, ref_of) -> Table:
+def _values_table(recs, ref_of, reference_run=lambda row: False) -> Table:
+    """``reference_run(row)``: whether the row is the run the in-house reference was taken
+    from (its value against itself is named, not judged)."""
     cols = ["quantity", "reference"] + [f"{r['resolution']} (h_eff {fmt(r['h_eff'], 3)})"
                                         for r in recs]
     rows = []
@@ -26,9 +28,13 @@ def _values_table(recs, ref_of) -> Table:
         ref = ref_of(metric)
         line = [label, "—" if ref is None else f"{ref.value:.6g}"
                 + _place(locs, (ref.location or {}).get) + f" ({ref.source})"]
-        line += [row_cell(r, metric, ref) + ("" if r.get(metric) is None else
-                                             _place(locs, lambda c: r.get(f"{metric}_{c}")))
-                 for r in recs]
+        for r in recs:
+            itself = ref is not None and ref.status.startswith("INHOUSE") and reference_run(r)
+            cell = row_cell(r, metric, None if itself else ref)
+            if r.get(metric) is not None:
+                cell += (" (the reference)" if itself else "") + \
+                    _place(locs, lambda c: r.get(f"{metric}_{c}"))
+            line.append(cell)
         rows.append(line)
     return Table("Values on each grid (error against the primary reference)", cols, rows,
                  notes=[ROW_CELL_NOTE + " An extremum's place follows its value: it has to "
@@ -234,7 +240,7 @@ def build_refine_report(recs: list[dict], solver: str, ra: float, scene: dict | 
     (:func:`cavitybench.profiles.reference_for`: the literature, else the in-house one)."""
     from . import registry
     from .inhouse import scene_label, study_scene
-    from .profiles import reference_for
+    from .profiles import load_reference, reference_for
 
     sd = study_scene(ra, **(scene or {})).key_dict()
     label = scene_label(sd)
@@ -252,12 +258,15 @@ def build_refine_report(recs: list[dict], solver: str, ra: float, scene: dict | 
     analysis = [_self_convergence_table(ok, ref_of)] if exponential else \
         [_three_grid_table(ok, ref_of, solver), _asymptotic_table(ok, solver)]
     analysis += _profile_table(ok, sd, store_root, solver, exponential)
+    meta = (load_reference(store_root, sd) or {}).get("meta") if store_root is not None else None
     return Report(
         figures=[fig] if fig is not None else [],
         title=f"cavitybench refine: {solver} at {label}",
         intro=["Grid refinement along the solver's ladder; h_eff = sqrt(aspect / unknowns per "
                "scalar field) puts solvers on one axis.", _knob_line(recs, solver)],
-        tables=[_values_table(recs, ref_of), *analysis, _runs_table(recs)])
+        tables=[_values_table(recs, ref_of, lambda r: meta is not None and r["status"] ==
+                              "converged" and _is_reference_run(r, meta)),
+                *analysis, _runs_table(recs)])
 
 
 @dataclasses.dataclass

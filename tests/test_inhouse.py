@@ -113,3 +113,19 @@ def test_a_tie_for_the_largest_profile_error_goes_to_the_smallest_coordinate():
     f = g + 1e-3 * bump * np.where(s > 0.5, 1.01, 1.0)  # the right one is 1 % larger
     err = profile_errors({name: f, coord: s}, ref, "spline")["T(x) at y = 0.5"]
     assert err[2] == pytest.approx(0.9)
+
+
+def test_polynomial_resampling_is_the_same_every_time():
+    """The polynomial resampling (spectral profiles) draws a permutation of the nodes; it is
+    seeded, so a report re-rendered gives the same digits whatever was drawn before."""
+    from cavitybench.profiles import PROFILES, resample
+
+    _, name, coord = PROFILES[2]
+    x = 0.5 - 0.5 * np.cos(np.pi * np.arange(65) / 64)  # Gauss-Lobatto points on [0, 1]
+    arrays = {coord: x, name: np.sin(7 * x) * np.exp(-x)}
+    s = np.linspace(0.0, 1.0, 201)
+    first = resample(arrays, name, coord, s, "polynomial")
+    for seed in range(5):
+        np.random.seed(seed)
+        np.random.default_rng(seed).random(3)
+        assert np.array_equal(resample(arrays, name, coord, s, "polynomial"), first)

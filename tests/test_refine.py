@@ -99,6 +99,12 @@ def test_the_reference_run_is_named_not_judged_against_itself(tmp_path, monkeypa
     main(["refine", "--solver", "spectral", "--ra", "1e3", "--resolutions",
           ",".join(map(str, ladder))])
 
+    md = (tmp_path / "results" / "reports" / "refine-spectral-ra1e3.md").read_text()
+    # Nu cold is judged against the in-house reference (the literature gives Nu hot only)
+    nu_cold = next(line for line in md.splitlines() if line.startswith("| Nu cold mean"))
+    assert nu_cold.split(" | ")[-1].endswith("(the reference) |")
+    assert "%" in nu_cold.split(" | ")[-2] and "the reference" not in nu_cold.split(" | ")[-2]
+
     def profile_rows():
         md = (tmp_path / "results" / "reports" / "refine-spectral-ra1e3.md").read_text()
         table = md[md.index("## Profile errors"):]
