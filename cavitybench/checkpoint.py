@@ -15,6 +15,13 @@ Layout, in the store::
 
     checkpoints/<key>.npz   the arrays of the state, and the rest as JSON (entry __state__)
 
+A run's child process (:mod:`cavitybench.execution`) ends on SIGTERM, which the harness
+sends at the hard time limit, giving it a grace period before SIGKILL. When a checkpointing
+march is polling its checkpoint, the signal asks it to save at the end of the step it is in
+and then exit (:func:`terminate_gracefully`), so the retry resumes from that step instead
+of from the last periodic save. Any other code running at that moment, and a second
+SIGTERM, exits at once.
+
 A checkpoint is written through the one atomic writer (:mod:`cavitybench.atomic`): it is whole
 or absent. One that cannot be read, or that was written for another run or format, is set
 aside in ``quarantine/`` (one warning line) and the run starts from t = 0. A run that ends
@@ -46,6 +53,16 @@ FORMAT = 1
 
 _STATE = "__state__"
 
+#: Exit code of a run's child ended by SIGTERM (128 + 15, what the harness expects).
+SIGTERM_EXIT = 143
+
+#: Seconds since a march last polled its checkpoint within which SIGTERM asks it to save
+#: and stop rather than exit at once (a step of the finest runs takes well under this).
+POLLING_WINDOW_S = 2.0
+
+#: The checkpoint a march polled last (in this process), for the SIGTERM handler.
+_polled: Checkpoint | None = None
+
 
 class Checkpoint:
     """The resumable state of one run.
@@ -69,15 +86,25 @@ class Checkpoint:
         self.identity = dict(identity or {})
         self.saves = 0
         self._last = time.perf_counter()
+        self._polled_at = None
+        #: set by SIGTERM: save at the next poll, then exit (:func:`terminate_gracefully`)
+        self.stop_requested = False
 
     @property
     def enabled(self) -> bool:
         return self.path is not None
 
     def due(self) -> bool:
-        """True when a save is due (``interval_s`` seconds since the start or the last save)."""
-        return (self.enabled and self.interval_s is not None
-                and time.perf_counter() - self._last >= self.interval_s)
+        """True when a save is due: ``interval_s`` seconds since the start or the last save,
+        or a SIGTERM asked for one (the save then ends the process). A march calls it once a
+        step, at a point where its state is whole."""
+        global _polled
+        if not self.enabled:
+            return False
+        now = time.perf_counter()
+        _polled, self._polled_at = self, now
+        return self.stop_requested or (self.interval_s is not None
+                                       and now - self._last >= self.interval_s)
 
     def save(self, arrays: dict[str, np.ndarray], state: dict) -> None:
         """Write the state: ``arrays`` (names to arrays) and ``state`` (JSON values)."""
@@ -92,6 +119,8 @@ class Checkpoint:
         write_bytes(self.path, buf.getvalue())
         self.saves += 1
         self._last = time.perf_counter()
+        if self.stop_requested:  # saved at the step a SIGTERM interrupted: now end
+            sys.exit(SIGTERM_EXIT)
 
     def load(self) -> tuple[dict[str, np.ndarray], dict] | None:
         """The saved (arrays, state), or None when there is none (or it is unusable, which
@@ -129,6 +158,19 @@ class Checkpoint:
             pass
         print(f"warning: checkpoint {self.path} set aside in quarantine/ ({why[:200]}); the "
               "run starts from the beginning", file=sys.stderr)
+
+
+def terminate_gracefully(signum=None, frame=None) -> None:
+    """The SIGTERM handler of a run's child process: a march polling its checkpoint saves at
+    the end of its step and exits (``stop_requested``); anything else exits at once, with
+    :data:`SIGTERM_EXIT`. Install with ``signal.signal(signal.SIGTERM,
+    terminate_gracefully)``."""
+    ck = _polled
+    if (ck is not None and not ck.stop_requested and ck._polled_at is not None
+            and time.perf_counter() - ck._polled_at < POLLING_WINDOW_S):
+        ck.stop_requested = True
+        return
+    sys.exit(SIGTERM_EXIT)
 
 
 def rng_state() -> dict:

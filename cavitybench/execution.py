@@ -421,9 +421,11 @@ def _apply_memory_limit() -> None:
 
 
 if __name__ == "__main__":  # the child process
+    from .checkpoint import terminate_gracefully
     from .startup import defer_unused_numpy_submodules
 
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    # SIGTERM (the hard time limit) ends the child; a checkpointing march saves first
+    signal.signal(signal.SIGTERM, terminate_gracefully)
     defer_unused_numpy_submodules()
     _apply_memory_limit()
     sys.exit(_child_main(sys.argv[1], sys.argv[2]))

@@ -203,3 +203,49 @@ def test_a_study_retries_a_timed_out_run_from_its_checkpoint(tmp_path, uninterru
     assert row["run_extra"]["resumed_from"]["step"] > 0
     assert row["run_extra"]["checkpoints_saved"] == 0
     _same(_answer(row, store.arrays(case.key)), uninterrupted["lu"])
+
+
+def test_sigterm_saves_the_step_it_interrupts(tmp_path, uninterrupted):
+    """The hard time limit's SIGTERM to a run's child: the march saves at the end of its step
+    and exits with 143 (a newer state than its last periodic save), and the retry resumes
+    from that step, to the uninterrupted answer. A second SIGTERM, or one outside a polling
+    march, still exits at once (cavitybench.checkpoint.terminate_gracefully)."""
+    from cavitybench.execution import CaseSpec
+
+    case = _case("lu")
+    store_dir = tmp_path / "s"
+    spec = tmp_path / "spec.json"
+    spec.write_text(json.dumps(vars(CaseSpec.of(case, checkpoint_every=1.0))))
+    ckpt = store_dir / "checkpoints" / f"{case.key}.npz"
+    reader = Checkpoint(ckpt, identity={"key": case.key, "solver": case.solver_name,
+                                        "solver_version": case.cls.version})
+    proc = subprocess.Popen([sys.executable, "-P", "-m", "cavitybench.execution", str(spec),
+                             str(store_dir)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while not ckpt.exists():
+        assert time.time() < deadline and proc.poll() is None, "no periodic save"
+        time.sleep(0.02)
+    periodic = reader.load()[1]["step"]
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 143
+    store = ResultStore(store_dir)
+    assert not store.has(case.key)
+    stopped = reader.load()[1]["step"]
+    assert stopped > periodic
+    row, _, _ = run_case(case, store, force=True, checkpoint_every=1e9)
+    assert row["run_extra"]["resumed_from"]["step"] == stopped
+    _same(_answer(row, store.arrays(case.key)), uninterrupted["lu"])
+
+
+def test_sigterm_outside_a_polling_march_exits_at_once():
+    code = ("import signal, time\n"
+            "from cavitybench.checkpoint import terminate_gracefully\n"
+            "signal.signal(signal.SIGTERM, terminate_gracefully)\n"
+            "print('ready', flush=True)\n"
+            "time.sleep(60)\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready"
+    t0 = time.time()
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=10) == 143 and time.time() - t0 < 5
