@@ -28,7 +28,8 @@ aside in ``quarantine/`` (one warning line) and the run starts from t = 0. A run
 (converged, diverged, not steady, ...) removes its checkpoint once its row is stored; a
 timeout keeps it, so the retry that a lifted limit brings resumes.
 
-Solvers opt in: ``lagrangian-isph`` does. JSON keeps floats exactly (``repr`` round-trips)
+Solvers opt in: ``lagrangian-isph`` does, and ``grid-isph`` when it marches
+(``steady_method=march``). JSON keeps floats exactly (``repr`` round-trips)
 and the arrays are stored as they are, so a state survives the file bit for bit.
 """
 

@@ -31,8 +31,8 @@ ALLOW_LARGE_HELP = ("Run a case even when its solver's cost model estimates more
 
 
 CHECKPOINT_HELP = ("Seconds of wall time between the saved states of a marching run "
-                   "(Lagrangian ISPH): a run killed or timed out resumes from its last one "
-                   "when run again, with the same result.")
+                   "(Lagrangian ISPH, grid ISPH marching): a run killed or timed out resumes "
+                   "from its last one when run again, with the same result.")
 
 
 def execution_options(f):

@@ -73,6 +73,24 @@ class SteadyStateMonitor:
     def is_steady(self) -> bool:
         return bool(np.isfinite(self.rate) and self.rate < self.tol)
 
+    def state(self) -> tuple[dict, dict]:
+        """The snapshots kept and the last measure, as (arrays, JSON values)
+        (:mod:`cavitybench.checkpoint`)."""
+        arrays = {}
+        for i, (_, u, T, _) in enumerate(self._snapshots):
+            arrays[f"{i}.u"], arrays[f"{i}.T"] = u, T
+        return arrays, {"snapshots": [[t, nu] for t, _, _, nu in self._snapshots],
+                        "rate": self.rate, "components": {k: float(v) for k, v in
+                                                          self.components.items()}}
+
+    def restore(self, arrays: dict, state: dict) -> None:
+        """Hold again what :meth:`state` returned."""
+        self._snapshots = deque((float(t), np.array(arrays[f"{i}.u"]),
+                                 np.array(arrays[f"{i}.T"]), float(nu))
+                                for i, (t, nu) in enumerate(state["snapshots"]))
+        self.rate = float(state["rate"])
+        self.components = dict(state["components"])
+
 
 class BatchMeansMonitor:
     """Steady state of a noisy signal, by batch means.

@@ -249,3 +249,58 @@ def test_sigterm_outside_a_polling_march_exits_at_once():
     t0 = time.time()
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=10) == 143 and time.time() - t0 < 5
+
+
+
+class _Killed(BaseException):
+    """What a SIGKILL is to the solver: it ends the run there (not an error row)."""
+
+
+class _KilledAt(Checkpoint):
+    """A checkpoint that saves at the ``at``-th poll (a march polls once a step, at its end)
+    and then ends the run, as a kill right after that save would."""
+
+    def __init__(self, path, at, identity):
+        super().__init__(path, None, identity)
+        self.at, self.polls = at, 0
+
+    def due(self):
+        self.polls += 1
+        return self.polls == self.at
+
+    def save(self, arrays, state):
+        super().save(arrays, state)
+        if self.polls == self.at:
+            raise _Killed
+
+
+def test_the_grid_isph_march_resumes_at_any_step(tmp_path):
+    """Grid ISPH marching to steady (the seed's way, ``steady_method=march``), killed 100
+    steps before its steady stop, inside the steady monitor's window (0.02 in time, some 245
+    steps here): resumed, the same row as the march never stopped, so the monitor's
+    snapshots and the history came back with the fields."""
+    from cavitybench.arrays import solution_arrays
+    from cavitybench.runner import make_row, solve_case
+
+    case = Case("grid-isph", load_scene("dvd-1e5"), 41, {"steady_method": "march"})
+
+    def answer(solution):
+        return _answer(make_row(case, solution), solution_arrays(case.scene, solution))
+
+    whole, _ = solve_case(case, Progress())
+    assert whole.run.status == "converged"
+    path = tmp_path / "checkpoints" / f"{case.key}.npz"
+    identity = {"key": case.key}
+    with pytest.raises(_Killed):
+        solve_case(case, Progress(checkpoint=_KilledAt(path, whole.run.steps - 100, identity)))
+    resumed, _ = solve_case(case, Progress(checkpoint=Checkpoint(path, None, identity)))
+    assert resumed.run.extra["resumed_from"]["step"] == whole.run.steps - 100
+    _same(answer(resumed), answer(whole))
+    # and stopped by its budget, it saves on the way out and the retry goes on from there
+    path = tmp_path / "budget.npz"
+    stopped, _ = solve_case(case, Progress(time_budget=1.0,
+                                           checkpoint=Checkpoint(path, None, identity)))
+    assert stopped.run.status == "timeout" and path.exists()
+    resumed, _ = solve_case(case, Progress(checkpoint=Checkpoint(path, None, identity)))
+    assert resumed.run.extra["resumed_from"]["step"] == stopped.run.steps
+    _same(answer(resumed), answer(whole))

@@ -145,6 +145,33 @@ class GridISPHSolver(Solver):
         W = np.outer(wx, wy).ravel()
         step, t = 0, 0.0
         ppe_iterations = 0
+        # a rerun of a march that was stopped resumes from its last saved state
+        # (cavitybench.checkpoint): the fields, the steady monitor's snapshots, the history
+        ckpt = progress.checkpoint
+        saved = ckpt.load()
+        solved_before, resumed = 0.0, None
+        if saved is not None:
+            arrays, state = saved
+            u, v, T, p = (np.array(arrays[k]) for k in ("u", "v", "T", "p"))
+            if "p_prev" in arrays:  # the iterative PPE's warm start
+                model._p_prev = np.array(arrays["p_prev"])
+            monitor.restore({k[8:]: a for k, a in arrays.items() if k.startswith("monitor.")},
+                            state["monitor"])
+            ctl.restore(state["ctl"])
+            step, ppe_iterations, solved_before = (state["step"], state["ppe_iterations"],
+                                                   state["solve_s"])
+            t = step * dt
+            resumed = {"step": step, "t": t}
+
+        def save():
+            m_arrays, m_state = monitor.state()
+            arrays = {"u": u, "v": v, "T": T, "p": p,
+                      **{f"monitor.{k}": a for k, a in m_arrays.items()}}
+            if getattr(model, "_p_prev", None) is not None:
+                arrays["p_prev"] = model._p_prev
+            ckpt.save(arrays, {"monitor": m_state, "ctl": ctl.state(), "step": step,
+                               "ppe_iterations": ppe_iterations,
+                               "solve_s": solved_before + time.perf_counter() - t1})
 
         def record():
             hot, cold = model.wall_nusselt(T)
@@ -153,28 +180,41 @@ class GridISPHSolver(Solver):
                        kinetic_energy=float(0.5 * W @ (u * u + v * v)),
                        max_div=float(np.max(np.abs(model.divergence(u, v)[model.fluid]))))
 
-        record()
+        if saved is None:
+            record()
         while ctl.steps_left(step):
             u, v, T, p, its = model.step(u, v, T, dt, options["ppe_solver"], options["ppe_tol"])
             ppe_iterations += its
             step += 1
             t = step * dt
+            out_of_time = False
             if step % check_every == 0 or t >= ctl.t_end - 1e-12:
                 if ctl.blown_up(u, v, T, step, t):
                     break
                 hot, _ = model.wall_nusselt(T)
                 steady = monitor.update(t, np.concatenate([u, v]), T,
                                         float(wy @ hot) / model.aspect)
-                if ctl.steady(steady, t, step) or ctl.out_of_time(step, t):
+                if ctl.steady(steady, t, step):
                     break
-                ctl.report(t)
+                out_of_time = ctl.out_of_time(step, t)
+                if not out_of_time:
+                    ctl.report(t)
             if step % hist_every == 0:
                 record()
             if ctl.at_end(t, monitor.is_steady):
                 break
+            # the step is whole here: where a checkpoint is taken
+            if out_of_time:
+                save()  # the retry under a longer budget goes on from here
+                break
+            if ckpt.due():
+                save()
         extra["ppe_iterations"] = ppe_iterations
-        run = ctl.run_info(step, t, setup, time.perf_counter() - t1, float(monitor.rate),
-                           "steady_change_rate", extra)
+        extra["checkpoints_saved"] = ckpt.saves
+        if resumed is not None:
+            extra["resumed_from"] = resumed
+        run = ctl.run_info(step, t, setup, solved_before + time.perf_counter() - t1,
+                           float(monitor.rate), "steady_change_rate", extra)
         history = ctl.history_object()
         if ctl.status == Status.DIVERGED:
             sol = Solution.failed(**common, status=ctl.status, reason=ctl.reason)
