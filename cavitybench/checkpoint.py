@@ -16,11 +16,12 @@ Layout, in the store::
     checkpoints/<key>.npz   the arrays of the state, and the rest as JSON (entry __state__)
 
 A run's child process (:mod:`cavitybench.execution`) ends on SIGTERM, which the harness
-sends at the hard time limit, giving it a grace period before SIGKILL. When a checkpointing
-march is polling its checkpoint, the signal asks it to save at the end of the step it is in
-and then exit (:func:`terminate_gracefully`), so the retry resumes from that step instead
-of from the last periodic save. Any other code running at that moment, and a second
-SIGTERM, exits at once.
+sends at the hard time limit and when the study is interrupted (Ctrl-C), giving it a grace
+period before SIGKILL; ``cavitybench run`` ends on SIGINT. When a checkpointing march is
+polling its checkpoint, the signal asks it to save at the end of the step it is in and then
+stop (:func:`terminate_gracefully`), so the rerun resumes from that step instead of from the
+last periodic save. Any other code running at that moment, and a second signal, stops at
+once.
 
 A checkpoint is written through the one atomic writer (:mod:`cavitybench.atomic`): it is whole
 or absent. One that cannot be read, or that was written for another run or format, is set
@@ -54,8 +55,6 @@ FORMAT = 1
 
 _STATE = "__state__"
 
-#: Exit code of a run's child ended by SIGTERM (128 + 15, what the harness expects).
-SIGTERM_EXIT = 143
 
 #: Seconds since a march last polled its checkpoint within which SIGTERM asks it to save
 #: and stop rather than exit at once (a step of the finest runs takes well under this).
@@ -88,8 +87,9 @@ class Checkpoint:
         self.saves = 0
         self._last = time.perf_counter()
         self._polled_at = None
-        #: set by SIGTERM: save at the next poll, then exit (:func:`terminate_gracefully`)
-        self.stop_requested = False
+        #: the signal that asked to save at the next poll and then stop
+        #: (:func:`terminate_gracefully`), or None
+        self.stop_requested = None
 
     @property
     def enabled(self) -> bool:
@@ -104,8 +104,8 @@ class Checkpoint:
             return False
         now = time.perf_counter()
         _polled, self._polled_at = self, now
-        return self.stop_requested or (self.interval_s is not None
-                                       and now - self._last >= self.interval_s)
+        return self.stop_requested is not None or (self.interval_s is not None
+                                                   and now - self._last >= self.interval_s)
 
     def save(self, arrays: dict[str, np.ndarray], state: dict) -> None:
         """Write the state: ``arrays`` (names to arrays) and ``state`` (JSON values)."""
@@ -120,8 +120,8 @@ class Checkpoint:
         write_bytes(self.path, buf.getvalue())
         self.saves += 1
         self._last = time.perf_counter()
-        if self.stop_requested:  # saved at the step a SIGTERM interrupted: now end
-            sys.exit(SIGTERM_EXIT)
+        if self.stop_requested is not None:  # saved at the step a signal interrupted
+            _stop(self.stop_requested)
 
     def load(self) -> tuple[dict[str, np.ndarray], dict] | None:
         """The saved (arrays, state), or None when there is none (or it is unusable, which
@@ -161,17 +161,26 @@ class Checkpoint:
               "run starts from the beginning", file=sys.stderr)
 
 
-def terminate_gracefully(signum=None, frame=None) -> None:
-    """The SIGTERM handler of a run's child process: a march polling its checkpoint saves at
-    the end of its step and exits (``stop_requested``); anything else exits at once, with
-    :data:`SIGTERM_EXIT`. Install with ``signal.signal(signal.SIGTERM,
-    terminate_gracefully)``."""
+def terminate_gracefully(signum: int, frame=None) -> None:
+    """A handler of SIGTERM (a run's child process) and SIGINT (``cavitybench run``): a march
+    polling its checkpoint saves at the end of its step and then stops (``stop_requested``);
+    anything else stops at once. Stopping is what the signal means by default: SIGINT raises
+    KeyboardInterrupt, any other exits with 128 + the signal's number (143 for SIGTERM).
+    Install with ``signal.signal(signal.SIGTERM, terminate_gracefully)``."""
     ck = _polled
-    if (ck is not None and not ck.stop_requested and ck._polled_at is not None
+    if (ck is not None and ck.stop_requested is None and ck._polled_at is not None
             and time.perf_counter() - ck._polled_at < POLLING_WINDOW_S):
-        ck.stop_requested = True
+        ck.stop_requested = signum
         return
-    sys.exit(SIGTERM_EXIT)
+    _stop(signum)
+
+
+def _stop(signum: int) -> None:
+    import signal
+
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
+    sys.exit(128 + int(signum))
 
 
 def rng_state() -> dict:

@@ -272,7 +272,13 @@ def run_cmd(scene, solver_name, resolution, options, as_json, store, force, allo
     case = Case(solver_name, sc, res, parse_options(options))
     check_affordable([case], allow_large)
     if store:
+        import signal
+
+        from .checkpoint import terminate_gracefully
+
         writable_directory(store, "--store")
+        # Ctrl-C: a checkpointing march saves at the end of its step, then stops
+        signal.signal(signal.SIGINT, terminate_gracefully)
     row, _, reused = run_case(case, ResultStore(store) if store else None, force=force,
                               checkpoint_every=checkpoint_every)
     out = row_to_json(row, store)

@@ -28,6 +28,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,6 +42,13 @@ from .store import ResultStore, normalise_row
 
 #: Seconds between terminate and kill.
 GRACE_S = 5.0
+
+#: The children running now (local executor), and whether the study was interrupted: then
+#: they are stopped (:func:`_stop_children`) and nothing is recorded of their runs, which a
+#: rerun of the study runs again, resuming from their checkpoints.
+_running: set = set()
+_running_lock = threading.Lock()
+_interrupted = threading.Event()
 
 
 @dataclass
@@ -131,13 +139,19 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
                             start_new_session=True,
                             env={**os.environ, "CAVITYBENCH_MEMORY_LIMIT_MB":
                                  str(memory_limit_mb or "")})
+    with _running_lock:
+        _running.add(proc)
     try:
         status, err = _wait(proc, hard_timeout)
     finally:
+        with _running_lock:
+            _running.discard(proc)
         kill_session(proc.pid)  # nothing the run started outlives it
         os.unlink(path)
     wall = time.perf_counter() - t0
     row = store.get(key)
+    if row is None and _interrupted.is_set():
+        return None  # stopped by the interrupt: not a result, and its checkpoint is kept
     if status == "timeout":
         row = _failure_row(spec, Status.TIMEOUT, f"hard time limit {hard_timeout:g} s: "
                            "terminated", wall)
@@ -370,6 +384,7 @@ def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None
 
     # threads only wait on child processes: the work happens in the children
     out = {}
+    _interrupted.clear()
 
     def run(case, spec):
         bar.started(case)
@@ -380,11 +395,37 @@ def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = {pool.submit(run, case, spec): case for case, spec in zip(todo, specs)}
-        for fut in as_completed(futures):
-            case = futures[fut]
-            out[case.key] = fut.result()
-            bar.done(case, out[case.key])
+        try:
+            for fut in as_completed(futures):
+                case = futures[fut]
+                out[case.key] = fut.result()
+                bar.done(case, out[case.key])
+        except KeyboardInterrupt:  # Ctrl-C: stop the runs (they save their state), then go
+            for fut in futures:
+                fut.cancel()
+            _stop_children()
+            raise
     return out
+
+
+def _stop_children() -> None:
+    """Stop every running child: SIGTERM (a checkpointing march saves at the end of its
+    step, :func:`cavitybench.checkpoint.terminate_gracefully`), then SIGKILL to whatever is
+    left after :data:`GRACE_S`."""
+    _interrupted.set()
+    with _running_lock:
+        procs = list(_running)
+    for proc in procs:
+        try:
+            proc.terminate()
+        except ProcessLookupError:
+            pass
+    deadline = time.monotonic() + GRACE_S
+    for proc in procs:
+        try:
+            proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            kill_session(proc.pid)
 
 
 def _run_dask(todo, specs, store, scheduler, hard_timeout, bar, force=False) -> dict:

@@ -304,3 +304,52 @@ def test_the_grid_isph_march_resumes_at_any_step(tmp_path):
     resumed, _ = solve_case(case, Progress(checkpoint=Checkpoint(path, None, identity)))
     assert resumed.run.extra["resumed_from"]["step"] == stopped.run.steps
     _same(answer(resumed), answer(whole))
+
+
+STOP_ON_CTRL_C = ("import signal, sys\n"
+                  "signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal\n"
+                  "from cavitybench.cli import main\n"
+                  "main(sys.argv[1:])\n")
+
+
+@pytest.mark.parametrize("command", ["compare", "run"])
+def test_ctrl_c_stops_at_once_and_keeps_the_state(tmp_path, command, uninterrupted):
+    """Ctrl-C on a study stops its running child (SIGTERM: the march saves the step it is in)
+    instead of waiting for the run to end, and records nothing of it, so the study run again
+    resumes it; ``cavitybench run --store`` does the same in its own process. Exit code 130,
+    'aborted'."""
+    case = Case("lagrangian-isph", load_scene(SCENE), RESOLUTION, {})
+    store_dir = tmp_path / "s"
+    args = (["compare", "--solvers", "lagrangian-isph", "--ra", "1e5", "--resolution",
+             f"lagrangian-isph={RESOLUTION}", "--out", str(tmp_path / "out")]
+            if command == "compare" else
+            ["run", SCENE, "--solver", "lagrangian-isph", "--resolution", str(RESOLUTION)])
+    proc = subprocess.Popen([sys.executable, "-c", STOP_ON_CTRL_C, *args, "--store",
+                             str(store_dir), "--checkpoint-every", "2"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    ckpt = store_dir / "checkpoints" / f"{case.key}.npz"
+    reader = Checkpoint(ckpt, identity={"key": case.key, "solver": case.solver_name,
+                                        "solver_version": case.cls.version})
+    deadline = time.time() + 300
+    while not ckpt.exists():
+        assert time.time() < deadline and proc.poll() is None, "no periodic save"
+        time.sleep(0.02)
+    periodic = reader.load()[1]["step"]
+    t0 = time.time()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "aborted" in err
+    assert time.time() - t0 < 10, "it waited for the run to end"
+    assert not ResultStore(store_dir).has(case.key), "an interrupted run is no result"
+    assert reader.load()[1]["step"] > periodic, "the state at the interrupt was not saved"
+    alive = [p for p in os.listdir("/proc") if p.isdigit()
+             and str(store_dir).encode() in _cmdline(p)]
+    assert not alive, "a run's child outlived the study"
+
+
+def _cmdline(pid: str) -> bytes:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as fh:
+            return fh.read()
+    except OSError:
+        return b""
