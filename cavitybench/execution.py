@@ -141,6 +141,8 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
                                  str(memory_limit_mb or "")})
     with _running_lock:
         _running.add(proc)
+        if _interrupted.is_set():  # started as the study was being stopped
+            proc.terminate()
     try:
         status, err = _wait(proc, hard_timeout)
     finally:
@@ -412,8 +414,8 @@ def _stop_children() -> None:
     """Stop every running child: SIGTERM (a checkpointing march saves at the end of its
     step, :func:`cavitybench.checkpoint.terminate_gracefully`), then SIGKILL to whatever is
     left after :data:`GRACE_S`."""
-    _interrupted.set()
-    with _running_lock:
+    with _running_lock:  # a child registered from now on is stopped as it starts
+        _interrupted.set()
         procs = list(_running)
     for proc in procs:
         try:
