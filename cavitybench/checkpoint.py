@@ -183,6 +183,12 @@ def _stop(signum: int) -> None:
     sys.exit(128 + int(signum))
 
 
+def subset(arrays: dict, prefix: str) -> dict:
+    """The entries of a checkpoint's ``arrays`` under ``prefix`` (``"model."``, say), the
+    prefix taken off: how a solver keeps the arrays of its parts apart in one file."""
+    return {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
+
+
 def rng_state() -> dict:
     """The states of the generators libraries draw from without a seed (NumPy's legacy
     global generator, which pyamg draws from; Python's ``random``), as JSON values."""

@@ -130,6 +130,7 @@ class GridISPHSolver(Solver):
         return self._march(model, scene, dt, options, progress, deadline, setup, extra, common)
 
     def _march(self, model, scene, dt, options, progress, deadline, setup, extra, common):
+        from cavitybench.checkpoint import subset
         from cavitybench.march import MarchControl
         from cavitybench.steady import SteadyStateMonitor
 
@@ -155,8 +156,7 @@ class GridISPHSolver(Solver):
             u, v, T, p = (np.array(arrays[k]) for k in ("u", "v", "T", "p"))
             if "p_prev" in arrays:  # the iterative PPE's warm start
                 model._p_prev = np.array(arrays["p_prev"])
-            monitor.restore({k[8:]: a for k, a in arrays.items() if k.startswith("monitor.")},
-                            state["monitor"])
+            monitor.restore(subset(arrays, "monitor."), state["monitor"])
             ctl.restore(state["ctl"])
             step, ppe_iterations, solved_before = (state["step"], state["ppe_iterations"],
                                                    state["solve_s"])

@@ -123,7 +123,7 @@ class LagrangianISPHSolver(Solver):
     )
 
     def solve(self, scene, resolution, options, progress):
-        from cavitybench.checkpoint import rng_state, set_rng_state
+        from cavitybench.checkpoint import rng_state, set_rng_state, subset
         from cavitybench.march import MarchControl
         from cavitybench.steady import BatchMeansMonitor
 
@@ -171,8 +171,8 @@ class LagrangianISPHSolver(Solver):
             record(last)
         else:
             arrays, state = saved
-            model.restore(_subset(arrays, "model."), state["model"])
-            grid.restore(_subset(arrays, "grid."), state["grid"])
+            model.restore(subset(arrays, "model."), state["model"])
+            grid.restore(subset(arrays, "grid."), state["grid"])
             ctl.restore(state["ctl"])
             hot_monitor.restore(state["hot"])
             cold_monitor.restore(state["cold"])
@@ -322,11 +322,6 @@ class LagrangianISPHSolver(Solver):
         for key, mon in (("nu_hot_mean", hot_monitor), ("nu_cold_mean", cold_monitor)):
             sol.uncertainty[key] = k * mon.stderr
             sol.uncertainty_kind[key] = kind
-
-
-def _subset(arrays: dict, prefix: str) -> dict:
-    """The entries of ``arrays`` under ``prefix``, the prefix taken off."""
-    return {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
 
 
 class _OutputGrid:
