@@ -55,3 +55,29 @@ def test_bench_to_steady(benchmark, ra, n):  # measured before batch means: -0.5
     benchmark.extra_info.update({"steps": sol.run.steps, "peak_memory_mb": peak,
                                  "reference": f"{ref.source} {ref.value}"})
     assert_nu_accuracy(benchmark, sol, ra, 1.5e-2)
+
+
+@pytest.mark.parametrize("n", [80, 113])
+def test_bench_checkpoint_save_and_restore(benchmark, tmp_path, n):
+    """A checkpoint of the particle state with its preconditioner (LU at 80^2, AMG at 113^2):
+    save, then load and restore into a fresh model (the preconditioner rebuilt); the file's
+    size in ``extra_info``. What a run pays every ``--checkpoint-every`` seconds, and once on
+    a resume."""
+    from cavitybench.checkpoint import Checkpoint
+    from cavitybench_solvers.lagrangian_isph.scheme import LagrangianISPH
+
+    m = _warm_model(n, ra=1e6, steps=20)
+    ck = Checkpoint(tmp_path / "c.npz", identity={"n": n})
+
+    def save_and_restore():
+        arrays, meta = m.state()
+        ck.save(arrays, {"model": meta})
+        arrays, state = ck.load()
+        fresh = LagrangianISPH(n, 1e6, 0.71)
+        fresh.restore(arrays, state["model"])
+        return fresh
+
+    fresh = benchmark.pedantic(save_and_restore, rounds=5, iterations=1, warmup_rounds=1)
+    benchmark.extra_info.update({"particles": m.n, "preconditioner": m.preconditioner_kind(),
+                                 "file_mb": ck.path.stat().st_size / 1e6})
+    assert np.array_equal(fresh.pos, m.pos) and fresh.t == m.t
