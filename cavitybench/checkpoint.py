@@ -107,6 +107,13 @@ class Checkpoint:
         return self.stop_requested is not None or (self.interval_s is not None
                                                    and now - self._last >= self.interval_s)
 
+    def end_of_march(self) -> None:
+        """The march is over (its post-processing follows): a signal from now on stops the
+        process at once, as it would any other code."""
+        global _polled
+        if _polled is self:
+            _polled = None
+
     def save(self, arrays: dict[str, np.ndarray], state: dict) -> None:
         """Write the state: ``arrays`` (names to arrays) and ``state`` (JSON values)."""
         if not self.enabled:

@@ -353,3 +353,26 @@ def _cmdline(pid: str) -> bytes:
             return fh.read()
     except OSError:
         return b""
+
+
+def test_a_signal_waits_for_the_step_only_while_the_march_polls(tmp_path):
+    """While a march polls, SIGTERM asks it to save and stop at its step's end; once it has
+    said the march is over (its post-processing follows), the signal stops at once."""
+    from cavitybench.checkpoint import terminate_gracefully
+
+    ck = Checkpoint(tmp_path / "c.npz", interval_s=1e9)
+    assert not ck.due()
+    terminate_gracefully(signal.SIGTERM)  # returns: the march will save, then stop
+    assert ck.stop_requested == signal.SIGTERM and ck.due()
+    with pytest.raises(SystemExit) as stop:
+        ck.save({"x": np.zeros(1)}, {})
+    assert stop.value.code == 143 and ck.path.exists()
+
+    ck = Checkpoint(tmp_path / "d.npz", interval_s=1e9)
+    ck.due()
+    ck.end_of_march()
+    with pytest.raises(SystemExit) as stop:
+        terminate_gracefully(signal.SIGTERM)
+    assert stop.value.code == 143 and ck.stop_requested is None
+    with pytest.raises(KeyboardInterrupt):  # SIGINT stops as Python's default does
+        terminate_gracefully(signal.SIGINT)

@@ -209,6 +209,7 @@ class GridISPHSolver(Solver):
                 break
             if ckpt.due():
                 save()
+        ckpt.end_of_march()
         extra["ppe_iterations"] = ppe_iterations
         extra["checkpoints_saved"] = ckpt.saves
         if resumed is not None:

@@ -246,6 +246,7 @@ class LagrangianISPHSolver(Solver):
                     ctl.report(t)
             if ckpt.due():
                 save()
+        ckpt.end_of_march()
         solve_s = solved_before + time.perf_counter() - t1
         tm = model.timings
         extra = {
