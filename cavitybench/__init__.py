@@ -6,12 +6,9 @@ data loader, the result store and the reports. Solvers live in plugins (group
 ``cavitybench.solvers``).
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("cavitybench")
-except PackageNotFoundError:  # pragma: no cover - running from a bare checkout
-    __version__ = "0+unknown"
+# The one place the version is written: pyproject.toml reads it from here (a literal, so that
+# no process pays for importlib.metadata to learn it).
+__version__ = "0.1.0"
 
 from .errors import InputError
 from .scene import Scene, load_scene, preset_names

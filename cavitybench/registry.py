@@ -1,6 +1,7 @@
 """Solver discovery through the entry-point group ``cavitybench.solvers``.
 
-Listing names reads installed package metadata only; a solver class is imported when it is
+Listing names reads installed package metadata only (:mod:`cavitybench.entrypoints`, which
+keeps what it read for the next process); a solver class is imported when it is
 first asked for, and a plugin whose import fails is listed as unavailable with the reason.
 :func:`register_solver` adds a solver by hand (notebooks, tests); it takes precedence over an
 entry point of the same name. External programs join through a solvers file named explicitly
@@ -13,8 +14,7 @@ from __future__ import annotations
 
 import traceback
 from dataclasses import dataclass
-from importlib.metadata import entry_points
-
+from . import entrypoints
 from .errors import InputError
 from .solver import Solver
 
@@ -47,7 +47,7 @@ class SolverEntry:
 
 
 def _entry_points() -> dict:
-    return {ep.name: ep for ep in entry_points(group=GROUP)}
+    return entrypoints.entry_points(GROUP)
 
 
 def _command_solvers() -> dict:
@@ -124,8 +124,10 @@ def entry(name: str) -> SolverEntry:
 
 
 def forget_loaded() -> None:
-    """Drop the loaded entries (after the solvers file changed)."""
+    """Drop the loaded entries and the entry points read (after the solvers file or the
+    installed packages changed)."""
     _loaded.clear()
+    entrypoints.forget()
 
 
 def entries() -> list[SolverEntry]:

@@ -150,9 +150,10 @@ class Study(ABC):
     def from_name(cls, kind: str) -> type["Study"]:
         """The study class registered under ``kind`` (loaded from its entry point if needed)."""
         if kind not in Study._registry:
-            from importlib.metadata import entry_points
+            from .entrypoints import entry_points
 
-            for ep in entry_points(group=ENTRY_POINT_GROUP, name=kind):
+            ep = entry_points(ENTRY_POINT_GROUP).get(kind)
+            if ep is not None:
                 ep.load()  # defining the class registers it
         try:
             return Study._registry[kind]

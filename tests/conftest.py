@@ -3,6 +3,16 @@ import os
 # Determinism and fair timings: one BLAS/OpenMP thread in tests.
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+# The entry-point cache of this session's processes (cavitybench.entrypoints) in a directory of
+# its own, removed at the end: tests leave nothing in the user's ~/.cache.
+if "CAVITYBENCH_CACHE_DIR" not in os.environ:
+    import atexit
+    import shutil
+    import tempfile
+
+    os.environ["CAVITYBENCH_CACHE_DIR"] = tempfile.mkdtemp(prefix="cavitybench-test-cache-")
+    atexit.register(shutil.rmtree, os.environ["CAVITYBENCH_CACHE_DIR"], ignore_errors=True)
+
 
 import pytest  # noqa: E402
 

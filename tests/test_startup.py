@@ -101,3 +101,23 @@ def test_cli_defers_and_the_run_is_the_same_either_way():
     assert eager_probe == "True"
     assert deferred_row["status"] == "converged"
     assert deferred_row == eager_row
+
+
+def test_a_run_with_the_entry_points_cached_never_imports_importlib_metadata(tmp_path):
+    """Entry points read once are read from the cache (:mod:`cavitybench.entrypoints`) by the
+    next process, which then never imports importlib.metadata (35 ms of a small run); the row
+    is the same."""
+    code = ("import sys\n"
+            "from cavitybench.cli import main\n"
+            "main(sys.argv[1:])\n"
+            "print('importlib.metadata' in sys.modules, file=sys.stderr)\n")
+    env = dict(os.environ, CAVITYBENCH_CACHE_DIR=str(tmp_path / "cache"))
+    rows, imported = [], []
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-P", "-c", code, *SMALL_RUN],
+                             capture_output=True, text=True, env=env, check=True,
+                             cwd=tmp_path)
+        rows.append({k: v for k, v in json.loads(out.stdout).items() if k not in MEASURED})
+        imported.append(out.stderr.strip().splitlines()[-1])
+    assert imported == ["True", "False"]
+    assert rows[0]["status"] == "converged" and rows[0] == rows[1]
