@@ -19,7 +19,9 @@ class a name loads, only how fast the list is read.
 
 Where: ``CAVITYBENCH_CACHE_DIR``, else ``$XDG_CACHE_HOME/cavitybench``, else
 ``~/.cache/cavitybench``; ``CAVITYBENCH_CACHE_DIR=`` (empty) turns the cache off. A directory
-that cannot be written leaves every process to scan, as without a cache.
+that cannot be written leaves every process to scan, as without a cache. There is one file
+(of a few kB) per interpreter and list of ``sys.path`` entries, so that processes whose paths
+differ (a command and its run children, two environments) do not take turns replacing one.
 """
 
 from __future__ import annotations
@@ -124,8 +126,11 @@ def path_state() -> str:
 
 
 def _cache_file(directory: Path) -> Path:
-    # one file per interpreter, so that two environments never overwrite each other's
-    tag = hashlib.sha256(f"{sys.prefix}\0{sys.executable}".encode()).hexdigest()[:16]
+    # one file per interpreter and list of path entries, so that two environments never
+    # overwrite each other's, nor do the commands and their run children (a console script's
+    # sys.path starts with the script's directory, a child's, started with -P, does not)
+    key = "\0".join([sys.prefix, sys.executable, *sys.path])
+    tag = hashlib.sha256(key.encode()).hexdigest()[:16]
     return directory / f"entry-points-{tag}.json"
 
 

@@ -22,8 +22,8 @@ LIST = ("import json, sys\n"
         "                  'metadata_imported': 'importlib.metadata' in sys.modules}))\n")
 
 
-def _listing(cache, plugins, code=LIST):
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(plugins),
+def _listing(cache, plugins, code=LIST, *more_paths):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(plugins), *map(str, more_paths),
                                                        os.environ.get("PYTHONPATH", "")]))
     env[entrypoints.CACHE_ENV] = str(cache)
     out = subprocess.run([sys.executable, "-P", "-c", code], capture_output=True, text=True,
@@ -53,6 +53,18 @@ def test_a_warm_cache_lists_what_metadata_lists_without_importing_it(tmp_path):
     assert cold["eps"] == warm["eps"] == _installed()
     assert cold["metadata_imported"] and not warm["metadata_imported"]
     assert len(list(cache.glob("entry-points-*.json"))) == 1
+
+
+def test_processes_with_other_paths_keep_their_own_file(tmp_path):
+    # a command and its run children alternate; neither may cost the other its warm cache
+    cache, plugins, other = tmp_path / "cache", tmp_path / "plugins", tmp_path / "other"
+    plugins.mkdir()
+    other.mkdir()
+    _listing(cache, plugins)
+    _listing(cache, plugins, LIST, other)
+    assert not _listing(cache, plugins)["metadata_imported"]
+    assert not _listing(cache, plugins, LIST, other)["metadata_imported"]
+    assert len(list(cache.glob("entry-points-*.json"))) == 2
 
 
 def test_installing_reinstalling_and_removing_a_plugin_show_in_the_next_process(tmp_path):
