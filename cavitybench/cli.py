@@ -681,9 +681,10 @@ def dashboard_cmd(history, out, threshold):
 
 def main(argv=None):
     """Entry point: InputError -> one line on stderr, exit code 2."""
-    from .startup import defer_unused_numpy_submodules
+    from .startup import defer_unused_numpy_submodules, freeze_at_exit
 
     defer_unused_numpy_submodules()
+    freeze_at_exit()
     try:
         code = cli.main(args=argv, prog_name="cavitybench", standalone_mode=False)
         if isinstance(code, int) and code:  # click returns an Exit's code without standalone

@@ -465,10 +465,11 @@ def _apply_memory_limit() -> None:
 
 if __name__ == "__main__":  # the child process
     from .checkpoint import terminate_gracefully
-    from .startup import defer_unused_numpy_submodules
+    from .startup import defer_unused_numpy_submodules, freeze_at_exit
 
     # SIGTERM (the hard time limit) ends the child; a checkpointing march saves first
     signal.signal(signal.SIGTERM, terminate_gracefully)
     defer_unused_numpy_submodules()
+    freeze_at_exit()
     _apply_memory_limit()
     sys.exit(_child_main(sys.argv[1], sys.argv[2]))

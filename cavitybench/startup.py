@@ -1,4 +1,5 @@
-"""Start-up of the processes cavitybench starts: NumPy submodules nobody uses, loaded on use.
+"""Start-up and exit of the processes cavitybench starts: NumPy submodules nobody uses, loaded
+on use, and no garbage collection over what is still alive at exit.
 
 Every ``cavitybench`` command that runs or reads a case imports SciPy, and so does every
 run's child process (:mod:`cavitybench.execution`). SciPy (1.15 and later, through its
@@ -19,10 +20,22 @@ alone: 0.40 s). Only the processes cavitybench starts call it (``cli.main`` and 
 child); ``import cavitybench`` changes nothing in the importing process. No result depends on
 it (``CAVITYBENCH_EAGER_IMPORTS=1`` turns it off, and ``tests/test_startup.py`` checks a
 run's row is the same either way).
+
+At exit, the interpreter's finalisation clears every module and runs the cyclic garbage
+collector over what is left: with NumPy and SciPy loaded, some 35 000 objects, and about 35 ms
+of the small run's 50 ms from its last line to the end of its process, spent on memory the
+operating system takes back anyway. :func:`freeze_at_exit` moves everything alive at exit
+into the collector's permanent generation (:func:`gc.freeze`), which those collections skip.
+Reference counting is untouched, so clearing the modules still deallocates, and so flushes
+and closes, every object no cycle holds; what a cycle holds at exit is left to the operating
+system, as CPython never promised to finalise it. Exit handlers registered after it (the
+run's own, a library's) run first, with the collector as usual.
 """
 
 from __future__ import annotations
 
+import atexit
+import gc
 import importlib.util
 import os
 import sys
@@ -59,3 +72,14 @@ def defer_unused_numpy_submodules(names=DEFERRED) -> list[str]:
         setattr(sys.modules[parent], child, module)
         deferred.append(name)
     return deferred
+
+
+_freeze_registered = False
+
+
+def freeze_at_exit() -> None:
+    """Register :func:`gc.freeze` to run at exit (once per process; see the module docstring)."""
+    global _freeze_registered
+    if not _freeze_registered:
+        atexit.register(gc.freeze)
+        _freeze_registered = True

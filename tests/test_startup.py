@@ -121,3 +121,22 @@ def test_a_run_with_the_entry_points_cached_never_imports_importlib_metadata(tmp
         imported.append(out.stderr.strip().splitlines()[-1])
     assert imported == ["True", "False"]
     assert rows[0]["status"] == "converged" and rows[0] == rows[1]
+
+
+def test_exit_freezes_after_the_exit_handlers_of_the_run_and_still_flushes(tmp_path):
+    """cli.main registers gc.freeze at exit (finalisation's collections then skip what is
+    alive): an exit handler registered before main runs after it and sees the objects frozen;
+    one registered by the run runs before it; a file the program never closed is still
+    flushed as its module is cleared (reference counting, which the freeze leaves alone)."""
+    code = ("import atexit, gc, sys\n"
+            "atexit.register(lambda: print('last', gc.get_freeze_count() > 0, file=sys.stderr))\n"
+            "from cavitybench.cli import main\n"
+            "log = open(sys.argv[1], 'w')\n"
+            "log.write('x' * 100)\n"
+            "main(sys.argv[2:])\n"
+            "atexit.register(lambda: print('first', gc.get_freeze_count() > 0, file=sys.stderr))\n")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "log"), *SMALL_RUN],
+                         capture_output=True, text=True, check=True)
+    assert json.loads(out.stdout)["status"] == "converged"
+    assert out.stderr.strip().splitlines()[-2:] == ["first False", "last True"]
+    assert (tmp_path / "log").read_text() == "x" * 100
