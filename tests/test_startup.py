@@ -1,4 +1,5 @@
-"""cavitybench.startup: NumPy submodules SciPy's import would execute, loaded on first use.
+"""cavitybench.startup: NumPy submodules SciPy's import would execute, loaded on first use;
+the collector's finalisation passes skipped at exit; entry points read from the cache.
 
 Each test runs a fresh interpreter (the test process has imported NumPy's submodules long
 before). ``numpy.f2py.crackfortran`` stands for the deferred modules: it is what SciPy's

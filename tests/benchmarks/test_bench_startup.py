@@ -3,8 +3,10 @@ run pays whatever cavitybench does, the imports of NumPy and SciPy's sparse LU (
 benchmark; speed recorded, never asserted). The ratio of the two medians is what cavitybench
 adds; the floor itself is SciPy's (its vendored array_api_compat imports every NumPy submodule,
 numpy.f2py and numpy.testing among them) and the machine's. The small run defers the NumPy
-submodules no command uses (:mod:`cavitybench.startup`), so it can come in under that floor;
-the same run with ``CAVITYBENCH_EAGER_IMPORTS=1`` shows what the deferral saves."""
+submodules no command uses and skips the collector's passes over what is alive at exit
+(:mod:`cavitybench.startup`), and reads its entry points from the cache
+(:mod:`cavitybench.entrypoints`, warm after the first round), so it can come in under that
+floor; the same run with ``CAVITYBENCH_EAGER_IMPORTS=1`` shows what the deferral saves."""
 
 import json
 import os
