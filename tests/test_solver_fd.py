@@ -97,3 +97,56 @@ def test_tall_cavity_with_conducting_walls_runs():
     assert sol.status == Status.CONVERGED
     assert sol.fields.y[-1] == pytest.approx(2.0)
     assert sol.nu_hot_mean > 1.0
+
+
+def _jacobian_by_sparse_algebra(op, X, scale, perm):
+    """The Newton matrix as the solver assembled it before NewtonMatrix: sparse-matrix algebra,
+    diags(s) @ (A - N(X)) with rows and columns permuted, N from row-scaled copies of the
+    difference operators."""
+    import scipy.sparse as sp
+
+    n = op.n
+    m = op.interior.astype(float)
+
+    def rows_scaled(M, a):
+        out = M.copy()
+        out.data = out.data * a[np.repeat(np.arange(n), np.diff(M.indptr))]
+        return out
+
+    psi = X[:n]
+    blocks = []
+    for f in (X[n:2 * n], X[2 * n:]):
+        d_psi = rows_scaled(op.Dy, m * (op.Dx @ f)) - rows_scaled(op.Dx, m * (op.Dy @ f))
+        d_f = rows_scaled(op.Dx, m * (op.Dy @ psi)) - rows_scaled(op.Dy, m * (op.Dx @ psi))
+        blocks.append((d_psi, d_f))
+    (w_psi, w_om), (t_psi, t_T) = blocks
+    N = sp.bmat([[sp.csr_matrix((n, n)), None, None], [w_psi, w_om, None],
+                 [t_psi, None, t_T]], format="csr")
+    J = sp.diags(scale) @ (op.A - N).tocsc()
+    return J[perm][:, perm].tocsc()
+
+
+@pytest.mark.parametrize("walls,vorticity,aspect", [("adiabatic", "thom", 1.0),
+                                                    ("conducting", "jensen", 2.0)])
+def test_newton_matrix_is_the_sparse_algebra_to_the_last_bit(walls, vorticity, aspect):
+    """NewtonMatrix (index arithmetic on a fixed pattern) gives the same CSC arrays, bit for
+    bit, as the sparse-matrix expression it replaces, for the conduction state (where N has
+    exact zeros to drop), a random state, and one with a NaN: so runs are unchanged."""
+    from cavitybench_solvers.fd.discretisation import Grid, NewtonMatrix, VorticityStreamfunctionFD
+    from cavitybench_solvers.fd.newton import LinearSolver, _row_scale
+
+    op = VorticityStreamfunctionFD(Grid.square_spacing(11, aspect), 1e5, 0.71, walls, vorticity)
+    scale, perm = _row_scale(op), LinearSolver(op.n).perm
+    matrix = NewtonMatrix(op, row_scale=scale, perm=perm)
+    rng = np.random.default_rng(7)
+    random_state = rng.standard_normal(3 * op.n)
+    with_nan = random_state.copy()
+    with_nan[op.n + 40] = np.nan
+    for X in (op.conduction_state(), random_state, with_nan):
+        got, want = matrix(X), _jacobian_by_sparse_algebra(op, X, scale, perm)
+        assert np.array_equal(got.indptr, want.indptr)
+        assert np.array_equal(got.indices, want.indices)
+        assert np.array_equal(got.data.view(np.int64), want.data.view(np.int64))  # bits
+    unscaled = _jacobian_by_sparse_algebra(op, random_state, np.ones(3 * op.n),
+                                           np.arange(3 * op.n))
+    assert (op.jacobian(random_state) != unscaled).nnz == 0

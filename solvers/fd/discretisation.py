@@ -121,9 +121,7 @@ class VorticityStreamfunctionFD:
         self.interior = interior
         self.hot, self.cold, self.bottom, self.top = hot, cold, bottom, top
         self._build_linear()
-        # Row indices of every stored entry of Dx, Dy: row scaling without building diag matrices.
-        self._rows_dx = np.repeat(np.arange(n), np.diff(self.Dx.indptr))
-        self._rows_dy = np.repeat(np.arange(n), np.diff(self.Dy.indptr))
+        self._jacobian = None
 
     # ------------------------------------------------------------------ building blocks
     def _wall_vorticity_matrix(self) -> sp.csr_matrix:
@@ -234,30 +232,16 @@ class VorticityStreamfunctionFD:
         F[2 * n:] -= self.advection(psi, T)
         return F
 
-    def _scale_rows(self, M, rows_of_entries, a):
-        out = M.copy()
-        out.data = out.data * a[rows_of_entries]
-        return out
-
-    def advection_jacobian(self, psi, f):
-        """(d/d psi, d/d f) of the interior advection rows psi_y f_x - psi_x f_y."""
-        m = self.interior.astype(float)
-        fx, fy = self.Dx @ f, self.Dy @ f
-        px, py = self.Dx @ psi, self.Dy @ psi
-        d_psi = (self._scale_rows(self.Dy, self._rows_dy, m * fx)
-                 - self._scale_rows(self.Dx, self._rows_dx, m * fy))
-        d_f = (self._scale_rows(self.Dx, self._rows_dx, m * py)
-               - self._scale_rows(self.Dy, self._rows_dy, m * px))
-        return d_psi, d_f
-
     def jacobian(self, X: np.ndarray) -> sp.csc_matrix:
-        psi, om, T = self.split(X)
-        jw_psi, jw_om = self.advection_jacobian(psi, om)
-        jt_psi, jt_T = self.advection_jacobian(psi, T)
-        N = sp.bmat([[sp.csr_matrix((self.n, self.n)), None, None],
-                     [jw_psi, jw_om, None],
-                     [jt_psi, None, jt_T]], format="csr")
-        return (self.A - N).tocsc()
+        """dF/dX = A - N(X) in CSC (:class:`NewtonMatrix`, unscaled and unpermuted).
+
+        N holds the derivatives of the interior advection rows psi_y f_x - psi_x f_y
+        (f = omega, T): d/d psi = Dy diag(f_x) - Dx diag(f_y) and d/d f = Dx diag(psi_y) -
+        Dy diag(psi_x), each row-scaled by the interior mask.
+        """
+        if self._jacobian is None:
+            self._jacobian = NewtonMatrix(self)
+        return self._jacobian(X)
 
     # ------------------------------------------------------------------ outputs
     def wall_nusselt(self, T2d: np.ndarray, flux: str = "two_point"):
@@ -285,3 +269,88 @@ class VorticityStreamfunctionFD:
         hot, cold = self.wall_nusselt(T2d, flux)
         q[0], q[-1] = hot, cold
         return q
+
+
+class NewtonMatrix:
+    """The Jacobian J(X) = A - N(X) of :class:`VorticityStreamfunctionFD`, its rows scaled by
+    ``row_scale`` and its rows and columns permuted by ``perm``: the matrix a Newton step
+    factorises (:mod:`.newton`), in CSC, assembled by index arithmetic on a sparsity pattern
+    found once per operator.
+
+    N is linear in the state: its entries are the stored coefficients of Dx and Dy times
+    state-dependent row factors (:meth:`VorticityStreamfunctionFD.jacobian`). The union of the
+    patterns of A and of N's four blocks is fixed, and so is the place of each of its entries
+    in the permuted CSC arrays. A call computes the values on it entry by entry as the sparse
+    expression ``(diags(s) @ (A - N)).tocsc()`` permuted would (the same products and
+    differences, missing entries taken as zero, exact zeros dropped), so the matrix, and every
+    factorisation and solution, is the same to the last bit (``tests/test_solver_fd.py``
+    compares the two) at a small part of the cost (no sparse products, stacking or
+    conversions per step).
+
+    Parameters
+    ----------
+    op : VorticityStreamfunctionFD
+    row_scale : array of 3 n, optional
+        Factor of each row (none: 1).
+    perm : integer array of 3 n, optional
+        Row i (and column i) of the result is row (column) ``perm[i]`` of the scaled J.
+    """
+
+    def __init__(self, op: VorticityStreamfunctionFD, row_scale: np.ndarray | None = None,
+                 perm: np.ndarray | None = None):
+        n, size = op.n, 3 * op.n
+        self.op, self.shape = op, (size, size)
+        A, Dx, Dy = op.A, op.Dx, op.Dy
+        for M in (A, Dx, Dy):  # the entry-by-entry arithmetic below assumes it
+            if not M.has_canonical_format:
+                raise ValueError("NewtonMatrix needs operators in canonical CSR format")
+        self._m = op.interior.astype(float)
+        self._rows_dx = np.repeat(np.arange(n), np.diff(Dx.indptr))
+        self._rows_dy = np.repeat(np.arange(n), np.diff(Dy.indptr))
+
+        def keys(M, rows, r0=0, c0=0):  # row-major position of each stored entry
+            return (rows + r0).astype(np.int64) * size + (M.indices + c0)
+
+        rows_a = np.repeat(np.arange(size), np.diff(A.indptr))
+        # N's blocks: (row offset, column offset) of d/d psi and d/d f for f = omega, T
+        self._blocks = ((n, 0), (n, n), (2 * n, 0), (2 * n, 2 * n))
+        parts = [keys(A, rows_a)]
+        for r0, c0 in self._blocks:
+            parts += [keys(Dx, self._rows_dx, r0, c0), keys(Dy, self._rows_dy, r0, c0)]
+        union = np.unique(np.concatenate(parts))
+        self._n_union = union.size
+        self._a_on_union = np.zeros(union.size)
+        self._a_on_union[np.searchsorted(union, parts[0])] = A.data
+        self._pos = [(np.searchsorted(union, parts[1 + 2 * b]),
+                      np.searchsorted(union, parts[2 + 2 * b])) for b in range(4)]
+        rows, cols = np.divmod(union, size)
+        self._scale = None if row_scale is None else np.asarray(row_scale, float)[rows]
+        if perm is not None:  # entry (i, j) goes to (perm^-1 i, perm^-1 j)
+            inverse = np.argsort(perm)
+            rows, cols = inverse[rows], inverse[cols]
+        self._order = np.lexsort((rows, cols))  # CSC order: by column, then row
+        self._indices = rows[self._order].astype(np.int32)
+        self._col_start = np.searchsorted(cols[self._order], np.arange(size + 1))
+
+    def __call__(self, X: np.ndarray) -> sp.csc_matrix:
+        op, n = self.op, self.op.n
+        Dx, Dy, m = op.Dx, op.Dy, self._m
+        psi = X[:n]
+        px, py = Dx @ psi, Dy @ psi
+        N = np.zeros(self._n_union)
+        for b, f in enumerate((X[n:2 * n], X[2 * n:])):
+            fx, fy = Dx @ f, Dy @ f
+            (x_psi, y_psi), (x_f, y_f) = self._pos[2 * b], self._pos[2 * b + 1]
+            # d/d psi = Dy diag(m f_x) - Dx diag(m f_y); d/d f = Dx diag(m psi_y) - Dy diag(m psi_x)
+            N[y_psi] = Dy.data * (m * fx)[self._rows_dy]
+            N[x_psi] -= Dx.data * (m * fy)[self._rows_dx]
+            N[x_f] = Dx.data * (m * py)[self._rows_dx]
+            N[y_f] -= Dy.data * (m * px)[self._rows_dy]
+        J = self._a_on_union - N
+        if self._scale is not None:
+            J = self._scale * J
+        J = J[self._order]
+        keep = J != 0
+        kept = np.concatenate(([0], np.cumsum(keep)))
+        return sp.csc_matrix((J[keep], self._indices[keep], kept[self._col_start]),
+                             shape=self.shape)

@@ -22,7 +22,7 @@ import scipy.sparse.linalg as spla
 
 from cavitybench.newton import NewtonFailure, NewtonResult, continuation, newton_solve
 
-from .discretisation import Grid, VorticityStreamfunctionFD
+from .discretisation import Grid, NewtonMatrix, VorticityStreamfunctionFD
 
 __all__ = ["NewtonFailure", "newton", "solve_steady"]
 
@@ -39,12 +39,14 @@ class LinearSolver:
     """Factorise-and-solve with the fast ordering and a safe fallback."""
 
     def __init__(self, n_nodes: int):
+        #: the interleaving: unknown i of the factorised system is unknown perm[i] of X
         self.perm = np.arange(3 * n_nodes).reshape(3, n_nodes).T.ravel()
         self.factorisations = 0
 
-    def solve(self, J: sp.spmatrix, F: np.ndarray) -> np.ndarray:
+    def solve(self, Jp: sp.csc_matrix, F: np.ndarray) -> np.ndarray:
+        """J^-1 F, given Jp: J with its rows and columns permuted by :attr:`perm`
+        (:class:`NewtonMatrix`)."""
         p = self.perm
-        Jp = J[p][:, p].tocsc()
         try:
             lu = spla.splu(Jp, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                            options=dict(SymmetricMode=True))
@@ -58,7 +60,8 @@ class LinearSolver:
         except RuntimeError:
             pass
         self.factorisations += 1
-        return spla.splu(J.tocsc()).solve(F)
+        inverse = np.argsort(p)
+        return spla.splu(Jp[inverse][:, inverse].tocsc()).solve(F)
 
 
 def newton(op: VorticityStreamfunctionFD, X0: np.ndarray, tol: float = 1e-10,
@@ -67,9 +70,9 @@ def newton(op: VorticityStreamfunctionFD, X0: np.ndarray, tol: float = 1e-10,
     """F(X) = 0 from X0 by :func:`cavitybench.newton.newton_solve` on the row-scaled system."""
     linear = linear or LinearSolver(op.n)
     scale = _row_scale(op)
+    matrix = NewtonMatrix(op, row_scale=scale, perm=linear.perm)
     return newton_solve(lambda X: op.residual(X) * scale,
-                        lambda X, F: linear.solve(sp.diags(scale) @ op.jacobian(X), F),
-                        X0, tol, max_iter, deadline)
+                        lambda X, F: linear.solve(matrix(X), F), X0, tol, max_iter, deadline)
 
 
 def interpolate_state(coarse: Grid, Xc: np.ndarray, fine: Grid) -> np.ndarray:
