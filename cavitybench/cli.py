@@ -261,7 +261,6 @@ def run_cmd(scene, solver_name, resolution, options, as_json, store, force, allo
     from .runner import Case, row_to_json, run_case
     from .scene import load_scene
     from .store import ResultStore
-    from .study import writable_directory
 
     sc = load_scene(scene)
     res = ResolutionSpec.parse(resolution).single([solver_name])[solver_name]
@@ -275,6 +274,7 @@ def run_cmd(scene, solver_name, resolution, options, as_json, store, force, allo
         import signal
 
         from .checkpoint import terminate_gracefully
+        from .study import writable_directory
 
         writable_directory(store, "--store")
         # Ctrl-C: a checkpointing march saves at the end of its step, then stops

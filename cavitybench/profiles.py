@@ -38,7 +38,6 @@ import numpy as np
 
 from . import arrays as names
 from .atomic import write_bytes, write_text
-from .convergence import three_grid
 from .scene import physical_part
 
 #: (label, stored array, its coordinate array): the compared profiles.
@@ -120,6 +119,8 @@ def build_converged_reference(rows: list[dict], arrays, scene_dict: dict,
 
 def build_reference(rows: list[dict], arrays, scene_dict: dict) -> dict:
     """The extrapolated reference from converged rows of one solver (any order given)."""
+    from .convergence import three_grid
+
     rows = sorted([r for r in rows if r["status"] == "converged"], key=lambda r: -r["h_eff"])
     if len(rows) < 3:
         raise ValueError("an in-house reference needs three converged runs")

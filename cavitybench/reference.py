@@ -10,7 +10,7 @@ import csv
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from importlib import resources
+from pathlib import Path
 
 from .errors import InputError
 
@@ -77,8 +77,10 @@ def last_digit_unit(text: str) -> float:
     return 10.0 ** (int(exponent or 0) - decimals)
 
 
-def _data_file(name: str):
-    return resources.files("cavitybench_reference_data") / name
+def _data_file(name: str) -> Path:
+    import cavitybench_reference_data  # package data, a directory (see scene.PRESETS_DIR)
+
+    return Path(cavitybench_reference_data.__file__).parent / name
 
 
 def _parse_location(text: str) -> dict:

@@ -12,7 +12,6 @@ as unavailable with the reason, which says how to install it.
 
 from __future__ import annotations
 
-import traceback
 from dataclasses import dataclass
 from . import entrypoints
 from .errors import InputError
@@ -117,6 +116,8 @@ def entry(name: str) -> SolverEntry:
             else:
                 result.cls = cls
         except Exception as exc:  # a broken plugin is listed, not fatal
+            import traceback
+
             last = traceback.format_exception_only(type(exc), exc)[-1].strip()
             result.reason = f"import failed: {last}"
     _loaded[name] = result

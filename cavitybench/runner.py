@@ -12,7 +12,6 @@ import math
 import os
 import platform
 import time
-import traceback
 from datetime import datetime, timezone
 
 import numpy as np
@@ -153,6 +152,8 @@ def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, 
         solution = Solution.failed(case.solver_name, case.resolution, Status.ERROR,
                                    "MemoryError", solve_s=time.perf_counter() - t0)
     except Exception as exc:
+        import traceback
+
         last = traceback.format_exception_only(type(exc), exc)[-1].strip()
         solution = Solution.failed(case.solver_name, case.resolution, Status.ERROR, last,
                                    solve_s=time.perf_counter() - t0)

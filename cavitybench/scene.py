@@ -23,7 +23,6 @@ import json
 import math
 import tomllib
 from dataclasses import asdict, dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 
 from .errors import InputError
@@ -195,10 +194,14 @@ def physical_part(scene_dict: dict, extra: tuple = ()) -> dict:
     return {k: scene_dict.get(k) for k in PHYSICAL_KEYS + tuple(extra)}
 
 
+#: The built-in presets' directory (package data; pip installs packages as directories, so
+#: a plain path serves, without importlib.resources' readers).
+PRESETS_DIR = Path(__file__).parent / "presets"
+
+
 def preset_names() -> list[str]:
     """Names of the built-in presets, in Ra order."""
-    files = resources.files("cavitybench") / "presets"
-    names = [p.name[: -len(".toml")] for p in files.iterdir() if p.name.endswith(".toml")]
+    names = [p.name[: -len(".toml")] for p in PRESETS_DIR.iterdir() if p.name.endswith(".toml")]
     return sorted(names, key=lambda n: (float(n.split("-")[1]), n))
 
 
@@ -230,7 +233,7 @@ def load_scene(spec: "str | Path | Scene") -> Scene:
         return spec
     text_spec = str(spec)
     if text_spec in preset_names():
-        ref = resources.files("cavitybench") / "presets" / f"{text_spec}.toml"
+        ref = PRESETS_DIR / f"{text_spec}.toml"
         return Scene.from_dict(_parse_toml(ref.read_text(), text_spec), name=text_spec)
     path = Path(text_spec)
     if path.suffix == ".toml" or path.exists():

@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .convergence import three_grid
 
 #: The one coverage of every reported uncertainty.
 COVERAGE = ("about 95 % (k standard errors, k the Student-t factor of their degrees of freedom; "
@@ -142,6 +141,8 @@ def estimate_errors(rows: list[dict], metrics=("nu_hot_mean", "u_max", "v_max"))
     taken as the uncertainty of the finest (Stern et al. 2001), and a coarser run's estimate
     is its distance from the finest plus that half range. None when any metric is missing.
     """
+    from .convergence import three_grid
+
     if len(rows) < 3:
         return None
     fine3 = rows[-3:]

@@ -124,6 +124,27 @@ def test_a_run_with_the_entry_points_cached_never_imports_importlib_metadata(tmp
     assert rows[0]["status"] == "converged" and rows[0] == rows[1]
 
 
+#: Modules a small run (no store, a literature reference) has no use for: the study machinery,
+#: grid-convergence estimates, importlib.resources' readers (package data is read by path).
+NOT_FOR_A_SMALL_RUN = ("cavitybench.study", "cavitybench.convergence", "cavitybench.inhouse",
+                       "importlib.resources", "importlib.readers")
+
+
+def test_a_small_run_imports_only_what_it_needs(tmp_path):
+    """Issue 14: a command imports what it needs when it needs it; every run child pays for
+    the rest."""
+    code = ("import sys\n"
+            "from cavitybench.cli import main\n"
+            "main(sys.argv[1:])\n"
+            f"print([m for m in {NOT_FOR_A_SMALL_RUN!r} if m in sys.modules], file=sys.stderr)\n")
+    env = dict(os.environ, CAVITYBENCH_CACHE_DIR=str(tmp_path / "cache"))
+    for _ in range(2):  # the first reads the entry points through importlib.metadata
+        out = subprocess.run([sys.executable, "-P", "-c", code, *SMALL_RUN],
+                             capture_output=True, text=True, check=True, cwd=tmp_path, env=env)
+    assert json.loads(out.stdout)["status"] == "converged"
+    assert out.stderr.strip().splitlines()[-1] == "[]"
+
+
 def test_exit_freezes_after_the_exit_handlers_of_the_run_and_still_flushes(tmp_path):
     """cli.main registers gc.freeze at exit (finalisation's collections then skip what is
     alive): an exit handler registered before main runs after it and sees the objects frozen;
