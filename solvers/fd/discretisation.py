@@ -31,23 +31,46 @@ import numpy as np
 import scipy.sparse as sp
 
 
-def _d1(n: int, h: float) -> sp.csr_matrix:
-    """Central first difference; rows 0 and n-1 are zero (boundary rows are set elsewhere)."""
-    main = np.zeros(n)
-    off = np.full(n - 1, 0.5 / h)
-    D = sp.diags([-off, main, off], [-1, 0, 1], format="lil")
-    D[0, :] = 0
-    D[n - 1, :] = 0
-    return D.tocsr()
+def _stencil(size: int, rows: np.ndarray, terms) -> sp.csr_matrix:
+    """CSR matrix with, for each (column offset, value) of ``terms``, the entry
+    (k, k + offset) = value in every row k of ``rows``; canonical (sorted, no duplicates)."""
+    r = np.concatenate([rows] * len(terms))
+    c = np.concatenate([rows + off for off, _ in terms])
+    v = np.concatenate([np.full(rows.size, val) for _, val in terms])
+    out = sp.csr_matrix((v, (r, c)), shape=(size, size))
+    out.sum_duplicates()
+    return out
 
 
-def _d2(n: int, h: float) -> sp.csr_matrix:
-    """Central second difference; boundary rows zero."""
-    D = sp.diags([np.ones(n - 1), -2 * np.ones(n), np.ones(n - 1)], [-1, 0, 1],
-                 format="lil") / h**2
-    D[0, :] = 0
-    D[n - 1, :] = 0
-    return D.tocsr()
+def _rows(M: sp.csr_matrix, mask: np.ndarray) -> sp.csr_matrix:
+    """diag(mask) M for a boolean mask: M's rows where ``mask``, the others empty; exact zeros
+    dropped, as the product would."""
+    keep = np.repeat(mask, np.diff(M.indptr)) & (M.data != 0)
+    rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))[keep]
+    return sp.csr_matrix((M.data[keep], M.indices[keep],
+                          np.concatenate(([0], np.cumsum(np.bincount(rows, minlength=M.shape[0]))))),
+                         shape=M.shape)
+
+
+def _eye(mask: np.ndarray) -> sp.csr_matrix:
+    """The identity's rows where ``mask``."""
+    k = np.flatnonzero(mask)
+    return sp.csr_matrix((np.ones(k.size), (k, k)), shape=(mask.size, mask.size))
+
+
+def _assemble(pieces, n: int) -> sp.csr_matrix:
+    """The 3n x 3n matrix of n x n pieces placed at (block row, block column); canonical CSR.
+    Pieces never overlap, so no entry is a sum."""
+    rows, cols, vals = [], [], []
+    for bi, bj, M in pieces:
+        M = M.tocoo()
+        rows.append(M.row + bi * n)
+        cols.append(M.col + bj * n)
+        vals.append(M.data)
+    out = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                        shape=(3 * n, 3 * n))
+    out.sum_duplicates()
+    return out
 
 
 @dataclass
@@ -113,10 +136,18 @@ class VorticityStreamfunctionFD:
         self.wall_vorticity = wall_vorticity
         n = g.size
         self.n = n
-        Ix, Iy = sp.identity(g.nx, format="csr"), sp.identity(g.ny, format="csr")
-        self.Dx = sp.kron(_d1(g.nx, g.hx), Iy, format="csr")
-        self.Dy = sp.kron(Ix, _d1(g.ny, g.hy), format="csr")
-        self.Lap = (sp.kron(_d2(g.nx, g.hx), Iy) + sp.kron(Ix, _d2(g.ny, g.hy))).tocsr()
+        # Central differences on the nodes k = i ny + j; rows of wall nodes (in the direction
+        # differenced) are zero and set elsewhere. The diagonal of the Laplacian is
+        # -2/hx^2 + -2/hy^2 on interior nodes, -2/h^2 of the one direction on edge nodes.
+        i, j = np.divmod(np.arange(n), g.ny)
+        in_x = np.flatnonzero((i > 0) & (i < g.nx - 1))
+        in_y = np.flatnonzero((j > 0) & (j < g.ny - 1))
+        ax, ay = 0.5 / g.hx, 0.5 / g.hy
+        self.Dx = _stencil(n, in_x, [(-g.ny, -ax), (g.ny, ax)])
+        self.Dy = _stencil(n, in_y, [(-1, -ay), (1, ay)])
+        cx, cy = 1.0 / g.hx**2, 1.0 / g.hy**2
+        self.Lap = (_stencil(n, in_x, [(-g.ny, cx), (0, -2.0 / g.hx**2), (g.ny, cx)])
+                    + _stencil(n, in_y, [(-1, cy), (0, -2.0 / g.hy**2), (1, cy)]))
         interior, hot, cold, bottom, top = g.masks()
         self.interior = interior
         self.hot, self.cold, self.bottom, self.top = hot, cold, bottom, top
@@ -151,37 +182,35 @@ class VorticityStreamfunctionFD:
 
     def _build_linear(self):
         g, n = self.grid, self.n
-        Mi = sp.diags(self.interior.astype(float))
-        bnd = ~self.interior
-        Mb = sp.diags(bnd.astype(float))
-        # psi rows: interior lap psi + omega; boundary psi = 0.
-        A_pp = Mi @ self.Lap + Mb
-        A_pw = Mi
-        # omega rows: interior Pr lap omega + Ra Pr dT/dx; wall nodes omega - W psi; the four
-        # corners (unused by the 5-point stencil) omega = 0.
+        interior, bnd = self.interior, ~self.interior
+        Lap_i = _rows(self.Lap, interior)
         W = self._wall_vorticity_matrix()
         j = np.tile(np.arange(g.ny), g.nx)
         corners = (self.hot | self.cold) & ((j == 0) | (j == g.ny - 1))
-        wall_rows = sp.diags((bnd & ~corners).astype(float))
-        corner_rows = sp.diags(corners.astype(float))
-        A_wp = -wall_rows @ W
-        A_ww = self.pr * (Mi @ self.Lap) + wall_rows + corner_rows
-        A_wT = self.ra * self.pr * (Mi @ self.Dx)
-        # T rows: interior lap T; Dirichlet rows T; adiabatic wall rows the mirrored Laplacian.
+        wall = bnd & ~corners
         x = np.repeat(g.x, g.ny)
         if self.horizontal_walls == "adiabatic":
             dirichlet = self.hot | self.cold
-            lap_mirror = self._mirrored_laplacian()
-            ad = sp.diags((self.bottom | self.top).astype(float))
-            A_TT = Mi @ self.Lap + sp.diags(dirichlet.astype(float)) + ad @ lap_mirror
+            wall_T = _rows(self._mirrored_laplacian(), self.bottom | self.top)
             t_wall = np.where(self.hot, 1.0, 0.0)
         else:
             dirichlet = bnd
-            A_TT = Mi @ self.Lap + sp.diags(dirichlet.astype(float))
+            wall_T = None
             t_wall = np.where(dirichlet, 1.0 - x, 0.0)
+        # (block row, block column, piece); pieces of one block hold disjoint rows.
+        pieces = [
+            # psi rows: interior lap psi + omega; boundary psi = 0.
+            (0, 0, Lap_i), (0, 0, _eye(bnd)), (0, 1, _eye(interior)),
+            # omega rows: interior Pr lap omega + Ra Pr dT/dx; wall nodes omega - W psi; the
+            # four corners (unused by the 5-point stencil) omega = 0.
+            (1, 0, -_rows(W, wall)), (1, 1, self.pr * Lap_i), (1, 1, _eye(wall)),
+            (1, 1, _eye(corners)), (1, 2, self.ra * self.pr * _rows(self.Dx, interior)),
+            # T rows: interior lap T; Dirichlet rows T; adiabatic wall rows the mirrored
+            # Laplacian.
+            (2, 2, Lap_i), (2, 2, _eye(dirichlet)),
+        ] + ([(2, 2, wall_T)] if wall_T is not None else [])
         self.dirichlet_T = dirichlet
-        self.A = sp.bmat([[A_pp, A_pw, None], [A_wp, A_ww, A_wT], [None, None, A_TT]],
-                         format="csr")
+        self.A = _assemble(pieces, n)
         # F(X) = A X - b + N(X)
         self.b = np.concatenate([np.zeros(n), np.zeros(n), np.where(dirichlet, t_wall, 0.0)])
         self.t_wall = t_wall
