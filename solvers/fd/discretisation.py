@@ -346,7 +346,8 @@ class NewtonMatrix:
         parts = [keys(A, rows_a)]
         for r0, c0 in self._blocks:
             parts += [keys(Dx, self._rows_dx, r0, c0), keys(Dy, self._rows_dy, r0, c0)]
-        union = np.unique(np.concatenate(parts))
+        union = np.sort(np.concatenate(parts))  # sorted unique (np.unique hashes: slower here)
+        union = union[np.concatenate(([True], union[1:] != union[:-1]))]
         self._n_union = union.size
         self._a_on_union = np.zeros(union.size)
         self._a_on_union[np.searchsorted(union, parts[0])] = A.data
