@@ -20,6 +20,11 @@ from .checkpoint import DEFAULT_INTERVAL_S
 from .errors import InputError
 from .grammar import ResolutionSpec, parse_number, parse_numbers, parse_options, parse_solvers
 
+#: The path types of the options, made once: click.Path looks its name up in gettext's
+#: catalogues when it is made (a dozen stat calls each), and most commands take a path.
+DIRECTORY = click.Path(file_okay=False)
+FILE = click.Path(dir_okay=False)
+
 DEFAULT_STORE = "results"
 #: Reports go beside the default store (git-ignored), so that running the main job in a clone
 #: leaves the committed example reports in reports/ as they are.
@@ -58,7 +63,7 @@ def execution_options(f):
     f = click.option("--jobs", type=int, default=1, show_default=True,
                      help="Runs at once (local executor). Timings under parallel load are "
                           "not comparable to serial ones.")(f)
-    f = click.option("--store", type=click.Path(file_okay=False), default=DEFAULT_STORE,
+    f = click.option("--store", type=DIRECTORY, default=DEFAULT_STORE,
                      show_default=True, help="Result store (finished runs are reused).")(f)
     return f
 
@@ -152,7 +157,7 @@ def scene_ras(ra_text: str | None, scene_spec: str | None, default: list, field=
 
 
 def out_option(f):
-    return click.option("--out", type=click.Path(file_okay=False), default=DEFAULT_OUT,
+    return click.option("--out", type=DIRECTORY, default=DEFAULT_OUT,
                         show_default=True, help="Where the report files go.")(f)
 
 
@@ -201,7 +206,7 @@ def run_and_write(study, runner, out: str, name: str | None = None) -> None:
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="cavitybench")
-@click.option("--solvers-file", type=click.Path(dir_okay=False), default=None,
+@click.option("--solvers-file", type=FILE, default=None,
               help="A TOML file registering external programs as solvers (the command "
                    "protocol; also the environment variable CAVITYBENCH_SOLVERS_FILE). Never "
                    "read from the current folder unless named.")
@@ -248,7 +253,7 @@ def solvers_cmd(as_json):
 @click.option("--option", "options", multiple=True, metavar="KEY=VALUE",
               help="Solver option (repeatable).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@click.option("--store", type=click.Path(file_okay=False), default=None,
+@click.option("--store", type=DIRECTORY, default=None,
               help="Result store to record the run in (and reuse it from).")
 @click.option("--force", is_flag=True, help="Rerun even if the store has the run.")
 @click.option("--allow-large", is_flag=True, help=ALLOW_LARGE_HELP)
@@ -615,7 +620,7 @@ def plan_cmd(scene, tolerance, do_run, explore, runner):
 
 
 @cli.command("report")
-@click.option("--store", type=click.Path(file_okay=False), default=DEFAULT_STORE,
+@click.option("--store", type=DIRECTORY, default=DEFAULT_STORE,
               show_default=True)
 @out_option
 def report_cmd(store, out):
@@ -640,9 +645,9 @@ def report_cmd(store, out):
 
 @cli.command("export")
 @click.argument("key")
-@click.option("--store", type=click.Path(file_okay=False), default=DEFAULT_STORE,
+@click.option("--store", type=DIRECTORY, default=DEFAULT_STORE,
               show_default=True)
-@click.option("--out", "out_path", type=click.Path(dir_okay=False), default=None,
+@click.option("--out", "out_path", type=FILE, default=None,
               help="Output file (default KEY.vtu); the suffix picks the format.")
 def export_cmd(key, store, out_path):
     """Export a stored run's fields to VTK (meshio) for ParaView."""
@@ -660,7 +665,7 @@ def export_cmd(key, store, out_path):
 
 
 @cli.command("dashboard")
-@click.option("--history", type=click.Path(file_okay=False), default=".benchmarks",
+@click.option("--history", type=DIRECTORY, default=".benchmarks",
               show_default=True, help="pytest-benchmark storage folder (--benchmark-save).")
 @out_option
 @click.option("--threshold", type=float, default=1.5, show_default=True,
