@@ -354,10 +354,13 @@ class NewtonMatrix:
         self._pos = [(np.searchsorted(union, parts[1 + 2 * b]),
                       np.searchsorted(union, parts[2 + 2 * b])) for b in range(4)]
         rows, cols = np.divmod(union, size)
-        self._scale = None if row_scale is None else np.asarray(row_scale, float)[rows]
+        del union, parts
+        scale = None if row_scale is None else np.asarray(row_scale, float)
         if perm is not None:  # entry (i, j) goes to (perm^-1 i, perm^-1 j)
             inverse = np.argsort(perm)
             rows, cols = inverse[rows], inverse[cols]
+            scale = None if scale is None else scale[perm]  # by row of the result
+        self._scale = scale
         self._order = np.lexsort((rows, cols))  # CSC order: by column, then row
         self._indices = rows[self._order].astype(np.int32)
         self._col_start = np.searchsorted(cols[self._order], np.arange(size + 1))
@@ -376,10 +379,9 @@ class NewtonMatrix:
             N[x_psi] -= Dx.data * (m * fy)[self._rows_dx]
             N[x_f] = Dx.data * (m * py)[self._rows_dx]
             N[y_f] -= Dy.data * (m * px)[self._rows_dy]
-        J = self._a_on_union - N
+        J = np.subtract(self._a_on_union, N, out=N)[self._order]
         if self._scale is not None:
-            J = self._scale * J
-        J = J[self._order]
+            J *= self._scale[self._indices]
         keep = J != 0
         kept = np.concatenate(([0], np.cumsum(keep)))
         return sp.csc_matrix((J[keep], self._indices[keep], kept[self._col_start]),
