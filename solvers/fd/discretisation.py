@@ -47,9 +47,8 @@ def _rows(M: sp.csr_matrix, mask: np.ndarray) -> sp.csr_matrix:
     dropped, as the product would."""
     keep = np.repeat(mask, np.diff(M.indptr)) & (M.data != 0)
     rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))[keep]
-    return sp.csr_matrix((M.data[keep], M.indices[keep],
-                          np.concatenate(([0], np.cumsum(np.bincount(rows, minlength=M.shape[0]))))),
-                         shape=M.shape)
+    indptr = np.concatenate(([0], np.cumsum(np.bincount(rows, minlength=M.shape[0]))))
+    return sp.csr_matrix((M.data[keep], M.indices[keep], indptr), shape=M.shape)
 
 
 def _eye(mask: np.ndarray) -> sp.csr_matrix:
