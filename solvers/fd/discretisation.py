@@ -42,11 +42,16 @@ def _stencil(size: int, rows: np.ndarray, terms) -> sp.csr_matrix:
     return out
 
 
+def _entry_rows(M: sp.csr_matrix) -> np.ndarray:
+    """The row of each stored entry of a CSR matrix."""
+    return np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
+
+
 def _rows(M: sp.csr_matrix, mask: np.ndarray) -> sp.csr_matrix:
     """diag(mask) M for a boolean mask: M's rows where ``mask``, the others empty; exact zeros
     dropped, as the product would."""
     keep = np.repeat(mask, np.diff(M.indptr)) & (M.data != 0)
-    rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))[keep]
+    rows = _entry_rows(M)[keep]
     indptr = np.concatenate(([0], np.cumsum(np.bincount(rows, minlength=M.shape[0]))))
     return sp.csr_matrix((M.data[keep], M.indices[keep], indptr), shape=M.shape)
 
@@ -333,17 +338,15 @@ class NewtonMatrix:
             if not M.has_canonical_format:
                 raise ValueError("NewtonMatrix needs operators in canonical CSR format")
         self._m = op.interior.astype(float)
-        self._rows_dx = np.repeat(np.arange(n), np.diff(Dx.indptr))
-        self._rows_dy = np.repeat(np.arange(n), np.diff(Dy.indptr))
+        self._rows_dx, self._rows_dy = _entry_rows(Dx), _entry_rows(Dy)
 
         def keys(M, rows, r0=0, c0=0):  # row-major position of each stored entry
             return (rows + r0).astype(np.int64) * size + (M.indices + c0)
 
-        rows_a = np.repeat(np.arange(size), np.diff(A.indptr))
         # N's blocks: (row offset, column offset) of d/d psi and d/d f for f = omega, T
-        self._blocks = ((n, 0), (n, n), (2 * n, 0), (2 * n, 2 * n))
-        parts = [keys(A, rows_a)]
-        for r0, c0 in self._blocks:
+        blocks = ((n, 0), (n, n), (2 * n, 0), (2 * n, 2 * n))
+        parts = [keys(A, _entry_rows(A))]
+        for r0, c0 in blocks:
             parts += [keys(Dx, self._rows_dx, r0, c0), keys(Dy, self._rows_dy, r0, c0)]
         union = np.sort(np.concatenate(parts))  # sorted unique (np.unique hashes: slower here)
         union = union[np.concatenate(([True], union[1:] != union[:-1]))]
