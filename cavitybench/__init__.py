@@ -10,9 +10,12 @@ data loader, the result store and the reports. Solvers live in plugins (group
 # no process pays for importlib.metadata to learn it).
 __version__ = "0.1.0"
 
-from .errors import InputError
-from .scene import Scene, load_scene, preset_names
-from .solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
+from cavitybench.base import moved as _moved
+from cavitybench.base.errors import InputError
+from cavitybench.api.scene import Scene, load_scene, preset_names
+from cavitybench.api.solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
+
+_moved.install()
 
 __all__ = [
     "Capabilities",

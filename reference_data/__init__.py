@@ -1,1 +1,1 @@
-"""Packaged literature reference values (see README.md here); read them via cavitybench.reference."""
+"""Packaged literature reference values (see README.md here); read them via cavitybench.analysis.literature."""

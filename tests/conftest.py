@@ -3,7 +3,7 @@ import os
 # Determinism and fair timings: one BLAS/OpenMP thread in tests.
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-# The entry-point cache of this session's processes (cavitybench.entrypoints) in a directory of
+# The entry-point cache of this session's processes (cavitybench.plugins.entrypoints) in a directory of
 # its own, removed at the end: tests leave nothing in the user's ~/.cache.
 if "CAVITYBENCH_CACHE_DIR" not in os.environ:
     import atexit
@@ -22,7 +22,7 @@ def require_solver():
     """``require_solver(name)``: skip a test of an external code's adapter when the code is
     missing, unless CI says it must be there (``CAVITYBENCH_REQUIRE_EXTERNAL=1``: a missing
     code then fails the test, so an adapter's tests never vanish silently)."""
-    from cavitybench import registry
+    from cavitybench.plugins import registry
 
     def require(name: str) -> None:
         entry = registry.entry(name)

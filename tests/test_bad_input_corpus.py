@@ -2,7 +2,7 @@
 (scene files, options, paths, limits, ranges, lists, names, resolutions), each a clean
 one-line error with exit code 2, no traceback and no run made.
 
-The cases run in-process through :func:`cavitybench.cli.main` (what the ``cavitybench``
+The cases run in-process through :func:`cavitybench.cli.app` (what the ``cavitybench``
 script calls): an exception other than the exit is a traceback the user would see, and fails
 the case; ``tests/test_cli.py`` checks the same contract through a child process."""
 

@@ -1,5 +1,5 @@
 """Checkpoints: a run killed, or stopped by its time budget, resumes and gives the row an
-uninterrupted run gives (cavitybench.checkpoint, and Lagrangian ISPH, the solver that uses it).
+uninterrupted run gives (cavitybench.api.checkpoint, and Lagrangian ISPH, the solver that uses it).
 """
 
 import json
@@ -13,12 +13,12 @@ import time
 import numpy as np
 import pytest
 
-from cavitybench.checkpoint import Checkpoint, rng_state, set_rng_state
-from cavitybench.runner import Case, run_case
-from cavitybench.scene import load_scene
-from cavitybench.solver import Progress
-from cavitybench.steady import BatchMeansMonitor
-from cavitybench.store import ResultStore
+from cavitybench.api.checkpoint import Checkpoint, rng_state, set_rng_state
+from cavitybench.harness.runner import Case, run_case
+from cavitybench.api.scene import load_scene
+from cavitybench.api.solver import Progress
+from cavitybench.numerics.steady import BatchMeansMonitor
+from cavitybench.harness.store import ResultStore
 
 IDENTITY = {"key": "k", "solver": "s", "solver_version": "1"}
 
@@ -111,7 +111,7 @@ def _case(preconditioner):
 def _answer(row, arrays):
     """What a run computed (metrics, their uncertainties, steps, reason, arrays), not what it
     measured of itself (times, memory, the checkpoint bookkeeping)."""
-    from cavitybench.metrics import metric_names
+    from cavitybench.api.metrics import metric_names
 
     keys = [*metric_names(), "status", "reason", "steps", "t_final", "uncertainty"]
     return {k: row.get(k) for k in keys}, arrays
@@ -188,11 +188,11 @@ def test_a_killed_run_resumes_where_it_was_saved(tmp_path, uninterrupted):
 
 
 def test_a_study_retries_a_timed_out_run_from_its_checkpoint(tmp_path, uninterrupted):
-    """The study path (each run in a child process, cavitybench.execution): a run stopped by
+    """The study path (each run in a child process, cavitybench.harness.execution): a run stopped by
     its budget saves on the way out; the study repeated without the budget retries it (a
     lifted harness limit) and the retry resumes, to the uninterrupted run's answer. The
     interval reaches the child (periodic saves before the stop)."""
-    from cavitybench.execution import run_cases
+    from cavitybench.harness.execution import run_cases
 
     case = _case("lu")
     store = ResultStore(tmp_path / "s")
@@ -209,8 +209,8 @@ def test_sigterm_saves_the_step_it_interrupts(tmp_path, uninterrupted):
     """The hard time limit's SIGTERM to a run's child: the march saves at the end of its step
     and exits with 143 (a newer state than its last periodic save), and the retry resumes
     from that step, to the uninterrupted answer. A second SIGTERM, or one outside a polling
-    march, still exits at once (cavitybench.checkpoint.terminate_gracefully)."""
-    from cavitybench.execution import CaseSpec
+    march, still exits at once (cavitybench.api.checkpoint.terminate_gracefully)."""
+    from cavitybench.harness.execution import CaseSpec
 
     case = _case("lu")
     store_dir = tmp_path / "s"
@@ -219,7 +219,7 @@ def test_sigterm_saves_the_step_it_interrupts(tmp_path, uninterrupted):
     ckpt = store_dir / "checkpoints" / f"{case.key}.npz"
     reader = Checkpoint(ckpt, identity={"key": case.key, "solver": case.solver_name,
                                         "solver_version": case.cls.version})
-    proc = subprocess.Popen([sys.executable, "-P", "-m", "cavitybench.execution", str(spec),
+    proc = subprocess.Popen([sys.executable, "-P", "-m", "cavitybench.harness.execution", str(spec),
                              str(store_dir)], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     deadline = time.time() + 300
@@ -240,7 +240,7 @@ def test_sigterm_saves_the_step_it_interrupts(tmp_path, uninterrupted):
 
 def test_sigterm_outside_a_polling_march_exits_at_once():
     code = ("import signal, time\n"
-            "from cavitybench.checkpoint import terminate_gracefully\n"
+            "from cavitybench.api.checkpoint import terminate_gracefully\n"
             "signal.signal(signal.SIGTERM, terminate_gracefully)\n"
             "print('ready', flush=True)\n"
             "time.sleep(60)\n")
@@ -279,8 +279,8 @@ def test_the_grid_isph_march_resumes_at_any_step(tmp_path):
     steps before its steady stop, inside the steady monitor's window (0.02 in time, some 245
     steps here): resumed, the same row as the march never stopped, so the monitor's
     snapshots and the history came back with the fields."""
-    from cavitybench.arrays import solution_arrays
-    from cavitybench.runner import make_row, solve_case
+    from cavitybench.api.arrays import solution_arrays
+    from cavitybench.harness.runner import make_row, solve_case
 
     case = Case("grid-isph", load_scene("dvd-1e5"), 41, {"steady_method": "march"})
 
@@ -358,7 +358,7 @@ def _cmdline(pid: str) -> bytes:
 def test_a_signal_waits_for_the_step_only_while_the_march_polls(tmp_path):
     """While a march polls, SIGTERM asks it to save and stop at its step's end; once it has
     said the march is over (its post-processing follows), the signal stops at once."""
-    from cavitybench.checkpoint import terminate_gracefully
+    from cavitybench.api.checkpoint import terminate_gracefully
 
     ck = Checkpoint(tmp_path / "c.npz", interval_s=1e9)
     assert not ck.due()

@@ -1,4 +1,4 @@
-"""The command protocol (cavitybench.command): an external program as a solver, registered
+"""The command protocol (cavitybench.plugins.command): an external program as a solver, registered
 by a solvers file named explicitly; conformance of the shipped example; every way a program
 can fail is a failure row with its reason; an overrun ends the program's whole group."""
 
@@ -12,14 +12,14 @@ from pathlib import Path
 
 import pytest
 
-from cavitybench import registry
-from cavitybench.command import SOLVERS_FILE_ENV, load_solvers_file
-from cavitybench.conformance import check_solver
-from cavitybench.errors import InputError
-from cavitybench.execution import run_cases
-from cavitybench.runner import Case
-from cavitybench.scene import Scene
-from cavitybench.store import ResultStore
+from cavitybench.plugins import registry
+from cavitybench.plugins.command import SOLVERS_FILE_ENV, load_solvers_file
+from cavitybench.harness.conformance import check_solver
+from cavitybench.base.errors import InputError
+from cavitybench.harness.execution import run_cases
+from cavitybench.harness.runner import Case
+from cavitybench.api.scene import Scene
+from cavitybench.harness.store import ResultStore
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "command_solver" / "solvers.toml"
@@ -85,7 +85,7 @@ def test_example_end_to_end_through_the_cli(tmp_path):
 
 def test_example_converges_at_second_order(solvers_file):
     solvers_file(EXAMPLE)
-    from cavitybench.runner import solve_case
+    from cavitybench.harness.runner import solve_case
 
     scene = Scene(ra=1e3)
     nus = [solve_case(Case("stream-fd", scene, n))[0].nu_hot_mean for n in (9, 17, 33)]
@@ -181,8 +181,8 @@ def _cmdline(proc: Path) -> str:
 
 def test_cooperative_budget_is_a_timeout_row(tmp_path, solvers_file):
     solvers_file(_misbehaving_file(tmp_path))
-    from cavitybench.runner import solve_case
-    from cavitybench.solver import Progress
+    from cavitybench.harness.runner import solve_case
+    from cavitybench.api.solver import Progress
 
     t0 = time.perf_counter()
     sol, _ = solve_case(Case("bad-hang", Scene(ra=1e3)), Progress(time_budget=1.0))
@@ -191,7 +191,7 @@ def test_cooperative_budget_is_a_timeout_row(tmp_path, solvers_file):
 
 
 def test_external_codes_are_not_in_the_default_solver_set(solvers_file):
-    from cavitybench.grammar import parse_solvers
+    from cavitybench.cli.grammar import parse_solvers
 
     solvers_file(EXAMPLE)
     default = parse_solvers(None)

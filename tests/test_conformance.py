@@ -5,11 +5,11 @@ scheme tested automatically)."""
 import numpy as np
 import pytest
 
-from cavitybench import registry
-from cavitybench.conformance import check_solver
-from cavitybench.fields import TensorGridFields, trapezoid_weights
-from cavitybench.solver import (PERFORMANCE, TIME_STEP, Capabilities, History, OptionSpec,
-                                RunInfo, Solution, Solver, Status)
+from cavitybench.plugins import registry
+from cavitybench.harness.conformance import check_solver
+from cavitybench.api.fields import TensorGridFields, trapezoid_weights
+from cavitybench.api.solver import (PERFORMANCE, TIME_STEP, Capabilities, History, OptionSpec,
+                                    RunInfo, Solution, Solver, Status)
 
 
 @pytest.mark.parametrize("name", registry.available_solvers())
@@ -77,9 +77,9 @@ def courant_heat():
 def test_a_plugin_time_step_of_its_own_name_gets_the_refined_run(courant_heat, tmp_path):
     """Neither the transient study nor the stability study names the option: they find it by
     its role, and the conformance kit checks its performance knob."""
-    from cavitybench.stability import StabilityStudy
-    from cavitybench.study import Runner
-    from cavitybench.transient import TransientStudy
+    from cavitybench.studies.stability import StabilityStudy
+    from cavitybench.studies.base import Runner
+    from cavitybench.studies.transient import TransientStudy
 
     check_solver(courant_heat.name)  # includes the knob-invariance check of `chunk`
     study = TransientStudy([courant_heat.name], ra=0.0, t_end=0.05, history_interval=0.01,

@@ -4,12 +4,12 @@ import math
 
 import pytest
 
-from cavitybench import registry
+from cavitybench.plugins import registry
 from cavitybench.cli import main
-from cavitybench.cost import CostModel, check_affordable, estimate
-from cavitybench.errors import InputError
-from cavitybench.runner import Case
-from cavitybench.scene import load_scene
+from cavitybench.api.cost import CostModel, check_affordable, estimate
+from cavitybench.base.errors import InputError
+from cavitybench.harness.runner import Case
+from cavitybench.api.scene import load_scene
 
 
 def test_max_resolution_inverts_the_memory_model():
@@ -33,7 +33,7 @@ def test_a_case_above_the_machine_is_refused_and_allow_large_lets_it_through():
     with pytest.raises(InputError) as err:
         check_affordable([big], memory_mb=24 * 1024)
     text = str(err.value)
-    from cavitybench.cost import MEMORY_SHARE
+    from cavitybench.api.cost import MEMORY_SHARE
 
     top = registry.get_solver_class("fd").cost_model.max_resolution(MEMORY_SHARE * 24 * 1024)
     assert 1000 < top < 3000  # a sparse 2-D LU: a few million nodes in 24 GB
@@ -72,8 +72,8 @@ MEASURED = [("fd", 41), ("fd", 81), ("fem", 16), ("fem", 32), ("spectral", 32),
 def test_the_memory_model_matches_measured_peaks(tmp_path):
     """The peak memory of fresh runs at Ra = 1e5 within a factor 1.5 of the model either way
     (the model is a ceiling, not a budget: refit it when a solver's memory changes)."""
-    from cavitybench.execution import run_cases
-    from cavitybench.store import ResultStore
+    from cavitybench.harness.execution import run_cases
+    from cavitybench.harness.store import ResultStore
 
     cases = [Case(s, load_scene("dvd-1e5"), n) for s, n in MEASURED]
     rows = run_cases(cases, ResultStore(tmp_path / "s"), desc="cost")

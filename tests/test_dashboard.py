@@ -27,7 +27,7 @@ def test_dashboard_from_two_benchmark_runs(tmp_path, monkeypatch):
 
 
 def test_dashboard_names_say_solver_and_resolution():
-    from cavitybench.dashboard import display_name
+    from cavitybench.report.dashboard import display_name
 
     bench = {"name": "test_bench_steady_ra1e6[30-cosine-0.01]",
              "fullname": "tests/benchmarks/test_bench_fem.py::test_bench_steady_ra1e6"

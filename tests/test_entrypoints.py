@@ -1,4 +1,4 @@
-"""cavitybench.entrypoints: what a process finds is what installed metadata lists, cache or not.
+"""cavitybench.plugins.entrypoints: what a process finds is what installed metadata lists, cache or not.
 
 The processes are fresh interpreters with a cache directory of their own and a plugin
 directory on ``PYTHONPATH``: installing, reinstalling and removing a plugin there must each
@@ -13,7 +13,7 @@ import sys
 
 import pytest
 
-from cavitybench import entrypoints
+from cavitybench.plugins import entrypoints
 
 LIST = ("import json, sys\n"
         "from cavitybench import entrypoints\n"

@@ -9,10 +9,10 @@ import time
 
 import pytest
 
-from cavitybench.scene import scene_for_ra
-from cavitybench.execution import run_cases
-from cavitybench.runner import Case
-from cavitybench.store import ResultStore
+from cavitybench.api.scene import scene_for_ra
+from cavitybench.harness.execution import run_cases
+from cavitybench.harness.runner import Case
+from cavitybench.harness.store import ResultStore
 
 
 def test_hard_timeout_terminates_and_is_a_row_and_the_study_goes_on(tmp_path):

@@ -1,4 +1,4 @@
-"""Field sets (cavitybench.fields): sampling tensor-grid fields."""
+"""Field sets (cavitybench.api.fields): sampling tensor-grid fields."""
 
 import subprocess
 import sys
@@ -6,7 +6,7 @@ import textwrap
 
 import numpy as np
 
-from cavitybench.fields import TensorGridFields
+from cavitybench.api.fields import TensorGridFields
 
 
 def _fields():
@@ -34,8 +34,8 @@ def test_a_small_fd_run_does_not_import_scipy_interpolate():
     and scipy.optimize)."""
     code = textwrap.dedent("""
         import sys
-        from cavitybench.runner import Case, run_case
-        from cavitybench.scene import Scene
+        from cavitybench.harness.runner import Case, run_case
+        from cavitybench.api.scene import Scene
         row, _, _ = run_case(Case("fd", Scene(ra=1e3), 11))
         assert row["status"] == "converged" and row["psi_mid"] > 0
         print("scipy.interpolate" in sys.modules)

@@ -3,8 +3,8 @@
 import pytest
 
 from cavitybench import InputError
-from cavitybench.grammar import (ResolutionSpec, parse_fraction, parse_number, parse_numbers,
-                                 parse_solvers)
+from cavitybench.cli.grammar import (ResolutionSpec, parse_fraction, parse_number, parse_numbers,
+                                     parse_solvers)
 
 
 def test_numbers_lists_and_ranges():

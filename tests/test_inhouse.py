@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from cavitybench.cli import main
-from cavitybench.profiles import inhouse_value, load_reference, profile_errors, reference_for
-from cavitybench.scene import load_scene
-from cavitybench.store import ResultStore
+from cavitybench.analysis.reference import (inhouse_value, load_reference, profile_errors,
+                                            reference_for)
+from cavitybench.api.scene import load_scene
+from cavitybench.harness.store import ResultStore
 
 
 def test_fem_richardson_reference_and_profile_errors(tmp_path, monkeypatch):
@@ -71,7 +72,7 @@ def test_a_scene_outside_the_literature_is_judged_against_its_spectral_reference
     rows = {r["solver"]: r for r in store.records() if r["pr"] == 2.0}
     fd_err = rows["fd"]["nu_hot_mean"] / ref.value - 1
     assert 1e-4 < abs(fd_err) < 1e-2  # second order at 81 nodes: a real, small error
-    from cavitybench.runner import row_to_json
+    from cavitybench.harness.runner import row_to_json
 
     verdict = row_to_json(rows["fd"], store.root)["verdict"]["nu_hot_mean"]
     assert verdict["reference"].startswith("in-house spectral")
@@ -84,8 +85,8 @@ def test_a_scene_outside_the_literature_is_judged_against_its_spectral_reference
 
 
 def test_reference_study_refuses_a_short_ladder_before_running(tmp_path, monkeypatch):
-    from cavitybench.errors import InputError
-    from cavitybench.inhouse import ReferenceStudy
+    from cavitybench.base.errors import InputError
+    from cavitybench.studies.reference import ReferenceStudy
 
     with pytest.raises(InputError, match="at least 2"):
         ReferenceStudy(1e4, "spectral", [32])
@@ -98,7 +99,7 @@ def test_reference_study_refuses_a_short_ladder_before_running(tmp_path, monkeyp
 def test_a_tie_for_the_largest_profile_error_goes_to_the_smallest_coordinate():
     """A centro-symmetric error, as large at x as at 1 - x but for round-off, is placed at the
     smaller x whichever of the two round-off makes larger (and a clear maximum where it is)."""
-    from cavitybench.profiles import PROFILES
+    from cavitybench.analysis.reference import PROFILES
 
     _, name, coord = next(p for p in PROFILES if p[0] == "T(x) at y = 0.5")
     s = np.linspace(0.0, 1.0, 201)
@@ -118,7 +119,7 @@ def test_a_tie_for_the_largest_profile_error_goes_to_the_smallest_coordinate():
 def test_polynomial_resampling_is_the_same_every_time():
     """The polynomial resampling (spectral profiles) draws a permutation of the nodes; it is
     seeded, so a report re-rendered gives the same digits whatever was drawn before."""
-    from cavitybench.profiles import PROFILES, resample
+    from cavitybench.analysis.reference import PROFILES, resample
 
     _, name, coord = PROFILES[2]
     x = 0.5 - 0.5 * np.cos(np.pi * np.arange(65) / 64)  # Gauss-Lobatto points on [0, 1]

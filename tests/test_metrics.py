@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from cavitybench.fields import TensorGridFields
-from cavitybench.metrics import compute_metrics, field_maximum, line_extremum, parabola_vertex
-from cavitybench.solver import RunInfo, Solution, Status
+from cavitybench.api.fields import TensorGridFields
+from cavitybench.api.metrics import compute_metrics, field_maximum, line_extremum, parabola_vertex
+from cavitybench.api.solver import RunInfo, Solution, Status
 
 
 def test_parabola_vertex_is_exact_for_a_parabola_on_uneven_points():

@@ -3,14 +3,9 @@ import pytest
 
 import scipy.sparse as sp
 
-from cavitybench.newton import (
-    ApproximateFactorisation,
-    NewtonFailure,
-    ReusedFactorisation,
-    continuation,
-    newton_solve,
-    ra_schedule,
-)
+from cavitybench.numerics.newton import (ApproximateFactorisation, NewtonFailure,
+                                         ReusedFactorisation, continuation, newton_solve,
+                                         ra_schedule)
 
 
 def test_newton_converges_quadratically_on_a_small_system():
@@ -64,7 +59,7 @@ def test_continuation_stall_is_reported():
 
 
 def test_continuation_first_stage_falls_back_towards_the_floor():
-    from cavitybench.newton import NewtonFailure, continuation
+    from cavitybench.numerics.newton import NewtonFailure, continuation
 
     def solve_at(r, state):
         if state is None and r > 2e3:  # only close to the floor does the cold start work
@@ -222,7 +217,7 @@ def test_a_hard_stage_shortens_the_steps_after_it():
     """A stage whose Newton took more than ``hard_stage`` iterations halves the following
     steps (in log Ra), so the jump that would fail is not tried; a solver that returns plain
     states keeps its plan and pays the failure."""
-    from cavitybench.newton import NewtonResult
+    from cavitybench.numerics.newton import NewtonResult
 
     failed = []
 

@@ -1,4 +1,4 @@
-"""cavitybench.onset: the crossing from stored rows, and which stored onset judges the others.
+"""cavitybench.studies.onset: the crossing from stored rows, and which stored onset judges the others.
 
 The eigenvalue searches themselves run in tests/test_spectral_stability.py; here the rows are
 written by hand (a growth rate linear in log Ra through a chosen zero), so that the choice of
@@ -6,9 +6,9 @@ the reference onset is tested on its own."""
 
 import math
 
-from cavitybench.onset import OnsetStudy, crossing, physical_onset, stored_onsets
-from cavitybench.store import ResultStore
-from cavitybench.study import StudyRecord
+from cavitybench.studies.onset import OnsetStudy, crossing, physical_onset, stored_onsets
+from cavitybench.harness.store import ResultStore
+from cavitybench.studies.base import StudyRecord
 
 ADIABATIC = {"pr": 0.71, "aspect": 1.0, "horizontal_walls": "adiabatic"}
 

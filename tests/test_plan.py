@@ -5,7 +5,7 @@ import math
 import pytest
 
 from cavitybench.cli import main
-from cavitybench.plan import estimate_errors
+from cavitybench.studies.plan import estimate_errors
 
 
 def test_error_estimates_from_richardson():
@@ -42,9 +42,9 @@ def test_plan_refuses_a_steady_model_past_the_onset(tmp_path):
     refuses it and proposes a transient run whose step resolves the buoyancy frequency."""
     import math
 
-    from cavitybench.plan import explore_and_plan
-    from cavitybench.scene import load_scene
-    from cavitybench.study import Runner
+    from cavitybench.studies.plan import explore_and_plan
+    from cavitybench.api.scene import load_scene
+    from cavitybench.studies.base import Runner
 
     scene = load_scene("lequere-1e8").with_(ra=2e8)
     plan = explore_and_plan(scene, 0.01, Runner(str(tmp_path / "s")), explore=False)
@@ -59,8 +59,8 @@ def test_plan_refuses_a_steady_model_past_the_onset(tmp_path):
 
 def test_predicted_resolution_follows_the_formal_order():
     """Bounds 4x the tolerance at order 2: h halves (10 % margin), the ladder's parity kept."""
-    from cavitybench.plan import predicted_resolution
-    from cavitybench.registry import get_solver_class
+    from cavitybench.studies.plan import predicted_resolution
+    from cavitybench.plugins.registry import get_solver_class
 
     fd = get_solver_class("fd")  # ladder 21, 41, 81: odd node counts, order 2
     bounds = {"nu_hot_mean": 0.04, "u_max": 0.01, "v_max": 0.02}
@@ -75,10 +75,10 @@ def test_predicted_resolution_follows_the_formal_order():
 def test_plan_uses_a_single_run_measured_against_the_reference(tmp_path):
     """What compare stores (one run per solver and scene) is enough: its error against the
     literature bounds the error, with no refinement."""
-    from cavitybench.plan import make_plan
-    from cavitybench.runner import Case, run_case
-    from cavitybench.scene import load_scene
-    from cavitybench.store import ResultStore
+    from cavitybench.studies.plan import make_plan
+    from cavitybench.harness.runner import Case, run_case
+    from cavitybench.api.scene import load_scene
+    from cavitybench.harness.store import ResultStore
 
     store = ResultStore(tmp_path / "s")
     scene = load_scene("dvd-1e4")
@@ -87,7 +87,7 @@ def test_plan_uses_a_single_run_measured_against_the_reference(tmp_path):
     fd = next(c for c in plan.candidates if c.solver == "fd")
     assert fd.basis == "measured" and fd.resolution == 41
     # the bound is the measured error plus the printed reference's half unit
-    from cavitybench.reference import primary
+    from cavitybench.analysis.literature import primary
     ref = primary(1e4, "nu_hot_mean")
     expected = abs(row["nu_hot_mean"] / ref.value - 1) + ref.uncertainty / ref.value
     assert fd.estimates["nu_hot_mean"] == pytest.approx(expected, rel=1e-12)
@@ -97,9 +97,9 @@ def test_plan_uses_a_single_run_measured_against_the_reference(tmp_path):
 def test_explore_extends_the_ladder_until_the_tolerance_is_met(tmp_path, monkeypatch, capsys):
     """Stored runs that miss the tolerance: the plan predicts a finer resolution, --explore
     runs it (never the refinement already stored) and --run reports what it achieved."""
-    from cavitybench.runner import Case, run_case
-    from cavitybench.scene import load_scene
-    from cavitybench.store import ResultStore
+    from cavitybench.harness.runner import Case, run_case
+    from cavitybench.api.scene import load_scene
+    from cavitybench.harness.store import ResultStore
 
     monkeypatch.chdir(tmp_path)
     store = ResultStore(tmp_path / "results")

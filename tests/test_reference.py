@@ -1,26 +1,27 @@
 import pytest
 
-from cavitybench import InputError, reference
+from cavitybench import InputError
+from cavitybench.analysis import literature
 
 
 def test_loader_by_source_ra_quantity():
-    v = reference.get("Hortmann1990_FV_extrapolated", 1e5, "nu_hot_mean")
+    v = literature.get("Hortmann1990_FV_extrapolated", 1e5, "nu_hot_mean")
     assert v.value == 4.5216 and v.status == "V2+" and "Hortmann" in v.citation
-    u = reference.get("deVahlDavis1983_extrapolated", 1e3, "u_max")
+    u = literature.get("deVahlDavis1983_extrapolated", 1e3, "u_max")
     assert u.value == 3.649 and u.location == {"y": 0.813}
-    assert reference.get("deVahlDavis1983_extrapolated", 1e8, "u_max") is None
+    assert literature.get("deVahlDavis1983_extrapolated", 1e8, "u_max") is None
 
 
 def test_every_source_has_a_citation():
-    cites = reference.citations()
-    assert all(s in cites and cites[s] for s in reference.sources())
+    cites = literature.citations()
+    assert all(s in cites and cites[s] for s in literature.sources())
 
 
 def test_seed_table_is_complete():
-    seed = [v for v in reference.all_values() if v.source == "Danis2013_grid_ISPH_81x81"]
+    seed = [v for v in literature.all_values() if v.source == "Danis2013_grid_ISPH_81x81"]
     # 5 quantities x 4 Ra
     assert len(seed) == 20
-    assert reference.get("Danis2013_grid_ISPH_81x81", 1e6, "nu_hot_mean").value == 8.6123
+    assert literature.get("Danis2013_grid_ISPH_81x81", 1e6, "nu_hot_mean").value == 8.6123
 
 
 @pytest.mark.parametrize("ra,quantity,source,value", [
@@ -33,23 +34,23 @@ def test_seed_table_is_complete():
     (1e8, "nu_max", "LeQuere1991_spectral", 87.24),
 ])
 def test_primary_table(ra, quantity, source, value):
-    ref = reference.primary(ra, quantity)
+    ref = literature.primary(ra, quantity)
     assert (ref.source, ref.value) == (source, value)
 
 
 def test_override_and_unverified():
-    ref = reference.primary(1e6, "u_max", override="deVahlDavis1983_extrapolated")
+    ref = literature.primary(1e6, "u_max", override="deVahlDavis1983_extrapolated")
     assert ref.value == 64.63
-    psi = reference.primary(1e6, "psi_max")
+    psi = literature.primary(1e6, "psi_max")
     assert psi.status == "UNVERIFIED" and not psi.usable_as_criterion
     with pytest.raises(InputError):
-        reference.get("NoSuchSource", 1e3, "u_max")
+        literature.get("NoSuchSource", 1e3, "u_max")
 
 
 def test_reference_uncertainty_is_half_a_unit_of_the_last_printed_digit():
-    from cavitybench.reference import last_digit_unit
+    from cavitybench.analysis.literature import last_digit_unit
 
     assert last_digit_unit("1.117") == pytest.approx(1e-3)
     assert last_digit_unit("64") == 1.0 and last_digit_unit("2.2e2") == pytest.approx(10.0)
-    assert reference.primary(1e5, "u_max").uncertainty == pytest.approx(0.005)  # 34.73
-    assert reference.primary(1e3, "nu_hot_mean").uncertainty == pytest.approx(5e-5)  # 1.1178
+    assert literature.primary(1e5, "u_max").uncertainty == pytest.approx(0.005)  # 34.73
+    assert literature.primary(1e3, "nu_hot_mean").uncertainty == pytest.approx(5e-5)  # 1.1178

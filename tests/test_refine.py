@@ -1,6 +1,6 @@
 """The refinement report's values table: every cell says how uncertain it is and how far off."""
 
-from cavitybench.refine import build_refine_report
+from cavitybench.studies.refine import build_refine_report
 
 
 def _row(n, nu, u=None, status="converged"):

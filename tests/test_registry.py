@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from cavitybench import InputError, registry
-from cavitybench.solver import Solver
+from cavitybench import InputError
+from cavitybench.plugins import registry
+from cavitybench.api.solver import Solver
 
 ROOT = Path(__file__).resolve().parents[1]
 TEMPLATE = ROOT / "examples" / "plugin_template"
@@ -65,7 +66,7 @@ def test_template_plugin_is_listed_and_runs(installed_template):
 
 
 def test_template_plugin_passes_conformance(installed_template):
-    code = ("from cavitybench.conformance import check_solver; check_solver('conduction'); "
+    code = ("from cavitybench.harness.conformance import check_solver; check_solver('conduction'); "
             "print('ok')")
     import os
 
@@ -113,7 +114,7 @@ def test_register_solver_by_hand():
 def test_an_option_whose_default_is_not_a_choice_is_refused_at_declaration():
     import pytest
 
-    from cavitybench.solver import OptionSpec
+    from cavitybench.api.solver import OptionSpec
 
     with pytest.raises(ValueError, match="default 'auto' is not one of"):
         OptionSpec("preconditioner", "auto", "x", choices=("amg", "lu"))

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from cavitybench import registry
+from cavitybench.plugins import registry
 from cavitybench.cli import main
-from cavitybench.report import Report, Table, to_html, to_markdown
-from cavitybench.solver import Capabilities, Solution, Solver, Status
-from cavitybench.store import ResultStore
+from cavitybench.report.model import Report, Table, to_html, to_markdown
+from cavitybench.api.solver import Capabilities, Solution, Solver, Status
+from cavitybench.harness.store import ResultStore
 
 
 def test_html_escapes_user_strings():
@@ -58,8 +58,8 @@ def test_compare_survives_failures_and_marks_cells(tmp_path, exploding, monkeypa
 
 
 def test_unsupported_scene_is_skipped_with_reason(tmp_path, exploding):
-    from cavitybench.runner import Case, run_case
-    from cavitybench.scene import Scene
+    from cavitybench.harness.runner import Case, run_case
+    from cavitybench.api.scene import Scene
 
     row, _, _ = run_case(Case("exploding-test", Scene(mode="transient"), 5))
     assert row["status"] == "skipped" and "transient" in row["reason"]
@@ -90,8 +90,8 @@ def test_compare_draws_profiles_against_the_reference_and_speed_against_accuracy
     """With a spectral run in the comparison, the profile figure shows every other solver's
     profiles minus the spectral ones, with the literature's extrema at their measured offset
     (a few percent of u_max at 11^2, not the whole value); one speed-against-accuracy figure."""
-    from cavitybench import plots
-    from cavitybench.report import Figure
+    from cavitybench.report import plots
+    from cavitybench.report.model import Figure
 
     drawn = {}
 
@@ -107,7 +107,7 @@ def test_compare_draws_profiles_against_the_reference_and_speed_against_accuracy
     entries, reference, ref_method, ref_label, literature = \
         drawn["Ra = 1e3: profiles minus the reference"]
     assert ref_label == "spectral 24 of this comparison" and [e[0] for e in entries] == ["fd (11)"]
-    from cavitybench.profiles import resample
+    from cavitybench.analysis.reference import resample
     source, y, u_max = next(p for p in literature["u(y) at x = 0.5"]
                             if p[0] == "de Vahl Davis 1983")
     at = resample(reference, "profile_x0.5_u", "profile_x0.5_u_s", np.array([y]),

@@ -4,8 +4,8 @@ difference is fem's under-integration, of high order."""
 
 import pytest
 
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import Scene
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import Scene
 
 METRICS = ("nu_hot_mean", "nu_cold_mean", "u_max", "v_max", "psi_mid", "nu_max", "nu_bar",
            "psi_max")
@@ -17,7 +17,7 @@ def dolfinx_present(require_solver):
 
 
 def _metrics(solver, scene, n, **options):
-    from cavitybench.metrics import compute_metrics
+    from cavitybench.api.metrics import compute_metrics
 
     sol, peak = solve_case(Case(solver, scene, n, options))
     assert sol.status == "converged", sol.run.reason

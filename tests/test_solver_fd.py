@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from cavitybench import reference
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import Scene
-from cavitybench.solver import Progress, Status
+from cavitybench.analysis import literature
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import Scene
+from cavitybench.api.solver import Progress, Status
 
 
 def solve(ra, n, **scene_kw):
@@ -39,7 +39,7 @@ def test_observed_order_of_nu_at_ra_1e4():
 
 @pytest.mark.parametrize("ra", [1e3, 1e4, 1e5])
 def test_nu_within_one_percent_at_81(ra):
-    ref = reference.primary(ra, "nu_hot_mean")
+    ref = literature.primary(ra, "nu_hot_mean")
     assert ref.usable_as_criterion
     sol = solve(ra, 81)
     assert abs(sol.nu_hot_mean / ref.value - 1) < 0.01
@@ -51,7 +51,7 @@ def test_wall_flux_and_cavity_mean_flux_converge_together():
     their gap is a discretisation error of the wall flux and shrinks at second order
     (measured 2.05e-3 at 41, 4.9e-4 at 81: order 2.07). Hot = cold alone would hold by the
     scheme's centro-symmetry at any accuracy."""
-    from cavitybench.metrics import compute_metrics
+    from cavitybench.api.metrics import compute_metrics
 
     gaps = []
     for n in (41, 81):

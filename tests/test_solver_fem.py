@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from cavitybench import reference
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import Scene
-from cavitybench.solver import Status
+from cavitybench.analysis import literature
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import Scene
+from cavitybench.api.solver import Status
 
 
 def solve(ra, n, options=None, **kw):
@@ -29,7 +29,7 @@ def test_wall_flux_and_cavity_mean_flux_converge_together():
     (element quadrature) agree in the limit; their gap shrinks at least at the fourth order
     of the wall means (measured 2.7e-4 at 12^2, 3.2e-6 at 24^2). Hot = cold alone would hold
     by symmetry at any accuracy."""
-    from cavitybench.metrics import compute_metrics
+    from cavitybench.api.metrics import compute_metrics
 
     gaps = []
     for n in (12, 24):
@@ -41,14 +41,14 @@ def test_wall_flux_and_cavity_mean_flux_converge_together():
 
 @pytest.mark.parametrize("ra,n,tol", [(1e4, 16, 1e-3), (1e5, 16, 2e-3)])
 def test_nu_against_hortmann_on_coarse_meshes(ra, n, tol):
-    ref = reference.primary(ra, "nu_hot_mean")
+    ref = literature.primary(ra, "nu_hot_mean")
     sol = solve(ra, n)
     assert sol.status == Status.CONVERGED
     assert abs(sol.nu_hot_mean / ref.value - 1) < tol
 
 
 def test_nu_converges_with_mesh_refinement():
-    ref = reference.primary(1e5, "nu_hot_mean").value
+    ref = literature.primary(1e5, "nu_hot_mean").value
     errs = [abs(solve(1e5, n).nu_hot_mean - ref) for n in (8, 16)]
     assert errs[1] < errs[0] / 4
 
@@ -147,7 +147,7 @@ def test_locate_agrees_with_the_general_element_finder(grading):
 def test_velocity_maxima_are_those_of_the_p2_field():
     """The refined u_max and v_max are the maxima of the P2 velocity along the mid-lines
     (dense evaluation through the solver's own line function), not of a parabola fit."""
-    from cavitybench.metrics import compute_metrics
+    from cavitybench.api.metrics import compute_metrics
 
     sol, _ = solve_case(Case("fem", Scene(ra=1e5), 12))
     m = compute_metrics(sol)

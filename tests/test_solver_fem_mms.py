@@ -9,7 +9,7 @@ solution must converge in L2 at order 3 for the P2 velocity and temperature.
 import numpy as np
 import skfem as fem
 
-from cavitybench.newton import newton_solve
+from cavitybench.numerics.newton import newton_solve
 from cavitybench_solvers.fem.discretisation import TaylorHood
 
 RA, PR = 1e3, 0.71

@@ -8,11 +8,11 @@ the cavity at Ra = 1e3 against the references; failures are reported, never rais
 import numpy as np
 import pytest
 
-from cavitybench import reference
-from cavitybench.metrics import compute_metrics
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import Scene
-from cavitybench.solver import Status
+from cavitybench.analysis import literature
+from cavitybench.api.metrics import compute_metrics
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import Scene
+from cavitybench.api.solver import Status
 from cavitybench_solvers.lagrangian_isph.scheme import LagrangianISPH, ParticleEscape, Settings
 
 
@@ -105,7 +105,7 @@ def test_cavity_ra_1e3_coarse():
     assert sol.status == Status.CONVERGED, sol.run.reason
     m = compute_metrics(sol)
     for key, tol in (("nu_hot_mean", 0.02), ("u_max", 0.03), ("v_max", 0.03)):
-        ref = reference.primary(1e3, key).value
+        ref = literature.primary(1e3, key).value
         assert abs(m[key] / ref - 1) < tol, (key, m[key], ref)
     h = sol.history.to_dict()
     assert {"nn_spread", "nn_min", "volume_drift"} <= set(h)
@@ -126,7 +126,7 @@ def test_cavity_ra_1e5_coarse():
     for key, tol in (("nu_hot_mean", 0.01), ("nu_cold_mean", 0.01), ("u_max", 0.07),
                      ("v_max", 0.09)):
         # at steady state both walls carry the same heat: the cold wall against the hot's
-        ref = reference.primary(1e5, key.replace("cold", "hot")).value
+        ref = literature.primary(1e5, key.replace("cold", "hot")).value
         assert abs(m[key] / ref - 1) < tol, (key, m[key], ref)
 
 

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from cavitybench.metrics import compute_metrics
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import Scene
-from cavitybench.solver import Progress
+from cavitybench.api.metrics import compute_metrics
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import Scene
+from cavitybench.api.solver import Progress
 
 
 @pytest.fixture(autouse=True)

@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from cavitybench import reference
-from cavitybench.metrics import compute_metrics
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import Scene, load_scene
+from cavitybench.analysis import literature
+from cavitybench.api.metrics import compute_metrics
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import Scene, load_scene
 from cavitybench_solvers.spectral import SpectralSolver
 from cavitybench_solvers.spectral import chebyshev as cheb
 from cavitybench_solvers.spectral.discretisation import StreamfunctionTemperature, Symmetry
@@ -168,14 +168,14 @@ def test_default_resolution_meets_the_printed_references(preset):
     checked = 0
     for source in ("Hortmann1990_FV_extrapolated", "LeQuere1991_spectral"):
         for q in ("nu_hot_mean", "nu_max", "nu_min", "u_max", "v_max"):
-            ref = reference.get(source, scene.ra, q)
+            ref = literature.get(source, scene.ra, q)
             if ref is None:
                 continue
             assert _printed_agreement(m[q], ref), (source, q, m[q], ref.text)
             for coord, at in ref.location.items():
                 text = f"{at}"
                 loc = m[f"{q}_{coord}"]
-                assert abs(loc - at) <= 0.5 * reference.last_digit_unit(text) + 1e-12 or \
+                assert abs(loc - at) <= 0.5 * literature.last_digit_unit(text) + 1e-12 or \
                     math.isclose(loc, at), (source, q, coord, loc, at)
             checked += 1
     assert checked >= 1

@@ -1,10 +1,11 @@
-"""Fill-reducing orders and the ordered SuperLU factors (cavitybench.sparse_lu)."""
+"""Fill-reducing orders and the ordered SuperLU factors (cavitybench.numerics.sparse_lu)."""
 
 import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
-from cavitybench.sparse_lu import SymmetricOrderLU, factorise_ordered, grid_nested_dissection
+from cavitybench.numerics.sparse_lu import (SymmetricOrderLU, factorise_ordered,
+                                            grid_nested_dissection)
 
 
 @pytest.mark.parametrize("nx,ny,width,stride", [(7, 5, 2, 1), (41, 41, 2, 1), (33, 65, 2, 1),

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from cavitybench.cli import main
-from cavitybench.solver import Progress
+from cavitybench.api.solver import Progress
 from cavitybench_solvers.spectral import SpectralSolver
 from cavitybench_solvers.spectral.discretisation import StreamfunctionTemperature
 from cavitybench_solvers.spectral.stability import dense_spectrum, leading_eigenvalues
 from cavitybench_solvers.spectral.steady import steady_state
-from cavitybench.scene import Scene
+from cavitybench.api.scene import Scene
 
 #: The slowest Stokes mode of the clamped unit square, lambda = -52.3447 Pr (alpha / L^2);
 #: issue 13 gives the value.
@@ -96,7 +96,7 @@ def test_a_tracked_search_finds_the_spread_search_pair_with_one_factorisation():
     """eigen_search=tracked: one shift at the frequency followed, in one class; it returns the
     pair the spread over both classes found (the onset search's economy must not move Ra_c),
     and the tracked shift alone is what it factorises."""
-    from cavitybench.eigen import default_shifts
+    from cavitybench.numerics.eigen import default_shifts
 
     scene = Scene(ra=1e6)
     model, z, _ = steady_state(SpectralSolver, scene, 32, SpectralSolver.resolve_options({}),
@@ -119,7 +119,7 @@ def test_a_tracked_onset_search_finds_the_spread_one(tmp_path, monkeypatch, caps
     far below the onset that the leading pair there is not the one that crosses first (at
     degree 20 the antisymmetric pair near 1426i at Ra = 1.5e6, which crosses at 2.19e6, after
     the symmetric one near 1957i at 2.12e6) is refused, not answered wrongly."""
-    from cavitybench.store import ResultStore
+    from cavitybench.harness.store import ResultStore
 
     monkeypatch.chdir(tmp_path)
     out = {}
@@ -156,12 +156,12 @@ def test_onset_starts_each_resolution_where_told(tmp_path, monkeypatch, capsys):
     """``--ra-start N=RA,...``: each resolution's bracketing begins at its own start (a finer
     grid's onset can be far from a coarser one's), and a start list that misses a resolution
     or is not numbers is refused before any run."""
-    from cavitybench.store import ResultStore
+    from cavitybench.harness.store import ResultStore
 
     monkeypatch.chdir(tmp_path)
     base = ["onset", "--walls", "conducting", "--resolutions", "20,22", "--factor", "1.05",
             "--rtol", "1e-2"]
-    from cavitybench.onset import OnsetStudy
+    from cavitybench.studies.onset import OnsetStudy
 
     study = OnsetStudy("spectral", [8, 96, 112], ra_start={112: 3e6, 8: 1e6, 96: 2e6})
     assert [study.start(n) for n in (8, 96, 112)] == [1e6, 2e6, 3e6]  # keys in any order
@@ -181,7 +181,7 @@ def test_onset_starts_each_resolution_where_told(tmp_path, monkeypatch, capsys):
 def test_fem_conduction_spectrum_converges_to_the_exact_one():
     """FEM at Ra = 0: the slowest heat mode -pi^2 and the slowest Stokes mode -52.3447 Pr;
     the errors fall by more than 8 from 8 to 16 elements (P2 eigenvalues converge as h^4)."""
-    from cavitybench.runner import Case, solve_case
+    from cavitybench.harness.runner import Case, solve_case
 
     heat, stokes = [], []
     for n in (8, 16):
@@ -198,7 +198,7 @@ def test_fem_conduction_spectrum_converges_to_the_exact_one():
 def test_fem_and_spectral_agree_on_the_leading_pair_at_ra_1e6():
     """The issue's check: three digits in the leading complex pair (-67 +- 565i); measured at
     FEM 24 and spectral 40."""
-    from cavitybench.runner import Case, solve_case
+    from cavitybench.harness.runner import Case, solve_case
 
     scene = Scene(ra=1e6, outputs=("metrics", "eigenvalues"))
     pairs = {}

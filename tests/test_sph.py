@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from cavitybench.sph import Box, ParticleOperators, QuinticSpline, make_ghosts
-from cavitybench.sph.ghosts import BOTTOM, LEFT, RIGHT, TOP
+from cavitybench.numerics.sph import Box, ParticleOperators, QuinticSpline, make_ghosts
+from cavitybench.numerics.sph.ghosts import BOTTOM, LEFT, RIGHT, TOP
 
 N = 81
 DX = 1.0 / (N - 1)

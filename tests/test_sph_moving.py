@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from cavitybench.sph import Box, ParticleOperators, QuinticSpline, make_ghosts, pair_list
-from cavitybench.sph.interpolation import moment_corrected
-from cavitybench.sph.neighbours import cell_pair_list
-from cavitybench.sph.operators import (apply_correction, cleary_monaghan_weights,
-                                       gradient_correction, kernel_gradients, row_pointer)
-from cavitybench.sph.pairsum import difference_sum, negative_laplacian_matrix
-from cavitybench.sph.shifting import fickian_shift
+from cavitybench.numerics.sph import Box, ParticleOperators, QuinticSpline, make_ghosts, pair_list
+from cavitybench.numerics.sph.interpolation import moment_corrected
+from cavitybench.numerics.sph.neighbours import cell_pair_list
+from cavitybench.numerics.sph.operators import (apply_correction, cleary_monaghan_weights,
+                                                gradient_correction, kernel_gradients, row_pointer)
+from cavitybench.numerics.sph.pairsum import difference_sum, negative_laplacian_matrix
+from cavitybench.numerics.sph.shifting import fickian_shift
 
 N = 30
 DX = 1.0 / N

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cavitybench.cli import main
-from cavitybench.stability import oscillation
+from cavitybench.studies.stability import oscillation
 
 
 def test_oscillation_measures_period_and_amplitude():
@@ -40,8 +40,8 @@ def test_a_steady_state_past_the_onset_is_physically_unstable_not_stable():
     """Numerically converged is not physically stable: past the scene's onset (here the
     literature's, Le Quere & Behnia 1998 for the adiabatic square at Pr = 0.71; Winters 1987
     with conducting walls) a converged steady cell is marked as such."""
-    from cavitybench.onset import physical_onset
-    from cavitybench.stability import classify
+    from cavitybench.studies.onset import physical_onset
+    from cavitybench.studies.stability import classify
 
     adiabatic = {"ra": 2e8, "pr": 0.71, "aspect": 1.0, "horizontal_walls": "adiabatic"}
     onset = physical_onset(adiabatic)

@@ -1,4 +1,4 @@
-"""cavitybench.startup: NumPy submodules SciPy's import would execute, loaded on first use;
+"""cavitybench.harness.startup: NumPy submodules SciPy's import would execute, loaded on first use;
 the collector's finalisation passes skipped at exit; entry points read from the cache.
 
 Each test runs a fresh interpreter (the test process has imported NumPy's submodules long
@@ -11,7 +11,7 @@ import os
 import subprocess
 import sys
 
-from cavitybench.startup import DEFERRED, EAGER_ENV
+from cavitybench.harness.startup import DEFERRED, EAGER_ENV
 
 PROBE = "numpy.f2py.crackfortran"
 
@@ -28,7 +28,7 @@ def _python(code, *args, eager=False):
 def test_scipy_import_leaves_deferred_modules_unexecuted():
     out = _python(
         "import json, sys\n"
-        "from cavitybench.startup import defer_unused_numpy_submodules\n"
+        "from cavitybench.harness.startup import defer_unused_numpy_submodules\n"
         "deferred = defer_unused_numpy_submodules()\n"
         "import scipy.sparse.linalg\n"
         f"print(json.dumps([deferred, {PROBE!r} in sys.modules]))\n")
@@ -40,7 +40,7 @@ def test_scipy_import_leaves_deferred_modules_unexecuted():
 def test_deferred_module_is_the_module_on_first_use():
     out = _python(
         "import json, sys\n"
-        "from cavitybench.startup import defer_unused_numpy_submodules\n"
+        "from cavitybench.harness.startup import defer_unused_numpy_submodules\n"
         "defer_unused_numpy_submodules()\n"
         "import numpy as np, scipy.sparse.linalg\n"
         "np.testing.assert_allclose(1.0, 1.0)\n"
@@ -57,7 +57,7 @@ def test_deferred_module_is_the_module_on_first_use():
 def test_eager_env_turns_it_off():
     out = _python(
         "import json, sys\n"
-        "from cavitybench.startup import defer_unused_numpy_submodules\n"
+        "from cavitybench.harness.startup import defer_unused_numpy_submodules\n"
         "deferred = defer_unused_numpy_submodules()\n"
         "import scipy.sparse.linalg\n"
         f"print(json.dumps([deferred, {PROBE!r} in sys.modules]))\n", eager=True)
@@ -68,7 +68,7 @@ def test_importing_cavitybench_defers_nothing():
     """A library import leaves the importing process's imports as they are."""
     out = _python(
         "import sys\n"
-        "import cavitybench, cavitybench.cli, cavitybench.execution, cavitybench.runner\n"
+        "import cavitybench, cavitybench.cli, cavitybench.harness.execution, cavitybench.harness.runner\n"
         "import scipy.sparse.linalg\n"
         f"print({PROBE!r} in sys.modules)\n")
     assert out.strip() == "True"
@@ -105,7 +105,7 @@ def test_cli_defers_and_the_run_is_the_same_either_way():
 
 
 def test_a_run_with_the_entry_points_cached_never_imports_importlib_metadata(tmp_path):
-    """Entry points read once are read from the cache (:mod:`cavitybench.entrypoints`) by the
+    """Entry points read once are read from the cache (:mod:`cavitybench.plugins.entrypoints`) by the
     next process, which then never imports importlib.metadata (35 ms of a small run); the row
     is the same."""
     code = ("import sys\n"
@@ -126,7 +126,7 @@ def test_a_run_with_the_entry_points_cached_never_imports_importlib_metadata(tmp
 
 #: Modules a small run (no store, a literature reference) has no use for: the study machinery,
 #: grid-convergence estimates, importlib.resources' readers (package data is read by path).
-NOT_FOR_A_SMALL_RUN = ("cavitybench.study", "cavitybench.convergence", "cavitybench.inhouse",
+NOT_FOR_A_SMALL_RUN = ("cavitybench.studies.base", "cavitybench.analysis.convergence", "cavitybench.studies.reference",
                        "importlib.resources", "importlib.readers")
 
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from cavitybench.steady import SteadyStateMonitor
+from cavitybench.numerics.steady import SteadyStateMonitor
 
 
 def test_exponential_approach_is_steady_when_rate_below_tol():
@@ -48,7 +48,7 @@ def _feed(monitor, signal, dt=1e-3, t_end=2.0):
 def test_batch_means_noise_is_steady_and_its_error_covers_the_mean():
     """White noise around a constant: steady after the minimum 2K windows or soon after,
     and the mean's batch-means standard error is about sigma / sqrt(samples)."""
-    from cavitybench.steady import BatchMeansMonitor
+    from cavitybench.numerics.steady import BatchMeansMonitor
 
     rng = np.random.default_rng(1)
     noise = rng.normal(0.0, 0.01, 200_000)
@@ -63,7 +63,7 @@ def test_batch_means_noise_is_steady_and_its_error_covers_the_mean():
 def test_batch_means_a_drifting_signal_is_never_steady():
     """A linear trend, or a trend under noise smaller than it, never passes: the drift
     between the two halves exceeds the standard error the trend itself inflates."""
-    from cavitybench.steady import BatchMeansMonitor
+    from cavitybench.numerics.steady import BatchMeansMonitor
 
     assert _feed(BatchMeansMonitor(0.025, 4), lambda t: 1.0 + 0.1 * t) is None
     rng = np.random.default_rng(2)
@@ -75,7 +75,7 @@ def test_batch_means_a_drifting_signal_is_never_steady():
 def test_batch_means_decaying_transient_stops_once_noise_dominates():
     """exp(-t / 0.05) under noise 1e-3: steady only after the transient has decayed below
     the noise (a few tenths of a time unit), and identical inputs stop identically."""
-    from cavitybench.steady import BatchMeansMonitor
+    from cavitybench.numerics.steady import BatchMeansMonitor
 
     rng = np.random.default_rng(3)
     noise = rng.normal(0.0, 1e-3, 200_000)
@@ -94,7 +94,7 @@ def test_batch_means_a_transient_in_the_first_half_does_not_hide_the_drift():
     with the first half's spread in the drift's error (the criterion before) the run passes
     at t = 0.25 with the transient's tail, e^{-5}, still in the first half; measured against
     the later half's noise the drift waits until both halves are past the transient."""
-    from cavitybench.steady import BatchMeansMonitor
+    from cavitybench.numerics.steady import BatchMeansMonitor
 
     rng = np.random.default_rng(6)
     noise = rng.normal(0.0, 1e-3, 200_000)
@@ -110,7 +110,7 @@ def test_batch_means_a_transient_in_the_first_half_does_not_hide_the_drift():
 
 
 def test_batch_means_without_noise_uses_the_floor():
-    from cavitybench.steady import BatchMeansMonitor
+    from cavitybench.numerics.steady import BatchMeansMonitor
 
     m = BatchMeansMonitor(0.025, 4, floor=1e-5)
     t = _feed(m, lambda t: 2.0 + np.exp(-t / 0.02))

@@ -9,7 +9,7 @@ import textwrap
 import time
 
 
-from cavitybench.store import ResultStore, run_key
+from cavitybench.harness.store import ResultStore, run_key
 
 
 def _row(key, value=1.0):
@@ -38,10 +38,10 @@ def test_key_is_content_hash():
 def test_option_added_later_keeps_earlier_keys_at_its_default():
     """An option with ``added_in`` is left out of the key at its default (the stored runs from
     before it stay valid); any other value, or an ordinary option, changes the key."""
-    from cavitybench import registry
-    from cavitybench.runner import Case
-    from cavitybench.scene import Scene
-    from cavitybench.solver import OptionSpec
+    from cavitybench.plugins import registry
+    from cavitybench.harness.runner import Case
+    from cavitybench.api.scene import Scene
+    from cavitybench.api.solver import OptionSpec
     from cavitybench_solvers.fd import FiniteDifferenceSolver as FD
 
     class Later(FD):
@@ -67,7 +67,7 @@ def test_option_added_later_keeps_earlier_keys_at_its_default():
 
 KILLED_WRITER = textwrap.dedent("""
     import os, sys, time
-    from cavitybench import store
+    from cavitybench.harness import store
     st = store.ResultStore(sys.argv[1])
     st.write({"key": "done", "solver": "x", "status": "converged", "nu_hot_mean": 1.0})
     real_replace = os.replace
@@ -101,7 +101,7 @@ def test_sigkill_between_temp_write_and_rename_leaves_store_complete(tmp_path):
 
 CONCURRENT_WRITER = textwrap.dedent("""
     import sys
-    from cavitybench.store import ResultStore
+    from cavitybench.harness.store import ResultStore
     st = ResultStore(sys.argv[1])
     tag = sys.argv[2]
     for i in range(25):
@@ -124,8 +124,8 @@ def test_one_row_shape_options_as_columns_and_layout_1_migrated(tmp_path):
     are columns of the DataFrame; a row of layout 1 (no option columns) reads the same."""
     import pandas as pd
 
-    from cavitybench.runner import Case, run_case
-    from cavitybench.scene import Scene
+    from cavitybench.harness.runner import Case, run_case
+    from cavitybench.api.scene import Scene
 
     st = ResultStore(tmp_path)
     fresh, _, _ = run_case(Case("fd", Scene(ra=1e3), 11), st)

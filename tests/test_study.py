@@ -1,7 +1,7 @@
 """The study layer: every study kind runs, stores its record and re-renders from the store."""
 
 from cavitybench.cli import main
-from cavitybench.store import ResultStore
+from cavitybench.harness.store import ResultStore
 
 
 def test_sweep_tradeoff_stability_reports_and_rerender(tmp_path, monkeypatch):
@@ -38,10 +38,10 @@ def test_a_new_study_is_one_small_class(tmp_path):
     run from Python, stored and re-rendered like the built-in ones."""
     import dataclasses
 
-    from cavitybench.report import Report, Table
-    from cavitybench.runner import Case
-    from cavitybench.scene import Scene
-    from cavitybench.study import Runner, Study, load_records, render, run_study
+    from cavitybench.report.model import Report, Table
+    from cavitybench.harness.runner import Case
+    from cavitybench.api.scene import Scene
+    from cavitybench.studies.base import Runner, Study, load_records, render, run_study
 
     @dataclasses.dataclass
     class PrandtlStudy(Study):
@@ -72,9 +72,9 @@ def test_a_new_study_is_one_small_class(tmp_path):
 
 
 def test_a_study_from_python_equals_the_command_line(tmp_path, monkeypatch):
-    from cavitybench.report import to_markdown
-    from cavitybench.study import Runner, run_study
-    from cavitybench.sweep import SweepStudy
+    from cavitybench.report.model import to_markdown
+    from cavitybench.studies.base import Runner, run_study
+    from cavitybench.studies.sweep import SweepStudy
 
     monkeypatch.chdir(tmp_path)
     main(["sweep", "--ra", "1e3,1e4", "--solvers", "fd", "--resolution", "11"])
@@ -89,7 +89,7 @@ def test_a_comparison_stored_before_studies_is_migrated(tmp_path, monkeypatch):
     re-renders its comparison."""
     import json
 
-    from cavitybench.study import load_records
+    from cavitybench.studies.base import load_records
 
     monkeypatch.chdir(tmp_path)
     main(["compare", "--solvers", "fd", "--ra", "1e3", "--resolution", "11"])

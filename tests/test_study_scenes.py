@@ -9,8 +9,8 @@ import sys
 import pytest
 
 from cavitybench.cli import main
-from cavitybench.store import ResultStore
-from cavitybench.study import load_records
+from cavitybench.harness.store import ResultStore
+from cavitybench.studies.base import load_records
 
 
 def _reports(tmp_path):

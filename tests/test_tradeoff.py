@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from cavitybench.tradeoff import cost_to_reach, pareto_front
+from cavitybench.studies.tradeoff import cost_to_reach, pareto_front
 
 
 def test_pareto_front_and_cost_to_reach():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cavitybench.cli import main
-from cavitybench.store import ResultStore
+from cavitybench.harness.store import ResultStore
 
 
 def test_transient_study(tmp_path, monkeypatch):
@@ -20,7 +20,7 @@ def test_transient_study(tmp_path, monkeypatch):
 
 
 def test_time_to_steady():
-    from cavitybench.transient import time_to_steady
+    from cavitybench.studies.transient import time_to_steady
 
     t = np.linspace(0, 1, 1001)
     nu = 2 + np.exp(-t / 0.05)
@@ -30,7 +30,7 @@ def test_time_to_steady():
 
 
 def test_characteristic_times_of_an_overshooting_history():
-    from cavitybench.transient import characteristic_times
+    from cavitybench.studies.transient import characteristic_times
 
     t = np.linspace(0, 1, 2001)
     nu = 2 - np.exp(-t / 0.1) * np.cos(2 * np.pi * t / 0.4)  # peak, then a minimum, decaying

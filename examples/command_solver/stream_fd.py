@@ -3,7 +3,7 @@ vorticity by second-order finite differences on a uniform grid, dense Newton, pl
 
     python stream_fd.py INPUT.json OUTPUT.npz
 
-It reads the scene from INPUT (protocol 1, :mod:`cavitybench.command`), solves the steady
+It reads the scene from INPUT (protocol 1, :mod:`cavitybench.plugins.command`), solves the steady
 Boussinesq equations in de Vahl Davis's scaling,
 
     lap psi = -omega,

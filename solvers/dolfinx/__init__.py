@@ -6,11 +6,11 @@ happens in a separate program, :mod:`.program`, run by an interpreter that impor
 the one named by the environment variable ``CAVITYBENCH_DOLFINX_PYTHON``, else the first of
 ``/usr/bin/python3``, ``python3`` on the path and cavitybench's own interpreter that has it.
 The adapter writes the scene, the mesh (the ``fem`` solver's: the same points, grading and
-triangle diagonals, :mod:`cavitybench.meshes`) and the continuation schedule
-(:func:`cavitybench.newton.ra_schedule`) as JSON, runs the program under the run's time
-limits (:mod:`cavitybench.external`: its CPU time and memory count in the run's), and reads
+triangle diagonals, :mod:`cavitybench.numerics.meshes`) and the continuation schedule
+(:func:`cavitybench.numerics.newton.ra_schedule`) as JSON, runs the program under the run's time
+limits (:mod:`cavitybench.api.external`: its CPU time and memory count in the run's), and reads
 back the fields on the P2 node grid and the consistent wall fluxes, from which the wall Nu
-are formed exactly as ``fem`` forms them (:func:`cavitybench.fields.consistent_wall_nusselt`).
+are formed exactly as ``fem`` forms them (:func:`cavitybench.api.fields.consistent_wall_nusselt`).
 
 With the same mesh and the same equations, ``dolfinx`` and ``fem`` give the same discrete
 solution (tested: Nu to 1e-6 relative on 8^2 and 16^2): this solver is the instrument that
@@ -35,9 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cavitybench.cost import CostModel
-from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, NEWTON_TOL, STAGE_TOL
-from cavitybench.solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
+from cavitybench.api import Capabilities, CostModel, OptionSpec, RunInfo, Solution, Solver, Status
+from cavitybench.numerics.meshes import GRADING
+from cavitybench.numerics.newton import (CONTINUATION_FACTOR, CONTINUATION_START, MAX_NEWTON,
+                                         NEWTON_TOL, STAGE_TOL)
 
 PROGRAM = Path(__file__).with_name("program.py")
 PYTHON_ENV = "CAVITYBENCH_DOLFINX_PYTHON"
@@ -74,12 +75,6 @@ def dolfinx_python() -> tuple[str | None, str]:
     return _found["python"]
 
 
-def _fem_option(name: str):
-    from cavitybench_solvers.fem import FiniteElementSolver
-
-    return FiniteElementSolver.option_specs()[name]
-
-
 class DolfinxSolver(Solver):
     """DOLFINx 0.5 Taylor-Hood P2/P1 + P2 temperature, Newton with MUMPS, on fem's mesh."""
 
@@ -101,8 +96,9 @@ class DolfinxSolver(Solver):
     # the fem solver's discretisation, hence its orders
     formal_order = {"default": 3.0, "nu_hot_mean": 4.0, "nu_cold_mean": 4.0, "nu_bar": 4.0,
                     "nu_max": 2.0, "nu_min": 2.0}
-    options = (_fem_option("grading"), NEWTON_TOL, CONTINUATION_FACTOR,
-               _fem_option("continuation_start"), MAX_NEWTON, STAGE_TOL,
+    # fem's options, from where fem takes them, so that both mean the same by them
+    options = (GRADING, NEWTON_TOL, CONTINUATION_FACTOR, CONTINUATION_START, MAX_NEWTON,
+               STAGE_TOL,
                # fem integrates with scikit-fem's degree-4 rule (intorder 4), which the
                # convective terms (degree 5) exceed: with the same degree both codes solve the
                # same discrete problem; DOLFINx's own estimate would integrate them exactly
@@ -114,9 +110,9 @@ class DolfinxSolver(Solver):
         return dolfinx_python()[1] or None
 
     def solve(self, scene, resolution, options, progress):
-        from cavitybench.external import run_program
-        from cavitybench.meshes import graded_points, tensor_triangles
-        from cavitybench.newton import ra_schedule
+        from cavitybench.api import run_program
+        from cavitybench.numerics.meshes import graded_points, tensor_triangles
+        from cavitybench.numerics.newton import ra_schedule
 
         python, why = dolfinx_python()
         if python is None:
@@ -161,7 +157,7 @@ class DolfinxSolver(Solver):
         return self._solution(scene, resolution, data, extra, wall, unknowns)
 
     def _solution(self, scene, resolution, data, extra, wall, unknowns) -> Solution:
-        from cavitybench.fields import consistent_wall_nusselt
+        from cavitybench.api import consistent_wall_nusselt
 
         status = Status(str(data["status"]))
         setup = float(data["import_s"]) + float(data["setup_s"])
@@ -190,7 +186,7 @@ def P2GridFields(x2, y2, data, qx_integral):
     (vertices at even, edge midpoints at odd places): the cavity integral of qx from the
     element quadrature, and u, v along a mesh line (x = 0.5 or y = H/2 through vertices)
     as the P2 field itself there, piecewise quadratic through three nodes per edge."""
-    from cavitybench.fields import TensorGridFields, grid_fields
+    from cavitybench.api import TensorGridFields, grid_fields
 
     base = grid_fields(x2, y2, data["u"], data["v"], data["T"], psi=data["psi"], p=data["p"])
 

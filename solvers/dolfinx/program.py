@@ -11,9 +11,9 @@ and the continuation schedule. The discretisation is the ``fem`` solver's (Taylo
 velocity-pressure, P2 temperature; buoyancy +Ra Pr (T - 1/2) e_y; u = 0 on the walls, T = 1
 at x = 0, 0 at x = 1, T = 1 - x on conducting horizontal walls; the pressure pinned at
 (0, 0)), solved by Newton's method with PETSc's LU through MUMPS (what a DOLFINx user runs),
-along the continuation in Ra of :func:`cavitybench.newton.continuation` (the schedule comes
+along the continuation in Ra of :func:`cavitybench.numerics.newton.continuation` (the schedule comes
 in INPUT; a stage that fails is retried half-way in log Ra from the last converged one). The
-Newton test is :func:`cavitybench.newton.newton_solve`'s: update below tol max(|x|, 1) and
+Newton test is :func:`cavitybench.numerics.newton.newton_solve`'s: update below tol max(|x|, 1) and
 residual below tol max(r0, 1), max norms, with the step halved (to 1/16) until the residual
 falls.
 

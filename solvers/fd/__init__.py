@@ -11,10 +11,9 @@ import time
 
 import numpy as np
 
-from cavitybench.cost import CostModel
-from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, NEWTON_TOL
-from cavitybench.solver import (TIME_STEP, Capabilities, OptionSpec, RunInfo, Solution, Solver,
-                                Status)
+from cavitybench.api import (TIME_STEP, Capabilities, CostModel, OptionSpec, RunInfo, Solution,
+                             Solver, Status)
+from cavitybench.numerics.newton import CONTINUATION_FACTOR, MAX_NEWTON, NEWTON_TOL
 
 
 class FiniteDifferenceSolver(Solver):
@@ -58,7 +57,7 @@ class FiniteDifferenceSolver(Solver):
 
     def solve(self, scene, resolution, options, progress):
         from .discretisation import Grid, VorticityStreamfunctionFD
-        from cavitybench.errors import RunFailure
+        from cavitybench.api import RunFailure
 
         from .newton import solve_steady
 
@@ -99,7 +98,7 @@ class FiniteDifferenceSolver(Solver):
             return self._solution(op, X[:n], omega, T, options, run, common)
 
         # transient
-        from cavitybench.march import MarchControl
+        from cavitybench.numerics.march import MarchControl
 
         from .transient import march
 
@@ -126,7 +125,7 @@ class FiniteDifferenceSolver(Solver):
 
     @staticmethod
     def _solution(op, psi, omega, T, options, run, common):
-        from cavitybench.fields import TensorGridFields, trapezoid_weights
+        from cavitybench.api import TensorGridFields, trapezoid_weights
 
         g = op.grid
         u, v = op.velocity(psi)

@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from cavitybench.newton import NewtonFailure, NewtonResult, continuation, newton_solve
+from cavitybench.numerics.newton import NewtonFailure, NewtonResult, continuation, newton_solve
 
 from .discretisation import Grid, NewtonMatrix, VorticityStreamfunctionFD
 
@@ -67,7 +67,7 @@ class LinearSolver:
 def newton(op: VorticityStreamfunctionFD, X0: np.ndarray, tol: float = 1e-10,
            max_iter: int = 25, linear: LinearSolver | None = None,
            deadline: float | None = None) -> NewtonResult:
-    """F(X) = 0 from X0 by :func:`cavitybench.newton.newton_solve` on the row-scaled system."""
+    """F(X) = 0 from X0 by :func:`cavitybench.numerics.newton.newton_solve` on the row-scaled system."""
     linear = linear or LinearSolver(op.n)
     scale = _row_scale(op)
     matrix = NewtonMatrix(op, row_scale=scale, perm=linear.perm)

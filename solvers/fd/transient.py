@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from cavitybench.steady import SteadyStateMonitor
+from cavitybench.numerics.steady import SteadyStateMonitor
 
 from .discretisation import VorticityStreamfunctionFD
 
@@ -73,7 +73,7 @@ class VorticityPDE:
 def march(op: VorticityStreamfunctionFD, scene, tolerance: float, flux: str, ctl,
           stop_when_steady: bool = True):
     """March from the seed's initial state (rest, T = 1 - x) with py-pde; ``ctl`` (a
-    :class:`~cavitybench.march.MarchControl`) keeps the run control and the history, and ends
+    :class:`~cavitybench.numerics.march.MarchControl`) keeps the run control and the history, and ends
     with status converged when steady (``stop_when_steady``) or at t_end, timeout or diverged.
 
     Returns

@@ -11,12 +11,13 @@ from dataclasses import replace
 
 import numpy as np
 
-from cavitybench.cost import CostModel
-from cavitybench.eigen import EIGEN_SEARCH, EIGEN_SHIFTS, EIGEN_TRACK
-from cavitybench.memory import limit_heap_retention, release_freed_memory
-from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, NEWTON_TOL, STAGE_TOL
-from cavitybench.solver import (PERFORMANCE, TIME_STEP, Capabilities, OptionSpec, RunInfo,
-                                Solution, Solver, Status)
+from cavitybench.api import (TIME_STEP, Capabilities, CostModel, OptionSpec, RunInfo, Solution,
+                             Solver, Status)
+from cavitybench.numerics.eigen import EIGEN_SEARCH, EIGEN_SHIFTS, EIGEN_TRACK
+from cavitybench.numerics.memory import limit_heap_retention, release_freed_memory
+from cavitybench.numerics.meshes import GRADING
+from cavitybench.numerics.newton import (CONTINUATION_FACTOR, CONTINUATION_START, MAX_NEWTON,
+                                         NEWTON_TOL, STAGE_TOL)
 
 
 class FiniteElementSolver(Solver):
@@ -42,15 +43,10 @@ class FiniteElementSolver(Solver):
                     "nu_max": 2.0, "nu_min": 2.0}
     smoke_resolution = 4
     options = (
-        OptionSpec("grading", 1.0, "cosine clustering towards the walls: 0 uniform, 1 full "
-                   "cosine", minimum=0.0, maximum=1.0),
+        GRADING,
         NEWTON_TOL,
         CONTINUATION_FACTOR,
-        # Newton converges from the conduction state up to Ra = 1e4, so starting there saves a
-        # continuation stage; a failing first stage falls back towards 1e3.
-        OptionSpec("continuation_start", 1e4, "first Ra of the continuation (solved from the "
-                   "conduction state)", minimum=1.0, maximum=1e8, role=PERFORMANCE,
-                   invariance_tol=1e-8, probe=(1e3,)),
+        CONTINUATION_START,
         MAX_NEWTON,
         OptionSpec("dt", 1e-3, "time step of the BDF2 march (transient mode)", minimum=1e-7,
                    maximum=1.0, role=TIME_STEP, refine_factor=0.5),
@@ -61,8 +57,8 @@ class FiniteElementSolver(Solver):
     )
 
     def solve(self, scene, resolution, options, progress):
-        from cavitybench.errors import RunFailure
-        from cavitybench.newton import continuation, newton_solve
+        from cavitybench.api import RunFailure
+        from cavitybench.numerics.newton import continuation, newton_solve
 
         from .discretisation import TaylorHood
 
@@ -110,7 +106,7 @@ class FiniteElementSolver(Solver):
                       extra={"continuation": [float(r) for r in stages],
                              "dofs": int(model.N),
                              **model.linear_solver.counters()})
-        from cavitybench.eigen import record_eigenvalues
+        from cavitybench.numerics.eigen import record_eigenvalues
 
         from .stability import leading_eigenvalues
 
@@ -122,7 +118,7 @@ class FiniteElementSolver(Solver):
 
 
     def _transient(self, model, scene, options, progress, deadline, setup, common):
-        from cavitybench.march import MarchControl
+        from cavitybench.numerics.march import MarchControl
 
         from .transient import march
 
@@ -157,7 +153,7 @@ def _FEFields(x, y, arrays, integrals, velocity):
     """Fields on the P2 node grid, with cavity integrals from the element quadrature and the
     P2 velocity itself along lines (``velocity``: scikit-fem's interpolator, points (2, n) ->
     (u, v)), on which the metrics refine the mid-line maxima."""
-    from cavitybench.fields import TensorGridFields
+    from cavitybench.api import TensorGridFields
 
     class FEFields(TensorGridFields):
         def integrate(self, name):

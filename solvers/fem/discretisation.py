@@ -26,10 +26,10 @@ import scipy.sparse as sp
 import skfem as fem
 from skfem.helpers import ddot, div, dot, grad
 
-from cavitybench.fields import consistent_wall_nusselt
-from cavitybench.meshes import graded_points
-from cavitybench.newton import ReusedFactorisation
-from cavitybench.sparse_lu import SymmetricOrderLU, grid_nested_dissection
+from cavitybench.api import consistent_wall_nusselt
+from cavitybench.numerics.meshes import graded_points
+from cavitybench.numerics.newton import ReusedFactorisation
+from cavitybench.numerics.sparse_lu import SymmetricOrderLU, grid_nested_dissection
 
 
 def _conv(gradU, U):
@@ -174,7 +174,7 @@ class TaylorHood:
 
     def _nested_dissection(self, free: np.ndarray) -> np.ndarray:
         """The free DOFs in the order Newton factorises them: the P2 node grid (every DOF sits
-        on one of its nodes) by :func:`cavitybench.sparse_lu.grid_nested_dissection`, cut
+        on one of its nodes) by :func:`cavitybench.numerics.sparse_lu.grid_nested_dissection`, cut
         along vertex lines, and within a node u, v before p before T.
 
         Measured on the Ra = 1e6 Jacobian (SuperLU in symmetric mode, diagonal pivots):
@@ -277,7 +277,7 @@ class TaylorHood:
 
         The LU factorisation dominates a Newton step: SuperLU on the free block in
         nested-dissection order (:meth:`_nested_dissection`), reused as the preconditioner of
-        GMRES near convergence at the same Ra (:class:`cavitybench.newton.
+        GMRES near convergence at the same Ra (:class:`cavitybench.numerics.newton.
         ReusedFactorisation`; measured at 32^2: across a continuation step GMRES failed after
         12 iterations at both stage starts of the continuation to 1e6).
         """
@@ -301,7 +301,7 @@ class TaylorHood:
 
     def local_nusselt(self, z, R=None):
         """Local Nu on the hot and cold walls: the consistent (residual) wall flux projected
-        onto the continuous P1 trace of the wall (:func:`cavitybench.fields.
+        onto the continuous P1 trace of the wall (:func:`cavitybench.api.fields.
         consistent_wall_nusselt`). Returns (y, Nu_hot(y)), (y, Nu_cold(y)) at the wall
         vertices. The wall means stay the residual's sums (:meth:`nusselt`)."""
         R = self.residual(z) if R is None else R

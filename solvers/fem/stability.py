@@ -4,7 +4,7 @@ The transient discretisation is M dz/dt + R(z) = 0 (:mod:`.transient`: M the P2 
 temperature mass, zero on the pressure, which is algebraic), so the linearised dynamics about
 a steady state z0 are M dv/dt = -J(z0) v on the free (non-Dirichlet) degrees of freedom. The
 pencil's zero mass rows (continuity) give infinite eigenvalues, which shift-invert Arnoldi
-never returns (:mod:`cavitybench.eigen`). The mesh has no symmetry reduction: both symmetry
+never returns (:mod:`cavitybench.numerics.eigen`). The mesh has no symmetry reduction: both symmetry
 classes of the cavity are in the one search.
 """
 
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cavitybench.eigen import default_shifts, search
+from cavitybench.numerics.eigen import default_shifts, search
 
 
 def pencil(model, z: np.ndarray):
@@ -24,7 +24,7 @@ def pencil(model, z: np.ndarray):
 def leading_eigenvalues(model, z: np.ndarray, ra: float, shifts=None, k: int = 10,
                         keep: int = 6) -> dict:
     """The rightmost eigenvalues at the steady state ``z`` (one class, "full")."""
-    from cavitybench.sparse_lu import SymmetricOrderLU
+    from cavitybench.numerics.sparse_lu import SymmetricOrderLU
 
     shifts = default_shifts(ra, model.pr) if shifts is None else shifts
     # the pencil comes in the Newton matrix's nested-dissection order: factorised in it

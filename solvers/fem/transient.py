@@ -5,14 +5,14 @@ Each step solves  M (3 z^{n+1} - 4 z^n + z^{n-1}) / (2 dt) + R(z^{n+1}) = 0  (M 
 temperature mass matrices; the pressure is algebraic) by a chord Newton iteration: the matrix
 a M + J (its free block in the steady solver's nested-dissection order) is factorised at a step's start and reused while the iteration contracts fast, and
 refactorised when it does not. Stops at t_end, or earlier for a steady scene once the common
-steady-state criterion holds (run control: :class:`cavitybench.march.MarchControl`).
+steady-state criterion holds (run control: :class:`cavitybench.numerics.march.MarchControl`).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from cavitybench.sparse_lu import SymmetricOrderLU
-from cavitybench.steady import SteadyStateMonitor
+from cavitybench.numerics.sparse_lu import SymmetricOrderLU
+from cavitybench.numerics.steady import SteadyStateMonitor
 
 
 def march(model, scene, dt: float, ctl, newton_tol: float = 1e-10, max_iter: int = 12):

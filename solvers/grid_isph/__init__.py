@@ -10,10 +10,9 @@ import time
 
 import numpy as np
 
-from cavitybench.cost import CostModel
-from cavitybench.newton import CONTINUATION_FACTOR, NEWTON_TOL, STAGE_TOL
-from cavitybench.solver import (PERFORMANCE, TIME_STEP, Capabilities, OptionSpec, RunInfo,
-                                Solution, Solver, Status)
+from cavitybench.api import (PERFORMANCE, TIME_STEP, Capabilities, CostModel, OptionSpec, RunInfo,
+                             Solution, Solver, Status)
+from cavitybench.numerics.newton import CONTINUATION_FACTOR, NEWTON_TOL, STAGE_TOL
 
 
 class GridISPHSolver(Solver):
@@ -106,7 +105,7 @@ class GridISPHSolver(Solver):
         method = options["steady_method"]
         extra["steady_method"] = method if scene.mode == "steady" else "march"
         if scene.mode == "steady" and method == "newton":
-            from cavitybench.errors import RunFailure
+            from cavitybench.api import RunFailure
 
             from .steady import solve_steady
 
@@ -130,9 +129,9 @@ class GridISPHSolver(Solver):
         return self._march(model, scene, dt, options, progress, deadline, setup, extra, common)
 
     def _march(self, model, scene, dt, options, progress, deadline, setup, extra, common):
-        from cavitybench.checkpoint import subset
-        from cavitybench.march import MarchControl
-        from cavitybench.steady import SteadyStateMonitor
+        from cavitybench.api import subset
+        from cavitybench.numerics.march import MarchControl
+        from cavitybench.numerics.steady import SteadyStateMonitor
 
         t1 = time.perf_counter()
         u, v, T = model.initial_state()
@@ -147,7 +146,7 @@ class GridISPHSolver(Solver):
         step, t = 0, 0.0
         ppe_iterations = 0
         # a rerun of a march that was stopped resumes from its last saved state
-        # (cavitybench.checkpoint): the fields, the steady monitor's snapshots, the history
+        # (cavitybench.api.checkpoint): the fields, the steady monitor's snapshots, the history
         ckpt = progress.checkpoint
         saved = ckpt.load()
         solved_before, resumed = 0.0, None
@@ -227,7 +226,7 @@ class GridISPHSolver(Solver):
 
     @staticmethod
     def _solution(model, u, v, T, p, run, common):
-        from cavitybench.fields import TensorGridFields, streamfunction_from_u
+        from cavitybench.api import TensorGridFields, streamfunction_from_u
 
         shape = (model.N, model.ny)
         hot, cold = model.wall_nusselt(T)
@@ -248,6 +247,6 @@ class GridISPHSolver(Solver):
 
 
 def _trapezoid(s):
-    from cavitybench.fields import trapezoid_weights
+    from cavitybench.api import trapezoid_weights
 
     return trapezoid_weights(s)

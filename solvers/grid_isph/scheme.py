@@ -3,13 +3,13 @@
 Stationary SPH particles on the uniform grid x_i = i dx, walls included (81 x 81: nodes at
 i/80). Eulerian equations (10)-(11) with buoyancy +Ra Pr (T - 1/2) e_y. Every operator, mirror
 particles included, is a fixed sparse matrix plus a constant vector, built once per resolution
-(:mod:`cavitybench.sph`); a time step is a handful of sparse products and one factorised solve.
+(:mod:`cavitybench.numerics.sph`); a time step is a handful of sparse products and one factorised solve.
 
 Open choices, made here and exposed as options (``GridISPHSolver.options``):
 
 - wall nodes are particles: velocity fixed at 0 (no slip), T fixed on isothermal walls and
   evolved with the energy equation on adiabatic walls, pressure solved for like everywhere;
-  mirror particles across the walls carry the rules of :mod:`cavitybench.sph.ghosts`;
+  mirror particles across the walls carry the rules of :mod:`cavitybench.numerics.sph.ghosts`;
 - the PPE (67) is solved on every node; its constant null space is removed reproducibly by a
   bordered system (mean pressure zero, a Lagrange multiplier absorbing the incompatibility);
 - the wall Nusselt number is the SPH gradient (32) of T at the wall nodes (with the mirror rule),
@@ -30,8 +30,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from cavitybench.sph import Box, ParticleOperators, QuinticSpline, make_ghosts
-from cavitybench.sph.ghosts import BOTTOM, LEFT, RIGHT, TOP
+from cavitybench.numerics.sph import Box, ParticleOperators, QuinticSpline, make_ghosts
+from cavitybench.numerics.sph.ghosts import BOTTOM, LEFT, RIGHT, TOP
 
 
 @dataclass

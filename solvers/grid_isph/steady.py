@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from cavitybench.newton import (
+from cavitybench.numerics.newton import (
     ApproximateFactorisation,
     NewtonFailure,  # re-exported for the tests of this solver
     ReusedFactorisation,
@@ -32,7 +32,7 @@ from cavitybench.newton import (
     newton_solve,
 )
 
-from cavitybench.sparse_lu import grid_nested_dissection
+from cavitybench.numerics.sparse_lu import grid_nested_dissection
 
 from .scheme import GridISPH
 
@@ -101,7 +101,7 @@ class SteadySystem:
     def nearest_stencil(self, J, radius: float = 1.5):
         """J with every coupling between nodes more than ``radius`` dx apart moved onto the
         diagonal node of its block (the compact-stencil approximation that preconditions
-        GMRES, :class:`cavitybench.newton.ApproximateFactorisation`).
+        GMRES, :class:`cavitybench.numerics.newton.ApproximateFactorisation`).
 
         Moving (lumping) rather than dropping keeps the action of every block on a field that
         is constant over the nodes, so the approximation is consistent for smooth errors.
@@ -164,9 +164,9 @@ def solve_steady(make_model, ra, dt, tol, factor, max_iter, deadline=None, progr
 
     ``linear_solver``: "gmres-nearest" solves each Newton system by GMRES preconditioned with
     the LU of :meth:`SteadySystem.nearest_stencil`, inexactly far from the root
-    (:class:`cavitybench.newton.ApproximateFactorisation` with the Eisenstat-Walker forcing);
+    (:class:`cavitybench.numerics.newton.ApproximateFactorisation` with the Eisenstat-Walker forcing);
     "lu" factorises the Jacobian itself and reuses the LU as the GMRES preconditioner near
-    convergence within a stage (:class:`cavitybench.newton.ReusedFactorisation`). Both end
+    convergence within a stage (:class:`cavitybench.numerics.newton.ReusedFactorisation`). Both end
     with the same Newton convergence test, so the answer is the same to ``tol``.
     The intermediate stages, only starting points, stop at ``max(stage_tol, tol)``.
 

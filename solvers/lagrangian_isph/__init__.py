@@ -2,9 +2,9 @@
 
 Light to import; the numerics (numba-compiled pair loops) load in :meth:`LagrangianISPHSolver.solve`.
 The method is in :mod:`.scheme`; the shared SPH numerics (kernel, mirror rules, pair weights,
-neighbour search, pair sums, shifting, moment-corrected interpolation) in :mod:`cavitybench.sph`.
+neighbour search, pair sums, shifting, moment-corrected interpolation) in :mod:`cavitybench.numerics.sph`.
 
-Steady state under particle noise, by batch means (:class:`cavitybench.steady.BatchMeansMonitor`):
+Steady state under particle noise, by batch means (:class:`cavitybench.numerics.steady.BatchMeansMonitor`):
 windows of dimensionless time 0.025 are batches of the hot-wall Nusselt number; the run is
 steady once the mean of the last four batches differs from the mean of the four before by
 less than the standard error of that difference (from the later four: a start-up transient in
@@ -21,9 +21,8 @@ import time
 
 import numpy as np
 
-from cavitybench.cost import CostModel
-from cavitybench.solver import (PERFORMANCE, TIME_STEP, Capabilities, OptionSpec, Solution,
-                                Solver, Status)
+from cavitybench.api import (PERFORMANCE, TIME_STEP, Capabilities, CostModel, OptionSpec, Solution,
+                             Solver, Status)
 
 
 class LagrangianISPHSolver(Solver):
@@ -123,9 +122,9 @@ class LagrangianISPHSolver(Solver):
     )
 
     def solve(self, scene, resolution, options, progress):
-        from cavitybench.checkpoint import rng_state, set_rng_state, subset
-        from cavitybench.march import MarchControl
-        from cavitybench.steady import BatchMeansMonitor
+        from cavitybench.api import rng_state, set_rng_state, subset
+        from cavitybench.numerics.march import MarchControl
+        from cavitybench.numerics.steady import BatchMeansMonitor
 
         from .scheme import LagrangianISPH, ParticleEscape, Settings
 
@@ -302,8 +301,8 @@ class LagrangianISPHSolver(Solver):
         """The expanded uncertainty (k batch-means standard errors, k the 95 % Student-t
         factor of the batches) of every metric: of the wall means from the monitors, of the
         others from their spread over the averaged windows' own fields."""
-        from cavitybench.metrics import compute_metrics
-        from cavitybench.uncertainty import coverage_factor
+        from cavitybench.api import compute_metrics
+        from cavitybench.numerics.steady import coverage_factor
 
         per_window = []
         for k in range(len(grid.windows)):
@@ -390,13 +389,13 @@ class _OutputGrid:
         self.count = int(state["count"])
 
     def wall_mean(self, nu):
-        from cavitybench.fields import trapezoid_weights
+        from cavitybench.api import trapezoid_weights
 
         return float(trapezoid_weights(self.y) @ nu) / self.model.aspect
 
     def result(self, window: int | None = None):
         """Fields and wall Nu: of one stored window, or averaged over all of them."""
-        from cavitybench.fields import TensorGridFields, streamfunction_from_u
+        from cavitybench.api import TensorGridFields, streamfunction_from_u
 
         chosen = list(self.windows) if window is None else [self.windows[window]]
         f = {k: sum(w[k] for w in chosen).reshape(self.shape) / len(chosen)

@@ -16,13 +16,13 @@ walls, corners included, regenerated from the current positions):
 3. correction  u^{n+1} = u_v + dt (f - grad p)           (difference-form gradient, eq. 32)
 4. T by Heun's method with the same stencil (eqs. 68-69 without advection)
 5. move  r^{n+1} = r^n + dt (u^n + u^{n+1}) / 2
-6. Fickian shifting (:mod:`cavitybench.sph.shifting`) with a Taylor correction of u and T.
+6. Fickian shifting (:mod:`cavitybench.numerics.sph.shifting`) with a Taylor correction of u and T.
 
 Option: a small density-invariance term in the PPE (Shao & Lo 2003, as a relaxation in the
 manner of Asai et al. 2012), gamma (C0 - C_i) / (C0 dt^2) with C_i the kernel sum.
 
 The PPE matrix changes every step: it is assembled from the pairs straight into CSR
-(:func:`cavitybench.sph.pairsum.negative_laplacian_matrix`), pinned at one particle (p = 0 there;
+(:func:`cavitybench.numerics.sph.pairsum.negative_laplacian_matrix`), pinned at one particle (p = 0 there;
 symmetric positive definite), and solved by CG preconditioned with smoothed-aggregation AMG
 (pyamg), the hierarchy reused over several steps, warm-started from the previous pressure.
 
@@ -40,14 +40,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from cavitybench.sph import Box, QuinticSpline, make_ghosts
-from cavitybench.sph.ghosts import BOTTOM, LEFT, RIGHT, TOP, periodic_ghosts
-from cavitybench.sph.interpolation import moment_corrected
-from cavitybench.sph.neighbours import cell_pair_list
-from cavitybench.sph.operators import (apply_correction, cleary_monaghan_weights,
-                                       gradient_correction, kernel_gradients, row_pointer)
-from cavitybench.sph.pairsum import difference_sum, negative_laplacian_matrix, plain_sum
-from cavitybench.sph.shifting import fickian_shift
+from cavitybench.numerics.sph import Box, QuinticSpline, make_ghosts
+from cavitybench.numerics.sph.ghosts import BOTTOM, LEFT, RIGHT, TOP, periodic_ghosts
+from cavitybench.numerics.sph.interpolation import moment_corrected
+from cavitybench.numerics.sph.neighbours import cell_pair_list
+from cavitybench.numerics.sph.operators import (apply_correction, cleary_monaghan_weights,
+                                                gradient_correction, kernel_gradients, row_pointer)
+from cavitybench.numerics.sph.pairsum import difference_sum, negative_laplacian_matrix, plain_sum
+from cavitybench.numerics.sph.shifting import fickian_shift
 
 
 class ParticleEscape(RuntimeError):
@@ -349,7 +349,7 @@ class LagrangianISPH:
     # ------------------------------------------------------------------ checkpoints
     def state(self) -> tuple[dict, dict]:
         """The particles and the preconditioner in use, as (arrays, JSON values)
-        (:mod:`cavitybench.checkpoint`): :meth:`restore` on a model built with the same
+        (:mod:`cavitybench.api.checkpoint`): :meth:`restore` on a model built with the same
         arguments continues with the steps this one would take."""
         arrays = {"pos": self.pos, "u": self.u, "v": self.v, "T": self.T, "p": self.p}
         meta = {"t": self.t, "wall_reflections": self.wall_reflections,

@@ -5,7 +5,7 @@ Needs OpenFOAM v1912 as Debian packages it (``apt-get install -y openfoam``; its
 ``/usr/share/openfoam``, which the adapter passes as ``WM_PROJECT_DIR``, overridable by that
 environment variable). The case is written from the scene in a temporary folder
 (:mod:`.case`: the equations, the mesh and its grading, the schemes), ``blockMesh`` and the
-solver run as programs of their own under the run's time limits (:mod:`cavitybench.external`:
+solver run as programs of their own under the run's time limits (:mod:`cavitybench.api.external`:
 a timeout ends the program's whole process group; their CPU time and memory count in the
 run's), and their logs are kept in the run's row (the end of each). The residuals in the log
 say how the run ended: SIMPLE's ``residualControl`` met (converged), the iteration limit
@@ -16,7 +16,7 @@ The result is read at cell centres; the wall temperature (1 and 0, and 1 - x on 
 walls; the adjacent cell's value on adiabatic ones, as OpenFOAM's zeroGradient has it) and
 the no-slip velocity complete the tensor grid to the walls. The wall Nu comes from a
 second-order one-sided gradient through the wall value and the first two cell centres
-(:func:`cavitybench.fields.wall_derivative`; OpenFOAM 1912's ``wallHeatFlux`` needs a
+(:func:`cavitybench.api.fields.wall_derivative`; OpenFOAM 1912's ``wallHeatFlux`` needs a
 compressible thermophysical model the Boussinesq solvers lack), its mean the sum over the wall
 faces. Every metric, profile and report then works on it as on any solver.
 """
@@ -33,9 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cavitybench.cost import CostModel
-from cavitybench.solver import (TIME_STEP, Capabilities, History, OptionSpec, RunInfo,
-                                Solution, Solver, Status)
+from cavitybench.api import (TIME_STEP, Capabilities, CostModel, History, OptionSpec, RunInfo,
+                             Solution, Solver, Status)
 
 PROJECT_DIR = "/usr/share/openfoam"
 INSTALL = "install Debian's OpenFOAM (apt-get install -y openfoam)"
@@ -99,7 +98,7 @@ class OpenFOAMSolver(Solver):
         return None
 
     def solve(self, scene, resolution, options, progress):
-        from cavitybench.external import run_program
+        from cavitybench.api import run_program
 
         from .case import write_case
 
@@ -220,7 +219,7 @@ class _Grid:
 
     def wall_nusselt(self, T):
         """Local Nu at the wall faces' centres (y = yc) and the face-sum means."""
-        from cavitybench.fields import wall_derivative
+        from cavitybench.api import wall_derivative
 
         hot = -wall_derivative(0.0, self.xc[:2], 1.0, T[:2])
         cold = -wall_derivative(1.0, self.xc[::-1][:2], 0.0, T[::-1][:2])
@@ -245,7 +244,7 @@ class _Grid:
         return U, V, TT
 
     def solution_parts(self, u, v, T):
-        from cavitybench.fields import grid_fields
+        from cavitybench.api import grid_fields
 
         wall, means = self.wall_nusselt(T)
         U, V, TT = self.completed(u, v, T)

@@ -15,10 +15,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from cavitybench.cost import CostModel
-from cavitybench.eigen import EIGEN_SEARCH, EIGEN_SHIFTS, EIGEN_TRACK
-from cavitybench.newton import CONTINUATION_FACTOR, MAX_NEWTON, STAGE_TOL
-from cavitybench.solver import PERFORMANCE, Capabilities, OptionSpec, Solver
+from cavitybench.api import PERFORMANCE, Capabilities, CostModel, OptionSpec, Solver
+from cavitybench.numerics.eigen import EIGEN_SEARCH, EIGEN_SHIFTS, EIGEN_TRACK
+from cavitybench.numerics.newton import (CONTINUATION_FACTOR, CONTINUATION_START, MAX_NEWTON,
+                                         STAGE_TOL)
 
 #: Polynomial degree per unit length chosen from log10(Ra) (interpolated linearly between the
 #: entries, Pr = 0.71): at these degrees every Le Quere (1991) and Hortmann et al. (1990) value
@@ -59,9 +59,7 @@ class SpectralSolver(Solver):
         MAX_NEWTON,
         CONTINUATION_FACTOR,
         STAGE_TOL,
-        OptionSpec("continuation_start", 1e4, "first Ra of the continuation (solved from the "
-                   "conduction state)", minimum=1.0, maximum=1e9, role=PERFORMANCE,
-                   invariance_tol=1e-9, probe=(1e3,)),
+        replace(CONTINUATION_START, maximum=1e9, invariance_tol=1e-9),
         OptionSpec("coarse_fraction", 0.5, "degree of the continuation grid relative to the "
                    "final one (grid sequencing; 1 continues on the final grid)", minimum=0.1,
                    maximum=1.0, role=PERFORMANCE, invariance_tol=1e-9, probe=(1.0,)),

@@ -1,7 +1,7 @@
 """Streamfunction-temperature Chebyshev collocation of the steady cavity, and its Newton system.
 
 Unknowns. With u = d psi / dy, v = -d psi / dx (vorticity omega = -lap psi) and T = (1 - x) +
-theta, the steady Boussinesq equations of :mod:`cavitybench.scene` become
+theta, the steady Boussinesq equations of :mod:`cavitybench.api.scene` become
 
     R_psi = Pr lap^2 psi - psi_y (lap psi)_x + psi_x (lap psi)_y - Ra Pr T_x = 0,
     R_T   = lap T - psi_y T_x + psi_x T_y = 0,

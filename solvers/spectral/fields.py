@@ -2,7 +2,7 @@
 
 Every metric comes from the polynomials themselves, not from node picking: wall means by
 Clenshaw-Curtis quadrature (exact for the degree-ny polynomial Nu(y)), extrema refined on the
-interpolant (:func:`cavitybench.metrics.line_extremum` with the wall function,
+interpolant (:func:`cavitybench.api.metrics.line_extremum` with the wall function,
 ``line_function`` for the mid-line velocities, ``field_function`` for psi_max), the cavity
 mean of u T - dT/dx by tensor Clenshaw-Curtis.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cavitybench.fields import TensorGridFields
+from cavitybench.api import TensorGridFields
 
 from . import chebyshev as cheb
 

@@ -8,14 +8,14 @@ unknowns: "symmetric" (psi even, T odd: the class of the steady state, which the
 solve sees) and "antisymmetric" (psi odd, T even).
 
 The search itself (shift-invert Arnoldi along the imaginary axis) is
-:mod:`cavitybench.eigen`, shared with the FEM solver.
+:mod:`cavitybench.numerics.eigen`, shared with the FEM solver.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from cavitybench.eigen import default_shifts, search
+from cavitybench.numerics.eigen import default_shifts, search
 
 #: The symmetry classes: name -> parity of psi.
 CLASSES = {"symmetric": +1, "antisymmetric": -1}
@@ -24,8 +24,8 @@ CLASSES = {"symmetric": +1, "antisymmetric": -1}
 def leading_eigenvalues(model, z: np.ndarray, ra: float, shifts=None, k: int = 10,
                         keep: int = 6, classes: str = "both") -> dict:
     """The rightmost eigenvalues of each symmetry class at the steady state ``z``
-    (:func:`cavitybench.eigen.search`; a full model has one class, "full"; ``shifts`` None:
-    :func:`cavitybench.eigen.default_shifts`; ``classes``: "both" or one name of
+    (:func:`cavitybench.numerics.eigen.search`; a full model has one class, "full"; ``shifts`` None:
+    :func:`cavitybench.numerics.eigen.default_shifts`; ``classes``: "both" or one name of
     :data:`CLASSES`, which halves the search when the class of the pair followed is known)."""
     shifts = default_shifts(ra, model.pr) if shifts is None else shifts
     if not model.sym.reduced:

@@ -16,9 +16,8 @@ import time
 
 import numpy as np
 
-from cavitybench.errors import NewtonFailure, RunFailure
-from cavitybench.newton import continuation, newton_solve
-from cavitybench.solver import RunInfo, Solution, Status
+from cavitybench.api import NewtonFailure, RunFailure, RunInfo, Solution, Status
+from cavitybench.numerics.newton import continuation, newton_solve
 
 
 #: The residual Newton must reach, relative to its first one. Collocated fourth derivatives
@@ -76,7 +75,7 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
     except RunFailure as exc:
         return Solution.failed(**common, status=exc.status, reason=str(exc),
                                solve_s=time.perf_counter() - t0)
-    from cavitybench.eigen import record_eigenvalues
+    from cavitybench.numerics.eigen import record_eigenvalues
 
     from .stability import leading_eigenvalues
 
@@ -94,7 +93,7 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
 
 def steady_state(solver, scene, resolution: int, options: dict, progress):
     """(model, unknowns, RunInfo) of the converged steady state; raises
-    :class:`~cavitybench.errors.RunFailure` when Newton or the continuation fails."""
+    :class:`~cavitybench.base.errors.RunFailure` when Newton or the continuation fails."""
     from .discretisation import StreamfunctionTemperature
 
     t0 = time.perf_counter()

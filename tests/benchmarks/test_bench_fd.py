@@ -7,9 +7,9 @@ accuracy reached goes into ``extra_info`` next to the time.
 
 import pytest
 
-from cavitybench import reference
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import Scene
+from cavitybench.analysis import literature
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import Scene
 
 from . import assert_nu_accuracy
 
@@ -22,7 +22,7 @@ def _steady(ra, n):
 
 
 def _record(benchmark, sol, peak, ra):
-    ref = reference.primary(ra, "nu_hot_mean")
+    ref = literature.primary(ra, "nu_hot_mean")
     benchmark.extra_info.update({
         "nu_hot_mean": sol.nu_hot_mean,
         "reference": f"{ref.source} {ref.value}",

@@ -4,8 +4,8 @@ each timing bought is asserted)."""
 import numpy as np
 import pytest
 
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import Scene
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import Scene
 
 from . import assert_nu_accuracy
 
@@ -38,7 +38,7 @@ def test_bench_factorisation(benchmark, n, ordering):
     solve checked."""
     import scipy.sparse.linalg as spla
 
-    from cavitybench.sparse_lu import SymmetricOrderLU
+    from cavitybench.numerics.sparse_lu import SymmetricOrderLU
     from cavitybench_solvers.fem.discretisation import TaylorHood
 
     m = TaylorHood(n, 1e6, 0.71)

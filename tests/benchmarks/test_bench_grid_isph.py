@@ -4,9 +4,9 @@ accuracy each timing bought is asserted)."""
 import numpy as np
 import pytest
 
-from cavitybench import reference
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import Scene
+from cavitybench.analysis import literature
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import Scene
 
 from . import assert_nu_accuracy
 
@@ -42,7 +42,7 @@ def test_bench_seed_march_to_steady_81(benchmark, ra, bound):  # measured +0.03/
         return solve_case(Case("grid-isph", Scene(ra=ra), 81, {"steady_method": "march"}))
 
     sol, peak = benchmark.pedantic(run, rounds=1, iterations=1)
-    ref = reference.primary(ra, "nu_hot_mean")
+    ref = literature.primary(ra, "nu_hot_mean")
     benchmark.extra_info.update({"steps": sol.run.steps, "peak_memory_mb": peak,
                                  "reference": f"{ref.source} {ref.value}"})
     assert_nu_accuracy(benchmark, sol, ra, bound)

@@ -8,9 +8,9 @@ assembly, PPE, the rest) in ``extra_info``; the issue's goal is 10 us per partic
 import numpy as np
 import pytest
 
-from cavitybench import reference
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import Scene
+from cavitybench.analysis import literature
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import Scene
 
 from . import assert_nu_accuracy
 
@@ -51,7 +51,7 @@ def test_bench_to_steady(benchmark, ra, n):  # measured before batch means: -0.5
         return solve_case(Case("lagrangian-isph", Scene(ra=ra), n))
 
     sol, peak = benchmark.pedantic(run, rounds=1, iterations=1)
-    ref = reference.primary(ra, "nu_hot_mean")
+    ref = literature.primary(ra, "nu_hot_mean")
     benchmark.extra_info.update({"steps": sol.run.steps, "peak_memory_mb": peak,
                                  "reference": f"{ref.source} {ref.value}"})
     assert_nu_accuracy(benchmark, sol, ra, 1.5e-2)
@@ -63,7 +63,7 @@ def test_bench_checkpoint_save_and_restore(benchmark, tmp_path, n):
     save, then load and restore into a fresh model (the preconditioner rebuilt); the file's
     size in ``extra_info``. What a run pays every ``--checkpoint-every`` seconds, and once on
     a resume."""
-    from cavitybench.checkpoint import Checkpoint
+    from cavitybench.api.checkpoint import Checkpoint
     from cavitybench_solvers.lagrangian_isph.scheme import LagrangianISPH
 
     m = _warm_model(n, ra=1e6, steps=20)

@@ -4,8 +4,8 @@ benchmark; speed recorded, never asserted). The ratio of the two medians is what
 adds; the floor itself is SciPy's (its vendored array_api_compat imports every NumPy submodule,
 numpy.f2py and numpy.testing among them) and the machine's. The small run defers the NumPy
 submodules no command uses and skips the collector's passes over what is alive at exit
-(:mod:`cavitybench.startup`), and reads its entry points from the cache
-(:mod:`cavitybench.entrypoints`, warm after the first round), so it can come in under that
+(:mod:`cavitybench.harness.startup`), and reads its entry points from the cache
+(:mod:`cavitybench.plugins.entrypoints`, warm after the first round), so it can come in under that
 floor; the same run with ``CAVITYBENCH_EAGER_IMPORTS=1`` shows what the deferral saves."""
 
 import json
@@ -36,7 +36,7 @@ def test_bench_import_floor(benchmark):
 def test_bench_small_run(benchmark, imports):
     """``cavitybench run dvd-1e3 --solver fd --resolution 21 --json``, the whole process, as
     it runs (``deferred``) and with every NumPy submodule imported as SciPy asks (``eager``)."""
-    from cavitybench.startup import EAGER_ENV
+    from cavitybench.harness.startup import EAGER_ENV
 
     env = {k: v for k, v in os.environ.items() if k != EAGER_ENV}
     if imports == "eager":

@@ -2,10 +2,10 @@
 
 import pytest
 
-from cavitybench import reference
-from cavitybench.metrics import compute_metrics
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import load_scene
+from cavitybench.analysis import literature
+from cavitybench.api.metrics import compute_metrics
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import load_scene
 
 pytestmark = pytest.mark.slow
 
@@ -17,7 +17,7 @@ def test_fem_against_primary_references(preset, n, nu_tol, vel_tol):
     scene = load_scene(preset)
     m = compute_metrics(solve_case(Case("fem", scene, n))[0])
     for q, tol in (("nu_hot_mean", nu_tol), ("u_max", vel_tol), ("v_max", vel_tol)):
-        ref = reference.primary(scene.ra, q)
+        ref = literature.primary(scene.ra, q)
         assert abs(m[q] / ref.value - 1) <= tol, (q, m[q], ref.value)
 
 
@@ -29,5 +29,5 @@ def test_fem_coarsest_mesh_for_the_ra1e6_nu_target():
     not within the 0.1 % target (v_max about -0.2 %); 32^2 meets both (above)."""
     scene = load_scene("dvd-1e6")
     m = compute_metrics(solve_case(Case("fem", scene, 29, {"grading": 0.8}))[0])
-    ref = reference.primary(scene.ra, "nu_hot_mean")
+    ref = literature.primary(scene.ra, "nu_hot_mean")
     assert abs(m["nu_hot_mean"] / ref.value - 1) <= 1e-4, (m["nu_hot_mean"], ref.value)

@@ -8,10 +8,10 @@ recorded, not asserted).
 
 import pytest
 
-from cavitybench import reference
-from cavitybench.metrics import compute_metrics
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import load_scene
+from cavitybench.analysis import literature
+from cavitybench.api.metrics import compute_metrics
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import load_scene
 
 pytestmark = pytest.mark.slow
 
@@ -23,7 +23,7 @@ def test_cavity_at_80(preset):
     assert sol.status.value == "converged", sol.run.reason
     m = compute_metrics(sol)
     for q, tol in (("nu_hot_mean", 0.02), ("u_max", 0.03), ("v_max", 0.03)):
-        ref = reference.primary(scene.ra, q)
+        ref = literature.primary(scene.ra, q)
         assert abs(m[q] / ref.value - 1) <= tol, (q, m[q], ref.value)
     assert abs(sol.nu_hot_mean / sol.nu_cold_mean - 1) <= 0.01
 

@@ -8,9 +8,9 @@ them. Known misses are strict xfails: if one starts passing, the test says so.
 
 import pytest
 
-from cavitybench import reference
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import Scene
+from cavitybench.analysis import literature
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import Scene
 
 pytestmark = pytest.mark.slow
 
@@ -26,7 +26,7 @@ _cache = {}
 
 def metrics_at(ra):
     if ra not in _cache:
-        from cavitybench.metrics import compute_metrics
+        from cavitybench.api.metrics import compute_metrics
 
         sol, _ = solve_case(Case("grid-isph", Scene(ra=ra), 81, {"steady_method": "march"}))
         _cache[ra] = compute_metrics(sol)
@@ -40,7 +40,7 @@ CASES = [pytest.param(ra, q, marks=pytest.mark.xfail(strict=True, reason="measur
 
 @pytest.mark.parametrize("ra,quantity", CASES)
 def test_seed_table1_value(ra, quantity):
-    seed = reference.get(SEED, ra, quantity)
+    seed = literature.get(SEED, ra, quantity)
     m = metrics_at(ra)
     ours = m[quantity] if quantity == "nu_hot_mean" else m[f"{quantity}_node"]
     assert abs(ours / seed.value - 1) <= TOLERANCE[quantity]
@@ -49,7 +49,7 @@ def test_seed_table1_value(ra, quantity):
 @pytest.mark.parametrize("ra", [1e3, 1e4, 1e5, 1e6])
 @pytest.mark.parametrize("quantity", list(LOCATION))
 def test_seed_table1_location_same_or_next_node(ra, quantity):
-    seed = reference.get(SEED, ra, quantity)
+    seed = literature.get(SEED, ra, quantity)
     coord = LOCATION[quantity]
     ours = metrics_at(ra)[f"{quantity}_{coord}_node"]
     assert abs(ours - seed.location[coord]) <= 1 / 80 + 1e-9

@@ -17,10 +17,10 @@ they amount to (measured here; see the closing note of issue 13):
 
 import pytest
 
-from cavitybench import reference
-from cavitybench.metrics import compute_metrics
-from cavitybench.runner import Case, solve_case
-from cavitybench.scene import load_scene
+from cavitybench.analysis import literature
+from cavitybench.api.metrics import compute_metrics
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.api.scene import load_scene
 from cavitybench_solvers.spectral import SpectralSolver
 
 pytestmark = pytest.mark.slow
@@ -53,7 +53,7 @@ def test_le_quere_to_the_printed_digits_at_the_default_degree(pairs, preset):
     assert n in LADDERS[preset]
     m, other = pairs[preset][n], pairs[preset][next(k for k in LADDERS[preset] if k != n)]
     for q in ("nu_hot_mean", "nu_max", "nu_min", "u_max", "v_max"):
-        ref = reference.get("LeQuere1991_spectral", scene.ra, q)
+        ref = literature.get("LeQuere1991_spectral", scene.ra, q)
         if (scene.ra, q) in DEVIATIONS:
             assert abs(m[q] / ref.value - 1) <= DEVIATIONS[(scene.ra, q)], (q, m[q], ref.text)
             assert abs(other[q] / m[q] - 1) <= 1e-6, (q, m[q], other[q])  # converged

@@ -2,9 +2,8 @@
 
 import numpy as np
 
-from cavitybench.fields import TensorGridFields, trapezoid_weights
-from cavitybench.solver import (PERFORMANCE, Capabilities, OptionSpec, RunInfo, Solution, Solver,
-                                Status)
+from cavitybench.api import (PERFORMANCE, Capabilities, OptionSpec, RunInfo, Solution, Solver,
+                             Status, TensorGridFields, trapezoid_weights)
 
 
 class ConductionSolver(Solver):

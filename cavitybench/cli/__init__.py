@@ -1,0 +1,4 @@
+"""cli."""
+from cavitybench.cli.app import main
+
+__all__ = ["main"]

@@ -1,0 +1,4 @@
+"""``python -m cavitybench.cli``: the command line."""
+from cavitybench.cli import main
+
+main()

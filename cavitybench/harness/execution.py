@@ -1,0 +1,475 @@
+"""Running many cases: each in a child process with a hard time limit, locally or on Dask.
+
+Every study (compare, sweep, refine, tradeoff, stability) hands its list of cases to
+:func:`run_cases`. A case whose row is in the store is never run again (so an interrupted
+study resumes where it stopped, and finished runs are never lost: each lands in the store
+atomically the moment it ends). Each remaining case runs in a fresh child process,
+``python -m cavitybench.harness.execution CASE.json``, that writes its own row into the store; the
+parent enforces the hard time limit (terminate, then kill after a grace period) besides the
+solver's cooperative budget, and records a timeout, a crash (signal, exit code, memory error)
+as a row of its own, so the study goes on.
+
+Executors:
+
+- ``local`` (default): up to ``jobs`` child processes at once on this machine;
+- ``dask``: the same child-process runs submitted as tasks to a Dask distributed scheduler
+  (``--executor dask --scheduler ADDRESS``, the optional extra ``cavitybench[dask]``); the
+  workers must see the store's directory (one machine, or a shared file system).
+
+Timings taken with several runs in parallel share the machine's cores and memory bandwidth
+and are not comparable to serial ones: rows record ``parallel_jobs``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S
+from cavitybench.base.errors import InputError
+from cavitybench.api.external import kill_session
+from cavitybench.api.scene import Scene
+from cavitybench.api.solver import Solution, Status
+from cavitybench.harness.store import ResultStore, normalise_row
+
+#: Seconds between terminate and kill.
+GRACE_S = 5.0
+
+#: The children running now (local executor), and whether the study was interrupted: then
+#: they are stopped (:func:`_stop_children`) and nothing is recorded of their runs, which a
+#: rerun of the study runs again, resuming from their checkpoints.
+_running: set = set()
+_running_lock = threading.Lock()
+_interrupted = threading.Event()
+
+
+@dataclass
+class CaseSpec:
+    """A case in plain data (what crosses a process boundary)."""
+
+    solver: str
+    scene: dict
+    resolution: int | None = None
+    options: dict = field(default_factory=dict)
+    time_budget: float | None = None
+    tags: dict = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, case, time_budget=None, **tags) -> CaseSpec:
+        tags = {"repeat": case.repeat, **tags}
+        return cls(case.solver_name, {**case.scene.to_dict(), "name": case.scene.name},
+                   case.resolution, dict(case.options), time_budget, tags)
+
+    def case(self):
+        from cavitybench.harness.runner import Case
+
+        data = dict(self.scene)
+        name = data.pop("name", "custom")
+        return Case(self.solver, Scene.from_dict(data, name=name), self.resolution,
+                    self.options, repeat=self.tags.get("repeat", 0))
+
+
+def _child_main(spec_path: str, store_root: str) -> int:
+    """Run one case and write its row into the store (the child process)."""
+    from cavitybench.harness.runner import run_case
+    from cavitybench.api.solver import Progress
+
+    with open(spec_path) as fh:
+        raw = json.load(fh)
+    spec = CaseSpec(**raw)
+    case = spec.case()
+    extra = {"parallel_jobs": spec.tags.get("parallel_jobs", 1), "limits": _limits(spec)}
+    run_case(case, ResultStore(store_root), force=True,
+             progress=Progress(time_budget=spec.time_budget), row_extra=extra,
+             checkpoint_every=spec.tags.get("checkpoint_every", DEFAULT_INTERVAL_S))
+    return 0
+
+
+def _failure_row(spec: CaseSpec, status: Status, reason: str, wall: float) -> dict:
+    """The row of a run the harness ended (the solver never returned)."""
+    from cavitybench.harness.runner import make_row
+
+    case = spec.case()
+    sol = Solution.failed(case.solver_name, case.resolution, status, reason, solve_s=wall)
+    row = make_row(case, sol)
+    row["parallel_jobs"] = spec.tags.get("parallel_jobs", 1)
+    row["limits"] = _limits(spec)
+    return row
+
+
+def _limits(spec: CaseSpec) -> dict:
+    """The harness limits a run ran under (a failure they caused is retried without them)."""
+    return {"hard_timeout": spec.tags.get("hard_timeout"), "time_budget": spec.time_budget,
+            "memory_limit_mb": spec.tags.get("memory_limit_mb")}
+
+
+def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
+                 memory_limit_mb: float | None = None, force: bool = False) -> dict:
+    """Run ``spec`` in a child process; record a failure row if it dies or overruns.
+
+    ``memory_limit_mb`` caps the child's address space (RLIMIT_AS, Linux): an allocation
+    beyond it is a MemoryError in the child, recorded as an error row.
+    """
+    store = ResultStore(store_root)
+    key = spec.case().key
+    if not force and not spec.tags.get("retry"):  # another study may have finished it
+        row = store.finished(key)
+        if row is not None:
+            return row
+    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as fh:
+        json.dump(vars(spec), fh)
+        path = fh.name
+    t0 = time.perf_counter()
+    # the child leads a session of its own: the external programs it starts (in process
+    # groups of their own) stay in it, and end with it (:func:`cavitybench.api.external.
+    # kill_session`)
+    # -P: the child does not put the current folder first on its path, so it runs the
+    # installed cavitybench, never a `cavitybench/` folder wherever the user happens to be
+    proc = subprocess.Popen([sys.executable, "-P", "-m", "cavitybench.harness.execution", path,
+                             store_root],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True,
+                            env={**os.environ, "CAVITYBENCH_MEMORY_LIMIT_MB":
+                                 str(memory_limit_mb or "")})
+    with _running_lock:
+        _running.add(proc)
+        if _interrupted.is_set():  # started as the study was being stopped
+            proc.terminate()
+    try:
+        status, err = _wait(proc, hard_timeout)
+    finally:
+        with _running_lock:
+            _running.discard(proc)
+        kill_session(proc.pid)  # nothing the run started outlives it
+        os.unlink(path)
+    wall = time.perf_counter() - t0
+    row = store.get(key)
+    if row is None and _interrupted.is_set():
+        return None  # stopped by the interrupt: not a result, and its checkpoint is kept
+    if status == "timeout":
+        row = _failure_row(spec, Status.TIMEOUT, f"hard time limit {hard_timeout:g} s: "
+                           "terminated", wall)
+        store.write(row)
+        row = normalise_row(row)
+    elif row is None:
+        last = err.strip().splitlines()[-1] if err.strip() else ""
+        code = proc.returncode
+        why = (f"child killed by signal {-code}" if code is not None and code < 0
+               else f"child exited with code {code}")
+        if "MemoryError" in err:
+            why += " (MemoryError)"
+        row = _failure_row(spec, Status.ERROR, f"{why}: {last}"[:500], wall)
+        store.write(row)
+        row = normalise_row(row)
+    return row
+
+
+def _wait(proc: subprocess.Popen, hard_timeout: float | None) -> tuple[str, str]:
+    """Wait for the child (reading its stderr so a full pipe cannot block it)."""
+    try:
+        _, err = proc.communicate(timeout=hard_timeout)
+        return "done", err or ""
+    except subprocess.TimeoutExpired:
+        proc.terminate()
+        try:
+            _, err = proc.communicate(timeout=GRACE_S)
+        except subprocess.TimeoutExpired:
+            kill_session(proc.pid)  # the child and whatever it started (they hold the pipe)
+            _, err = proc.communicate()
+        return "timeout", err or ""
+
+
+def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str = "local",
+              scheduler: str | None = None, hard_timeout: float | None = None,
+              time_budget: float | None = None, force: bool = False, desc: str = "runs",
+              in_process: bool = False, memory_limit_mb: float | None = None,
+              allow_large: bool = False,
+              checkpoint_every: float | None = DEFAULT_INTERVAL_S) -> dict:
+    """Run every case not yet in the store; returns {key: row} for all of them.
+
+    Before any run, every case to run is checked against the machine's memory by its
+    solver's cost model (:func:`cavitybench.api.cost.check_affordable`; ``allow_large`` skips
+    that); the runs go longest-expected first when several run at once (the makespan), and the
+    progress estimate weighs each run by its expected cost.
+
+    Parameters
+    ----------
+    cases : list of cavitybench.harness.runner.Case
+    store : ResultStore
+    jobs : int
+        Child processes at once (local executor).
+    executor : {"local", "dask"}
+    scheduler : str
+        Dask scheduler address (``tcp://host:port``), for ``executor="dask"``.
+    hard_timeout : float
+        Seconds after which a child is terminated (then killed); the run is a timeout row.
+    memory_limit_mb : float
+        Address-space cap of each child (local executor).
+    time_budget : float
+        The solver's cooperative budget (status timeout, with the state it reached).
+    checkpoint_every : float
+        Seconds between the checkpoints of a marching run (:mod:`cavitybench.api.checkpoint`):
+        a run killed or timed out resumes from its last one when it runs again.
+    in_process : bool
+        Run in this process (no isolation, no hard limit): for debugging. Solvers registered
+        by hand (:func:`cavitybench.plugins.registry.register_solver`) always run here.
+    """
+    if jobs < 1:
+        raise InputError("--jobs", jobs, "an integer >= 1")
+    if executor not in ("local", "dask"):
+        raise InputError("--executor", executor, "'local' or 'dask'")
+    rows = {}
+    todo = []
+    seen: set = set()
+    retried: set = set()
+    for case in cases:
+        if case.key in seen:
+            continue
+        seen.add(case.key)
+        row = None if force else store.finished(case.key)
+        if row is not None and not _lifted(row, hard_timeout, time_budget, memory_limit_mb):
+            rows[case.key] = row
+        else:
+            if row is not None:
+                retried.add(case.key)  # a harness limit caused it and is lifted now
+            todo.append(case)
+    reused = dict(rows)
+    from cavitybench.api.cost import check_affordable, expected_seconds
+    from cavitybench.plugins.registry import registered_by_hand
+
+    check_affordable(todo, allow_large)
+    if jobs > 1:  # longest first: the last runs to start are the short ones
+        todo.sort(key=expected_seconds, reverse=True)
+
+    # solvers registered by hand exist in this process only: they run here
+    here = [c for c in todo if in_process or registered_by_hand(c.solver_name)]
+    todo = [c for c in todo if c not in here]
+    parallel = jobs if executor == "local" else max(jobs, 1)
+    specs = [CaseSpec.of(c, time_budget, parallel_jobs=parallel, hard_timeout=hard_timeout,
+                         memory_limit_mb=memory_limit_mb, retry=c.key in retried,
+                         checkpoint_every=checkpoint_every)
+             for c in todo]
+    bar = _Feedback(desc, here + todo, rows)
+    try:
+        if here:
+            from cavitybench.harness.runner import run_case
+            from cavitybench.api.solver import Progress
+
+            for case in here:
+                bar.started(case)
+                row, _, _ = run_case(case, store, force=True,
+                                     progress=Progress(time_budget=time_budget),
+                                     checkpoint_every=checkpoint_every)
+                rows[case.key] = row
+                bar.done(case, row)
+        if todo and executor == "dask":
+            rows.update(_run_dask(todo, specs, store, scheduler, hard_timeout, bar, force))
+        elif todo:
+            rows.update(_run_local(todo, specs, store, jobs, hard_timeout, bar,
+                                   memory_limit_mb, force))
+    finally:
+        bar.close()
+    print(summary_line(desc, rows, reused, retried), file=sys.stderr)
+    return rows
+
+
+def summary_line(desc: str, rows: dict, reused: dict, retried: set) -> str:
+    """'desc: N run, M reused, K failed' with the reused failures named and the way to rerun
+    them."""
+    failed = [r for r in rows.values() if r["status"] != "converged"]
+    line = (f"{desc}: {len(rows) - len(reused)} run, {len(reused)} reused, {len(failed)} "
+            "failed")
+    if retried:
+        line += f" ({len(retried)} failures from a lifted harness limit retried)"
+    stale = [r for r in failed if r["key"] in reused]
+    if stale:
+        names = ", ".join(f"{r['solver']} {r['resolution']} ({r['status']})" for r in stale[:5])
+        line += (f"; reused failures: {names}{' ...' if len(stale) > 5 else ''} "
+                 "(--force reruns them)")
+    return line
+
+
+class _Feedback:
+    """Progress on a terminal (a tqdm bar labelled with the run in progress, its estimate
+    weighted by each run's expected cost, :func:`cavitybench.api.cost.expected_seconds`) or, off a
+    terminal, one log line per finished run."""
+
+    def __init__(self, desc: str, cases: list, reused: dict):
+        import threading
+
+        from tqdm import tqdm
+
+        from cavitybench.api.cost import expected_seconds
+
+        self.cost = {c.key: max(expected_seconds(c), 1e-3) for c in cases}
+        self.desc, self.total, self.count, self.reused = desc, len(cases), 0, len(reused)
+        self.running: dict = {}
+        self.lock = threading.Lock()
+        # the bar counts expected seconds, so its rate and remaining time follow the cost
+        self.bar = tqdm(total=sum(self.cost.values()), desc=desc, file=sys.stderr,
+                        disable=None, unit="s", unit_scale=False,
+                        bar_format="{desc}: {percentage:3.0f}%|{bar}| "
+                                   "[{elapsed}<{remaining}]{postfix}")
+        self._label()
+        if self.bar.disable:  # a log says what it did not run, too
+            for row in reused.values():
+                self._log("reused", row)
+
+    def _log(self, what: str, row: dict) -> None:
+        print(f"{self.desc} [{what}] {row['solver']} {row.get('scene_name', '')} res "
+              f"{row['resolution']}: {row['status']} in {(row.get('wall_s') or 0.0):.3g} s",
+              file=sys.stderr, flush=True)
+
+    def _label(self) -> None:
+        now = ", ".join(_label(c) for c in self.running.values()) or "—"
+        self.bar.set_postfix_str(f"{self.count}/{self.total} runs ({self.reused} reused); "
+                                 f"running {now}")
+
+    def started(self, case) -> None:
+        with self.lock:
+            self.running[case.key] = case
+            self._label()
+
+    def stopped(self, case) -> None:
+        """The case's run ended (called where it ran, before its row is handed on)."""
+        with self.lock:
+            self.running.pop(case.key, None)
+
+    def done(self, case, row: dict) -> None:
+        with self.lock:
+            self.running.pop(case.key, None)
+            self.count += 1
+            self.bar.update(self.cost.get(case.key, 0.0))
+            self._label()
+            if self.bar.disable:  # not a terminal: a line a log keeps
+                self._log(f"{self.count}/{self.total}", row)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _lifted(row: dict, hard_timeout, time_budget, memory_limit_mb) -> bool:
+    """Whether a stored failure was caused by a harness limit that is now lifted or raised
+    (such a row is retried; any other stored row is reused)."""
+    limits = row.get("limits") or {}
+    checks = (("hard_timeout", hard_timeout, row["status"] == "timeout"
+               and "hard time limit" in (row.get("reason") or "")),
+              ("time_budget", time_budget, row["status"] == "timeout"
+               and "time budget" in (row.get("reason") or "")),
+              ("memory_limit_mb", memory_limit_mb, row["status"] == "error"
+               and "MemoryError" in (row.get("reason") or "")))
+    for name, now, caused in checks:
+        if caused and (now is None or limits.get(name) is None or now > limits[name]):
+            return True
+    return False
+
+
+def _label(case) -> str:
+    """A running case as the progress bar names it: solver, scene, resolution."""
+    from cavitybench.base.formatting import ra_tag
+
+    where = case.scene.name or f"Ra={ra_tag(case.scene.ra)}"
+    return f"{case.solver_name} {where} n={case.resolution}"
+
+
+def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None,
+               force=False) -> dict:
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
+    # threads only wait on child processes: the work happens in the children
+    out = {}
+    _interrupted.clear()
+
+    def run(case, spec):
+        bar.started(case)
+        try:
+            return run_in_child(spec, str(store.root), hard_timeout, memory_limit_mb, force)
+        finally:
+            bar.stopped(case)
+
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(run, case, spec): case for case, spec in zip(todo, specs)}
+        try:
+            for fut in as_completed(futures):
+                case = futures[fut]
+                out[case.key] = fut.result()
+                bar.done(case, out[case.key])
+        except KeyboardInterrupt:  # Ctrl-C: stop the runs (they save their state), then go
+            for fut in futures:
+                fut.cancel()
+            _stop_children()
+            raise
+    return out
+
+
+def _stop_children() -> None:
+    """Stop every running child: SIGTERM (a checkpointing march saves at the end of its
+    step, :func:`cavitybench.api.checkpoint.terminate_gracefully`), then SIGKILL to whatever is
+    left after :data:`GRACE_S`."""
+    with _running_lock:  # a child registered from now on is stopped as it starts
+        _interrupted.set()
+        procs = list(_running)
+    for proc in procs:
+        try:
+            proc.terminate()
+        except ProcessLookupError:
+            pass
+    deadline = time.monotonic() + GRACE_S
+    for proc in procs:
+        try:
+            proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            kill_session(proc.pid)
+
+
+def _run_dask(todo, specs, store, scheduler, hard_timeout, bar, force=False) -> dict:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise InputError("--executor", "dask", "installed with the extra: pip install "
+                         "'cavitybench[dask]'") from None
+    if not scheduler:
+        raise InputError("--scheduler", scheduler, "a Dask scheduler address (tcp://host:port)")
+    out = {}
+    client = Client(scheduler)
+    try:
+        futures = {client.submit(run_in_child, spec, str(Path(store.root).resolve()),
+                                 hard_timeout, None, force, pure=False): case
+                   for case, spec in zip(todo, specs)}
+        for fut in as_completed(list(futures)):
+            case = futures[fut]
+            out[case.key] = fut.result()
+            bar.done(case, out[case.key])
+    finally:
+        client.close()
+    return out
+
+
+def _apply_memory_limit() -> None:
+    """Cap this (child) process's address space, before the heavy imports."""
+    mb = os.environ.get("CAVITYBENCH_MEMORY_LIMIT_MB")
+    if mb:
+        import resource
+
+        limit = int(float(mb) * 1024 * 1024)
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+
+if __name__ == "__main__":  # the child process
+    from cavitybench.api.checkpoint import terminate_gracefully
+    from cavitybench.harness.startup import defer_unused_numpy_submodules, freeze_at_exit
+
+    # SIGTERM (the hard time limit) ends the child; a checkpointing march saves first
+    signal.signal(signal.SIGTERM, terminate_gracefully)
+    defer_unused_numpy_submodules()
+    freeze_at_exit()
+    _apply_memory_limit()
+    sys.exit(_child_main(sys.argv[1], sys.argv[2]))

@@ -1,0 +1,317 @@
+"""Run one case (solver x scene x resolution x options) and turn it into a tidy row.
+
+A run never raises for numerical trouble: an exception inside the solver becomes a row with
+status ``error`` and the message; an unsupported scene becomes ``skipped`` with the reason.
+Bad input (unknown solver, resolution below the minimum, bad options) does raise
+:class:`~cavitybench.base.errors.InputError`, before anything runs.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import time
+from datetime import datetime, timezone
+
+import numpy as np
+
+from cavitybench import __version__
+from cavitybench.plugins import registry
+from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S, Checkpoint
+from cavitybench.api.metrics import compute_metrics, metric_names
+from cavitybench.api.scene import Scene
+from cavitybench.api.solver import Progress, Solution, Status
+from cavitybench.api.arrays import solution_arrays
+from cavitybench.harness.store import (ROW_LAYOUT_VERSION, ResultStore, normalise_row, plain,
+                                       run_key)
+
+
+def _peak_rss_reset() -> bool:
+    """Reset the kernel's peak-RSS mark (Linux); False where that is not possible."""
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+        return True
+    except OSError:
+        return False
+
+
+def _peak_rss_mb() -> float | None:
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    try:
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    except Exception:  # pragma: no cover
+        return None
+
+
+def machine_info() -> dict:
+    import scipy
+
+    return {
+        "machine": platform.node(),
+        "platform": platform.platform(),
+        "processor": platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "omp_num_threads": os.environ.get("OMP_NUM_THREADS", ""),
+        "blas": _blas_name(),
+    }
+
+
+def _blas_name() -> str:
+    """The BLAS numpy links (recorded with every timing)."""
+    try:
+        cfg = np.show_config(mode="dicts")
+        blas = cfg["Build Dependencies"]["blas"]
+        return f"{blas.get('name', '?')} {blas.get('version', '')}".strip()
+    except Exception:  # pragma: no cover - older numpy
+        return "unknown"
+
+
+class Case:
+    """A resolved case: everything that determines one run, validated."""
+
+    def __init__(self, solver: str, scene: Scene, resolution: int | None = None,
+                 options: dict | None = None, repeat: int = 0):
+        cls = registry.get_solver_class(solver)
+        self.solver_name = solver
+        self.cls = cls
+        self.scene = scene
+        self.resolution = cls.check_resolution(
+            cls.resolution_for(scene) if resolution is None else resolution)
+        self.options = cls.resolve_options(options)
+        self.repeat = int(repeat)
+        self.key = run_key(solver, cls.version, self.resolution, cls.key_options(self.options),
+                           scene.key(), self.repeat)
+
+    @property
+    def seed(self) -> int:
+        """The seed of every random draw of this run: a function of its key, so a run is a
+        pure function of its key (and a repeat, whose key differs, a new sample)."""
+        return seed_from_key(self.key)
+
+
+def seed_from_key(key: str) -> int:
+    """A 32-bit seed from a run key (its first eight hex digits)."""
+    return int(key[:8], 16)
+
+
+def seed_global_generators(seed: int) -> None:
+    """Seed the generators libraries draw from without taking a seed (NumPy's legacy global
+    generator: pyamg's spectral-radius estimate draws from it; Python's ``random``)."""
+    import random
+
+    np.random.seed(seed)
+    random.seed(seed)
+
+
+def _cpu_s() -> tuple[float, float]:
+    """(this process's CPU seconds, its reaped children's), user + system."""
+    import resource
+
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime, kids.ru_utime + kids.ru_stime
+
+
+def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, float | None]:
+    """Run the solver; never raises for a failure inside it. Returns (solution, peak MB).
+
+    The run's peak memory is this process's peak resident set during the solve plus the
+    largest of the programs the solver ran through :mod:`cavitybench.api.external` (the Python
+    side holds its memory while it waits for them). Its CPU time (``run.extra
+    ["cpu_s"]``) is this process's and its children's over the solve; ``process_cpu_s``
+    adds what this process spent before (its imports), the whole-process figure that a
+    comparison with another code's whole process needs.
+    """
+    from cavitybench.api import external
+
+    progress = progress or Progress()
+    solver = case.cls()
+    why = solver.why_not(case.scene)
+    if why:
+        return Solution.failed(case.solver_name, case.resolution, Status.SKIPPED, why), None
+    exact_peak = _peak_rss_reset()
+    external.reset_accounts()
+    seed_global_generators(case.seed)  # nothing drawn before this run counts
+    cpu0 = _cpu_s()
+    t0 = time.perf_counter()
+    try:
+        with np.errstate(all="ignore"):
+            solution = solver.solve(case.scene, case.resolution, dict(case.options), progress)
+    except MemoryError:
+        solution = Solution.failed(case.solver_name, case.resolution, Status.ERROR,
+                                   "MemoryError", solve_s=time.perf_counter() - t0)
+    except Exception as exc:
+        import traceback
+
+        last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        solution = Solution.failed(case.solver_name, case.resolution, Status.ERROR, last,
+                                   solve_s=time.perf_counter() - t0)
+    cpu1 = _cpu_s()
+    programs = external.accounted()
+    extra = solution.run.extra
+    extra["cpu_s"] = (cpu1[0] - cpu0[0]) + (cpu1[1] - cpu0[1])
+    extra["process_cpu_s"] = cpu1[0] + (cpu1[1] - cpu0[1])
+    if programs["programs"]:
+        extra["programs"] = programs
+    peak = _peak_rss_mb()
+    if solution.run.peak_memory_mb is None and exact_peak and peak is not None:
+        solution.run.peak_memory_mb = peak + programs["peak_rss_mb"]
+    return solution, solution.run.peak_memory_mb
+
+
+def h_eff(unknowns: int | None, aspect: float) -> float | None:
+    """The effective mesh size sqrt(A / N) of a run with N unknowns per scalar field in a
+    cavity of aspect ratio A: the spacing of a uniform grid with as many points, so that
+    refinement studies put every solver on one axis (1 / sqrt(N) in the square)."""
+    if not unknowns:
+        return None
+    return math.sqrt(aspect / unknowns)
+
+
+def make_row(case: Case, solution: Solution) -> dict:
+    """The tidy row of a run."""
+    metrics = compute_metrics(solution, case.scene.aspect) if solution.fields is not None or \
+        solution.nu_hot_mean is not None else {k: None for k in metric_names()}
+    run = solution.run
+    row = {
+        "key": case.key,
+        "schema_version": ROW_LAYOUT_VERSION,
+        "cavitybench_version": __version__,
+        "solver": case.solver_name,
+        "solver_version": case.cls.version,
+        "resolution": case.resolution,
+        "unknowns": solution.unknowns,
+        "h_eff": h_eff(solution.unknowns, case.scene.aspect),
+        "options": case.options,
+        "repeat": case.repeat,
+        "seed": case.seed,
+        "scene_name": case.scene.name,
+        "scene": case.scene.key_dict(),
+        "ra": case.scene.ra,
+        "pr": case.scene.pr,
+        "aspect": case.scene.aspect,
+        "horizontal_walls": case.scene.horizontal_walls,
+        "mode": case.scene.mode,
+        "status": Status(run.status).value,
+        "reason": run.reason,
+        "steps": run.steps,
+        "residual": plain(run.residual),
+        "residual_kind": run.residual_kind,
+        "t_final": plain(run.t_final),
+        "setup_s": run.setup_s,
+        "warmup_s": run.warmup_s,
+        "solve_s": run.solve_s,
+        "wall_s": run.setup_s + run.warmup_s + run.solve_s,
+        "peak_memory_mb": plain(run.peak_memory_mb),
+        "cpu_s": plain(run.extra.get("cpu_s")),
+        "process_cpu_s": plain(run.extra.get("process_cpu_s")),
+        "run_extra": run.extra,
+        "uncertainty": {k: plain(v) for k, v in solution.uncertainty.items()},
+        "uncertainty_kind": dict(solution.uncertainty_kind),
+        "timestamp": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    }
+    row.update({k: plain(v) for k, v in metrics.items()})
+    leading = (run.extra.get("eigenvalues") or {}).get("leading")
+    row["growth_rate"] = None if leading is None else float(leading[0])
+    row["frequency"] = None if leading is None else abs(float(leading[1]))
+    row.update(machine_info())
+    return row
+
+
+def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
+             progress: Progress | None = None, row_extra: dict | None = None,
+             checkpoint_every: float | None = DEFAULT_INTERVAL_S,
+             ) -> tuple[dict, Solution | None, bool]:
+    """Run a case, or reuse its stored row.
+
+    A run into a store checkpoints (:mod:`cavitybench.api.checkpoint`: a solver that marches saves
+    its state every ``checkpoint_every`` seconds, None for only at a timeout, and resumes from
+    it when the case is run again); the checkpoint is removed once the row of a run that did
+    not time out is stored.
+
+    Returns
+    -------
+    row, solution, reused : the tidy row; the Solution (None when reused); whether the row came
+    from the store.
+    """
+    if store is not None and not force:
+        row = store.get(case.key)
+        if row is not None:
+            return row, None, True
+    progress = progress or Progress()
+    if store is not None:
+        progress.checkpoint = Checkpoint(
+            store.root / "checkpoints" / f"{case.key}.npz", checkpoint_every,
+            identity={"key": case.key, "solver": case.solver_name,
+                      "solver_version": case.cls.version})
+    solution, _ = solve_case(case, progress)
+    row = make_row(case, solution)
+    row.update(row_extra or {})
+    if store is not None:
+        arrays = solution_arrays(case.scene, solution)
+        row["has_arrays"] = bool(arrays)
+        store.write(row, arrays)
+        if Status(solution.run.status) != Status.TIMEOUT:
+            progress.checkpoint.discard()
+    return normalise_row(row), solution, False
+
+
+def row_to_json(row: dict, store_root=None) -> dict:
+    """The ``run --json`` object of a (decoded) row: solver, resolution, h_eff, scene,
+    status, metrics, timing, and the eigenvalues where the scene asks for them (None
+    otherwise)."""
+    return {
+        "solver": row["solver"],
+        "resolution": row["resolution"],
+        "h_eff": row["h_eff"],
+        "scene": {"name": row["scene_name"], **row["scene"]},
+        "options": row["options"],
+        "status": row["status"],
+        "reason": row["reason"],
+        "steps": row["steps"],
+        "residual": row["residual"],
+        "residual_kind": row["residual_kind"],
+        "metrics": {k: plain(row.get(k)) for k in metric_names()},
+        "uncertainty": {k: (row.get("uncertainty") or {}).get(k) for k in metric_names()},
+        "uncertainty_kind": {k: (row.get("uncertainty_kind") or {}).get(k)
+                             for k in metric_names()},
+        "timing": {"setup_s": row["setup_s"], "warmup_s": row["warmup_s"],
+                   "solve_s": row["solve_s"], "cpu_s": row.get("cpu_s"),
+                   "process_cpu_s": row.get("process_cpu_s")},
+        "peak_memory_mb": plain(row["peak_memory_mb"]),
+        "eigenvalues": (row.get("run_extra") or {}).get("eigenvalues"),
+        "verdict": _verdicts(row, store_root),
+        "key": row["key"],
+    }
+
+
+def _verdicts(row: dict, store_root=None) -> dict:
+    """metric -> {error, flag, covered} against the scene's reference
+    (:func:`cavitybench.analysis.reference.reference_for`: the literature where it covers the scene,
+    else the in-house reference stored in ``store_root``; :func:`cavitybench.analysis.uncertainty.
+    verdict`)."""
+    from cavitybench.analysis.reference import reference_for
+    from cavitybench.analysis.uncertainty import run_uncertainty, verdict
+
+    out = {}
+    for m in metric_names():
+        ref = reference_for(row["scene"], m, store_root)
+        if ref is None or row.get(m) is None:
+            continue
+        v = verdict(row[m], run_uncertainty(row, m)[0], ref)
+        out[m] = {"error": v.error, "flag": v.flag, "covered": v.covered,
+                  "reference": ref.source}
+    return out

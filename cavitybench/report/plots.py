@@ -1,0 +1,371 @@
+"""Figures for the reports, drawn from stored rows and arrays only (matplotlib, Agg backend).
+
+Each function returns a :class:`cavitybench.report.model.Figure` (PNG bytes), so a report carries
+its figures and re-renders them from the store without running anything:
+
+- :func:`field_pictures`: streamlines and isotherms per solver side by side (seed Figs. 2-3);
+- :func:`profiles`: mid-line T, u and v profiles per solver (seed Figs. 2-3, right panels);
+- :func:`profile_differences`: each solver's mid-line and wall profiles minus the reference's,
+  one panel per quantity, with the literature's extrema as points;
+- :func:`speed_accuracy`: |error| against wall time, one colour per solver, one marker per Ra;
+- :func:`metric_against_ra`: a metric against Ra per solver with the references overlaid;
+- :func:`convergence`: |error| against h_eff per metric, log-log, with slope guides;
+- :func:`pareto`: error against wall time (or memory), Pareto front marked;
+- :func:`status_map`: a stability map, one coloured cell per run;
+- :func:`histories`: Nu_m(t) on both walls per solver (seed Fig. 4);
+- :func:`wall_nusselt`: the local Nu(y) on the hot wall per run (seed Figs. 5-8).
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+from cavitybench.api import arrays as names
+from cavitybench.report.model import Figure
+
+STATUS_COLOURS = {"converged": "#4caf50", "steady": "#4caf50", "stable": "#4caf50",
+                  "physically unstable": "#29b6f6", "unsteady": "#ffb300",
+                  "diverged": "#e53935", "timeout": "#8e24aa", "max_steps": "#fb8c00",
+                  "error": "#424242", "skipped": "#bdbdbd", "not run": "#ffffff"}
+
+
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def png(fig) -> bytes:
+    """The figure as PNG bytes (and closed)."""
+    plt = pyplot()
+    buf = io.BytesIO()
+    # no timestamp in the PNG metadata: equal inputs give equal bytes
+    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight", metadata={"Software": None})
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def field_pictures(entries: list[tuple[str, dict]], title: str) -> Figure | None:
+    """Streamlines (contours of psi) and isotherms per solver.
+
+    ``entries``: (label, arrays) with ``picture_x``, ``picture_y``, ``picture_psi``,
+    ``picture_T`` (the stored picture grid of each run).
+    """
+    entries = [(lab, a) for lab, a in entries if names.picture("psi") in a]
+    if not entries:
+        return None
+    plt = pyplot()
+    n = len(entries)
+    fig, axes = plt.subplots(2, n, figsize=(2.6 * n, 5.4), squeeze=False)
+    for k, (label, a) in enumerate(entries):
+        x, y = a[names.PICTURE_X], a[names.PICTURE_Y]
+        for row, (name, cmap) in enumerate(((names.picture("psi"), "viridis"),
+                                            (names.picture("T"), "coolwarm"))):
+            ax = axes[row, k]
+            Z = a[name].T
+            if name == names.picture("T"):
+                levels = np.linspace(0.05, 0.95, 10)
+            else:  # psi: 10 levels inside, none at the wall value 0 (integration noise)
+                ext = Z.flat[np.argmax(np.abs(Z))]
+                levels = np.sort(ext * np.linspace(0.05, 0.95, 10)) if ext else 10
+            ax.contour(x, y, Z, levels=levels, cmap=cmap, linewidths=0.8)
+            ax.set_aspect("equal")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if row == 0:
+                ax.set_title(label, fontsize=8)
+        axes[0, 0].set_ylabel("streamlines", fontsize=8)
+        axes[1, 0].set_ylabel("isotherms", fontsize=8)
+    fig.suptitle(title, fontsize=9)
+    return Figure(title, png(fig), "Contours of the stream function (top; 5 % to 95 % of "
+                  "its extreme) and of the temperature (bottom; 0.05 to 0.95), from each run's "
+                  "stored picture grid.")
+
+
+def profiles(entries: list[tuple[str, dict]], title: str) -> Figure | None:
+    """Mid-line profiles: u(y) at x = 0.5, v(x) and T(x) at y = 0.5."""
+    plots = ((names.profile("x0.5", "u")[0], "u at x = 0.5", "y"),
+             (names.profile("y0.5", "v")[0], "v at y = 0.5", "x"),
+             (names.profile("y0.5", "T")[0], "T at y = 0.5", "x"))
+    entries = [(lab, a) for lab, a in entries if names.profile("x0.5", "u")[0] in a]
+    if not entries:
+        return None
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
+    for ax, (key, name, coord) in zip(axes, plots):
+        for label, a in entries:
+            if key in a:
+                if coord == "y":
+                    ax.plot(a[key], a[key + "_s"], label=label, lw=1)
+                else:
+                    ax.plot(a[key + "_s"], a[key], label=label, lw=1)
+        ax.set_title(name, fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    return Figure(title, png(fig))
+
+
+#: Markers that tell solvers apart where colours are not enough (print, colour blindness).
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "<", ">")
+
+
+def profile_differences(entries: list, reference: dict, ref_method: str, ref_label: str,
+                        literature: dict, title: str) -> Figure | None:
+    """Profiles as differences from the reference: one panel per quantity of
+    :data:`cavitybench.analysis.reference.PROFILES` (u(y) at x = 1/2, v(x) and T(x) at y = 1/2, the hot
+    wall's Nu(y)).
+
+    ``entries``: (label, arrays, resampling method) per run; ``reference``: arrays holding the
+    reference's profiles (an in-house reference, or the comparison's own spectral run),
+    resampled by ``ref_method`` and named by ``ref_label``; ``literature``: panel label ->
+    [(source, position, value)], points such as de Vahl Davis's (y, u_max), drawn at value
+    minus the reference there. Runs and reference are resampled on 201 uniform points over the
+    reference's span (:func:`cavitybench.analysis.reference.resample`)."""
+    from cavitybench.analysis.reference import PROFILES, resample
+
+    panels = [(lab, name, coord) for lab, name, coord in PROFILES if name in reference]
+    entries = [e for e in entries if any(name in e[1] for _, name, _ in panels)]
+    if not panels or not entries:
+        return None
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.3 * len(panels), 3.4))
+    axes = np.atleast_1d(axes)
+    for ax, (lab, name, coord) in zip(axes, panels):
+        s = np.asarray(reference[coord], float)
+        s = np.linspace(s.min(), s.max(), 201)
+        g = resample(reference, name, coord, s, ref_method)
+        vertical = lab.startswith("u(") or lab.startswith("Nu(")
+        for k, (label, arrays, method) in enumerate(entries):
+            f = resample(arrays, name, coord, s, method)
+            if f is None:
+                continue
+            d = f - g
+            xy = (d, s) if vertical else (s, d)
+            ax.plot(*xy, lw=1, marker=MARKERS[k % len(MARKERS)], markevery=(k * 3 % 20, 20),
+                    ms=4, label=label, color=f"C{k % 10}")
+        points = literature.get(lab, [])
+        if points:
+            at = np.array([p[1] for p in points])
+            offset = np.array([p[2] for p in points]) - resample(reference, name, coord, at,
+                                                                 ref_method)
+            for j, ((source, _, _), a, o) in enumerate(zip(points, at, offset)):
+                xy = (o, a) if vertical else (a, o)
+                ax.plot(*xy, "k", marker="x+1234"[j % 6], ms=8, ls="none", label=source)
+        (ax.axvline if vertical else ax.axhline)(0.0, color="k", lw=0.6)
+        ax.set_title(f"{lab}: minus reference", fontsize=8)
+        ax.set_xlabel("difference" if vertical else coord_label(coord), fontsize=8)
+        ax.set_ylabel(coord_label(coord) if vertical else "difference", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    handles, labels = axes[0].get_legend_handles_labels()
+    for ax in axes[1:]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=4,
+               fontsize=7, frameon=False)
+    fig.suptitle(f"{title} (reference: {ref_label})", fontsize=9)
+    fig.tight_layout()
+    return Figure(title, png(fig))
+
+
+def coord_label(coord: str) -> str:
+    """The axis label of a stored profile's coordinate array."""
+    return "y" if coord in (names.profile("x0.5", "u")[1], names.wall_nu("hot")[1]) else "x"
+
+
+def speed_accuracy(points: dict, title: str, xlabel: str = "wall time (s)",
+                   ylabel: str = "|relative error of Nu|") -> Figure | None:
+    """``points``: solver -> [(label, cost, |error|)]: one colour per solver, one marker per
+    label (the Ra of a comparison, in the order first given), log-log."""
+    points = {s: [(lab, c, e) for lab, c, e in pts if c and e and c > 0 and e > 0]
+              for s, pts in points.items()}
+    points = {s: pts for s, pts in points.items() if pts}
+    if not points:
+        return None
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.2, 4.0))
+    labels = list(dict.fromkeys(lab for pts in points.values() for lab, _, _ in pts))
+    marker = {lab: MARKERS[k % len(MARKERS)] for k, lab in enumerate(labels)}
+    for k, (solver, pts) in enumerate(points.items()):
+        for lab, c, e in pts:
+            ax.plot(c, e, marker[lab], color=f"C{k % 10}", ms=6, ls="none")
+        ax.plot([], [], "o", color=f"C{k % 10}", label=solver)
+    for lab in labels:
+        ax.plot([], [], marker[lab], color="0.4", ls="none", label=lab)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5), frameon=False)
+    ax.set_title(title, fontsize=9)
+    return Figure(title, png(fig))
+
+
+def metric_against_ra(series: dict, references: dict, metric: str, title: str,
+                      xlabel: str = "Ra") -> Figure:
+    """``series``: label -> (ra array, values); ``references``: label -> (ra, values); the x
+    axis (log) is Ra, or the field ``xlabel`` names (a sweep over Pr or the aspect ratio)."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for label, (ra, val) in series.items():
+        ax.plot(ra, val, "o-", label=label, ms=4, lw=1)
+    for label, (ra, val) in references.items():
+        ax.plot(ra, val, "k", marker="x", ls="none", label=label, ms=7)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(metric)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    return Figure(title, png(fig))
+
+
+def convergence(series: dict, title: str) -> Figure | None:
+    """``series``: label -> (h_eff array, |relative error| array); slopes 1, 2 for scale."""
+    series = {k: (np.asarray(h), np.asarray(e)) for k, (h, e) in series.items()
+              if len(h) and np.any(np.asarray(e) > 0)}
+    if not series:
+        return None
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    for label, (h, e) in series.items():
+        ok = e > 0
+        ax.plot(h[ok], e[ok], "o-", label=label, ms=4, lw=1)
+    hs = np.concatenate([h for h, _ in series.values()])
+    es = np.concatenate([e[e > 0] for _, e in series.values()])
+    h0, e0 = hs.max(), np.median(es)
+    for p in (1, 2):
+        hh = np.array([hs.min(), h0])
+        ax.plot(hh, e0 * (hh / h0) ** p, "k:", lw=0.8)
+        ax.annotate(f"slope {p}", (hh[0], e0 * (hh[0] / h0) ** p), fontsize=7)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    # the grids' own h as the x labels: a ladder spans less than a decade or two, where the
+    # log axis would label its minor ticks on top of each other
+    from matplotlib.ticker import FixedLocator, NullFormatter
+
+    ticks = np.unique(hs)
+    ax.xaxis.set_major_locator(FixedLocator(ticks))
+    ax.set_xticklabels([f"{h:.3g}" for h in ticks], fontsize=7)
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel("h_eff")
+    ax.set_ylabel("|relative error|")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    return Figure(title, png(fig))
+
+
+def pareto(points: dict, front: list, title: str, xlabel: str = "wall time (s)",
+           bars: dict | None = None) -> Figure:
+    """``points``: solver -> (cost array, error array, resolutions); ``front``: (cost, err);
+    ``bars``: solver -> (cost low/high offsets (2, n), error uncertainty (n,)) drawn as error
+    bars on both axes (NaN: none)."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5.4, 3.8))
+    for label, (c, e, res) in points.items():
+        c, e = np.asarray(c, float), np.asarray(e, float)
+        ok = e > 0
+        line, = ax.plot(c[ok], e[ok], "o-", label=label, ms=4, lw=1)
+        if bars and label in bars:
+            xerr, yerr = (np.nan_to_num(np.asarray(b, float))[..., ok] for b in bars[label])
+            # an error bar on a log axis may not reach below zero
+            ax.errorbar(c[ok], e[ok], xerr=xerr, yerr=np.minimum(yerr, 0.999 * e[ok]),
+                        fmt="none", ecolor=line.get_color(), elinewidth=0.8, capsize=2)
+        for ci, ei, r in zip(c[ok], e[ok], np.asarray(res)[ok]):
+            ax.annotate(str(r), (ci, ei), fontsize=6, xytext=(2, 2), textcoords="offset points")
+    if front:
+        fc, fe = zip(*sorted(front))
+        ax.step(fc, fe, "k--", where="post", lw=0.8, label="Pareto front")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("|relative error|")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    return Figure(title, png(fig))
+
+
+def status_map(rows: list, cols: list, cells: dict, title: str, xlabel: str,
+               ylabel: str, labels=None) -> Figure:
+    """``cells``: (row value, col value) -> status; one coloured cell each; ``labels``:
+    (row label, column label) functions of a value (default: the number)."""
+    row_label, col_label = labels or (None, None)
+
+    def text(v, fn):
+        if fn is not None:
+            return fn(v)
+        return f"{v:g}" if isinstance(v, float) else str(v)
+    plt = pyplot()
+    from matplotlib.patches import Patch
+
+    fig, ax = plt.subplots(figsize=(1.0 + 0.7 * len(cols), 1.0 + 0.45 * len(rows)))
+    for i, r in enumerate(rows):
+        for j, c in enumerate(cols):
+            status = cells.get((r, c), "not run")
+            ax.add_patch(plt.Rectangle((j, i), 1, 1, color=STATUS_COLOURS.get(status, "#999"),
+                                       ec="k", lw=0.5))
+            ax.text(j + 0.5, i + 0.5, status[:4], ha="center", va="center", fontsize=6)
+    ax.set_xlim(0, len(cols))
+    ax.set_ylim(0, len(rows))
+    ax.set_xticks(np.arange(len(cols)) + 0.5)
+    ax.set_xticklabels([text(c, col_label) for c in cols], fontsize=7, rotation=45)
+    ax.set_yticks(np.arange(len(rows)) + 0.5)
+    ax.set_yticklabels([text(r, row_label) for r in rows], fontsize=7)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    used = sorted({s for s in cells.values()})
+    ax.legend(handles=[Patch(color=STATUS_COLOURS.get(s, "#999"), label=s) for s in used],
+              fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1))
+    ax.set_title(title, fontsize=9)
+    return Figure(title, png(fig))
+
+
+def histories(entries: list[tuple[str, dict]], title: str) -> Figure | None:
+    """Nu_m(t) on the hot (solid) and cold (dashed) wall per run (seed Fig. 4)."""
+    entries = [(lab, a) for lab, a in entries if names.HISTORY_T in a and len(a[names.HISTORY_T]) > 1]
+    if not entries:
+        return None
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5.4, 3.6))
+    for k, (label, a) in enumerate(entries):
+        colour = f"C{k % 10}"
+        ax.plot(a[names.HISTORY_T], a[names.HISTORY_NU_HOT], "-", color=colour, lw=1,
+                label=f"{label} hot")
+        ax.plot(a[names.HISTORY_T], a[names.HISTORY_NU_COLD], "--", color=colour, lw=1,
+                label=f"{label} cold")
+    ax.set_xlabel("t (L^2/alpha)")
+    ax.set_ylabel("Nu_m")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    return Figure(title, png(fig))
+
+
+def wall_nusselt(entries: list[tuple[str, dict]], title: str) -> Figure | None:
+    """Local Nu(y) on the hot wall per run (seed Figs. 5-8, right panels)."""
+    entries = [(lab, a) for lab, a in entries if names.wall_nu("hot")[0] in a]
+    if not entries:
+        return None
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(4.5, 3.4))
+    for label, a in entries:
+        ax.plot(a[names.wall_nu("hot")[0]], a[names.wall_nu("hot")[1]], label=label, lw=1)
+    ax.set_xlabel("Nu(y), hot wall")
+    ax.set_ylabel("y")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    return Figure(title, png(fig))

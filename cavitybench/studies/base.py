@@ -1,0 +1,211 @@
+"""Studies: one shape for every comparison cavitybench runs, registered by kind.
+
+A study (compare, sweep, refine, tradeoff, stability, transient, reference) is a small class
+with three roles, after benchopt's benchmark roles and py-pde's registries:
+
+1. its **parameters** are the fields of a dataclass, checked when it is made (a script gets
+   the same :class:`~cavitybench.base.errors.InputError` as the command line);
+2. :meth:`Study.cases` builds the cases it runs (:meth:`Study.execute` runs them; a study
+   whose later cases depend on earlier results, like the transient snapshots, overrides it);
+3. :meth:`Study.render` builds its report from stored rows alone, so ``cavitybench report``
+   re-renders every stored study without running anything.
+
+A finished study is kept in the store as a :class:`StudyRecord` (``studies/<stem>.json``:
+its kind, its parameters and the run keys it shows). From Python::
+
+    from cavitybench.studies.base import Runner, run_study
+    from cavitybench.studies.sweep import SweepStudy
+
+    record, report = run_study(SweepStudy(solvers=["fd"], ras=[1e3, 1e4]), Runner("results"))
+
+New kinds register by subclassing with a ``kind``; :meth:`Study.from_name` finds them, and
+loads a kind it has not seen yet from the entry-point group ``cavitybench.studies`` (where the
+built-in studies are registered, as a third-party package would register its own).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from abc import ABC, abstractmethod
+from pathlib import Path
+from typing import ClassVar
+
+from cavitybench.base.atomic import write_text
+from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S
+from cavitybench.base.errors import InputError
+from cavitybench.base.paths import writable_directory
+from cavitybench.harness.store import ResultStore
+
+#: The entry-point group of study kinds.
+ENTRY_POINT_GROUP = "cavitybench.studies"
+
+
+@dataclasses.dataclass
+class StudyRecord:
+    """What a study ran, kept in the store so that its report re-renders alone."""
+
+    kind: str
+    stem: str  #: the report's file stem
+    params: dict = dataclasses.field(default_factory=dict)
+    keys: list = dataclasses.field(default_factory=list)
+
+    def save(self, store_root) -> Path:
+        path = Path(store_root) / "studies" / f"{self.stem}.json"
+        write_text(path, json.dumps(dataclasses.asdict(self), indent=1))
+        return path
+
+
+def load_records(store_root) -> list[StudyRecord]:
+    """Every study stored in ``store_root`` (a comparison stored by the layout before studies
+    is migrated: ``compare_selection.json``)."""
+    folder = Path(store_root) / "studies"
+    records = [StudyRecord(**json.loads(p.read_text()))
+               for p in sorted(folder.glob("*.json"))] if folder.is_dir() else []
+    legacy = Path(store_root) / "compare_selection.json"
+    if legacy.exists() and not any(r.kind == "compare" and r.stem == "compare" for r in records):
+        sel = json.loads(legacy.read_text())
+        records.insert(0, StudyRecord("compare", "compare", {
+            "solvers": sel["solvers"], "ras": sel["ras"], "reference": sel.get("reference")},
+            sel["keys"]))
+    return records
+
+
+@dataclasses.dataclass
+class Runner:
+    """Where and how a study's cases run (:func:`cavitybench.harness.execution.run_cases`)."""
+
+    store: str = "results"
+    jobs: int = 1
+    executor: str = "local"
+    scheduler: str | None = None
+    hard_timeout: float | None = None
+    memory_limit: float | None = None
+    time_budget: float | None = None
+    force: bool = False
+    #: run cases whose estimated memory exceeds the machine's (:mod:`cavitybench.api.cost`)
+    allow_large: bool = False
+    #: seconds between the checkpoints of a marching run (:mod:`cavitybench.api.checkpoint`)
+    checkpoint_every: float = DEFAULT_INTERVAL_S
+
+    def __post_init__(self):
+        """Every limit and path checked before any work starts."""
+        import math
+
+        for name, value in (("--hard-timeout", self.hard_timeout),
+                            ("--time-budget", self.time_budget),
+                            ("--memory-limit", self.memory_limit),
+                            ("--checkpoint-every", self.checkpoint_every)):
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise InputError(name, value, "a finite number > 0 (seconds; MB for memory)")
+        if isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs < 1:
+            raise InputError("--jobs", self.jobs, "an integer >= 1")
+        writable_directory(self.store, "--store")
+
+    def result_store(self) -> ResultStore:
+        return ResultStore(self.store)
+
+    def __call__(self, cases: list, desc: str) -> dict:
+        """Run every case not yet stored; {key: row} for all of them."""
+        from cavitybench.harness.execution import run_cases
+
+        return run_cases(cases, self.result_store(), jobs=self.jobs, executor=self.executor,
+                         scheduler=self.scheduler, hard_timeout=self.hard_timeout,
+                         time_budget=self.time_budget, force=self.force, desc=desc,
+                         memory_limit_mb=self.memory_limit, allow_large=self.allow_large,
+                         checkpoint_every=self.checkpoint_every)
+
+
+class Study(ABC):
+    """Base class of every study; subclasses are dataclasses with a ``kind``."""
+
+    kind: ClassVar[str]
+    _registry: ClassVar[dict[str, type["Study"]]] = {}
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if "kind" in cls.__dict__:
+            Study._registry[cls.kind] = cls
+
+    @classmethod
+    def from_name(cls, kind: str) -> type["Study"]:
+        """The study class registered under ``kind`` (loaded from its entry point if needed)."""
+        if kind not in Study._registry:
+            from cavitybench.plugins.entrypoints import entry_points
+
+            ep = entry_points(ENTRY_POINT_GROUP).get(kind)
+            if ep is not None:
+                ep.load()  # defining the class registers it
+        try:
+            return Study._registry[kind]
+        except KeyError:
+            raise InputError("study kind", kind, f"one of {sorted(Study._registry)}") from None
+
+    # ---------------------------------------------------------------- the three roles
+    def stem(self) -> str:
+        """The report's file stem (default: the kind)."""
+        return self.kind
+
+    def params(self) -> dict:
+        """What the report needs besides the rows (JSON): by default every field."""
+        return json.loads(json.dumps(dataclasses.asdict(self), default=float))
+
+    @abstractmethod
+    def cases(self) -> list:
+        """The cases (:class:`cavitybench.harness.runner.Case`) the study runs."""
+
+    def execute(self, runner: Runner) -> list:
+        """Run the cases; returns every case the report shows."""
+        cases = self.cases()
+        runner(cases, self.kind)
+        return cases
+
+    @classmethod
+    @abstractmethod
+    def render(cls, record: StudyRecord, store: ResultStore):
+        """The :class:`~cavitybench.report.model.Report` of a stored study, from the store alone."""
+
+    # ---------------------------------------------------------------- running
+    def run(self, runner: Runner, name: str | None = None) -> StudyRecord:
+        """Execute the study and store its record, under ``name`` if given (else
+        :meth:`stem`)."""
+        from cavitybench.api.cost import check_affordable
+
+        stem = self.stem() if name is None else study_name(name)
+        # what the study will run, checked against the machine before anything runs (a
+        # study that runs in stages, such as compare's references first, checks each stage
+        # again as it goes)
+        check_affordable(self.cases(), getattr(runner, "allow_large", False))
+        cases = self.execute(runner)
+        record = StudyRecord(self.kind, stem, self.params(),
+                             list(dict.fromkeys(c.key for c in cases)))
+        record.save(runner.store)
+        return record
+
+
+def render(record: StudyRecord, store: ResultStore):
+    """The report of a stored study of any kind."""
+    return Study.from_name(record.kind).render(record, store)
+
+
+def study_name(name: str) -> str:
+    """``name`` as a study's name (the stem of its record and report files): letters, digits,
+    '.', '_' and '-', not starting with '.' or '-', at most 100 characters; an InputError
+    naming --name otherwise."""
+    import re
+
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9._-]{0,99}", name):
+        raise InputError("--name", name, "letters, digits, '.', '_' and '-' (at most 100, "
+                                         "not starting with '.' or '-')")
+    return name
+
+
+def run_study(study: Study, runner: Runner, name: str | None = None):
+    """Run ``study`` (under ``name``, see :meth:`Study.run`) and build its report:
+    (record, report)."""
+    if name is not None:
+        study_name(name)  # checked before any run
+    record = study.run(runner, name)
+    return record, render(record, runner.result_store())
+
+

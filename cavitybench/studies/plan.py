@@ -1,0 +1,336 @@
+"""`cavitybench plan`: the cheapest measured way to get what a scene asks for, within a tolerance.
+
+Every stored run of the same scene (same physics, default options, converged; from compare,
+refine, sweep or an earlier plan) is evidence. For every solver that can run the scene:
+
+1. each run's error bound on every wanted metric (:data:`PLAN_METRICS`) is, where the scene
+   has a reference (:func:`cavitybench.analysis.reference.reference_for`: the literature, else the
+   scene's stored in-house reference), the measured |f / f_ref - 1| plus the reference's and
+   the run's own relative uncertainties in quadrature (a time average's noise); else, with
+   three or more resolutions, the GCI-style estimate Fs |f - f_ext| / |f_ext| of the Richardson
+   extrapolation of the finest three (Celik et al. 2008);
+2. the cheapest stored run whose bounds all meet the tolerance is the solver's candidate;
+3. where no stored run meets it, the resolution that should: the finest bounded run's worst
+   ratio (bound / tolerance) shrunk at the solver's formal order, h_new = h (tol / e)^(1/p)
+   (an exponentially converging solver: a quarter more points per step), with its cost the
+   finest run's wall time scaled by the solver's cost model (:mod:`cavitybench.api.cost`); such a
+   candidate is marked *predicted*.
+
+The solver with the least measured (else predicted) wall time wins; ``--run`` runs it and
+judges what it achieved against the reference, ``--explore`` first makes the data the plan
+lacks (a short refinement where a solver has nothing; the predicted resolution where the
+stored runs fall short, until a run meets the tolerance).
+
+What the scene asks for sets the mode: steady metrics only -> a steady solve (solvers that
+have a Newton method use it); ``history`` wanted (mode transient) -> a time march, chosen on
+the same spatial error estimates (the time-step error of the history is a separate check, see
+the transient report).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from cavitybench.plugins import registry
+from cavitybench.api.scene import physical_part
+from cavitybench.plugins.registry import preferred_solver
+from cavitybench.analysis.uncertainty import estimate_errors, run_uncertainty
+
+#: Metrics a plan guarantees for a steady scene (the Table 1 headline quantities).
+PLAN_METRICS = ("nu_hot_mean", "u_max", "v_max")
+
+#: The most extra resolutions ``--explore`` adds to reach the tolerance.
+EXPLORE_STEPS = 3
+
+
+@dataclass
+class Candidate:
+    solver: str
+    resolution: int | None
+    wall_s: float | None
+    estimates: dict = field(default_factory=dict)
+    note: str = ""
+    #: how the estimates were obtained: "measured" (against a reference), "GCI" or "predicted"
+    basis: str = ""
+
+    @property
+    def usable(self) -> bool:
+        return self.resolution is not None and not self.note
+
+
+@dataclass
+class Plan:
+    scene_name: str
+    tolerance: float
+    mode: str
+    chosen: Candidate | None
+    candidates: list
+    advice: str
+
+    def lines(self) -> list[str]:
+        out = [f"plan for {self.scene_name} ({self.mode}), tolerance {100 * self.tolerance:g} %:"]
+        for c in self.candidates:
+            est = ", ".join(f"{k} {100 * v:.3g} %" for k, v in c.estimates.items())
+            cost = "predicted " if c.basis == "predicted" else ""
+            out.append(f"  {c.solver:<16} " + (
+                f"resolution {c.resolution}: {cost}{c.wall_s:.3g} s; error bound ({c.basis}) "
+                f"{est}" if c.resolution else "") + (f" {c.note}" if c.note else ""))
+        if self.chosen:
+            c = self.chosen
+            out.append(f"chosen: {c.solver} at resolution {c.resolution} ("
+                       + ("predicted" if c.basis == "predicted" else "measured")
+                       + f" {c.wall_s:.3g} s)")
+            out.append("why: the cheapest run whose error bound meets the tolerance on every "
+                       "metric (a bound measured against the reference where the scene has "
+                       "one, else a GCI estimate of a stored refinement"
+                       + ("; no stored run meets it, so the resolution is predicted from the "
+                          "finest one at the solver's formal order: `--run` checks it"
+                          if c.basis == "predicted" else "") + ")")
+        out.append(self.advice)
+        return out
+
+
+def _physics(scene_dict: dict) -> dict:
+    """What the spatial accuracy depends on (a transient scene uses its steady runs' data):
+    the physical fields and the steady tolerance of the marching solvers."""
+    return physical_part(scene_dict, ("steady_tol",))
+
+
+def same_scene_rows(records: list[dict], scene, solver: str) -> list[dict]:
+    """The converged steady runs of ``solver`` at its default options on the physics of
+    ``scene``, one per resolution (the first), coarse to fine."""
+    want = _physics(scene.key_dict())
+    cls = registry.get_solver_class(solver)
+    defaults = cls.key_options(cls.resolve_options({}))
+    out = [r for r in records
+           if r["solver"] == solver and r["status"] == "converged"
+           and r["scene"].get("mode") == "steady" and _physics(r["scene"]) == want
+           and cls.key_options(r["options"]) == defaults and not r.get("repeat")]
+    # one row per resolution (the first)
+    by = {}
+    for r in out:
+        by.setdefault(int(r["resolution"]), r)
+    return [by[k] for k in sorted(by)]
+
+
+def measured_bounds(row: dict, scene, store_root) -> dict:
+    """metric -> |f / f_ref - 1| + hypot(u_ref, u_run) (relative) for the metrics the scene
+    has a usable reference for."""
+    from cavitybench.analysis.reference import reference_for
+
+    out = {}
+    for m in PLAN_METRICS:
+        ref = reference_for(scene.key_dict(), m, store_root)
+        if ref is None or not ref.usable_as_criterion or row.get(m) is None:
+            continue
+        u_run = run_uncertainty(row, m)[0] or 0.0
+        out[m] = abs(row[m] / ref.value - 1) + math.hypot(ref.uncertainty / abs(ref.value),
+                                                          u_run / abs(ref.value))
+    return out
+
+
+def error_bounds(rows: list[dict], scene, store_root) -> dict[int, tuple[dict, str]]:
+    """resolution -> (metric -> bound, basis) for every row whose every plan metric is
+    bounded: measured against the reference where it can be, else by the GCI estimate."""
+    gci = estimate_errors(rows) or {}
+    out = {}
+    for r in rows:
+        n = int(r["resolution"])
+        measured = measured_bounds(r, scene, store_root)
+        bounds = {m: measured.get(m, gci.get(n, {}).get(m)) for m in PLAN_METRICS}
+        if all(v is not None for v in bounds.values()):
+            basis = "measured" if len(measured) == len(PLAN_METRICS) else \
+                ("GCI" if not measured else "measured + GCI")
+            out[n] = (bounds, basis)
+    return out
+
+
+def predicted_wall(cls, scene, finest: dict, n_new: int) -> float:
+    """The wall time of a run at ``n_new``: the finest stored run's, scaled by the solver's
+    cost model (:mod:`cavitybench.api.cost`; t ~ N^3 for a solver without one)."""
+    n, wall = int(finest["resolution"]), finest["wall_s"]
+    model = cls.cost_model
+    if model is None:
+        return wall * (n_new / n) ** 3
+    aspect = float(scene.aspect)
+    return wall * model.seconds(n_new, aspect) / model.seconds(n, aspect)
+
+
+def predicted_resolution(cls, n: int, bounds: dict, tolerance: float) -> int:
+    """The resolution at which the bounds of a run at ``n`` should fall to ``tolerance``:
+    h shrunk by (tol / e)^(1/p) at each metric's formal order (10 % margin), or a quarter
+    more points for an exponentially converging solver; the parity of the solver's ladder
+    kept (node counts 21, 41, 81 stay odd)."""
+    if cls.convergence == "exponential":
+        target = math.ceil(1.25 * n)
+    else:
+        ratio = max((bounds[m] / tolerance) ** (1 / cls.order_of(m)) for m in bounds)
+        target = math.ceil(1.1 * ratio * n)
+    target = max(target, n + 1)
+    parities = {k % 2 for k in cls.refinement_ladder}
+    if len(parities) == 1 and target % 2 != parities.pop():
+        target += 1
+    return target
+
+
+def make_plan(records: list[dict], scene, tolerance: float, store_root=None) -> Plan:
+    """The plan for ``scene`` at ``tolerance`` from the stored rows ``records`` (references
+    of scenes outside the literature from the store at ``store_root``)."""
+    wants_history = scene.mode == "transient" or "history" in scene.outputs
+    candidates = []
+    names = [s for s in registry.available_solvers()]
+    for s in names:
+        cls = registry.get_solver_class(s)
+        why = cls().why_not(scene)
+        if why:
+            candidates.append(Candidate(s, None, None, note=f"cannot: {why}"))
+            continue
+        rows = same_scene_rows(records, scene, s)
+        bounds = error_bounds(rows, scene, store_root)
+        if not bounds:
+            candidates.append(Candidate(s, None, None, note=(
+                f"no estimate: {len(rows)} converged run(s) of this scene stored, none "
+                "against a reference and fewer than 3 resolutions for a GCI estimate")))
+            continue
+        by_n = {int(r["resolution"]): r for r in rows}
+        ok = [n for n, (b, _) in bounds.items() if all(v <= tolerance for v in b.values())]
+        if ok:
+            n = min(ok, key=lambda k: by_n[k]["wall_s"])
+            candidates.append(Candidate(s, n, by_n[n]["wall_s"], bounds[n][0], basis=bounds[n][1]))
+            continue
+        finest = max(bounds)
+        n_new = predicted_resolution(cls, finest, bounds[finest][0], tolerance)
+        try:
+            cls.check_resolution(n_new)
+        except Exception as exc:  # above the solver's ceiling
+            candidates.append(Candidate(s, finest, by_n[finest]["wall_s"], bounds[finest][0],
+                                        note=f"(misses the tolerance; {n_new} needed: {exc})",
+                                        basis=bounds[finest][1]))
+            continue
+        wall = predicted_wall(cls, scene, by_n[finest], n_new)
+        candidates.append(Candidate(s, n_new, wall, {m: tolerance for m in PLAN_METRICS},
+                                    basis="predicted"))
+    measured = [c for c in candidates if c.usable and c.basis != "predicted"]
+    predicted = [c for c in candidates if c.usable and c.basis == "predicted"]
+    chosen = min(measured or predicted, key=lambda c: c.wall_s) if measured or predicted \
+        else None
+    if chosen is None:
+        first = preferred_solver("explore", names)
+        ladder = registry.get_solver_class(first).refinement_ladder[:3]
+        advice = (f"no stored data bounds the error: run a refinement first, e.g. "
+                  f"`cavitybench refine --solver {first} --ra {scene.ra:g} --resolutions "
+                  f"{','.join(map(str, ladder))}` (or use --explore)")
+    else:
+        advice = ("mode: " + ("transient march (the scene asks for the history)" if wants_history
+                              else "steady solve (only steady outputs are asked for)"))
+    return Plan(scene.name, tolerance, "transient" if wants_history else "steady", chosen,
+                candidates, advice)
+
+
+def check_against_reference(row: dict, scene, store_root=None) -> dict:
+    """Measured errors of a run against the scene's references
+    (:func:`cavitybench.analysis.reference.reference_for`)."""
+    from cavitybench.analysis.reference import reference_for
+
+    out = {}
+    for m in PLAN_METRICS:
+        ref = reference_for(scene.key_dict(), m, store_root)
+        if ref is not None and row.get(m) is not None:
+            out[m] = abs(row[m] / ref.value - 1)
+    return out
+
+
+def past_onset(scene, store, tolerance: float) -> Plan | None:
+    """A refusal when ``scene`` asks for a steady state past its onset of unsteadiness
+    (:func:`cavitybench.studies.onset.physical_onset`), with the transient run to make instead: a time
+    step of a fortieth of the period and a duration of a diffusive time (the start-up) plus 30
+    periods. The period is 2 pi / omega_c of a stored onset study; without one, of the
+    buoyancy frequency sqrt(Ra Pr) (the upper end of the internal-wave frequencies, so the
+    step is on the safe side)."""
+    import math
+
+    from cavitybench.studies.onset import physical_onset
+
+    if scene.mode != "steady":
+        return None
+    found = physical_onset(scene.key_dict(), store, with_frequency=True)
+    if found is None or scene.ra <= found[0]:
+        return None
+    ra_c, source, omega = found
+    basis = "the onset's frequency" if omega else "the buoyancy frequency sqrt(Ra Pr)"
+    omega = omega or math.sqrt(scene.ra * scene.pr)
+    period = 2 * math.pi / omega
+    dt, t_end = period / 40, 1.0 + 30 * period
+    advice = (f"refused: Ra = {scene.ra:.4g} is past the onset of unsteadiness Ra_c = "
+              f"{ra_c:.4g} ({source}); a steady solve there finds the unstable branch, not the "
+              f"flow. Run it transient instead: mode = 'transient', t_end = {t_end:.3g}, "
+              f"history_interval = {dt:.3g}, with a time step of at most {dt:.3g} "
+              f"(1/40 of the period 2 pi / omega = {period:.4g}, omega from {basis}).")
+    return Plan(scene.name, tolerance, "transient (steady refused)", None, [], advice)
+
+
+def explore_and_plan(scene, tolerance: float, runner, explore: bool, echo=print) -> Plan:
+    """The plan from the runner's store; with ``explore``, first the data it lacks: where no
+    solver has an error bound, a short refinement (the first three ladder steps) of the
+    preferred solver; then, while the choice is only predicted, the predicted run (at most
+    :data:`EXPLORE_STEPS` of them), so the plan ends on a measured choice where it can."""
+    from cavitybench.harness.runner import Case
+
+    store = runner.result_store()
+    refused = past_onset(scene, store, tolerance)
+    if refused is not None:
+        return refused
+    steady = scene.with_(mode="steady")
+    plan = make_plan(store.records(), scene, tolerance, store.root)
+    if not explore:
+        return plan
+    if plan.chosen is None:
+        first = preferred_solver("explore", registry.available_solvers())
+        cls = registry.get_solver_class(first)
+        cases = [Case(first, steady, n) for n in cls.refinement_ladder[:3]]
+        echo(f"exploring: {first} at {', '.join(str(c.resolution) for c in cases)}")
+        runner(cases, "explore")
+        plan = make_plan(store.records(), scene, tolerance, store.root)
+    for _ in range(EXPLORE_STEPS):
+        if plan.chosen is None or plan.chosen.basis != "predicted":
+            break
+        case = Case(plan.chosen.solver, steady, plan.chosen.resolution)
+        echo(f"exploring: {case.solver_name} at {case.resolution} (predicted to meet the "
+             "tolerance)")
+        runner([case], "explore")
+        plan = make_plan(store.records(), scene, tolerance, store.root)
+    return plan
+
+
+def run_plan(plan: Plan, scene, tolerance: float, runner) -> list[str]:
+    """Run the chosen case and say what it achieved: lines to print."""
+    from cavitybench.base.errors import InputError
+    from cavitybench.harness.runner import Case
+
+    if plan.chosen is None:
+        raise InputError("plan", scene.name, "a scene with stored runs that bound the error "
+                         "(use --explore)")
+    case = Case(plan.chosen.solver, scene, plan.chosen.resolution)
+    row = runner([case], "plan")[case.key]
+    lines = [f"result of {case.solver_name} at {case.resolution}: {row['status']} in "
+             f"{row['wall_s']:.3g} s"]
+    store = runner.result_store()
+    bounds = error_bounds(same_scene_rows(store.records(), scene, case.solver_name), scene,
+                          store.root)
+    mine, basis = bounds.get(case.resolution, ({}, ""))
+    lines += [f"  {m}: error bound ({basis}) {100 * mine[m]:.3g} % (tolerance "
+              f"{100 * tolerance:g} %)" for m in PLAN_METRICS if m in mine]
+    measured = check_against_reference(row, scene, store.root)
+    lines += [f"  {m}: measured error against the reference {100 * e:.3g} %"
+              for m, e in measured.items()]
+    if measured:
+        worst = max(measured.values())
+        lines.append("achieved: " + ("within" if worst <= tolerance else "NOT within") +
+                     f" the tolerance (worst measured {100 * worst:.3g} %)")
+    elif mine:
+        worst = max(mine.values())
+        lines.append("achieved: " + ("within" if worst <= tolerance else "NOT within") +
+                     f" the tolerance by its error bound ({basis}, worst {100 * worst:.3g} %; "
+                     "the scene has no reference)")
+    return lines
