@@ -10,10 +10,10 @@ data loader, the result store and the reports. Solvers live in plugins (group
 # no process pays for importlib.metadata to learn it).
 __version__ = "0.1.0"
 
-from cavitybench.base import moved as _moved
-from cavitybench.base.errors import InputError
 from cavitybench.api.scene import Scene, load_scene, preset_names
 from cavitybench.api.solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
+from cavitybench.base import moved as _moved
+from cavitybench.base.errors import InputError
 
 _moved.install()
 

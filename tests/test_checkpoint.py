@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 from cavitybench.api.checkpoint import Checkpoint, rng_state, set_rng_state
-from cavitybench.harness.runner import Case, run_case
 from cavitybench.api.scene import load_scene
 from cavitybench.api.solver import Progress
-from cavitybench.numerics.steady import BatchMeansMonitor
+from cavitybench.harness.runner import Case, run_case
 from cavitybench.harness.store import ResultStore
+from cavitybench.numerics.steady import BatchMeansMonitor
 
 IDENTITY = {"key": "k", "solver": "s", "solver_version": "1"}
 

@@ -12,14 +12,14 @@ from pathlib import Path
 
 import pytest
 
-from cavitybench.plugins import registry
-from cavitybench.plugins.command import SOLVERS_FILE_ENV, load_solvers_file
-from cavitybench.harness.conformance import check_solver
+from cavitybench.api.scene import Scene
 from cavitybench.base.errors import InputError
+from cavitybench.harness.conformance import check_solver
 from cavitybench.harness.execution import run_cases
 from cavitybench.harness.runner import Case
-from cavitybench.api.scene import Scene
 from cavitybench.harness.store import ResultStore
+from cavitybench.plugins import registry
+from cavitybench.plugins.command import SOLVERS_FILE_ENV, load_solvers_file
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "command_solver" / "solvers.toml"
@@ -181,8 +181,8 @@ def _cmdline(proc: Path) -> str:
 
 def test_cooperative_budget_is_a_timeout_row(tmp_path, solvers_file):
     solvers_file(_misbehaving_file(tmp_path))
-    from cavitybench.harness.runner import solve_case
     from cavitybench.api.solver import Progress
+    from cavitybench.harness.runner import solve_case
 
     t0 = time.perf_counter()
     sol, _ = solve_case(Case("bad-hang", Scene(ra=1e3)), Progress(time_budget=1.0))

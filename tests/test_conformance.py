@@ -5,11 +5,11 @@ scheme tested automatically)."""
 import numpy as np
 import pytest
 
-from cavitybench.plugins import registry
-from cavitybench.harness.conformance import check_solver
 from cavitybench.api.fields import TensorGridFields, trapezoid_weights
 from cavitybench.api.solver import (PERFORMANCE, TIME_STEP, Capabilities, History, OptionSpec,
                                     RunInfo, Solution, Solver, Status)
+from cavitybench.harness.conformance import check_solver
+from cavitybench.plugins import registry
 
 
 @pytest.mark.parametrize("name", registry.available_solvers())
@@ -77,8 +77,8 @@ def courant_heat():
 def test_a_plugin_time_step_of_its_own_name_gets_the_refined_run(courant_heat, tmp_path):
     """Neither the transient study nor the stability study names the option: they find it by
     its role, and the conformance kit checks its performance knob."""
-    from cavitybench.studies.stability import StabilityStudy
     from cavitybench.studies.base import Runner
+    from cavitybench.studies.stability import StabilityStudy
     from cavitybench.studies.transient import TransientStudy
 
     check_solver(courant_heat.name)  # includes the knob-invariance check of `chunk`

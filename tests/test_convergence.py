@@ -66,8 +66,8 @@ def test_oscillatory_and_converged_are_reported():
 
 def test_fd_nu_at_ra_1e4_is_second_order_with_gci():
     """The FD hot-wall Nu at 41/81/161 (measured in session 1): p ~ 1.94."""
-    from cavitybench.harness.runner import Case, solve_case
     from cavitybench.api.scene import Scene
+    from cavitybench.harness.runner import Case, solve_case
 
     sols = [solve_case(Case("fd", Scene(ra=1e4), n))[0] for n in (41, 81, 161)]
     r = three_grid([1 / s.unknowns**0.5 for s in sols], [s.nu_hot_mean for s in sols])

@@ -4,12 +4,12 @@ import math
 
 import pytest
 
-from cavitybench.plugins import registry
-from cavitybench.cli import main
 from cavitybench.api.cost import CostModel, check_affordable, estimate
-from cavitybench.base.errors import InputError
-from cavitybench.harness.runner import Case
 from cavitybench.api.scene import load_scene
+from cavitybench.base.errors import InputError
+from cavitybench.cli import main
+from cavitybench.harness.runner import Case
+from cavitybench.plugins import registry
 
 
 def test_max_resolution_inverts_the_memory_model():

@@ -10,8 +10,8 @@ from cavitybench.harness.store import ResultStore
 def test_export_vtk_round_trip(tmp_path, monkeypatch):
     import meshio
 
-    from cavitybench.harness.runner import Case, run_case
     from cavitybench.api.scene import scene_for_ra
+    from cavitybench.harness.runner import Case, run_case
 
     store = ResultStore(tmp_path / "results")
     row, _, _ = run_case(Case("fd", scene_for_ra(1e3), 11), store)
@@ -34,8 +34,8 @@ def test_export_of_a_run_stored_without_its_fields_writes_the_picture_grid(tmp_p
     so."""
     import meshio
 
-    from cavitybench.harness.runner import Case, run_case
     from cavitybench.api.scene import scene_for_ra
+    from cavitybench.harness.runner import Case, run_case
 
     store = ResultStore(tmp_path / "results")
     row, _, _ = run_case(Case("fd", scene_for_ra(1e3), 11), store)

@@ -7,9 +7,13 @@ cannot hide an edge. A layer may import its own modules and any layer below it.
 from __future__ import annotations
 
 import ast
+import importlib
+import sys
 from pathlib import Path
 
 import pytest
+
+from cavitybench.base.moved import MOVED, new_name
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -146,3 +150,30 @@ def test_a_plugin_reaching_past_the_door_is_found(tmp_path):
         "mine/__init__.py:4: cavitybench.harness.runner.run_case",
         "mine/__init__.py:5: cavitybench_solvers.fem (another plugin)",
         "mine/__init__.py:5: cavitybench_solvers.fem.FiniteElementSolver (another plugin)"]
+
+
+@pytest.mark.parametrize("old", sorted(MOVED))
+def test_an_old_flat_name_is_its_module_now_with_a_warning(old, monkeypatch):
+    """Plugins written against cavitybench 0.1's flat modules keep importing for one release:
+    the old name is the same module object as the new one, with a DeprecationWarning."""
+    monkeypatch.delitem(sys.modules, f"cavitybench.{old}", raising=False)
+    with pytest.warns(DeprecationWarning, match=f"cavitybench.{old} is now"):
+        module = importlib.import_module(f"cavitybench.{old}")
+    assert module is importlib.import_module(new_name(f"cavitybench.{old}"))
+
+
+def test_old_submodules_and_from_imports_resolve(monkeypatch):
+    import cavitybench
+
+    for name in ("cavitybench.sph", "cavitybench.sph.kernels", "cavitybench.registry"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    monkeypatch.delattr(cavitybench, "registry", raising=False)  # as in a fresh process
+    with pytest.warns(DeprecationWarning):
+        from cavitybench.sph.kernels import QuinticSpline
+    with pytest.warns(DeprecationWarning):
+        from cavitybench import registry
+    from cavitybench.numerics.sph import kernels
+    from cavitybench.plugins import registry as now
+
+    assert QuinticSpline is kernels.QuinticSpline and registry is now
+    assert new_name("cavitybench.api.solver") is None and new_name("numpy") is None

@@ -6,9 +6,9 @@ the reference onset is tested on its own."""
 
 import math
 
-from cavitybench.studies.onset import OnsetStudy, crossing, physical_onset, stored_onsets
 from cavitybench.harness.store import ResultStore
 from cavitybench.studies.base import StudyRecord
+from cavitybench.studies.onset import OnsetStudy, crossing, physical_onset, stored_onsets
 
 ADIABATIC = {"pr": 0.71, "aspect": 1.0, "horizontal_walls": "adiabatic"}
 

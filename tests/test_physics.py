@@ -24,11 +24,11 @@ wall changes there and misses the aspect change (a strict xfail, :data:`KNOWN_MI
 
 import pytest
 
-from cavitybench.plugins import registry
 from cavitybench.api.metrics import compute_metrics
-from cavitybench.plugins.registry import preferred_solver
-from cavitybench.harness.runner import Case, solve_case
 from cavitybench.api.scene import scene_for_ra
+from cavitybench.harness.runner import Case, solve_case
+from cavitybench.plugins import registry
+from cavitybench.plugins.registry import preferred_solver
 
 METRICS = ("nu_hot_mean", "u_max", "v_max")
 CHANGES = {"pr": (3e4, {"pr": 2.0}), "aspect": (1e4, {"aspect": 2.0}),

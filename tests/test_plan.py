@@ -42,9 +42,9 @@ def test_plan_refuses_a_steady_model_past_the_onset(tmp_path):
     refuses it and proposes a transient run whose step resolves the buoyancy frequency."""
     import math
 
-    from cavitybench.studies.plan import explore_and_plan
     from cavitybench.api.scene import load_scene
     from cavitybench.studies.base import Runner
+    from cavitybench.studies.plan import explore_and_plan
 
     scene = load_scene("lequere-1e8").with_(ra=2e8)
     plan = explore_and_plan(scene, 0.01, Runner(str(tmp_path / "s")), explore=False)
@@ -59,8 +59,8 @@ def test_plan_refuses_a_steady_model_past_the_onset(tmp_path):
 
 def test_predicted_resolution_follows_the_formal_order():
     """Bounds 4x the tolerance at order 2: h halves (10 % margin), the ladder's parity kept."""
-    from cavitybench.studies.plan import predicted_resolution
     from cavitybench.plugins.registry import get_solver_class
+    from cavitybench.studies.plan import predicted_resolution
 
     fd = get_solver_class("fd")  # ladder 21, 41, 81: odd node counts, order 2
     bounds = {"nu_hot_mean": 0.04, "u_max": 0.01, "v_max": 0.02}
@@ -75,10 +75,10 @@ def test_predicted_resolution_follows_the_formal_order():
 def test_plan_uses_a_single_run_measured_against_the_reference(tmp_path):
     """What compare stores (one run per solver and scene) is enough: its error against the
     literature bounds the error, with no refinement."""
-    from cavitybench.studies.plan import make_plan
-    from cavitybench.harness.runner import Case, run_case
     from cavitybench.api.scene import load_scene
+    from cavitybench.harness.runner import Case, run_case
     from cavitybench.harness.store import ResultStore
+    from cavitybench.studies.plan import make_plan
 
     store = ResultStore(tmp_path / "s")
     scene = load_scene("dvd-1e4")
@@ -97,8 +97,8 @@ def test_plan_uses_a_single_run_measured_against_the_reference(tmp_path):
 def test_explore_extends_the_ladder_until_the_tolerance_is_met(tmp_path, monkeypatch, capsys):
     """Stored runs that miss the tolerance: the plan predicts a finer resolution, --explore
     runs it (never the refinement already stored) and --run reports what it achieved."""
-    from cavitybench.harness.runner import Case, run_case
     from cavitybench.api.scene import load_scene
+    from cavitybench.harness.runner import Case, run_case
     from cavitybench.harness.store import ResultStore
 
     monkeypatch.chdir(tmp_path)

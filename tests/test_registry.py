@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from cavitybench import InputError
-from cavitybench.plugins import registry
 from cavitybench.api.solver import Solver
+from cavitybench.plugins import registry
 
 ROOT = Path(__file__).resolve().parents[1]
 TEMPLATE = ROOT / "examples" / "plugin_template"

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from cavitybench.plugins import registry
-from cavitybench.cli import main
-from cavitybench.report.model import Report, Table, to_html, to_markdown
 from cavitybench.api.solver import Capabilities, Solution, Solver, Status
+from cavitybench.cli import main
 from cavitybench.harness.store import ResultStore
+from cavitybench.plugins import registry
+from cavitybench.report.model import Report, Table, to_html, to_markdown
 
 
 def test_html_escapes_user_strings():
@@ -58,8 +58,8 @@ def test_compare_survives_failures_and_marks_cells(tmp_path, exploding, monkeypa
 
 
 def test_unsupported_scene_is_skipped_with_reason(tmp_path, exploding):
-    from cavitybench.harness.runner import Case, run_case
     from cavitybench.api.scene import Scene
+    from cavitybench.harness.runner import Case, run_case
 
     row, _, _ = run_case(Case("exploding-test", Scene(mode="transient"), 5))
     assert row["status"] == "skipped" and "transient" in row["reason"]

@@ -4,8 +4,8 @@ difference is fem's under-integration, of high order."""
 
 import pytest
 
-from cavitybench.harness.runner import Case, solve_case
 from cavitybench.api.scene import Scene
+from cavitybench.harness.runner import Case, solve_case
 
 METRICS = ("nu_hot_mean", "nu_cold_mean", "u_max", "v_max", "psi_mid", "nu_max", "nu_bar",
            "psi_max")

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from cavitybench.analysis import literature
-from cavitybench.harness.runner import Case, solve_case
 from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Progress, Status
+from cavitybench.harness.runner import Case, solve_case
 
 
 def solve(ra, n, **scene_kw):

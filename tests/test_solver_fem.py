@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from cavitybench.analysis import literature
-from cavitybench.harness.runner import Case, solve_case
 from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Status
+from cavitybench.harness.runner import Case, solve_case
 
 
 def solve(ra, n, options=None, **kw):

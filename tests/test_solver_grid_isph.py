@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from cavitybench.harness.runner import Case, solve_case
 from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Status
+from cavitybench.harness.runner import Case, solve_case
 from cavitybench_solvers.grid_isph.scheme import GridISPH, Settings
 
 

@@ -10,9 +10,9 @@ import pytest
 
 from cavitybench.analysis import literature
 from cavitybench.api.metrics import compute_metrics
-from cavitybench.harness.runner import Case, solve_case
 from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Status
+from cavitybench.harness.runner import Case, solve_case
 from cavitybench_solvers.lagrangian_isph.scheme import LagrangianISPH, ParticleEscape, Settings
 
 

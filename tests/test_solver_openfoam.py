@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 
 from cavitybench.api.metrics import compute_metrics
-from cavitybench.harness.runner import Case, solve_case
 from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Progress
+from cavitybench.harness.runner import Case, solve_case
 
 
 @pytest.fixture(autouse=True)

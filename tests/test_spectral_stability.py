@@ -8,13 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from cavitybench.cli import main
+from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Progress
+from cavitybench.cli import main
 from cavitybench_solvers.spectral import SpectralSolver
 from cavitybench_solvers.spectral.discretisation import StreamfunctionTemperature
 from cavitybench_solvers.spectral.stability import dense_spectrum, leading_eigenvalues
 from cavitybench_solvers.spectral.steady import steady_state
-from cavitybench.api.scene import Scene
 
 #: The slowest Stokes mode of the clamped unit square, lambda = -52.3447 Pr (alpha / L^2);
 #: issue 13 gives the value.

@@ -8,7 +8,6 @@ import sys
 import textwrap
 import time
 
-
 from cavitybench.harness.store import ResultStore, run_key
 
 
@@ -38,10 +37,10 @@ def test_key_is_content_hash():
 def test_option_added_later_keeps_earlier_keys_at_its_default():
     """An option with ``added_in`` is left out of the key at its default (the stored runs from
     before it stay valid); any other value, or an ordinary option, changes the key."""
-    from cavitybench.plugins import registry
-    from cavitybench.harness.runner import Case
     from cavitybench.api.scene import Scene
     from cavitybench.api.solver import OptionSpec
+    from cavitybench.harness.runner import Case
+    from cavitybench.plugins import registry
     from cavitybench_solvers.fd import FiniteDifferenceSolver as FD
 
     class Later(FD):
@@ -124,8 +123,8 @@ def test_one_row_shape_options_as_columns_and_layout_1_migrated(tmp_path):
     are columns of the DataFrame; a row of layout 1 (no option columns) reads the same."""
     import pandas as pd
 
-    from cavitybench.harness.runner import Case, run_case
     from cavitybench.api.scene import Scene
+    from cavitybench.harness.runner import Case, run_case
 
     st = ResultStore(tmp_path)
     fresh, _, _ = run_case(Case("fd", Scene(ra=1e3), 11), st)

@@ -38,9 +38,9 @@ def test_a_new_study_is_one_small_class(tmp_path):
     run from Python, stored and re-rendered like the built-in ones."""
     import dataclasses
 
-    from cavitybench.report.model import Report, Table
-    from cavitybench.harness.runner import Case
     from cavitybench.api.scene import Scene
+    from cavitybench.harness.runner import Case
+    from cavitybench.report.model import Report, Table
     from cavitybench.studies.base import Runner, Study, load_records, render, run_study
 
     @dataclasses.dataclass

@@ -37,8 +37,9 @@ from pathlib import Path
 import numpy as np
 
 from cavitybench.api import arrays as names
-from cavitybench.base.atomic import write_bytes, write_text
 from cavitybench.api.scene import physical_part
+from cavitybench.api.solver import Status
+from cavitybench.base.atomic import write_bytes, write_text
 
 #: (label, stored array, its coordinate array): the compared profiles.
 PROFILES = (("u(y) at x = 0.5", *names.profile("x0.5", "u")),
@@ -94,7 +95,7 @@ def build_converged_reference(rows: list[dict], arrays, scene_dict: dict,
     the two finest runs; ``meta["converged"]`` says whether the headline scalars (Nu, u_max,
     v_max) changed by at most ``tolerance`` (relative) there.
     """
-    rows = sorted([r for r in rows if r["status"] == "converged"], key=lambda r: r["resolution"])
+    rows = sorted([r for r in rows if r["status"] == Status.CONVERGED], key=lambda r: r["resolution"])
     if len(rows) < 2:
         raise ValueError("a converged reference needs two converged runs")
     coarse, fine = rows[-2], rows[-1]
@@ -121,7 +122,7 @@ def build_reference(rows: list[dict], arrays, scene_dict: dict) -> dict:
     """The extrapolated reference from converged rows of one solver (any order given)."""
     from cavitybench.analysis.convergence import three_grid
 
-    rows = sorted([r for r in rows if r["status"] == "converged"], key=lambda r: -r["h_eff"])
+    rows = sorted([r for r in rows if r["status"] == Status.CONVERGED], key=lambda r: -r["h_eff"])
     if len(rows) < 3:
         raise ValueError("an in-house reference needs three converged runs")
     fine3 = rows[-3:]
@@ -202,7 +203,7 @@ def _read_reference(path: str, stamp: tuple) -> dict | None:
     return info
 
 
-def inhouse_value(store_root, scene_dict: dict, metric: str):
+def reference_value(store_root, scene_dict: dict, metric: str):
     """The stored in-house reference of ``metric`` for the scene as a
     :class:`~cavitybench.analysis.literature.ReferenceValue` (its uncertainty the reference's own
     estimate), or None."""
@@ -229,14 +230,14 @@ def reference_for(scene_dict: dict, metric: str, store_root=None, override: str 
     """The reference a run of the scene is judged against: the primary literature value where
     the literature covers the scene and gives the metric
     (:func:`cavitybench.analysis.literature.primary`), else the scene's stored in-house reference
-    (:func:`inhouse_value`), else None."""
+    (:func:`reference_value`), else None."""
     from cavitybench.analysis import literature
 
     if literature.literature_scene(scene_dict):
         ref = literature.primary(float(scene_dict["ra"]), metric, override=override)
         if ref is not None:
             return ref
-    return inhouse_value(store_root, scene_dict, metric)
+    return reference_value(store_root, scene_dict, metric)
 
 
 def profile_method(solver: str) -> str:

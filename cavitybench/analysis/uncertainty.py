@@ -22,8 +22,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from cavitybench.api.solver import Status
 from cavitybench.numerics.steady import coverage_factor
-
 
 #: The one coverage of every reported uncertainty.
 COVERAGE = ("about 95 % (k standard errors, k the Student-t factor of their degrees of freedom; "
@@ -182,7 +182,7 @@ def ladder_uncertainties(records: list[dict], metrics) -> dict:
     """
     ladders: dict = {}
     for r in records:
-        if r["status"] == "converged" and r["scene"].get("mode") == "steady":
+        if r["status"] == Status.CONVERGED and r["scene"].get("mode") == "steady":
             ladders.setdefault(_ladder_key(r), {}).setdefault(int(r["resolution"]), r)
     out: dict = {}
     for by_res in ladders.values():

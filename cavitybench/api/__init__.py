@@ -19,17 +19,17 @@ A solver plugin imports this package and, for shared numerics, :mod:`cavitybench
 Every name below is public and stable; ``examples/plugin_template`` imports nothing else.
 """
 
-from cavitybench.base.errors import BudgetExpired, InputError, NewtonFailure, RunFailure
-from cavitybench.api.scene import HORIZONTAL_WALLS, MODES, Scene, load_scene, preset_names
-from cavitybench.api.solver import (PERFORMANCE, ROLES, TIME_STEP, Capabilities, History,
-                                    OptionSpec, Progress, RunInfo, Solution, Solver, Status)
+from cavitybench.api.checkpoint import Checkpoint, rng_state, set_rng_state, subset
+from cavitybench.api.cost import CostModel
+from cavitybench.api.external import ProgramRun, run_program
 from cavitybench.api.fields import (FieldSet, TensorGridFields, consistent_wall_nusselt,
                                     grid_fields, streamfunction_from_u, trapezoid_weights,
                                     wall_derivative)
 from cavitybench.api.metrics import compute_metrics, metric_names
-from cavitybench.api.cost import CostModel
-from cavitybench.api.checkpoint import Checkpoint, rng_state, set_rng_state, subset
-from cavitybench.api.external import ProgramRun, run_program
+from cavitybench.api.scene import HORIZONTAL_WALLS, MODES, Scene, load_scene, preset_names
+from cavitybench.api.solver import (PERFORMANCE, ROLES, TIME_STEP, Capabilities, History,
+                                    OptionSpec, Progress, RunInfo, Solution, Solver, Status)
+from cavitybench.base.errors import BudgetExpired, InputError, NewtonFailure, RunFailure
 
 __all__ = [
     "BudgetExpired", "Capabilities", "Checkpoint", "CostModel", "FieldSet", "HORIZONTAL_WALLS",

@@ -18,8 +18,8 @@ from typing import Any, Callable, ClassVar
 
 import numpy as np
 
-from cavitybench.base.errors import InputError
 from cavitybench.api.scene import HORIZONTAL_WALLS, MODES, Scene
+from cavitybench.base.errors import InputError
 
 
 class Status(str, enum.Enum):

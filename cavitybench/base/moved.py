@@ -1,5 +1,8 @@
 """The flat module names of cavitybench 0.1, kept for one release as aliases of their layers.
 
+Two old names are packages now and answer themselves: ``cavitybench.report`` (the report layer
+re-exports what the old module held) and ``cavitybench.cli`` (``main`` and ``cli``).
+
 Before the layers had folders, every module sat directly under ``cavitybench``
 (``cavitybench.solver``, ``cavitybench.fields``, ...). A third-party plugin written then still
 imports: :class:`MovedFinder` answers each old name with the module now in its layer (the same
@@ -29,7 +32,7 @@ MOVED = {
     "reference": "analysis.literature", "profiles": "analysis.reference",
     "runner": "harness.runner", "execution": "harness.execution", "store": "harness.store",
     "startup": "harness.startup", "conformance": "harness.conformance",
-    "report": "report.model", "plots": "report.plots", "dashboard": "report.dashboard",
+    "plots": "report.plots", "dashboard": "report.dashboard",
     "export": "report.export",
     "study": "studies.base", "compare": "studies.compare", "sweep": "studies.sweep",
     "refine": "studies.refine", "tradeoff": "studies.tradeoff", "stability": "studies.stability",
@@ -77,6 +80,8 @@ class MovedFinder:
 
 
 def install() -> None:
-    """Put the finder on ``sys.meta_path`` once, behind the ordinary finders."""
+    """Put the finder first on ``sys.meta_path``, once. First, because an old package name's
+    submodule (``cavitybench.sph.kernels``) would otherwise be found again on disk by the path
+    finder, through the package's ``__path__``, and loaded a second time."""
     if not any(isinstance(f, MovedFinder) for f in sys.meta_path):
-        sys.meta_path.append(MovedFinder())
+        sys.meta_path.insert(0, MovedFinder())

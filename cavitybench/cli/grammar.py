@@ -24,6 +24,12 @@ Per-resolution numbers (``--ra-start`` of onset)::
 
 One number for every resolution, or one for each (``80=1.72e8,96=1.75e8``).
 
+Choices (``--walls`` of sweep)::
+
+    LIST  := NAME ("," NAME)*        each NAME one of the allowed ones
+
+Duplicates are dropped, the order kept (``adiabatic,conducting``).
+
 Every error is an :class:`~cavitybench.base.errors.InputError` naming the option, the value and what
 is allowed.
 """
@@ -209,6 +215,15 @@ def parse_solvers(text: str | None) -> list[str]:
     for s in solvers:
         registry.get_solver_class(s)
     return solvers
+
+
+def parse_choices(text: str, field: str, allowed) -> list[str]:
+    """A comma-separated list drawn from ``allowed`` (module docstring, "Choices")."""
+    items = list(dict.fromkeys(w.strip() for w in text.split(",") if w.strip()))
+    for item in items or [text]:
+        if item not in allowed:
+            raise InputError(field, item, f"a list drawn from {list(allowed)}")
+    return items
 
 
 def parse_fraction(text: str, field: str = "--tolerance") -> float:

@@ -19,14 +19,19 @@ resolution below the minimum. Each failure raises AssertionError saying what is 
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import subprocess
+import sys
 
-from cavitybench.plugins import registry
-from cavitybench.base.errors import InputError
 from cavitybench.api.metrics import compute_metrics
 from cavitybench.api.scene import Scene
 from cavitybench.api.solver import (PERFORMANCE, TIME_STEP, Capabilities, Progress, Solution,
                                     Solver, Status)
+from cavitybench.base.errors import InputError
+from cavitybench.harness.runner import seed_global_generators
+from cavitybench.plugins import registry
 
 #: The metrics a performance knob must leave unchanged.
 INVARIANT_METRICS = ("nu_hot_mean", "nu_cold_mean", "u_max", "v_max")
@@ -70,8 +75,6 @@ SEED = 20131015
 
 
 def _run(cls, scene, resolution, options: dict | None = None) -> Solution:
-    from cavitybench.harness.runner import seed_global_generators
-
     seed_global_generators(SEED)
     sol = cls().solve(scene, resolution, cls.resolve_options(options), Progress())
     assert isinstance(sol, Solution), "solve() must return a Solution"
@@ -112,11 +115,6 @@ def check_determinism(cls, scene: Scene, resolution: int, first: Solution) -> No
 
 
 def _run_in_child(name: str, scene: Scene, resolution: int, threads: int) -> dict:
-    import json
-    import os
-    import subprocess
-    import sys
-
     code = ("import json, sys; from cavitybench import registry; "
             "from cavitybench.harness.conformance import _run; from cavitybench.api.scene import Scene; "
             "d = json.loads(sys.argv[1]); cls = registry.get_solver_class(d['name']); "

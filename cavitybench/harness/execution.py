@@ -34,10 +34,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S
-from cavitybench.base.errors import InputError
 from cavitybench.api.external import kill_session
 from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Solution, Status
+from cavitybench.base.errors import InputError
 from cavitybench.harness.store import ResultStore, normalise_row
 
 #: Seconds between terminate and kill.
@@ -79,8 +79,8 @@ class CaseSpec:
 
 def _child_main(spec_path: str, store_root: str) -> int:
     """Run one case and write its row into the store (the child process)."""
-    from cavitybench.harness.runner import run_case
     from cavitybench.api.solver import Progress
+    from cavitybench.harness.runner import run_case
 
     with open(spec_path) as fh:
         raw = json.load(fh)
@@ -154,7 +154,7 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
     row = store.get(key)
     if row is None and _interrupted.is_set():
         return None  # stopped by the interrupt: not a result, and its checkpoint is kept
-    if status == "timeout":
+    if status == Status.TIMEOUT:
         row = _failure_row(spec, Status.TIMEOUT, f"hard time limit {hard_timeout:g} s: "
                            "terminated", wall)
         store.write(row)
@@ -260,8 +260,8 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
     bar = _Feedback(desc, here + todo, rows)
     try:
         if here:
-            from cavitybench.harness.runner import run_case
             from cavitybench.api.solver import Progress
+            from cavitybench.harness.runner import run_case
 
             for case in here:
                 bar.started(case)
@@ -284,7 +284,7 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
 def summary_line(desc: str, rows: dict, reused: dict, retried: set) -> str:
     """'desc: N run, M reused, K failed' with the reused failures named and the way to rerun
     them."""
-    failed = [r for r in rows.values() if r["status"] != "converged"]
+    failed = [r for r in rows.values() if r["status"] != Status.CONVERGED]
     line = (f"{desc}: {len(rows) - len(reused)} run, {len(reused)} reused, {len(failed)} "
             "failed")
     if retried:
@@ -360,11 +360,11 @@ def _lifted(row: dict, hard_timeout, time_budget, memory_limit_mb) -> bool:
     """Whether a stored failure was caused by a harness limit that is now lifted or raised
     (such a row is retried; any other stored row is reused)."""
     limits = row.get("limits") or {}
-    checks = (("hard_timeout", hard_timeout, row["status"] == "timeout"
+    checks = (("hard_timeout", hard_timeout, row["status"] == Status.TIMEOUT
                and "hard time limit" in (row.get("reason") or "")),
-              ("time_budget", time_budget, row["status"] == "timeout"
+              ("time_budget", time_budget, row["status"] == Status.TIMEOUT
                and "time budget" in (row.get("reason") or "")),
-              ("memory_limit_mb", memory_limit_mb, row["status"] == "error"
+              ("memory_limit_mb", memory_limit_mb, row["status"] == Status.ERROR
                and "MemoryError" in (row.get("reason") or "")))
     for name, now, caused in checks:
         if caused and (now is None or limits.get(name) is None or now > limits[name]):

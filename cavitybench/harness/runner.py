@@ -17,14 +17,14 @@ from datetime import datetime, timezone
 import numpy as np
 
 from cavitybench import __version__
-from cavitybench.plugins import registry
+from cavitybench.api.arrays import solution_arrays
 from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S, Checkpoint
 from cavitybench.api.metrics import compute_metrics, metric_names
 from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Progress, Solution, Status
-from cavitybench.api.arrays import solution_arrays
 from cavitybench.harness.store import (ROW_LAYOUT_VERSION, ResultStore, normalise_row, plain,
                                        run_key)
+from cavitybench.plugins import registry
 
 
 def _peak_rss_reset() -> bool:

@@ -34,6 +34,11 @@ EIGEN_SEARCH = OptionSpec("eigen_search", "spread", "where the eigenvalue search
                           "'tracked' (only the eigen_track shift, when it is set: one "
                           "factorisation a class, for following one pair near its crossing)",
                           choices=("spread", "tracked"))
+#: For a solver whose linearisation splits by symmetry (the spectral solver's centro-symmetric
+#: reduction): which classes the search looks in. The onset search narrows it to one class.
+EIGEN_CLASSES = OptionSpec("eigen_classes", "both", "the symmetry classes the eigenvalue search "
+                           "looks in (the centro-symmetric reduction splits the linearisation "
+                           "in two)", choices=("both", "symmetric", "antisymmetric"))
 
 
 def computes_eigenvalues(solver_class) -> bool:

@@ -14,8 +14,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from cavitybench.base.errors import BudgetExpired, NewtonFailure
 from cavitybench.api.solver import PERFORMANCE, OptionSpec
+from cavitybench.base.errors import BudgetExpired, NewtonFailure
 
 __all__ = ["BudgetExpired", "NewtonFailure", "NewtonResult", "newton_solve", "continuation",
            "NEWTON_TOL", "MAX_NEWTON", "CONTINUATION_FACTOR", "CONTINUATION_START", "STAGE_TOL"]

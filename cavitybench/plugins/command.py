@@ -72,8 +72,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cavitybench.base.errors import InputError
 from cavitybench.api.solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
+from cavitybench.base.errors import InputError
 
 #: The environment variable naming the solvers file (``--solvers-file`` sets it, so the
 #: runs' child processes see the same solvers).

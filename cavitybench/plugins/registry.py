@@ -13,9 +13,10 @@ as unavailable with the reason, which says how to install it.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from cavitybench.plugins import entrypoints
-from cavitybench.base.errors import InputError
+
 from cavitybench.api.solver import Solver
+from cavitybench.base.errors import InputError
+from cavitybench.plugins import entrypoints
 
 GROUP = "cavitybench.solvers"
 

@@ -11,10 +11,14 @@ beyond a stated ratio against the previous run on the same machine.
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from cavitybench.report.model import Report, Table
+from matplotlib.ticker import MaxNLocator
+
+from cavitybench.report.model import Figure, Report, Table
+from cavitybench.report.plots import MARKERS, png, pyplot
 
 
 @dataclass
@@ -48,8 +52,6 @@ def display_name(bench: dict) -> str:
     ``tests/benchmarks/test_bench_<solver>.py``), what it times, and its parameters with the
     resolution named (``fem: steady ra1e6 (resolution 30, grading cosine)``). Benchmarks
     outside that layout keep their test name."""
-    import re
-
     full = bench.get("fullname") or bench["name"]
     module = full.split("::")[0].rsplit("/", 1)[-1].removesuffix(".py")
     test = bench["name"].split("[")[0]
@@ -112,13 +114,6 @@ def build_dashboard(runs: list[BenchRun], threshold: float) -> Report:
 
 
 def _trend(series: dict, machine: str):
-    from cavitybench.report.plots import png, pyplot
-    from cavitybench.report.model import Figure
-
-    from matplotlib.ticker import MaxNLocator
-
-    from cavitybench.report.plots import MARKERS
-
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.6))
     for k, (name, meds) in enumerate(series.items()):

@@ -15,10 +15,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import meshio
 import numpy as np
 
 from cavitybench.api import arrays as names
 from cavitybench.base.errors import InputError
+from cavitybench.base.paths import writable_directory
 
 #: Suffix -> meshio file format.
 FORMATS = {".vtu": "vtu", ".vtk": "vtk"}
@@ -27,8 +29,6 @@ FORMATS = {".vtu": "vtu", ".vtk": "vtk"}
 def check_out_path(path: str | Path, field: str = "--out") -> Path:
     """``path`` as an export file: a VTK suffix and a folder that can be written; an
     InputError naming ``field`` otherwise (before any work starts)."""
-    from cavitybench.base.paths import writable_directory
-
     p = Path(path)
     if p.suffix.lower() not in FORMATS:
         raise InputError(field, str(path), f"a file name ending in one of {sorted(FORMATS)} "
@@ -60,8 +60,6 @@ def grid_arrays(arrays: dict) -> tuple[np.ndarray, np.ndarray, dict, str]:
 def export_vtk(arrays: dict, path: Path) -> tuple[Path, str]:
     """Write the run's fields to ``path`` (format from the suffix, :data:`FORMATS`); returns
     the path and which grid was written."""
-    import meshio
-
     path = check_out_path(path)
     x, y, fields, which = grid_arrays(arrays)
     nx, ny = x.size, y.size

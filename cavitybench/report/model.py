@@ -15,14 +15,16 @@ coloured in HTML, bold in Markdown.
 
 from __future__ import annotations
 
+import base64
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import jinja2
 
-from cavitybench.base.atomic import write_bytes, write_text
+from cavitybench.analysis.uncertainty import CELL_MARKS
 from cavitybench.api.solver import Status
+from cavitybench.base.atomic import write_bytes, write_text
 
 
 @dataclass
@@ -41,8 +43,6 @@ class Figure:
 
     @property
     def data_uri(self) -> str:
-        import base64
-
         return "data:image/png;base64," + base64.b64encode(self.png).decode("ascii")
 
 
@@ -72,8 +72,6 @@ def md_escape(text) -> str:
 def cell_class(text) -> str:
     """The CSS class of a cell: a verdict's mark (``bad``, ``warn``, ``uncovered``), ``bad``
     for a failed run's status (alone, or followed by ': reason'), else ''."""
-    from cavitybench.analysis.uncertainty import CELL_MARKS
-
     text = str(text)
     for mark, css in CELL_MARKS:
         if mark in text:

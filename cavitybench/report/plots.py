@@ -20,8 +20,13 @@ from __future__ import annotations
 
 import io
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.patches import Patch
+from matplotlib.ticker import FixedLocator, NullFormatter
 
+from cavitybench.analysis.reference import PROFILES, resample
 from cavitybench.api import arrays as names
 from cavitybench.report.model import Figure
 
@@ -33,10 +38,7 @@ STATUS_COLOURS = {"converged": "#4caf50", "steady": "#4caf50", "stable": "#4caf5
 
 def pyplot():
     """matplotlib.pyplot on the Agg backend (no display needed)."""
-    import matplotlib
-
     matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
 
     return plt
 
@@ -128,8 +130,6 @@ def profile_differences(entries: list, reference: dict, ref_method: str, ref_lab
     [(source, position, value)], points such as de Vahl Davis's (y, u_max), drawn at value
     minus the reference there. Runs and reference are resampled on 201 uniform points over the
     reference's span (:func:`cavitybench.analysis.reference.resample`)."""
-    from cavitybench.analysis.reference import PROFILES, resample
-
     panels = [(lab, name, coord) for lab, name, coord in PROFILES if name in reference]
     entries = [e for e in entries if any(name in e[1] for _, name, _ in panels)]
     if not panels or not entries:
@@ -253,8 +253,6 @@ def convergence(series: dict, title: str) -> Figure | None:
     ax.set_yscale("log")
     # the grids' own h as the x labels: a ladder spans less than a decade or two, where the
     # log axis would label its minor ticks on top of each other
-    from matplotlib.ticker import FixedLocator, NullFormatter
-
     ticks = np.unique(hs)
     ax.xaxis.set_major_locator(FixedLocator(ticks))
     ax.set_xticklabels([f"{h:.3g}" for h in ticks], fontsize=7)
@@ -309,7 +307,6 @@ def status_map(rows: list, cols: list, cells: dict, title: str, xlabel: str,
             return fn(v)
         return f"{v:g}" if isinstance(v, float) else str(v)
     plt = pyplot()
-    from matplotlib.patches import Patch
 
     fig, ax = plt.subplots(figsize=(1.0 + 0.7 * len(cols), 1.0 + 0.45 * len(rows)))
     for i, r in enumerate(rows):

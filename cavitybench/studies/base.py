@@ -27,15 +27,20 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
+import re
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import ClassVar
 
-from cavitybench.base.atomic import write_text
 from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S
+from cavitybench.api.cost import check_affordable
+from cavitybench.base.atomic import write_text
 from cavitybench.base.errors import InputError
 from cavitybench.base.paths import writable_directory
+from cavitybench.harness.execution import run_cases
 from cavitybench.harness.store import ResultStore
+from cavitybench.plugins.entrypoints import entry_points
 
 #: The entry-point group of study kinds.
 ENTRY_POINT_GROUP = "cavitybench.studies"
@@ -56,12 +61,20 @@ class StudyRecord:
         return path
 
 
+#: Study kinds stored under an earlier name -> their name now. The stem stays as stored: it
+#: names the report files a user already has.
+RENAMED_KINDS = {"inhouse": "reference"}
+
+
 def load_records(store_root) -> list[StudyRecord]:
-    """Every study stored in ``store_root`` (a comparison stored by the layout before studies
-    is migrated: ``compare_selection.json``)."""
+    """Every study stored in ``store_root``, each under its kind's current name
+    (:data:`RENAMED_KINDS`); a comparison stored by the layout before studies is migrated:
+    ``compare_selection.json``."""
     folder = Path(store_root) / "studies"
     records = [StudyRecord(**json.loads(p.read_text()))
                for p in sorted(folder.glob("*.json"))] if folder.is_dir() else []
+    for record in records:
+        record.kind = RENAMED_KINDS.get(record.kind, record.kind)
     legacy = Path(store_root) / "compare_selection.json"
     if legacy.exists() and not any(r.kind == "compare" and r.stem == "compare" for r in records):
         sel = json.loads(legacy.read_text())
@@ -90,8 +103,6 @@ class Runner:
 
     def __post_init__(self):
         """Every limit and path checked before any work starts."""
-        import math
-
         for name, value in (("--hard-timeout", self.hard_timeout),
                             ("--time-budget", self.time_budget),
                             ("--memory-limit", self.memory_limit),
@@ -107,8 +118,6 @@ class Runner:
 
     def __call__(self, cases: list, desc: str) -> dict:
         """Run every case not yet stored; {key: row} for all of them."""
-        from cavitybench.harness.execution import run_cases
-
         return run_cases(cases, self.result_store(), jobs=self.jobs, executor=self.executor,
                          scheduler=self.scheduler, hard_timeout=self.hard_timeout,
                          time_budget=self.time_budget, force=self.force, desc=desc,
@@ -131,8 +140,6 @@ class Study(ABC):
     def from_name(cls, kind: str) -> type["Study"]:
         """The study class registered under ``kind`` (loaded from its entry point if needed)."""
         if kind not in Study._registry:
-            from cavitybench.plugins.entrypoints import entry_points
-
             ep = entry_points(ENTRY_POINT_GROUP).get(kind)
             if ep is not None:
                 ep.load()  # defining the class registers it
@@ -145,6 +152,10 @@ class Study(ABC):
     def stem(self) -> str:
         """The report's file stem (default: the kind)."""
         return self.kind
+
+    def summary(self, record: StudyRecord, report, store) -> list[str]:
+        """The study's answer in a few lines for the terminal (none by default)."""
+        return []
 
     def params(self) -> dict:
         """What the report needs besides the rows (JSON): by default every field."""
@@ -169,8 +180,6 @@ class Study(ABC):
     def run(self, runner: Runner, name: str | None = None) -> StudyRecord:
         """Execute the study and store its record, under ``name`` if given (else
         :meth:`stem`)."""
-        from cavitybench.api.cost import check_affordable
-
         stem = self.stem() if name is None else study_name(name)
         # what the study will run, checked against the machine before anything runs (a
         # study that runs in stages, such as compare's references first, checks each stage
@@ -192,8 +201,6 @@ def study_name(name: str) -> str:
     """``name`` as a study's name (the stem of its record and report files): letters, digits,
     '.', '_' and '-', not starting with '.' or '-', at most 100 characters; an InputError
     naming --name otherwise."""
-    import re
-
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9._-]{0,99}", name):
         raise InputError("--name", name, "letters, digits, '.', '_' and '-' (at most 100, "
                                          "not starting with '.' or '-')")

@@ -17,13 +17,21 @@ from __future__ import annotations
 import dataclasses
 
 from cavitybench.analysis import literature
-from cavitybench.base.errors import InputError
-from cavitybench.base.formatting import fmt, fmt_error, fmt_int, ra_tag
-from cavitybench.api.metrics import QUANTITIES
-from cavitybench.report.model import Report, Table
-from cavitybench.studies.base import Study
+from cavitybench.analysis.reference import (PROFILES, load_reference, profile_errors,
+                                            profile_method, reference_for, reference_value)
 from cavitybench.analysis.uncertainty import (COVERAGE, combined, ladder_uncertainties, verdict,
                                               with_uncertainty)
+from cavitybench.api.metrics import QUANTITIES
+from cavitybench.api.solver import Status
+from cavitybench.base.errors import InputError
+from cavitybench.base.formatting import fmt, fmt_error, fmt_int, ra_tag
+from cavitybench.harness.runner import Case
+from cavitybench.plugins import registry
+from cavitybench.report import plots
+from cavitybench.report.model import Report, Table
+from cavitybench.studies.base import Study
+from cavitybench.studies.reference import ensure_references
+from cavitybench.studies.scenes import check_study_fields, scene_label, scene_tag, study_scene
 
 #: Default Ra values of `compare` (sized so that all four solvers finish within 10 minutes).
 DEFAULT_RAS = (1e3, 1e4, 1e5, 1e6)
@@ -43,7 +51,7 @@ def _cell_from_row(row: dict | None, metric: str, locs: tuple, ladder: dict) -> 
         return "not run"
     value = row.get(metric)
     if value is None:
-        return row.get("status", "—") if row.get("status") != "converged" else "—"
+        return row.get("status", "—") if row.get("status") != Status.CONVERGED else "—"
     text = with_uncertainty(value, combined(row, metric, ladder)[0])
     if locs:
         text += " (" + ", ".join(fmt(row.get(f"{metric}_{c}"), 3) for c in locs) + ")"
@@ -64,8 +72,6 @@ def _cell_from_ref(ref, locs: tuple) -> str:
 
 
 def _table1(solvers, ras, by, ladder, scene_of, store) -> Table:
-    from cavitybench.analysis.reference import inhouse_value
-
     def label(s):
         rec = next((r for (sv, _), r in by.items() if sv == s), None)
         return f"{s} ({rec['resolution']})" if rec else s
@@ -74,7 +80,7 @@ def _table1(solvers, ras, by, ladder, scene_of, store) -> Table:
         else LITERATURE_COLUMNS
 
     def inhouse_cell(ra, metric, locs):
-        ref = inhouse_value(store.root, scene_of(ra).key_dict(), metric)
+        ref = reference_value(store.root, scene_of(ra).key_dict(), metric)
         if ref is None:
             return "—"
         text = with_uncertainty(ref.value, ref.uncertainty, 8)
@@ -114,8 +120,6 @@ def _error_cell(rec: dict | None, metric: str, ref, ladder: dict) -> str:
 
 
 def _error_table(solvers, ras, by, override, ladder, scene_of, store) -> Table:
-    from cavitybench.analysis.reference import inhouse_value, reference_for
-
     rows = []
     in_literature = literature.literature_scene(scene_of(ras[0]).key_dict()) if ras else True
     for ra in ras:
@@ -125,7 +129,7 @@ def _error_table(solvers, ras, by, override, ladder, scene_of, store) -> Table:
             if ref is None:
                 continue
             source = ref.source + (" [unverified]" if ref.status == "UNVERIFIED" else "")
-            inhouse = inhouse_value(store.root, sd, metric)
+            inhouse = reference_value(store.root, sd, metric)
             beside = "—"
             if inhouse is not None and inhouse.source != ref.source:
                 beside = (f"{inhouse.value:.8g} ({100 * (inhouse.value / ref.value - 1):+.4f} "
@@ -187,8 +191,6 @@ def _runs_table(solvers, ras, by) -> Table:
 
 
 def _knobs(rec: dict) -> str:
-    from cavitybench.plugins import registry
-
     try:
         return registry.get_solver_class(rec["solver"]).answer_knobs(rec["options"])
     except Exception:  # a plugin no longer installed
@@ -196,14 +198,11 @@ def _knobs(rec: dict) -> str:
 
 
 def _profile_table(solvers, ras, by, store) -> list[Table]:
-    from cavitybench.analysis.reference import (PROFILES, load_reference, profile_errors,
-                                                profile_method)
-
     rows = []
     for ra in ras:
         for s in solvers:
             rec = by.get((s, ra))
-            ref = None if rec is None or rec["status"] != "converged" else \
+            ref = None if rec is None or rec["status"] != Status.CONVERGED else \
                 load_reference(store.root, rec["scene"])
             if ref is None:
                 continue
@@ -227,8 +226,6 @@ def _profile_reference(solvers, ra, by, store):
     reference, else the comparison's own converged run of an exponentially converging solver
     (spectral), else None. Returns (arrays, how they are resampled, label, key of the run that
     is the reference)."""
-    from cavitybench.analysis.reference import load_reference, profile_method
-
     rec0 = next((by[(s, ra)] for s in solvers if (s, ra) in by), None)
     if rec0 is None:
         return None
@@ -242,7 +239,7 @@ def _profile_reference(solvers, ra, by, store):
             None
     for s in solvers:
         rec = by.get((s, ra))
-        if rec is not None and rec["status"] == "converged" and \
+        if rec is not None and rec["status"] == Status.CONVERGED and \
                 profile_method(s) == "polynomial":
             return store.arrays(rec["key"]), "polynomial", \
                 f"{s} {rec['resolution']} of this comparison", rec["key"]
@@ -252,8 +249,6 @@ def _profile_reference(solvers, ra, by, store):
 def _literature_points(ra: float, scene_dict: dict) -> dict:
     """Panel label -> [(source, position, value)]: the literature's extrema on the profiles
     (u_max at its y on x = 1/2, v_max at its x on y = 1/2, Nu_max and Nu_min at their y)."""
-    from cavitybench.analysis.reference import PROFILES
-
     if not literature.literature_scene(scene_dict):
         return {}
     u_lab, v_lab, _, nu_lab = (lab for lab, _, _ in PROFILES)
@@ -269,13 +264,10 @@ def _literature_points(ra: float, scene_dict: dict) -> dict:
 
 
 def _figures(solvers, ras, by, store, override=None) -> list:
-    from cavitybench.report import plots
-    from cavitybench.analysis.reference import profile_method, reference_for
-
     figures = []
     for ra in ras:
         runs = [(s, by[(s, ra)]) for s in solvers
-                if (s, ra) in by and by[(s, ra)]["status"] == "converged"]
+                if (s, ra) in by and by[(s, ra)]["status"] == Status.CONVERGED]
         entries = [(f"{s} ({rec['resolution']})", store.arrays(rec["key"])) for s, rec in runs]
         label = f"Ra = {ra_tag(ra)}"
         fig = plots.field_pictures(entries, f"{label}: streamlines and isotherms")
@@ -297,7 +289,7 @@ def _figures(solvers, ras, by, store, override=None) -> list:
     for s in solvers:
         for ra in ras:
             rec = by.get((s, ra))
-            if rec is None or rec["status"] != "converged" or rec.get("nu_hot_mean") is None:
+            if rec is None or rec["status"] != Status.CONVERGED or rec.get("nu_hot_mean") is None:
                 continue
             ref = reference_for(rec["scene"], "nu_hot_mean", store.root, override)
             if ref is not None:
@@ -342,15 +334,15 @@ class CompareStudy(Study):
     def __post_init__(self):
         if self.reference is not None and self.reference not in literature.sources():
             raise InputError("--reference", self.reference, f"one of {literature.sources()}")
-        from cavitybench.studies.reference import check_study_fields
 
         check_study_fields(self.scene, "compare")
         self.scenes()  # the fields checked now
 
     def scenes(self) -> list:
-        from cavitybench.studies.reference import study_scene
-
         return [study_scene(ra, **self.scene) for ra in self.ras]
+
+    def summary(self, record, report, store) -> list[str]:
+        return summary_lines(record, store)
 
     def outside_literature(self) -> bool:
         return not literature.literature_scene(self.scenes()[0].key_dict())
@@ -358,21 +350,16 @@ class CompareStudy(Study):
     def stem(self) -> str:
         if not self.outside_literature():
             return "compare"
-        from cavitybench.studies.reference import scene_tag
 
         return "compare-" + scene_tag(self.scenes()[0].key_dict()).partition("-")[2]
 
     def cases(self) -> list:
-        from cavitybench.harness.runner import Case
-
         return [Case(s, scene, self.resolutions.get(s)) for s in self.solvers
                 for scene in self.scenes()]
 
     def execute(self, runner) -> list:
         """Outside the literature, the in-house (spectral) reference of each scene first, so
         that every run has errors to report (:func:`cavitybench.analysis.reference.reference_for`)."""
-        from cavitybench.studies.reference import ensure_references
-
         ensure_references(self.scenes(), runner)
         return super().execute(runner)
 
@@ -382,7 +369,6 @@ class CompareStudy(Study):
         by = {(r["solver"], float(r["ra"])): r for r in store.records(record.keys)}
         ladder = ladder_uncertainties(store.records(), [m for _, m, _ in QUANTITIES])
         solvers, ras = p["solvers"], p["ras"]
-        from cavitybench.studies.reference import scene_label, study_scene
 
         fields = p.get("scene") or {}
 
@@ -409,7 +395,6 @@ def summary_lines(record, store) -> list[str]:
     """The console summary of a comparison: one line per run with its Nu error."""
     lines = [f"{'solver':<10} {'Ra':>6} {'res':>5} {'status':<10} {'Nu hot':>9} "
              f"{'err %':>7} {'wall s':>8}"]
-    from cavitybench.analysis.reference import reference_for
 
     recs = sorted(store.records(record.keys), key=lambda r: (r["solver"], r["ra"]))
     for rec in recs:

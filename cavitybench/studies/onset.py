@@ -30,9 +30,16 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from cavitybench.analysis import literature
+from cavitybench.api.solver import Status
 from cavitybench.base.errors import InputError
+from cavitybench.harness.runner import Case
+from cavitybench.numerics.eigen import (EIGEN_CLASSES, EIGEN_SEARCH, EIGEN_TRACK,
+                                        computes_eigenvalues)
+from cavitybench.plugins.registry import available_solvers, get_solver_class
 from cavitybench.report.model import Report, Table
-from cavitybench.studies.base import Study
+from cavitybench.studies.base import Study, load_records
+from cavitybench.studies.scenes import scene_tag, study_scene
 
 #: Literature anchors: walls -> (source, quantity) in reference_data (Pr = 0.71 only).
 ANCHORS = {"adiabatic": ("LeQuereBehnia1998", "ra_crit"),
@@ -43,7 +50,7 @@ def _pair(row: dict):
     """(growth rate, angular frequency) of the row's rightmost complex pair, or None."""
     ev = (row.get("run_extra") or {}).get("eigenvalues") or {}
     pair = ev.get("leading_pair")
-    if row.get("status") != "converged" or pair is None:
+    if row.get("status") != Status.CONVERGED or pair is None:
         return None
     return float(pair[0]), abs(float(pair[1]))
 
@@ -105,11 +112,6 @@ class OnsetStudy(Study):
     kind = "onset"
 
     def __post_init__(self):
-        from cavitybench.plugins.registry import get_solver_class
-
-        from cavitybench.numerics.eigen import computes_eigenvalues
-        from cavitybench.plugins.registry import available_solvers
-
         cls = get_solver_class(self.solver)
         cls.resolve_options(self.options)  # checked now
         if not computes_eigenvalues(cls):
@@ -141,30 +143,24 @@ class OnsetStudy(Study):
         return float(self.ra_start)
 
     def _scene(self, ra: float):
-        from cavitybench.studies.reference import study_scene
-
         scene = study_scene(ra, self.pr, self.aspect, self.horizontal_walls)
         return scene.with_(outputs=("metrics", "eigenvalues"), name=f"onset-ra{ra:.6g}")
 
     def stem(self) -> str:
-        from cavitybench.studies.reference import scene_tag
-
         # the walls always named; Pr and aspect where they leave the literature's scene
         rest = scene_tag({"ra": 1.0, "pr": self.pr, "aspect": self.aspect}).partition("-")[2]
         return f"onset-{self.solver}-{self.horizontal_walls}" + (f"-{rest}" if rest else "")
 
-    def cases(self) -> list:
-        from cavitybench.harness.runner import Case
+    def summary(self, record, report, store) -> list[str]:
+        return list(report.intro)
 
+    def cases(self) -> list:
         return [Case(self.solver, self._scene(self.start(n)), n, self.options)
                 for n in self.resolutions]
 
     def execute(self, runner) -> list:
-        from cavitybench.plugins.registry import get_solver_class
-        from cavitybench.harness.runner import Case
-
         specs = get_solver_class(self.solver).option_specs()
-        tracks, by_class = "eigen_track" in specs, "eigen_classes" in specs
+        tracks, by_class = EIGEN_TRACK.name in specs, EIGEN_CLASSES.name in specs
         cases = []
         for n in self.resolutions:
             rows = []
@@ -172,12 +168,12 @@ class OnsetStudy(Study):
 
             def run(ra, n=n, rows=rows, last=last, spread=False):
                 options = dict(self.options)
-                if options.get("eigen_search") == "tracked" and ("omega" not in last or spread):
-                    options["eigen_search"] = "spread"  # the first run looks everywhere
+                if options.get(EIGEN_SEARCH.name) == "tracked" and ("omega" not in last or spread):
+                    options[EIGEN_SEARCH.name] = "spread"  # the first run looks everywhere
                 if tracks and "omega" in last:
-                    options["eigen_track"] = round(last["omega"], 6)  # follow the pair
-                    if options.get("eigen_search") == "tracked" and by_class:
-                        options["eigen_classes"] = last["class"]  # in its symmetry class
+                    options[EIGEN_TRACK.name] = round(last["omega"], 6)  # follow the pair
+                    if options.get(EIGEN_SEARCH.name) == "tracked" and by_class:
+                        options[EIGEN_CLASSES.name] = last["class"]  # in its symmetry class
                 case = Case(self.solver, self._scene(ra), n, options)
                 cases.append(case)
                 row = runner([case], f"onset {n}")[case.key]
@@ -227,7 +223,7 @@ class OnsetStudy(Study):
                     if side == 1:
                         g_lo /= 2
                     side = 1
-            if self.options.get("eigen_search") == "tracked":
+            if self.options.get(EIGEN_SEARCH.name) == "tracked":
                 self._check_nothing_else_crossed(run, lo, n)
         return cases
 
@@ -271,8 +267,6 @@ class OnsetStudy(Study):
 
     @classmethod
     def render(cls, record, store) -> Report:
-        from cavitybench.analysis import literature
-
         p = record.params
         res = cls.result(record, store)
         rows = []
@@ -343,14 +337,14 @@ class OnsetStudy(Study):
         for r in store.records(record.keys):
             ev = (r.get("run_extra") or {}).get("eigenvalues") or {}
             o = r.get("options") or {}
-            track = float(o.get("eigen_track", 0))
-            tracked = o.get("eigen_search") == "tracked" and track > 0
+            track = float(o.get(EIGEN_TRACK.name, 0))
+            tracked = o.get(EIGEN_SEARCH.name) == "tracked" and track > 0
             if tracked:
                 where = f"tracked: {track:.6g}i"
             else:
                 where = "spread" + (f" + {track:.6g}i" if track > 0 else "")
-            if o.get("eigen_classes", "both") != "both":
-                where += f", {o['eigen_classes']}"
+            if o.get(EIGEN_CLASSES.name, "both") != "both":
+                where += f", {o[EIGEN_CLASSES.name]}"
             pair, lead = ev.get("leading_pair"), ev.get("leading")
             rows.append([str(r["resolution"]), f"{float(r['ra']):.6g}", where,
                          "—" if pair is None else f"{pair[0]:.4g} ± {pair[1]:.6g}i "
@@ -384,8 +378,6 @@ def stored_onsets(store, pr: float, aspect: float, walls: str) -> list:
     study without one (a single resolution) after every study with one. A store may hold
     several (the spectral reference and a FEM search of the same scene); what judges the others
     must be the one that knows the onset best, not the first file name."""
-    from cavitybench.studies.base import load_records
-
     found = []
     for record in load_records(store.root):
         p = record.params
@@ -407,8 +399,6 @@ def physical_onset(scene_dict: dict, store=None, with_frequency: bool = False):
     stored onset study of this store for them (:func:`stored_onsets`), else the literature
     anchor (Pr = 0.71, the square), else None. ``with_frequency``: (Ra_c, source, omega_c),
     omega_c None for an anchor."""
-    from cavitybench.analysis import literature
-
     pr = float(scene_dict.get("pr", 0.71))
     aspect = float(scene_dict.get("aspect", 1.0))
     walls = scene_dict.get("horizontal_walls", "adiabatic")

@@ -32,10 +32,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from cavitybench.plugins import registry
-from cavitybench.api.scene import physical_part
-from cavitybench.plugins.registry import preferred_solver
+from cavitybench.analysis.reference import reference_for
 from cavitybench.analysis.uncertainty import estimate_errors, run_uncertainty
+from cavitybench.api.scene import physical_part
+from cavitybench.api.solver import Status
+from cavitybench.base.errors import InputError
+from cavitybench.harness.runner import Case
+from cavitybench.plugins import registry
+from cavitybench.plugins.registry import preferred_solver
+from cavitybench.studies.onset import physical_onset
 
 #: Metrics a plan guarantees for a steady scene (the Table 1 headline quantities).
 PLAN_METRICS = ("nu_hot_mean", "u_max", "v_max")
@@ -104,7 +109,7 @@ def same_scene_rows(records: list[dict], scene, solver: str) -> list[dict]:
     cls = registry.get_solver_class(solver)
     defaults = cls.key_options(cls.resolve_options({}))
     out = [r for r in records
-           if r["solver"] == solver and r["status"] == "converged"
+           if r["solver"] == solver and r["status"] == Status.CONVERGED
            and r["scene"].get("mode") == "steady" and _physics(r["scene"]) == want
            and cls.key_options(r["options"]) == defaults and not r.get("repeat")]
     # one row per resolution (the first)
@@ -117,8 +122,6 @@ def same_scene_rows(records: list[dict], scene, solver: str) -> list[dict]:
 def measured_bounds(row: dict, scene, store_root) -> dict:
     """metric -> |f / f_ref - 1| + hypot(u_ref, u_run) (relative) for the metrics the scene
     has a usable reference for."""
-    from cavitybench.analysis.reference import reference_for
-
     out = {}
     for m in PLAN_METRICS:
         ref = reference_for(scene.key_dict(), m, store_root)
@@ -231,8 +234,6 @@ def make_plan(records: list[dict], scene, tolerance: float, store_root=None) -> 
 def check_against_reference(row: dict, scene, store_root=None) -> dict:
     """Measured errors of a run against the scene's references
     (:func:`cavitybench.analysis.reference.reference_for`)."""
-    from cavitybench.analysis.reference import reference_for
-
     out = {}
     for m in PLAN_METRICS:
         ref = reference_for(scene.key_dict(), m, store_root)
@@ -248,10 +249,6 @@ def past_onset(scene, store, tolerance: float) -> Plan | None:
     periods. The period is 2 pi / omega_c of a stored onset study; without one, of the
     buoyancy frequency sqrt(Ra Pr) (the upper end of the internal-wave frequencies, so the
     step is on the safe side)."""
-    import math
-
-    from cavitybench.studies.onset import physical_onset
-
     if scene.mode != "steady":
         return None
     found = physical_onset(scene.key_dict(), store, with_frequency=True)
@@ -275,8 +272,6 @@ def explore_and_plan(scene, tolerance: float, runner, explore: bool, echo=print)
     solver has an error bound, a short refinement (the first three ladder steps) of the
     preferred solver; then, while the choice is only predicted, the predicted run (at most
     :data:`EXPLORE_STEPS` of them), so the plan ends on a measured choice where it can."""
-    from cavitybench.harness.runner import Case
-
     store = runner.result_store()
     refused = past_onset(scene, store, tolerance)
     if refused is not None:
@@ -305,9 +300,6 @@ def explore_and_plan(scene, tolerance: float, runner, explore: bool, echo=print)
 
 def run_plan(plan: Plan, scene, tolerance: float, runner) -> list[str]:
     """Run the chosen case and say what it achieved: lines to print."""
-    from cavitybench.base.errors import InputError
-    from cavitybench.harness.runner import Case
-
     if plan.chosen is None:
         raise InputError("plan", scene.name, "a scene with stored runs that bound the error "
                          "(use --explore)")

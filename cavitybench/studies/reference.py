@@ -12,15 +12,21 @@ from __future__ import annotations
 
 import dataclasses
 
-from cavitybench.base.errors import InputError
-from cavitybench.base.formatting import ra_tag
+from cavitybench.analysis import literature
+from cavitybench.analysis.literature import literature_scene, primary
 from cavitybench.analysis.reference import (PROFILES, build_converged_reference, build_reference,
                                             load_reference, profile_errors, profile_method,
                                             save_reference, scene_rows)
-from cavitybench.analysis.literature import primary
+from cavitybench.analysis.uncertainty import with_uncertainty
+from cavitybench.api.solver import Status
+from cavitybench.base.errors import InputError
+from cavitybench.base.formatting import ra_tag
+from cavitybench.harness.runner import Case
+from cavitybench.plugins.registry import available_solvers, get_solver_class, preferred_solver
+from cavitybench.report import plots
 from cavitybench.report.model import Report, Table
-from cavitybench.api.scene import scene_for_ra
 from cavitybench.studies.base import Study
+from cavitybench.studies.scenes import scene_label, scene_tag, study_scene
 
 
 def _how(meta: dict) -> str:
@@ -39,9 +45,6 @@ def _how(meta: dict) -> str:
 
 
 def _scalars_table(ref: dict, cross: dict | None, scene_dict: dict) -> Table:
-    from cavitybench.analysis.literature import literature_scene
-    from cavitybench.analysis.uncertainty import with_uncertainty
-
     ra = float(scene_dict["ra"])
     rows = []
     for m, v in ref["scalars"].items():
@@ -83,8 +86,6 @@ def _errors_table(ok: list, ref: dict, store) -> Table:
 
 
 def _figure(ok: list, ref: dict, ra: float, store):
-    from cavitybench.report import plots
-
     finest = {}
     for r in ok:
         if r["solver"] not in finest or r["resolution"] > finest[r["solver"]]["resolution"]:
@@ -95,14 +96,14 @@ def _figure(ok: list, ref: dict, ra: float, store):
                           f"Ra = {ra_tag(ra)}: mid-line profiles against the in-house reference")
 
 
-def build_inhouse_report(scene_dict: dict, store) -> Report:
+def build_reference_report(scene_dict: dict, store) -> Report:
     """The reference of one scene and the profile errors of every stored run of it."""
     ref = load_reference(store.root, scene_dict)
     title = f"cavitybench in-house reference: {scene_label(scene_dict)}"
     if ref is None:
         return Report(title=title, intro=["no reference stored"])
     cross = load_reference(store.root, scene_dict, CROSS_CHECK)
-    ok = [r for r in scene_rows(store.records(), scene_dict) if r["status"] == "converged"]
+    ok = [r for r in scene_rows(store.records(), scene_dict) if r["status"] == Status.CONVERGED]
     fig = _figure(ok, ref, float(scene_dict["ra"]), store)
     return Report(title=title, intro=[_how(ref["meta"])],
                   tables=[_scalars_table(ref, cross, scene_dict), _errors_table(ok, ref, store)],
@@ -113,67 +114,10 @@ def build_inhouse_report(scene_dict: dict, store) -> Report:
 CROSS_CHECK = "crosscheck"
 
 
-#: The literature's scene beyond Ra: field -> (its value there, label form, file-name form).
-_LITERATURE_FIELDS = {"pr": (0.71, "Pr = {:g}", "pr{:g}"),
-                      "aspect": (1.0, "aspect {:g}", "aspect{:g}"),
-                      "horizontal_walls": ("adiabatic", "{} horizontal walls", "{}")}
-
-
-def departures(scene_dict: dict) -> list[tuple[str, object]]:
-    """(field, value) of the physical fields besides Ra where the scene leaves the
-    literature's (Pr = 0.71, the square, adiabatic walls), in that order."""
-    out = []
-    for name, (default, _, _) in _LITERATURE_FIELDS.items():
-        value = scene_dict.get(name, default)
-        value = value if isinstance(default, str) else float(value)
-        if value != default:
-            out.append((name, value))
-    return out
-
-
-def scene_label(scene_dict: dict) -> str:
-    """Ra, and Pr, aspect and walls where they differ from the literature's scene."""
-    return ", ".join([f"Ra = {ra_tag(float(scene_dict['ra']))}"] +
-                     [_LITERATURE_FIELDS[k][1].format(v) for k, v in departures(scene_dict)])
-
-
-def scene_tag(scene_dict: dict) -> str:
-    """File-name form of :func:`scene_label`: ``ra1e5``, ``ra3e4-pr2``, ``ra1e4-conducting``."""
-    return "-".join([f"ra{ra_tag(float(scene_dict['ra']))}"] +
-                    [_LITERATURE_FIELDS[k][2].format(v) for k, v in departures(scene_dict)])
-
-
-def study_scene(ra: float, pr: float = 0.71, aspect: float = 1.0,
-                horizontal_walls: str = "adiabatic"):
-    """The scene of a study: the preset at ``ra`` with the physical fields given (named after
-    them where they leave the literature's scene)."""
-    base = scene_for_ra(ra)
-    scene = base.with_(pr=pr, aspect=aspect, horizontal_walls=horizontal_walls)
-    if scene.key() != base.key():
-        scene = scene.with_(name=scene_tag(scene.key_dict()))
-    return scene
-
-
-#: The scene fields a study takes beyond Ra (:func:`study_scene`).
-STUDY_FIELDS = ("pr", "aspect", "horizontal_walls")
-
-
-def check_study_fields(fields: dict, where: str) -> None:
-    """InputError unless ``fields`` holds only :data:`STUDY_FIELDS`."""
-    from cavitybench.base.errors import InputError
-
-    unknown = sorted(set(fields) - set(STUDY_FIELDS))
-    if unknown:
-        raise InputError(f"{where} scene field", unknown[0], f"one of {list(STUDY_FIELDS)}")
-
-
 def ensure_references(scenes, runner) -> None:
     """The in-house reference of every scene outside the literature that the store lacks,
     built first (a :class:`ReferenceStudy` without cross-check), so that every run of a study
     has errors to report (:func:`cavitybench.analysis.reference.reference_for`)."""
-    from cavitybench.analysis import literature
-    from cavitybench.analysis.reference import load_reference
-
     done = set()
     for scene in scenes:
         sd = scene.key_dict()
@@ -220,12 +164,9 @@ class ReferenceStudy(Study):
     cross_check: str | None = "fem"
     cross_check_resolutions: list = dataclasses.field(default_factory=lambda: [16, 24, 32])
 
-    kind = "inhouse"
+    kind = "reference"
 
     def __post_init__(self):
-        from cavitybench.plugins.registry import (available_solvers, get_solver_class,
-                                                  preferred_solver)
-
         if self.solver is None:
             self.solver = preferred_solver("reference", available_solvers())
         self.scene()  # the physical fields checked now
@@ -244,11 +185,9 @@ class ReferenceStudy(Study):
         return study_scene(self.ra, self.pr, self.aspect, self.horizontal_walls)
 
     def stem(self) -> str:
-        return f"inhouse-{scene_tag(self.scene().key_dict())}"
+        return f"reference-{scene_tag(self.scene().key_dict())}"
 
     def _ladder(self) -> list:
-        from cavitybench.plugins.registry import get_solver_class
-
         if self.resolutions is not None:
             return list(self.resolutions)
         cls = get_solver_class(self.solver)
@@ -258,8 +197,6 @@ class ReferenceStudy(Study):
         return [16, 24, 32, 48]
 
     def cases(self) -> list:
-        from cavitybench.harness.runner import Case
-
         scene = self.scene()
         cases = [Case(self.solver, scene, n) for n in self._ladder()]
         if self.cross_check is not None:
@@ -267,9 +204,6 @@ class ReferenceStudy(Study):
         return cases
 
     def execute(self, runner) -> list:
-        from cavitybench.plugins.registry import get_solver_class
-        from cavitybench.harness.runner import Case
-
         scene = self.scene()
         store = runner.result_store()
         sd = scene.key_dict()
@@ -307,4 +241,4 @@ class ReferenceStudy(Study):
 
     @classmethod
     def render(cls, record, store) -> Report:
-        return build_inhouse_report(record.params["scene"], store)
+        return build_reference_report(record.params["scene"], store)

@@ -11,12 +11,22 @@ import math
 
 from cavitybench.analysis.convergence import (ORDER_TOLERANCE, TRIPLE_AGREEMENT, asymptotic_check,
                                               three_grid)
+from cavitybench.analysis.reference import (PROFILES, load_reference, profile_axis, profile_errors,
+                                            profile_method, reference_for)
+from cavitybench.analysis.uncertainty import ROW_CELL_NOTE, row_cell
+from cavitybench.api.metrics import QUANTITIES
+from cavitybench.api.solver import Status
 from cavitybench.base.errors import InputError
 from cavitybench.base.formatting import fmt, fmt_int
-from cavitybench.api.metrics import QUANTITIES
+from cavitybench.harness.runner import Case
+from cavitybench.harness.store import ResultStore
+from cavitybench.plugins import registry
+from cavitybench.plugins.registry import entry
+from cavitybench.report import plots
 from cavitybench.report.model import Report, Table
 from cavitybench.studies.base import Study
-from cavitybench.analysis.uncertainty import ROW_CELL_NOTE, row_cell
+from cavitybench.studies.reference import ensure_references
+from cavitybench.studies.scenes import check_study_fields, scene_label, scene_tag, study_scene
 
 
 def _values_table(recs, ref_of, reference_run=lambda row: False) -> Table:
@@ -58,8 +68,6 @@ def _triplet_row(label, trip, ref) -> list[str]:
 
 
 def _formal_order(solver: str, metric: str) -> float | None:
-    from cavitybench.plugins import registry
-
     try:
         return registry.get_solver_class(solver).order_of(metric)
     except Exception:  # a plugin no longer installed: no formal order to check against
@@ -112,8 +120,6 @@ def _runs_table(recs) -> Table:
 
 
 def _figure(ok, solver, label, ref_of):
-    from cavitybench.report import plots
-
     series = {}
     for quantity, metric, _ in QUANTITIES:
         ref = ref_of(metric)
@@ -126,8 +132,6 @@ def _figure(ok, solver, label, ref_of):
 
 def _knob_line(recs: list, solver: str) -> str:
     """How the knobs that move the answer were held along the ladder."""
-    from cavitybench.plugins import registry
-
     try:
         cls = registry.get_solver_class(solver)
     except Exception:  # a plugin no longer installed
@@ -176,10 +180,6 @@ def _profile_table(ok, sd, store_root, solver, exponential) -> list[Table]:
     A local value converges only if its whole profile does: this is where a wall flux that
     zig-zags, or an error concentrated in a corner, shows (the max norm). [] without a stored
     reference (``cavitybench reference --ra RA`` makes one)."""
-    from cavitybench.analysis.reference import (PROFILES, load_reference, profile_axis,
-                                                profile_errors, profile_method)
-    from cavitybench.harness.store import ResultStore
-
     ref = load_reference(store_root, sd) if store_root is not None else None
     if ref is None or not ok:
         return []
@@ -229,7 +229,6 @@ def _is_reference_run(row: dict, meta: dict) -> bool:
     if not (meta.get("kind") == "converged" and row["solver"] == meta["solver"]
             and int(row["resolution"]) == int(meta["resolutions"][-1])):
         return False
-    from cavitybench.plugins.registry import entry
 
     cls = entry(row["solver"]).cls
     return cls is not None and row.get("options") == cls.resolve_options({})
@@ -240,10 +239,6 @@ def build_refine_report(recs: list[dict], solver: str, ra: float, scene: dict | 
     """The refinement report of one solver's stored runs at one scene (Ra and the physical
     fields ``scene``; any order given), judged against the scene's reference
     (:func:`cavitybench.analysis.reference.reference_for`: the literature, else the in-house one)."""
-    from cavitybench.plugins import registry
-    from cavitybench.studies.reference import scene_label, study_scene
-    from cavitybench.analysis.reference import load_reference, reference_for
-
     sd = study_scene(ra, **(scene or {})).key_dict()
     label = scene_label(sd)
 
@@ -251,7 +246,7 @@ def build_refine_report(recs: list[dict], solver: str, ra: float, scene: dict | 
         return reference_for(sd, metric, store_root)
 
     recs = sorted(recs, key=lambda r: -(r["h_eff"] or 0.0))
-    ok = [r for r in recs if r["status"] == "converged"]
+    ok = [r for r in recs if r["status"] == Status.CONVERGED]
     fig = _figure(ok, solver, label, ref_of)
     try:
         exponential = registry.get_solver_class(solver).convergence == "exponential"
@@ -267,7 +262,7 @@ def build_refine_report(recs: list[dict], solver: str, ra: float, scene: dict | 
         intro=["Grid refinement along the solver's ladder; h_eff = sqrt(aspect / unknowns per "
                "scalar field) puts solvers on one axis.", _knob_line(recs, solver)],
         tables=[_values_table(recs, ref_of, lambda r: meta is not None and r["status"] ==
-                              "converged" and _is_reference_run(r, meta)),
+                              Status.CONVERGED and _is_reference_run(r, meta)),
                 *analysis, _runs_table(recs)])
 
 
@@ -284,9 +279,6 @@ class RefineStudy(Study):
     kind = "refine"
 
     def __post_init__(self):
-        from cavitybench.plugins import registry
-        from cavitybench.studies.reference import check_study_fields
-
         check_study_fields(self.scene, "refine")
         if self.resolutions is None:
             self.resolutions = list(registry.get_solver_class(self.solver).refinement_ladder)
@@ -295,23 +287,15 @@ class RefineStudy(Study):
         self.the_scene()  # the fields checked now
 
     def the_scene(self):
-        from cavitybench.studies.reference import study_scene
-
         return study_scene(self.ra, **self.scene)
 
     def stem(self) -> str:
-        from cavitybench.studies.reference import scene_tag
-
         return f"refine-{self.solver}-{scene_tag(self.the_scene().key_dict())}"
 
     def cases(self) -> list:
-        from cavitybench.harness.runner import Case
-
         return [Case(self.solver, self.the_scene(), n) for n in self.resolutions]
 
     def execute(self, runner) -> list:
-        from cavitybench.studies.reference import ensure_references
-
         ensure_references([self.the_scene()], runner)
         return super().execute(runner)
 

@@ -26,11 +26,16 @@ import dataclasses
 import numpy as np
 
 from cavitybench.api import arrays as names
-from cavitybench.base.errors import InputError
-from cavitybench.base.formatting import fmt
-from cavitybench.report.model import Report, Table
 from cavitybench.api.scene import scene_for_ra
+from cavitybench.api.solver import Status
+from cavitybench.base.errors import InputError
+from cavitybench.base.formatting import fmt, ra_tag
+from cavitybench.harness.runner import Case
+from cavitybench.plugins import registry
+from cavitybench.report import plots
+from cavitybench.report.model import Report, Table
 from cavitybench.studies.base import Study
+from cavitybench.studies.onset import physical_onset
 
 #: The axes a map can have.
 AXES = ("ra", "pr", "resolution", "time_step")
@@ -71,13 +76,13 @@ def classify(row: dict, arrays: dict | None, onset: tuple | None = None) -> tupl
     unsteadiness (:func:`cavitybench.studies.onset.physical_onset`): a steady state converged past it
     is on the unstable branch, numerically fine but not what the flow does."""
     status = row["status"]
-    if status == "converged":
+    if status == Status.CONVERGED:
         if onset is not None and row.get("mode", "steady") == "steady" and \
                 float(row["ra"]) > onset[0]:
             return "physically unstable", (f"a steady state past the onset of unsteadiness, "
                                            f"Ra_c = {onset[0]:.4g} ({onset[1]})")
         return "stable", ""
-    if status in ("max_steps", "timeout") and arrays and names.HISTORY_T in arrays:
+    if status in (Status.MAX_STEPS, Status.TIMEOUT) and arrays and names.HISTORY_T in arrays:
         osc = oscillation(arrays[names.HISTORY_T], arrays[names.HISTORY_NU_HOT])
         if osc is not None:
             return "unsteady", (f"period {osc['period']:.4g}, amplitude {osc['amplitude']:.3g}, "
@@ -97,12 +102,9 @@ def axis_value(row: dict, axis: str, factors: dict):
 
 
 def _solver_section(solver: str, recs: list, store, p: dict) -> tuple:
-    from cavitybench.report import plots
-
     xa, ya = p["x_axis"], p["y_axis"]
     factors = p.get("time_step_factors", {})
     cells, rows = {}, []
-    from cavitybench.studies.onset import physical_onset
 
     for r in recs:
         st, detail = classify(r, store.arrays(r["key"]), physical_onset(r["scene"], store))
@@ -123,8 +125,6 @@ def _solver_section(solver: str, recs: list, store, p: dict) -> tuple:
 
 def axis_label(value, axis: str) -> str:
     """A map axis value as text: Ra in the reports' one notation (1e5), the rest as numbers."""
-    from cavitybench.base.formatting import ra_tag
-
     return ra_tag(float(value)) if axis == "ra" else f"{value:g}"
 
 
@@ -183,8 +183,6 @@ class StabilityStudy(Study):
         if any(v < 0 for v in self.ras) or any(v <= 0 for v in self.prs):
             raise InputError("--ra/--pr", (self.ras, self.prs), "Ra >= 0, Pr > 0")
         if self.time_steps is not None:
-            from cavitybench.plugins import registry
-
             for s in self.solvers:
                 if registry.get_solver_class(s).time_step_option() is None:
                     raise InputError("--time-step", self.time_steps,
@@ -194,9 +192,6 @@ class StabilityStudy(Study):
         return f"stability-{self.x_axis}-{self.y_axis}"
 
     def _solver_cases(self, s: str) -> list:
-        from cavitybench.plugins import registry
-        from cavitybench.harness.runner import Case
-
         cls = registry.get_solver_class(s)
         ress = self.resolutions or sorted({cls.min_resolution, *cls.refinement_ladder[:2]})
         spec = cls.time_step_option()

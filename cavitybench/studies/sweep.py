@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
+from cavitybench.analysis.reference import reference_for
+from cavitybench.analysis.uncertainty import ROW_CELL_NOTE, row_cell
+from cavitybench.api.scene import Scene
+from cavitybench.base.errors import InputError
 from cavitybench.base.formatting import fmt, ra_tag
+from cavitybench.harness.runner import Case
+from cavitybench.report import plots
 from cavitybench.report.model import Report, Table
 from cavitybench.studies.base import Study
-from cavitybench.analysis.uncertainty import ROW_CELL_NOTE, row_cell
+from cavitybench.studies.reference import ensure_references
+from cavitybench.studies.scenes import check_study_fields, scene_label, study_scene
 
 #: Metrics a sweep tabulates and plots.
 SWEEP_METRICS = (("Nu hot mean", "nu_hot_mean"), ("u_max at x = 0.5", "u_max"),
@@ -21,10 +29,6 @@ AXES = {"pr": "Pr", "aspect": "aspect ratio", "horizontal_walls": "horizontal wa
 def sweep_scenes(ras, scene: dict, vary: dict) -> list:
     """The scenes of a sweep: every Ra with every combination of the varied fields (``vary``:
     field -> values) on the base fields ``scene``."""
-    import itertools
-
-    from cavitybench.studies.reference import study_scene
-
     axes = [k for k in AXES if vary.get(k)]
     out = []
     for ra in ras:
@@ -34,8 +38,6 @@ def sweep_scenes(ras, scene: dict, vary: dict) -> list:
 
 
 def _metric_table(label, metric, scenes, solvers, by, ref_of) -> Table:
-    from cavitybench.studies.reference import scene_label
-
     rows = []
     for sc in scenes:
         ref = ref_of(sc, metric)
@@ -54,8 +56,6 @@ def _swept_axis(scenes) -> str | None:
 
 
 def _metric_figure(label, metric, scenes, solvers, by, ref_of):
-    from cavitybench.report import plots
-
     axis = _swept_axis(scenes)
     if axis is None or not all(getattr(sc, axis) > 0 for sc in scenes):
         return None
@@ -75,8 +75,6 @@ def _metric_figure(label, metric, scenes, solvers, by, ref_of):
 
 
 def _runs_table(recs) -> Table:
-    from cavitybench.studies.reference import scene_label
-
     return Table("Runs", ["solver", "scene", "resolution", "status", "reason", "wall s",
                           "peak MB", "run key"],
                  [[r["solver"], scene_label(r["scene"]), str(r["resolution"]),
@@ -93,9 +91,6 @@ def build_sweep_report(recs: list[dict], solvers: list[str], ras: list[float],
     """Tables and figures of metrics over the scenes of a sweep (Ra, and the fields varied),
     each judged against its reference (:func:`cavitybench.analysis.reference.reference_for`: the
     literature, else the scene's stored in-house reference)."""
-    from cavitybench.analysis.reference import reference_for
-    from cavitybench.api.scene import Scene
-
     scenes = sweep_scenes(ras, scene or {}, vary or {})
 
     def ref_of(sc, metric):
@@ -135,9 +130,6 @@ class SweepStudy(Study):
     kind = "sweep"
 
     def __post_init__(self):
-        from cavitybench.base.errors import InputError
-        from cavitybench.studies.reference import check_study_fields
-
         check_study_fields(self.scene, "sweep")
         check_study_fields(self.vary, "sweep varied")
         for key, values in self.vary.items():
@@ -150,14 +142,10 @@ class SweepStudy(Study):
         return sweep_scenes(self.ras, self.scene, self.vary)
 
     def cases(self) -> list:
-        from cavitybench.harness.runner import Case
-
         return [Case(s, sc, self.resolutions.get(s)) for s in self.solvers
                 for sc in self.scenes()]
 
     def execute(self, runner) -> list:
-        from cavitybench.studies.reference import ensure_references
-
         ensure_references(self.scenes(), runner)
         return super().execute(runner)
 

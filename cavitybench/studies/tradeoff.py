@@ -23,13 +23,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import statistics
 
 from cavitybench.analysis import literature
-from cavitybench.base.formatting import fmt, ra_tag
+from cavitybench.analysis.reference import reference_for
+from cavitybench.analysis.uncertainty import error_flag, repeat_uncertainty, run_uncertainty
 from cavitybench.api.metrics import HEADLINE as METRICS
+from cavitybench.api.solver import Status
+from cavitybench.base.errors import InputError
+from cavitybench.base.formatting import fmt, ra_tag
+from cavitybench.harness.runner import Case
+from cavitybench.plugins import registry
+from cavitybench.report import plots
 from cavitybench.report.model import Report, Table
 from cavitybench.studies.base import Study
-from cavitybench.analysis.uncertainty import error_flag
+from cavitybench.studies.reference import ensure_references
+from cavitybench.studies.scenes import check_study_fields, study_scene
 
 TARGETS = (0.1, 0.01, 0.001, 0.0001)
 #: Cost axes: name -> (row column, axis label).
@@ -75,10 +84,6 @@ def _median_rows(recs: list[dict]) -> list[dict]:
     range (``wall_lo``, ``wall_hi``); the metrics' mean over the seeded repeats where they
     differ (a stochastic solver), with the expanded uncertainty of that mean
     (``u_<metric>``), else the run's own uncertainty."""
-    import statistics
-
-    from cavitybench.analysis.uncertainty import repeat_uncertainty, run_uncertainty
-
     groups: dict = {}
     for r in recs:
         groups.setdefault((r["solver"], r["ra"], r["resolution"]), []).append(r)
@@ -86,7 +91,7 @@ def _median_rows(recs: list[dict]) -> list[dict]:
     for key in sorted(groups):
         g = groups[key]
         rec = dict(g[0])
-        ok = [r for r in g if r["status"] == "converged"]
+        ok = [r for r in g if r["status"] == Status.CONVERGED]
         if ok:
             for column, _ in COSTS.values():
                 values = [r[column] for r in ok if r.get(column) is not None]
@@ -95,7 +100,7 @@ def _median_rows(recs: list[dict]) -> list[dict]:
                     rec[f"{column}_lo"], rec[f"{column}_hi"] = min(values), max(values)
             rec["wall_lo"], rec["wall_hi"] = rec["wall_s_lo"], rec["wall_s_hi"]
             rec["solve_s"] = float(statistics.median(r["solve_s"] for r in ok))
-            rec["status"] = "converged"
+            rec["status"] = Status.CONVERGED
         for _, metric in METRICS:
             vals = [r[metric] for r in ok if r.get(metric) is not None]
             if len(set(vals)) > 1:
@@ -197,8 +202,6 @@ def _reach_line(label: str, metric: str, s: str, path, cheapest: dict) -> list[s
 
 def _pareto_figures(label: str, ra: float, points: dict, memory: dict, bars: dict,
                     cost_label: str = "wall time") -> list:
-    from cavitybench.report import plots
-
     def front(pts):
         return pareto_front([(c, e) for c_, e_, _ in pts.values() for c, e in zip(c_, e_)])
 
@@ -230,8 +233,6 @@ def _shared_resolutions_table(ra: float, here: list, solvers: list, cost: str,
     """Solvers with the same resolution meaning (the same mesh) side by side at the
     resolutions they share: cost of each and their ratio (the first solver's over the
     other's), Nu of both."""
-    from cavitybench.plugins import registry
-
     def meaning(s):
         try:
             return registry.get_solver_class(s).resolution_meaning
@@ -273,8 +274,8 @@ def _ra_section(ra: float, recs: list, solvers: list, cost_name: str = "wall",
     if ref_of is None:
         def ref_of(metric):
             return literature.primary(ra, metric)
-    here = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] == "converged"]
-    failed = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] != "converged"]
+    here = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] == Status.CONVERGED]
+    failed = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] != Status.CONVERGED]
     reach_rows, cheapest, figures = [], {}, []
     for label, metric in METRICS:
         ref = ref_of(metric)
@@ -320,9 +321,6 @@ def build_tradeoff_report(recs: list[dict], solvers: list[str], ras: list[float]
     on the cost axis ``cost`` (:data:`COSTS`), at the scenes of ``ras`` with the physical
     fields ``scene``, each judged against its reference
     (:func:`cavitybench.analysis.reference.reference_for`)."""
-    from cavitybench.studies.reference import study_scene
-    from cavitybench.analysis.reference import reference_for
-
     recs = _median_rows(recs)
     tables, figures = [], []
     for ra in ras:
@@ -351,9 +349,6 @@ class TradeoffStudy(Study):
     kind = "tradeoff"
 
     def __post_init__(self):
-        from cavitybench.base.errors import InputError
-        from cavitybench.studies.reference import check_study_fields
-
         check_study_fields(self.scene, "tradeoff")
         if self.cost not in COSTS:
             raise InputError("--cost", self.cost, f"one of {sorted(COSTS)}")
@@ -362,9 +357,6 @@ class TradeoffStudy(Study):
             raise InputError("--repeats", self.repeats, "an integer >= 1")
 
     def cases(self) -> list:
-        from cavitybench.plugins import registry
-        from cavitybench.harness.runner import Case
-
         # repeats outermost: each pass runs every case once, so a drift of the machine over
         # the study falls on every solver alike (interleaved timing)
         cases = []
@@ -376,13 +368,9 @@ class TradeoffStudy(Study):
         return cases
 
     def scenes(self) -> list:
-        from cavitybench.studies.reference import study_scene
-
         return [study_scene(ra, **self.scene) for ra in self.ras]
 
     def execute(self, runner) -> list:
-        from cavitybench.studies.reference import ensure_references
-
         ensure_references(self.scenes(), runner)
         return super().execute(runner)
 

@@ -21,10 +21,13 @@ import math
 import numpy as np
 
 from cavitybench.api import arrays as names
+from cavitybench.api.scene import scene_for_ra
 from cavitybench.base.errors import InputError
 from cavitybench.base.formatting import fmt, ra_tag
+from cavitybench.harness.runner import Case
+from cavitybench.plugins import registry
+from cavitybench.report import plots
 from cavitybench.report.model import Report, Table
-from cavitybench.api.scene import scene_for_ra
 from cavitybench.studies.base import Study
 
 
@@ -102,8 +105,6 @@ def _summary_line(k: str, v: dict, row: dict, roles: dict, rows: dict, store) ->
 
 
 def _snapshot_figures(snaps: list, rows: dict, store) -> list:
-    from cavitybench.report import plots
-
     first_t: dict = {}
     for v in snaps:  # labels in time order (the earliest instant of each)
         first_t[v["label"]] = min(first_t.get(v["label"], math.inf), v["t"])
@@ -121,8 +122,6 @@ def _snapshot_figures(snaps: list, rows: dict, store) -> list:
 
 def build_transient_report(recs: list[dict], p: dict, store) -> Report:
     """Histories, the time-step check and the snapshots of a stored transient study."""
-    from cavitybench.report import plots
-
     roles = p["roles"]  # key -> {"solver", "role": "main" | "refined", "t"}
     rows = {r["key"]: r for r in recs}
     mains = [(k, v) for k, v in roles.items() if v["role"] == "main" and k in rows]
@@ -163,8 +162,6 @@ class TransientStudy(Study):
     kind = "transient"
 
     def __post_init__(self):
-        from cavitybench.plugins import registry
-
         self.solvers = [s for s in self.solvers
                         if "transient" in registry.get_solver_class(s).capabilities.modes]
         if any(not 0 < t <= self.t_end for t in self.snapshots or ()):
@@ -181,9 +178,6 @@ class TransientStudy(Study):
     def cases(self) -> list:
         """The main run of every solver and its refined-step twin (the snapshots come after
         them: :meth:`execute`)."""
-        from cavitybench.plugins import registry
-        from cavitybench.harness.runner import Case
-
         cases, self._roles = [], {}
         for s in self.solvers:
             main = Case(s, self._base(), self.resolutions.get(s))
@@ -197,8 +191,6 @@ class TransientStudy(Study):
         return cases
 
     def _snapshot_cases(self, store) -> list:
-        from cavitybench.harness.runner import Case
-
         snaps, self._snapshot_roles = [], []
         for key, role in self._roles.items():
             if role["role"] != "main":

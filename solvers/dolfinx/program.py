@@ -34,8 +34,14 @@ T_START = time.perf_counter()
 import numpy as np  # noqa: E402
 import ufl  # noqa: E402
 from dolfinx import fem, mesh  # noqa: E402
-from dolfinx.fem.petsc import (apply_lifting, assemble_matrix, assemble_vector,  # noqa: E402
-                               create_matrix, create_vector, set_bc)
+from dolfinx.fem.petsc import (  # noqa: E402
+    apply_lifting,
+    assemble_matrix,
+    assemble_vector,
+    create_matrix,
+    create_vector,
+    set_bc,
+)
 from mpi4py import MPI  # noqa: E402
 from petsc4py import PETSc  # noqa: E402
 

@@ -56,9 +56,9 @@ class FiniteDifferenceSolver(Solver):
     )
 
     def solve(self, scene, resolution, options, progress):
-        from .discretisation import Grid, VorticityStreamfunctionFD
         from cavitybench.api import RunFailure
 
+        from .discretisation import Grid, VorticityStreamfunctionFD
         from .newton import solve_steady
 
         t0 = time.perf_counter()

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse.linalg as spla
 
+from cavitybench.api import Status
 from cavitybench.numerics.steady import SteadyStateMonitor
 
 from .discretisation import VorticityStreamfunctionFD
@@ -120,7 +121,7 @@ def march(op: VorticityStreamfunctionFD, scene, tolerance: float, flux: str, ctl
             steady = monitor.update(t, np.concatenate([d["u"], d["v"]]), T, d["nu_hot"])
             ctl.report(t)
             if steady and stop_when_steady:  # a transient scene too: its history ends there
-                ctl.stop("converged", f"steady at t = {t:.6g}")
+                ctl.stop(Status.CONVERGED, f"steady at t = {t:.6g}")
                 raise FinishedSimulation("steady")
             if ctl.out_of_time(None, t):
                 raise FinishedSimulation("timeout")
@@ -140,8 +141,8 @@ def march(op: VorticityStreamfunctionFD, scene, tolerance: float, flux: str, ctl
         return {"t_final": times[-1] if times else 0.0,
                 "steps": int(solver.info.get("steps", 0)), "omega": None, "T": None,
                 "steady_rate": monitor.rate}
-    if ctl.status == "max_steps":  # no tracker stopped it: py-pde reached t_end
-        ctl.stop("converged", "reached t_end")
+    if ctl.status == Status.MAX_STEPS:  # no tracker stopped it: py-pde reached t_end
+        ctl.stop(Status.CONVERGED, "reached t_end")
     omega, T = final[0].data.ravel().copy(), final[1].data.ravel().copy()
     if not (np.all(np.isfinite(omega)) and np.all(np.isfinite(T))):
         ctl.diverged("non-finite values")

@@ -11,6 +11,7 @@ steady-state criterion holds (run control: :class:`cavitybench.numerics.march.Ma
 from __future__ import annotations
 
 import numpy as np
+
 from cavitybench.numerics.sparse_lu import SymmetricOrderLU
 from cavitybench.numerics.steady import SteadyStateMonitor
 

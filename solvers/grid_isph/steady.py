@@ -31,7 +31,6 @@ from cavitybench.numerics.newton import (
     continuation,
     newton_solve,
 )
-
 from cavitybench.numerics.sparse_lu import grid_nested_dissection
 
 from .scheme import GridISPH

@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from cavitybench.api import PERFORMANCE, Capabilities, CostModel, OptionSpec, Solver
-from cavitybench.numerics.eigen import EIGEN_SEARCH, EIGEN_SHIFTS, EIGEN_TRACK
+from cavitybench.numerics.eigen import EIGEN_CLASSES, EIGEN_SEARCH, EIGEN_SHIFTS, EIGEN_TRACK
 from cavitybench.numerics.newton import (CONTINUATION_FACTOR, CONTINUATION_START, MAX_NEWTON,
                                          STAGE_TOL)
 
@@ -66,9 +66,7 @@ class SpectralSolver(Solver):
         EIGEN_SHIFTS,
         replace(EIGEN_TRACK, added_in="1"),
         replace(EIGEN_SEARCH, added_in="1"),
-        OptionSpec("eigen_classes", "both", "the symmetry classes the eigenvalue search "
-                   "looks in (the centro-symmetric reduction splits the linearisation in two)",
-                   choices=("both", "symmetric", "antisymmetric"), added_in="1"),
+        replace(EIGEN_CLASSES, added_in="1"),
         OptionSpec("symmetry_reduction", True, "Newton on the centro-symmetric half of the "
                    "unknowns (False: the full system)", role=PERFORMANCE,
                    invariance_tol=1e-9),

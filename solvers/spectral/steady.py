@@ -19,7 +19,6 @@ import numpy as np
 from cavitybench.api import NewtonFailure, RunFailure, RunInfo, Solution, Status
 from cavitybench.numerics.newton import continuation, newton_solve
 
-
 #: The residual Newton must reach, relative to its first one. Collocated fourth derivatives
 #: have a round-off floor that grows with the degree (the entries of D^4 grow as N^8: at
 #: N = 48, Ra = 1e4 the residual stalled at 6e-11 relative), so convergence is judged by the

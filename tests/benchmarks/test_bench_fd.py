@@ -8,8 +8,8 @@ accuracy reached goes into ``extra_info`` next to the time.
 import pytest
 
 from cavitybench.analysis import literature
-from cavitybench.harness.runner import Case, solve_case
 from cavitybench.api.scene import Scene
+from cavitybench.harness.runner import Case, solve_case
 
 from . import assert_nu_accuracy
 

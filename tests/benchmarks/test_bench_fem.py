@@ -4,8 +4,8 @@ each timing bought is asserted)."""
 import numpy as np
 import pytest
 
-from cavitybench.harness.runner import Case, solve_case
 from cavitybench.api.scene import Scene
+from cavitybench.harness.runner import Case, solve_case
 
 from . import assert_nu_accuracy
 

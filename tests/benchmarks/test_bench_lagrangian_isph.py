@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from cavitybench.analysis import literature
-from cavitybench.harness.runner import Case, solve_case
 from cavitybench.api.scene import Scene
+from cavitybench.harness.runner import Case, solve_case
 
 from . import assert_nu_accuracy
 

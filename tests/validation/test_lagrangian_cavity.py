@@ -10,8 +10,8 @@ import pytest
 
 from cavitybench.analysis import literature
 from cavitybench.api.metrics import compute_metrics
-from cavitybench.harness.runner import Case, solve_case
 from cavitybench.api.scene import load_scene
+from cavitybench.harness.runner import Case, solve_case
 
 pytestmark = pytest.mark.slow
 

@@ -9,8 +9,8 @@ them. Known misses are strict xfails: if one starts passing, the test says so.
 import pytest
 
 from cavitybench.analysis import literature
-from cavitybench.harness.runner import Case, solve_case
 from cavitybench.api.scene import Scene
+from cavitybench.harness.runner import Case, solve_case
 
 pytestmark = pytest.mark.slow
 

@@ -1,0 +1,75 @@
+"""The commands that run nothing: ``report`` (every stored study re-rendered), ``export`` (a
+stored run's fields to VTK) and ``dashboard`` (saved benchmark timings)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from cavitybench.base.errors import InputError
+from cavitybench.base.paths import writable_directory
+from cavitybench.cli.options import DEFAULT_STORE, DIRECTORY, FILE
+from cavitybench.cli.study_options import out_option
+from cavitybench.harness.store import ResultStore
+from cavitybench.report.dashboard import build_dashboard, load_history
+from cavitybench.report.export import check_out_path, export_vtk
+from cavitybench.report.model import write_report
+from cavitybench.studies.base import load_records, render
+
+
+def _store(store: str) -> ResultStore:
+    if not Path(store, "runs").is_dir():
+        raise InputError("--store", store, "a result store written by `cavitybench compare`")
+    return ResultStore(store)
+
+
+@click.command("report")
+@click.option("--store", type=DIRECTORY, default=DEFAULT_STORE,
+              show_default=True)
+@out_option
+def report_cmd(store, out):
+    """Re-render every stored report (compare and each study) from the store, running
+    nothing."""
+    writable_directory(out, "--out")
+    st = _store(store)
+    records = load_records(st.root)
+    if not records:
+        raise InputError("--store", store, "a store with a comparison or a study (run "
+                         "`cavitybench compare` first)")
+    for rec in records:
+        md, html = write_report(render(rec, st), Path(out), rec.stem)
+        click.echo(f"wrote {md} and {html}")
+
+
+@click.command("export")
+@click.argument("key")
+@click.option("--store", type=DIRECTORY, default=DEFAULT_STORE,
+              show_default=True)
+@click.option("--out", "out_path", type=FILE, default=None,
+              help="Output file (default KEY.vtu); the suffix picks the format.")
+def export_cmd(key, store, out_path):
+    """Export a stored run's fields to VTK (meshio) for ParaView."""
+    out = check_out_path(out_path or f"{key}.vtu")
+    st = _store(store)
+    if st.get(key) is None:
+        raise InputError("KEY", key, f"a run key in {store} (see the runs tables)")
+    path, which = export_vtk(st.arrays(key), out)
+    click.echo(f"wrote {path} ({which})")
+
+
+@click.command("dashboard")
+@click.option("--history", type=DIRECTORY, default=".benchmarks",
+              show_default=True, help="pytest-benchmark storage folder (--benchmark-save).")
+@out_option
+@click.option("--threshold", type=float, default=1.5, show_default=True,
+              help="Flag a median slower than this ratio against the previous run on the "
+                   "same machine (run-to-run noise here is 10-25 %).")
+def dashboard_cmd(history, out, threshold):
+    """Timing dashboard from saved pytest-benchmark runs, grouped by machine."""
+    runs = load_history(Path(history))
+    if not runs:
+        raise InputError("--history", history, "a folder with saved pytest-benchmark runs "
+                         "(pytest tests/benchmarks --benchmark-enable --benchmark-save=NAME)")
+    md, html = write_report(build_dashboard(runs, threshold), Path(out), "dashboard")
+    click.echo(f"wrote {md} and {html}")
