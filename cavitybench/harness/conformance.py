@@ -167,6 +167,16 @@ def check_solver(solver, resolution: int | None = None,
     n = resolution or cls.smoke_resolution or cls.min_resolution
     mode = "steady" if "steady" in cls.capabilities.modes else "transient"
     scene = Scene(ra=1e3, mode=mode, t_end=0.5, history_interval=0.05, name="conformance")
+    first, metrics = check_smoke_run(cls, scene, n)
+    check_determinism(cls, scene, n, first)
+    check_performance_knobs(cls, scene, n, metrics)
+    check_conduction(cls, scene, n, conduction_tol)
+    check_refusals(cls)
+    return metrics
+
+
+def check_smoke_run(cls, scene, n: int):
+    """The run at Ra = 1e3 converges and its wall Nu are plausible; (solution, metrics)."""
     first = _run(cls, scene, n)
     assert first.status == Status.CONVERGED, f"smoke run: {first.status} ({first.run.reason})"
     assert isinstance(first.unknowns, int) and first.unknowns > 0, \
@@ -176,40 +186,46 @@ def check_solver(solver, resolution: int | None = None,
         assert metrics[key] is not None and math.isfinite(metrics[key]), f"{key} missing"
     # sanity, not accuracy: Nu(Ra = 1e3) is 1.118; a sign or scaling slip lands far outside
     assert 0.9 <= metrics["nu_hot_mean"] <= 1.5, f"Ra = 1e3 Nu {metrics['nu_hot_mean']} implausible"
-    check_determinism(cls, scene, n, first)
-    check_performance_knobs(cls, scene, n, metrics)
-    # conduction
+    return first, metrics
+
+
+def check_conduction(cls, scene, n: int, conduction_tol: float) -> None:
+    """At Ra = 0 heat crosses by conduction alone: Nu = 1 on both walls."""
     cond = _run(cls, scene.with_(ra=0.0), n)
     assert cond.status == Status.CONVERGED, f"conduction run: {cond.status}"
     for key in ("nu_hot_mean", "nu_cold_mean"):
         value = getattr(cond, key)
         assert abs(value - 1.0) <= conduction_tol, f"conduction {key} = {value!r}, not 1"
-    # refusals
-    for bad in ({"no_such_option__": 1},):
-        try:
-            cls.resolve_options(bad)
-        except InputError:
-            pass
-        else:
-            raise AssertionError("an unknown option was accepted")
-    for spec in cls.options:
-        bad_values = []
-        if spec.choices is not None:
-            bad_values.append("__not_a_choice__")
-        if spec.minimum is not None:
-            bad_values.append(spec.minimum - 1 if spec.kind is int else spec.minimum * 0.5 - 1)
-        if spec.kind in (int, float):
-            bad_values.append("abc")
-        for value in bad_values:
-            try:
-                cls.resolve_options({spec.name: value})
-            except InputError:
-                continue
-            raise AssertionError(f"option {spec.name} accepted the bad value {value!r}")
+
+
+def _bad_values(spec) -> list:
+    """Values ``spec`` must refuse: outside its choices, below its minimum, not a number."""
+    bad = []
+    if spec.choices is not None:
+        bad.append("__not_a_choice__")
+    if spec.minimum is not None:
+        bad.append(spec.minimum - 1 if spec.kind is int else spec.minimum * 0.5 - 1)
+    if spec.kind in (int, float):
+        bad.append("abc")
+    return bad
+
+
+def _refused(call) -> bool:
     try:
-        cls.check_resolution(cls.min_resolution - 1)
+        call()
     except InputError:
-        pass
-    else:
+        return True
+    return False
+
+
+def check_refusals(cls) -> None:
+    """An unknown option, a bad option value and a resolution below the minimum are
+    refused with an InputError."""
+    if not _refused(lambda: cls.resolve_options({"no_such_option__": 1})):
+        raise AssertionError("an unknown option was accepted")
+    for spec in cls.options:
+        for value in _bad_values(spec):
+            if not _refused(lambda s=spec, v=value: cls.resolve_options({s.name: v})):
+                raise AssertionError(f"option {spec.name} accepted the bad value {value!r}")
+    if not _refused(lambda: cls.check_resolution(cls.min_resolution - 1)):
         raise AssertionError("a resolution below the minimum was accepted")
-    return metrics

@@ -72,7 +72,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cavitybench.api.solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
+from cavitybench.api.scene import HORIZONTAL_WALLS, MODES
+from cavitybench.api.fields import grid_fields, trapezoid_weights, wall_derivative
+from cavitybench.api.solver import (Capabilities, History, OptionSpec, RunInfo, Solution, Solver,
+                                    Status)
 from cavitybench.base.errors import InputError
 
 #: The environment variable naming the solvers file (``--solvers-file`` sets it, so the
@@ -130,6 +133,21 @@ def load_solvers_file(path) -> dict[str, type[Solver]]:
 
 
 def _check(entry: dict, where: str) -> None:
+    """InputError naming ``where.field`` unless ``entry`` is a valid solvers-file entry: its
+    fields and their types, then its resolutions, then its choices."""
+    _check_fields(entry, where)
+    _check_resolutions(entry, where)
+    _check_choices(entry, where)
+
+
+def _type_ok(value, kind: type) -> bool:
+    """Whether ``value`` is a ``kind`` as TOML gives it: a bool is no int, an int is a float."""
+    if isinstance(value, bool):
+        return kind is bool
+    return isinstance(value, kind) or (kind is float and isinstance(value, int))
+
+
+def _check_fields(entry, where: str) -> None:
     if not isinstance(entry, dict):
         raise InputError(where, entry, "a table")
     unknown = set(entry) - set(_REQUIRED) - set(_OPTIONAL)
@@ -140,27 +158,26 @@ def _check(entry: dict, where: str) -> None:
         if key not in entry:
             raise InputError(f"{where}.{key}", None, f"required ({kind.__name__})")
     for key, kind in {**_REQUIRED, **_OPTIONAL}.items():
-        if key in entry:
-            value = entry[key]
-            ok = isinstance(value, kind) and not (kind is int and isinstance(value, bool))
-            if kind is float and isinstance(value, int) and not isinstance(value, bool):
-                ok = True
-            if not ok:
-                raise InputError(f"{where}.{key}", value, f"a {kind.__name__}")
+        if key in entry and not _type_ok(entry[key], kind):
+            raise InputError(f"{where}.{key}", entry[key], f"a {kind.__name__}")
     cmd = entry["command"]
     if not cmd or not all(isinstance(a, str) and a for a in cmd):
         raise InputError(f"{where}.command", cmd, "a non-empty list of non-empty strings")
-    ladder = entry["refinement_ladder"]
-    if (len(ladder) < 3 or not all(isinstance(r, int) and not isinstance(r, bool)
-                                   for r in ladder) or ladder != sorted(ladder)
-            or ladder[0] < entry["min_resolution"]):
+
+
+def _check_resolutions(entry: dict, where: str) -> None:
+    ladder, lowest = entry["refinement_ladder"], entry["min_resolution"]
+    integers = all(isinstance(r, int) and not isinstance(r, bool) for r in ladder)
+    if len(ladder) < 3 or not integers or ladder != sorted(ladder) or ladder[0] < lowest:
         raise InputError(f"{where}.refinement_ladder", ladder, "at least three increasing "
-                         f"integers >= min_resolution ({entry['min_resolution']})")
-    if entry["min_resolution"] < 1 or entry["default_resolution"] < entry["min_resolution"]:
+                         f"integers >= min_resolution ({lowest})")
+    if lowest < 1 or entry["default_resolution"] < lowest:
         raise InputError(f"{where}.default_resolution", entry["default_resolution"],
-                         f"an integer >= min_resolution ({entry['min_resolution']}) >= 1")
-    for key, allowed in (("modes", ("steady", "transient")),
-                         ("horizontal_walls", ("adiabatic", "conducting"))):
+                         f"an integer >= min_resolution ({lowest}) >= 1")
+
+
+def _check_choices(entry: dict, where: str) -> None:
+    for key, allowed in (("modes", MODES), ("horizontal_walls", HORIZONTAL_WALLS)):
         for item in entry.get(key, []):
             if item not in allowed:
                 raise InputError(f"{where}.{key}", item, f"one of {list(allowed)}")
@@ -333,12 +350,36 @@ def _array(data, name, shape=None):
 def read_result(path, solver: str, resolution: int, scene) -> Solution:
     """The Solution in a protocol result file; ResultError when it does not follow the
     protocol (module docstring)."""
-    from cavitybench.api.fields import grid_fields, trapezoid_weights, wall_derivative
-
     try:
         data = dict(np.load(path, allow_pickle=False))
     except Exception as exc:  # not an npz archive, truncated, pickled objects
         raise ResultError(f"not a NumPy .npz archive ({type(exc).__name__}: {exc})") from None
+    run = _run_info(data)
+    if run.status != Status.CONVERGED and "T" not in data:
+        return Solution(solver, resolution, None, run)
+    x, y = _grid(data, scene)
+    shape = (x.size, y.size)
+    u, v, T = (_array(data, k, shape) for k in ("u", "v", "T"))
+    if not all(np.all(np.isfinite(a)) for a in (u, v, T)):
+        if run.status == Status.CONVERGED:
+            raise ResultError("non-finite values in u, v or T of a converged run")
+        return Solution(solver, resolution, None, run)
+    psi = _array(data, "psi", shape) if "psi" in data else None
+    p = _array(data, "p", shape) if "p" in data else None
+    fields = grid_fields(x, y, u, v, T, psi=psi, p=p)
+    wall = {side: _wall_nu(data, side, x, y, T) for side in ("hot", "cold")}
+    wy = trapezoid_weights(y)
+    means = {side: _scalar(data, f"nu_{side}_mean", float,
+                           float(wy @ wall[side]) / scene.aspect) for side in ("hot", "cold")}
+    history = _history(data)
+    unknowns = _scalar(data, "unknowns", int, x.size * y.size)
+    return Solution(solver, resolution, unknowns, run, nu_hot_mean=means["hot"],
+                    nu_cold_mean=means["cold"],
+                    wall_nu={"hot": (y, wall["hot"]), "cold": (y, wall["cold"])},
+                    fields=fields, history=history)
+
+
+def _run_info(data: dict) -> RunInfo:
     status = _scalar(data, "status", str)
     if status is None:
         raise ResultError("no status")
@@ -347,13 +388,15 @@ def read_result(path, solver: str, resolution: int, scene) -> Solution:
     except ValueError:
         raise ResultError(f"status {status!r} is not one of "
                           f"{[s.value for s in Status]}") from None
-    reason = _scalar(data, "reason", str, "")
-    run = RunInfo(status, reason, steps=_scalar(data, "steps", int),
-                  residual=_scalar(data, "residual"),
-                  residual_kind=_scalar(data, "residual_kind", str, ""),
-                  t_final=_scalar(data, "t_final"), setup_s=_scalar(data, "setup_s", float, 0.0))
-    if status != Status.CONVERGED and "T" not in data:
-        return Solution(solver, resolution, None, run)
+    return RunInfo(status, _scalar(data, "reason", str, ""), steps=_scalar(data, "steps", int),
+                   residual=_scalar(data, "residual"),
+                   residual_kind=_scalar(data, "residual_kind", str, ""),
+                   t_final=_scalar(data, "t_final"),
+                   setup_s=_scalar(data, "setup_s", float, 0.0))
+
+
+def _grid(data: dict, scene) -> tuple[np.ndarray, np.ndarray]:
+    """The tensor grid x, y of a result, checked: increasing, walls included."""
     for name in ("x", "y", "u", "v", "T"):
         if name not in data:
             raise ResultError(f"no {name}")
@@ -366,37 +409,25 @@ def read_result(path, solver: str, resolution: int, scene) -> Solution:
             and np.isclose(y[0], 0, atol=1e-12) and np.isclose(y[-1], scene.aspect, atol=1e-12)):
         raise ResultError(f"the grid must include the walls: x from 0 to 1, y from 0 to "
                           f"{scene.aspect:g}")
-    shape = (x.size, y.size)
-    u, v, T = (_array(data, k, shape) for k in ("u", "v", "T"))
-    if not all(np.all(np.isfinite(a)) for a in (u, v, T)):
-        if status == Status.CONVERGED:
-            raise ResultError("non-finite values in u, v or T of a converged run")
-        return Solution(solver, resolution, None, run)
-    psi = _array(data, "psi", shape) if "psi" in data else None
-    p = _array(data, "p", shape) if "p" in data else None
-    fields = grid_fields(x, y, u, v, T, psi=psi, p=p)
-    wall = {}
-    for side, i0, i1, sign in (("hot", 0, slice(1, 3), 1), ("cold", -1, slice(-2, -4, -1), 1)):
-        if f"nu_{side}" in data:
-            wall[side] = _array(data, f"nu_{side}", (y.size,))
-        elif f"dTdx_{side}" in data:
-            wall[side] = -_array(data, f"dTdx_{side}", (y.size,))
-        else:
-            wall[side] = -wall_derivative(x[i0], x[i1], T[i0], T[i1])
-    wy = trapezoid_weights(y)
-    means = {side: _scalar(data, f"nu_{side}_mean", float,
-                           float(wy @ wall[side]) / scene.aspect) for side in ("hot", "cold")}
-    history = None
-    if "history_t" in data:
-        from cavitybench.api.solver import History
+    return x, y
 
-        t = _array(data, "history_t")
-        series = {k: (_array(data, f"history_{k}", t.shape) if f"history_{k}" in data
-                      else np.full(t.shape, np.nan))
-                  for k in ("nu_hot", "nu_cold", "kinetic_energy", "max_div")}
-        history = History(t=t, **series)
-    unknowns = _scalar(data, "unknowns", int, x.size * y.size)
-    return Solution(solver, resolution, unknowns, run, nu_hot_mean=means["hot"],
-                    nu_cold_mean=means["cold"],
-                    wall_nu={"hot": (y, wall["hot"]), "cold": (y, wall["cold"])},
-                    fields=fields, history=history)
+
+def _wall_nu(data: dict, side: str, x, y, T) -> np.ndarray:
+    """Local Nu along the hot or cold wall: as given, from a given dT/dx, or else by the
+    second-order one-sided difference through the wall and its two neighbours."""
+    if f"nu_{side}" in data:
+        return _array(data, f"nu_{side}", (y.size,))
+    if f"dTdx_{side}" in data:
+        return -_array(data, f"dTdx_{side}", (y.size,))
+    i0, i1 = (0, slice(1, 3)) if side == "hot" else (-1, slice(-2, -4, -1))
+    return -wall_derivative(x[i0], x[i1], T[i0], T[i1])
+
+
+def _history(data: dict) -> History | None:
+    if "history_t" not in data:
+        return None
+    t = _array(data, "history_t")
+    series = {k: (_array(data, f"history_{k}", t.shape) if f"history_{k}" in data
+                  else np.full(t.shape, np.nan))
+              for k in ("nu_hot", "nu_cold", "kinetic_energy", "max_div")}
+    return History(t=t, **series)

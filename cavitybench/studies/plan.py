@@ -181,54 +181,55 @@ def make_plan(records: list[dict], scene, tolerance: float, store_root=None) -> 
     """The plan for ``scene`` at ``tolerance`` from the stored rows ``records`` (references
     of scenes outside the literature from the store at ``store_root``)."""
     wants_history = scene.mode == "transient" or "history" in scene.outputs
-    candidates = []
-    names = [s for s in registry.available_solvers()]
-    for s in names:
-        cls = registry.get_solver_class(s)
-        why = cls().why_not(scene)
-        if why:
-            candidates.append(Candidate(s, None, None, note=f"cannot: {why}"))
-            continue
-        rows = same_scene_rows(records, scene, s)
-        bounds = error_bounds(rows, scene, store_root)
-        if not bounds:
-            candidates.append(Candidate(s, None, None, note=(
-                f"no estimate: {len(rows)} converged run(s) of this scene stored, none "
-                "against a reference and fewer than 3 resolutions for a GCI estimate")))
-            continue
-        by_n = {int(r["resolution"]): r for r in rows}
-        ok = [n for n, (b, _) in bounds.items() if all(v <= tolerance for v in b.values())]
-        if ok:
-            n = min(ok, key=lambda k: by_n[k]["wall_s"])
-            candidates.append(Candidate(s, n, by_n[n]["wall_s"], bounds[n][0], basis=bounds[n][1]))
-            continue
-        finest = max(bounds)
-        n_new = predicted_resolution(cls, finest, bounds[finest][0], tolerance)
-        try:
-            cls.check_resolution(n_new)
-        except Exception as exc:  # above the solver's ceiling
-            candidates.append(Candidate(s, finest, by_n[finest]["wall_s"], bounds[finest][0],
-                                        note=f"(misses the tolerance; {n_new} needed: {exc})",
-                                        basis=bounds[finest][1]))
-            continue
-        wall = predicted_wall(cls, scene, by_n[finest], n_new)
-        candidates.append(Candidate(s, n_new, wall, {m: tolerance for m in PLAN_METRICS},
-                                    basis="predicted"))
+    names = list(registry.available_solvers())
+    candidates = [_candidate(s, records, scene, tolerance, store_root) for s in names]
     measured = [c for c in candidates if c.usable and c.basis != "predicted"]
     predicted = [c for c in candidates if c.usable and c.basis == "predicted"]
     chosen = min(measured or predicted, key=lambda c: c.wall_s) if measured or predicted \
         else None
-    if chosen is None:
-        first = preferred_solver("explore", names)
-        ladder = registry.get_solver_class(first).refinement_ladder[:3]
-        advice = (f"no stored data bounds the error: run a refinement first, e.g. "
-                  f"`cavitybench refine --solver {first} --ra {scene.ra:g} --resolutions "
-                  f"{','.join(map(str, ladder))}` (or use --explore)")
-    else:
-        advice = ("mode: " + ("transient march (the scene asks for the history)" if wants_history
-                              else "steady solve (only steady outputs are asked for)"))
     return Plan(scene.name, tolerance, "transient" if wants_history else "steady", chosen,
-                candidates, advice)
+                candidates, _advice(chosen, wants_history, names, scene))
+
+
+def _advice(chosen, wants_history: bool, names: list[str], scene) -> str:
+    if chosen is not None:
+        return "mode: " + ("transient march (the scene asks for the history)" if wants_history
+                           else "steady solve (only steady outputs are asked for)")
+    first = preferred_solver("explore", names)
+    ladder = registry.get_solver_class(first).refinement_ladder[:3]
+    return (f"no stored data bounds the error: run a refinement first, e.g. "
+            f"`cavitybench refine --solver {first} --ra {scene.ra:g} --resolutions "
+            f"{','.join(map(str, ladder))}` (or use --explore)")
+
+
+def _candidate(s: str, records: list[dict], scene, tolerance: float, store_root) -> Candidate:
+    """What the stored rows say solver ``s`` would take to meet ``tolerance``: its cheapest
+    measured resolution that meets it, else a predicted one, else why not."""
+    cls = registry.get_solver_class(s)
+    why = cls().why_not(scene)
+    if why:
+        return Candidate(s, None, None, note=f"cannot: {why}")
+    rows = same_scene_rows(records, scene, s)
+    bounds = error_bounds(rows, scene, store_root)
+    if not bounds:
+        return Candidate(s, None, None, note=(
+            f"no estimate: {len(rows)} converged run(s) of this scene stored, none "
+            "against a reference and fewer than 3 resolutions for a GCI estimate"))
+    by_n = {int(r["resolution"]): r for r in rows}
+    ok = [n for n, (b, _) in bounds.items() if all(v <= tolerance for v in b.values())]
+    if ok:
+        n = min(ok, key=lambda k: by_n[k]["wall_s"])
+        return Candidate(s, n, by_n[n]["wall_s"], bounds[n][0], basis=bounds[n][1])
+    finest = max(bounds)
+    n_new = predicted_resolution(cls, finest, bounds[finest][0], tolerance)
+    try:
+        cls.check_resolution(n_new)
+    except Exception as exc:  # above the solver's ceiling
+        return Candidate(s, finest, by_n[finest]["wall_s"], bounds[finest][0],
+                         note=f"(misses the tolerance; {n_new} needed: {exc})",
+                         basis=bounds[finest][1])
+    wall = predicted_wall(cls, scene, by_n[finest], n_new)
+    return Candidate(s, n_new, wall, {m: tolerance for m in PLAN_METRICS}, basis="predicted")
 
 
 def check_against_reference(row: dict, scene, store_root=None) -> dict:
