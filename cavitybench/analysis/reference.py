@@ -136,24 +136,39 @@ def build_reference(rows: list[dict], arrays, scene_dict: dict) -> dict:
                     "kind": "richardson", "order": trip.order, "extrapolated": bool(extrapolate),
                     "scene": physical_part(scene_dict)},
            "arrays": {}, "scalars": {}, "uncertainty": {}}
-    for label, name, coord in PROFILES:
-        length = aspect if coord in _VERTICAL else 1.0
-        s = np.linspace(0.0, length, POINTS)
-        f1 = resample(arrays(fine3[2]["key"]), name, coord, s)
-        f2 = resample(arrays(fine3[1]["key"]), name, coord, s)
-        if f1 is None or f2 is None:
-            continue
-        ref["arrays"][name] = f1 + factor * (f1 - f2)
-        ref["arrays"][coord] = s
+    ref["arrays"] = _extrapolated_profiles(arrays(fine3[2]["key"]), arrays(fine3[1]["key"]),
+                                           factor, aspect)
     for m in SCALARS:
         vals = [r.get(m) for r in fine3]
         if all(v is not None and math.isfinite(v) for v in vals):
-            res = three_grid(h, vals)
-            monotone = res.behaviour == "monotone"
-            ref["scalars"][m] = res.extrapolated if monotone else vals[-1]
-            ref["uncertainty"][m] = abs(ref["scalars"][m] - vals[-1]) if monotone else \
-                abs(vals[-1] - vals[-2])
+            ref["scalars"][m], ref["uncertainty"][m] = _extrapolated_scalar(h, vals)
     return ref
+
+
+def _extrapolated_profiles(fine: dict, medium: dict, factor: float, aspect: float) -> dict:
+    """Each profile of the two finest grids' arrays on :data:`POINTS` points, extrapolated:
+    f1 + factor (f1 - f2); the profiles one of them lacks are left out."""
+    out = {}
+    for _, name, coord in PROFILES:
+        length = aspect if coord in _VERTICAL else 1.0
+        s = np.linspace(0.0, length, POINTS)
+        f1, f2 = resample(fine, name, coord, s), resample(medium, name, coord, s)
+        if f1 is not None and f2 is not None:
+            out[name] = f1 + factor * (f1 - f2)
+            out[coord] = s
+    return out
+
+
+def _extrapolated_scalar(h: list, vals: list) -> tuple[float, float]:
+    """(value, uncertainty) of a scalar from three grids: Richardson's extrapolation and its
+    distance from the finest value where the triplet converges monotonically, else the finest
+    value and its change from the grid before."""
+    from cavitybench.analysis.convergence import three_grid  # not needed by a small run
+
+    res = three_grid(h, vals)
+    if res.behaviour == "monotone":
+        return res.extrapolated, abs(res.extrapolated - vals[-1])
+    return vals[-1], abs(vals[-1] - vals[-2])
 
 
 def _stem(scene_dict: dict, variant: str | None) -> str:

@@ -5,9 +5,10 @@ A solver plugin imports this package and, for shared numerics, :mod:`cavitybench
 
 1. :mod:`.scene`: the case a run is asked to solve (:class:`Scene`, its presets);
 2. :mod:`.solver`: the one solver interface. :class:`Solver` says what a subclass must
-   implement and what it may add; :class:`OptionSpec` declares an option and its role
-   (a :data:`PERFORMANCE` knob never changes an answer; a :data:`TIME_STEP` is refined);
-   :class:`Solution` and :class:`RunInfo` are what ``solve`` returns, with a :class:`Status`;
+   implement and what it may add; :class:`Solution` and :class:`RunInfo` are what ``solve``
+   returns, with a :class:`Status`; :mod:`.options`: :class:`OptionSpec` declares an option
+   and its role (a :data:`PERFORMANCE` knob never changes an answer; a :data:`TIME_STEP` is
+   refined);
 3. :mod:`.fields`: the fields of a solution on the solver's own nodes, sampled anywhere;
 4. :mod:`.metrics`: the Table 1 quantities computed from those fields;
 5. :mod:`.cost`: a solver's :class:`CostModel` (time and memory before a run starts);
@@ -27,8 +28,8 @@ from cavitybench.api.fields import (FieldSet, TensorGridFields, consistent_wall_
                                     wall_derivative)
 from cavitybench.api.metrics import compute_metrics, metric_names
 from cavitybench.api.scene import HORIZONTAL_WALLS, MODES, Scene, load_scene, preset_names
-from cavitybench.api.solver import (PERFORMANCE, ROLES, TIME_STEP, Capabilities, History,
-                                    OptionSpec, Progress, RunInfo, Solution, Solver, Status)
+from cavitybench.api.options import PERFORMANCE, ROLES, TIME_STEP, OptionSpec
+from cavitybench.api.solver import Capabilities, History, Progress, RunInfo, Solution, Solver, Status
 from cavitybench.base.errors import BudgetExpired, InputError, NewtonFailure, RunFailure
 
 __all__ = [

@@ -46,6 +46,7 @@ def _resolve(solver) -> type[Solver]:
 
 
 def check_interface(cls: type[Solver]) -> None:
+    """The declarations a solver class must make, each of the right type and consistent."""
     for attr, kind in (("name", str), ("description", str), ("version", str),
                        ("resolution_meaning", str), ("default_resolution", int),
                        ("min_resolution", int)):
@@ -58,6 +59,13 @@ def check_interface(cls: type[Solver]) -> None:
     assert len(ladder) >= 3, "refinement_ladder needs at least three resolutions"
     assert list(ladder) == sorted(ladder) and ladder[0] >= cls.min_resolution, \
         "refinement_ladder must increase from at least min_resolution"
+    assert isinstance(cls.conduction_tol, float) and cls.conduction_tol > 0
+    check_option_declarations(cls)
+
+
+def check_option_declarations(cls: type[Solver]) -> None:
+    """Option names are unique, every default and probe passes its own check, and at most
+    one option sets the time step."""
     names = [o.name for o in cls.options]
     assert len(names) == len(set(names)), "duplicate option names"
     for spec in cls.options:
@@ -67,7 +75,6 @@ def check_interface(cls: type[Solver]) -> None:
                 spec.parse(value)  # a probe must be an allowed value
     assert cls.resolve_options({}) == {o.name: o.default for o in cls.options}
     assert len(cls.options_with_role(TIME_STEP)) <= 1, "at most one time-step option"
-    assert isinstance(cls.conduction_tol, float) and cls.conduction_tol > 0
 
 
 #: The seed of the conformance runs (the harness seeds every run from its key).

@@ -226,21 +226,8 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
         raise InputError("--jobs", jobs, "an integer >= 1")
     if executor not in ("local", "dask"):
         raise InputError("--executor", executor, "'local' or 'dask'")
-    rows = {}
-    todo = []
-    seen: set = set()
-    retried: set = set()
-    for case in cases:
-        if case.key in seen:
-            continue
-        seen.add(case.key)
-        row = None if force else store.finished(case.key)
-        if row is not None and not _lifted(row, hard_timeout, time_budget, memory_limit_mb):
-            rows[case.key] = row
-        else:
-            if row is not None:
-                retried.add(case.key)  # a harness limit caused it and is lifted now
-            todo.append(case)
+    rows, todo, retried = _reusable(cases, store, force, hard_timeout, time_budget,
+                                    memory_limit_mb)
     reused = dict(rows)
     from cavitybench.api.cost import check_affordable, expected_seconds
     from cavitybench.plugins.registry import registered_by_hand
@@ -259,17 +246,7 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
              for c in todo]
     bar = _Feedback(desc, here + todo, rows)
     try:
-        if here:
-            from cavitybench.api.solver import Progress
-            from cavitybench.harness.runner import run_case
-
-            for case in here:
-                bar.started(case)
-                row, _, _ = run_case(case, store, force=True,
-                                     progress=Progress(time_budget=time_budget),
-                                     checkpoint_every=checkpoint_every)
-                rows[case.key] = row
-                bar.done(case, row)
+        rows.update(_run_here(here, store, bar, time_budget, checkpoint_every))
         if todo and executor == "dask":
             rows.update(_run_dask(todo, specs, store, scheduler, hard_timeout, bar, force))
         elif todo:
@@ -278,6 +255,39 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
     finally:
         bar.close()
     print(summary_line(desc, rows, reused, retried), file=sys.stderr)
+    return rows
+
+
+def _reusable(cases: list, store, force: bool, hard_timeout, time_budget, memory_limit_mb):
+    """(rows the store already has, cases to run, keys to retry) of ``cases``, each key once;
+    a stored row that a harness limit caused is retried when that limit is lifted now."""
+    rows, todo, seen, retried = {}, [], set(), set()
+    for case in cases:
+        if case.key in seen:
+            continue
+        seen.add(case.key)
+        row = None if force else store.finished(case.key)
+        if row is not None and not _lifted(row, hard_timeout, time_budget, memory_limit_mb):
+            rows[case.key] = row
+        else:
+            if row is not None:
+                retried.add(case.key)
+            todo.append(case)
+    return rows, todo, retried
+
+
+def _run_here(cases: list, store, bar, time_budget, checkpoint_every) -> dict:
+    """Run ``cases`` in this process (no isolation): solvers registered by hand, debugging."""
+    from cavitybench.api.solver import Progress
+    from cavitybench.harness.runner import run_case
+
+    rows = {}
+    for case in cases:
+        bar.started(case)
+        row, _, _ = run_case(case, store, force=True, progress=Progress(time_budget=time_budget),
+                             checkpoint_every=checkpoint_every)
+        rows[case.key] = row
+        bar.done(case, row)
     return rows
 
 

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from cavitybench.api.solver import OptionSpec
+from cavitybench.api.options import OptionSpec
 
 # The options of every solver that computes eigenvalues, declared once (a solver lists them in
 # its ``options``, with ``dataclasses.replace(..., added_in=...)`` where it already had runs).

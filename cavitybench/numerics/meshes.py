@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cavitybench.api.solver import OptionSpec
+from cavitybench.api.options import OptionSpec
 
 #: The grading g of :func:`graded_points` as a solver option (``fem`` and the ``dolfinx``
 #: adapter declare this one, so that both mean the same mesh by it).

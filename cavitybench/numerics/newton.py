@@ -14,7 +14,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from cavitybench.api.solver import PERFORMANCE, OptionSpec
+from cavitybench.api.options import PERFORMANCE, OptionSpec
 from cavitybench.base.errors import BudgetExpired, NewtonFailure
 
 __all__ = ["BudgetExpired", "NewtonFailure", "NewtonResult", "newton_solve", "continuation",

@@ -39,7 +39,6 @@ STATUS_COLOURS = {"converged": "#4caf50", "steady": "#4caf50", "stable": "#4caf5
 def pyplot():
     """matplotlib.pyplot on the Agg backend (no display needed)."""
     matplotlib.use("Agg", force=True)
-
     return plt
 
 
@@ -138,43 +137,56 @@ def profile_differences(entries: list, reference: dict, ref_method: str, ref_lab
     fig, axes = plt.subplots(1, len(panels), figsize=(3.3 * len(panels), 3.4))
     axes = np.atleast_1d(axes)
     for ax, (lab, name, coord) in zip(axes, panels):
-        s = np.asarray(reference[coord], float)
-        s = np.linspace(s.min(), s.max(), 201)
-        g = resample(reference, name, coord, s, ref_method)
-        vertical = lab.startswith("u(") or lab.startswith("Nu(")
-        for k, (label, arrays, method) in enumerate(entries):
-            f = resample(arrays, name, coord, s, method)
-            if f is None:
-                continue
-            d = f - g
-            xy = (d, s) if vertical else (s, d)
-            ax.plot(*xy, lw=1, marker=MARKERS[k % len(MARKERS)], markevery=(k * 3 % 20, 20),
-                    ms=4, label=label, color=f"C{k % 10}")
-        points = literature.get(lab, [])
-        if points:
-            at = np.array([p[1] for p in points])
-            offset = np.array([p[2] for p in points]) - resample(reference, name, coord, at,
-                                                                 ref_method)
-            for j, ((source, _, _), a, o) in enumerate(zip(points, at, offset)):
-                xy = (o, a) if vertical else (a, o)
-                ax.plot(*xy, "k", marker="x+1234"[j % 6], ms=8, ls="none", label=source)
-        (ax.axvline if vertical else ax.axhline)(0.0, color="k", lw=0.6)
-        ax.set_title(f"{lab}: minus reference", fontsize=8)
-        ax.set_xlabel("difference" if vertical else coord_label(coord), fontsize=8)
-        ax.set_ylabel(coord_label(coord) if vertical else "difference", fontsize=8)
-        ax.tick_params(labelsize=7)
-        ax.grid(alpha=0.3)
+        _difference_panel(ax, lab, name, coord, entries, reference, ref_method,
+                          literature.get(lab, []))
+    handles, labels = _merged_legend(axes)
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=4,
+               fontsize=7, frameon=False)
+    fig.suptitle(f"{title} (reference: {ref_label})", fontsize=9)
+    fig.tight_layout()
+    return Figure(title, png(fig))
+
+
+def _difference_panel(ax, lab: str, name: str, coord: str, entries: list, reference: dict,
+                      ref_method: str, points: list) -> None:
+    """One panel of :func:`profile_differences`: each run's profile minus the reference's,
+    and the literature's ``points`` (source, position, value) likewise."""
+    s = np.asarray(reference[coord], float)
+    s = np.linspace(s.min(), s.max(), 201)
+    g = resample(reference, name, coord, s, ref_method)
+    vertical = lab.startswith("u(") or lab.startswith("Nu(")
+    for k, (label, arrays, method) in enumerate(entries):
+        f = resample(arrays, name, coord, s, method)
+        if f is None:
+            continue
+        d = f - g
+        xy = (d, s) if vertical else (s, d)
+        ax.plot(*xy, lw=1, marker=MARKERS[k % len(MARKERS)], markevery=(k * 3 % 20, 20),
+                ms=4, label=label, color=f"C{k % 10}")
+    if points:
+        at = np.array([p[1] for p in points])
+        offset = np.array([p[2] for p in points]) - resample(reference, name, coord, at,
+                                                             ref_method)
+        for j, ((source, _, _), a, o) in enumerate(zip(points, at, offset)):
+            xy = (o, a) if vertical else (a, o)
+            ax.plot(*xy, "k", marker="x+1234"[j % 6], ms=8, ls="none", label=source)
+    (ax.axvline if vertical else ax.axhline)(0.0, color="k", lw=0.6)
+    ax.set_title(f"{lab}: minus reference", fontsize=8)
+    ax.set_xlabel("difference" if vertical else coord_label(coord), fontsize=8)
+    ax.set_ylabel(coord_label(coord) if vertical else "difference", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.grid(alpha=0.3)
+
+
+def _merged_legend(axes) -> tuple[list, list]:
+    """The legend entries of every panel, each label once, in the order first met."""
     handles, labels = axes[0].get_legend_handles_labels()
     for ax in axes[1:]:
         for h, lab in zip(*ax.get_legend_handles_labels()):
             if lab not in labels:
                 handles.append(h)
                 labels.append(lab)
-    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=4,
-               fontsize=7, frameon=False)
-    fig.suptitle(f"{title} (reference: {ref_label})", fontsize=9)
-    fig.tight_layout()
-    return Figure(title, png(fig))
+    return handles, labels
 
 
 def coord_label(coord: str) -> str:
@@ -186,9 +198,7 @@ def speed_accuracy(points: dict, title: str, xlabel: str = "wall time (s)",
                    ylabel: str = "|relative error of Nu|") -> Figure | None:
     """``points``: solver -> [(label, cost, |error|)]: one colour per solver, one marker per
     label (the Ra of a comparison, in the order first given), log-log."""
-    points = {s: [(lab, c, e) for lab, c, e in pts if c and e and c > 0 and e > 0]
-              for s, pts in points.items()}
-    points = {s: pts for s, pts in points.items() if pts}
+    points = _positive(points)
     if not points:
         return None
     plt = pyplot()
@@ -209,6 +219,14 @@ def speed_accuracy(points: dict, title: str, xlabel: str = "wall time (s)",
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5), frameon=False)
     ax.set_title(title, fontsize=9)
     return Figure(title, png(fig))
+
+
+def _positive(points: dict) -> dict:
+    """Each solver's points with a positive cost and error (all a log axis can show); the
+    solvers left with none are dropped."""
+    kept = {s: [(lab, c, e) for lab, c, e in pts if c and e and c > 0 and e > 0]
+            for s, pts in points.items()}
+    return {s: pts for s, pts in kept.items() if pts}
 
 
 def metric_against_ra(series: dict, references: dict, metric: str, title: str,
@@ -307,7 +325,6 @@ def status_map(rows: list, cols: list, cells: dict, title: str, xlabel: str,
             return fn(v)
         return f"{v:g}" if isinstance(v, float) else str(v)
     plt = pyplot()
-
     fig, ax = plt.subplots(figsize=(1.0 + 0.7 * len(cols), 1.0 + 0.45 * len(rows)))
     for i, r in enumerate(rows):
         for j, c in enumerate(cols):

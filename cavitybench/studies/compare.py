@@ -264,27 +264,34 @@ def _literature_points(ra: float, scene_dict: dict) -> dict:
 
 
 def _figures(solvers, ras, by, store, override=None) -> list:
-    figures = []
-    for ra in ras:
-        runs = [(s, by[(s, ra)]) for s in solvers
-                if (s, ra) in by and by[(s, ra)]["status"] == Status.CONVERGED]
-        entries = [(f"{s} ({rec['resolution']})", store.arrays(rec["key"])) for s, rec in runs]
-        label = f"Ra = {ra_tag(ra)}"
-        fig = plots.field_pictures(entries, f"{label}: streamlines and isotherms")
-        if fig is not None:
-            figures.append(fig)
-        found = _profile_reference(solvers, ra, by, store)
-        if found is None:
-            fig = plots.profiles(entries, f"{label}: mid-line profiles")
-        else:
-            arrays, ref_method, ref_label, ref_key = found
-            fig = plots.profile_differences(
-                [(lab, a, profile_method(s)) for (lab, a), (s, rec) in zip(entries, runs)
-                 if rec["key"] != ref_key], arrays, ref_method, ref_label,
-                _literature_points(ra, runs[0][1]["scene"] if runs else {}),
-                f"{label}: profiles minus the reference")
-        if fig is not None:
-            figures.append(fig)
+    figures = [fig for ra in ras for fig in _ra_figures(solvers, ra, by, store)]
+    fig = _speed_figure(solvers, ras, by, store, override)
+    return figures + ([fig] if fig is not None else [])
+
+
+def _ra_figures(solvers, ra, by, store) -> list:
+    """The fields of every converged run at one Ra, and their mid-line profiles (as
+    differences from the reference where there is one)."""
+    runs = [(s, by[(s, ra)]) for s in solvers
+            if (s, ra) in by and by[(s, ra)]["status"] == Status.CONVERGED]
+    entries = [(f"{s} ({rec['resolution']})", store.arrays(rec["key"])) for s, rec in runs]
+    label = f"Ra = {ra_tag(ra)}"
+    figures = [plots.field_pictures(entries, f"{label}: streamlines and isotherms")]
+    found = _profile_reference(solvers, ra, by, store)
+    if found is None:
+        figures.append(plots.profiles(entries, f"{label}: mid-line profiles"))
+    else:
+        arrays, ref_method, ref_label, ref_key = found
+        figures.append(plots.profile_differences(
+            [(lab, a, profile_method(s)) for (lab, a), (s, rec) in zip(entries, runs)
+             if rec["key"] != ref_key], arrays, ref_method, ref_label,
+            _literature_points(ra, runs[0][1]["scene"] if runs else {}),
+            f"{label}: profiles minus the reference"))
+    return [f for f in figures if f is not None]
+
+
+def _speed_figure(solvers, ras, by, store, override):
+    """|error of the hot-wall Nu| against wall time, every converged run of the comparison."""
     points, floors = {}, []
     for s in solvers:
         for ra in ras:
@@ -304,8 +311,7 @@ def _figures(solvers, ras, by, store, override=None) -> list:
                        f"above); the references are known to {min(floors):.1g} to "
                        f"{max(floors):.1g} relative, so an error below that is not "
                        "resolved. Wall time: the run's own, one process, this machine.")
-        figures.append(fig)
-    return figures
+    return fig
 
 
 @dataclasses.dataclass
@@ -334,7 +340,6 @@ class CompareStudy(Study):
     def __post_init__(self):
         if self.reference is not None and self.reference not in literature.sources():
             raise InputError("--reference", self.reference, f"one of {literature.sources()}")
-
         check_study_fields(self.scene, "compare")
         self.scenes()  # the fields checked now
 
@@ -350,7 +355,6 @@ class CompareStudy(Study):
     def stem(self) -> str:
         if not self.outside_literature():
             return "compare"
-
         return "compare-" + scene_tag(self.scenes()[0].key_dict()).partition("-")[2]
 
     def cases(self) -> list:
@@ -369,7 +373,6 @@ class CompareStudy(Study):
         by = {(r["solver"], float(r["ra"])): r for r in store.records(record.keys)}
         ladder = ladder_uncertainties(store.records(), [m for _, m, _ in QUANTITIES])
         solvers, ras = p["solvers"], p["ras"]
-
         fields = p.get("scene") or {}
 
         def scene_of(ra):
@@ -395,7 +398,6 @@ def summary_lines(record, store) -> list[str]:
     """The console summary of a comparison: one line per run with its Nu error."""
     lines = [f"{'solver':<10} {'Ra':>6} {'res':>5} {'status':<10} {'Nu hot':>9} "
              f"{'err %':>7} {'wall s':>8}"]
-
     recs = sorted(store.records(record.keys), key=lambda r: (r["solver"], r["ra"]))
     for rec in recs:
         ref = reference_for(rec["scene"], "nu_hot_mean", store.root,

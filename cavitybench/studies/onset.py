@@ -120,13 +120,7 @@ class OnsetStudy(Study):
                              f"(one of {able})")
         if not self.resolutions:
             raise InputError("--resolutions", self.resolutions, "at least one resolution")
-        if isinstance(self.ra_start, dict):
-            self.ra_start = {str(k): v for k, v in self.ra_start.items()}
-            if set(self.ra_start) != {str(n) for n in self.resolutions}:
-                raise InputError("--ra-start", self.ra_start, "one value for every resolution "
-                                 f"or one for each of {list(self.resolutions)}")
-        starts = (list(self.ra_start.values()) if isinstance(self.ra_start, dict)
-                  else [self.ra_start])
+        starts = self._starts()
         for name, value, ok, allowed in (
                 *(("--ra-start", v, isinstance(v, (int, float)) and v > 0, "a number > 0")
                   for v in starts),
@@ -135,6 +129,16 @@ class OnsetStudy(Study):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
                 raise InputError(name, value, allowed)
         self._scene(starts[0])  # the physical fields checked now
+
+    def _starts(self) -> list:
+        """The first Ra of each resolution's search (``ra_start``: one, or one for each)."""
+        if not isinstance(self.ra_start, dict):
+            return [self.ra_start]
+        self.ra_start = {str(k): v for k, v in self.ra_start.items()}
+        if set(self.ra_start) != {str(n) for n in self.resolutions}:
+            raise InputError("--ra-start", self.ra_start, "one value for every resolution "
+                             f"or one for each of {list(self.resolutions)}")
+        return list(self.ra_start.values())
 
     def start(self, n: int) -> float:
         """The first Ra of resolution ``n``'s bracketing."""

@@ -211,14 +211,7 @@ class ReferenceStudy(Study):
         rows = runner(cases, "reference")
         try:
             if get_solver_class(self.solver).convergence == "exponential":
-                while True:
-                    ref = build_converged_reference([rows[c.key] for c in cases], store.arrays,
-                                                    sd, self.tolerance)
-                    if (ref["meta"]["converged"] or self.resolutions is not None
-                            or len(cases) >= self.max_levels):
-                        break
-                    cases.append(Case(self.solver, scene, cases[-1].resolution + 16))
-                    rows.update(runner(cases[-1:], "reference"))
+                ref = self._refine_until_converged(runner, cases, rows)
             else:
                 ref = build_reference([rows[c.key] for c in cases], store.arrays, sd)
         except ValueError as exc:
@@ -226,15 +219,35 @@ class ReferenceStudy(Study):
                              f"converged runs ({exc})") from None
         save_reference(store.root, sd, ref)
         if self.cross_check is not None:
-            extra = [Case(self.cross_check, scene, n) for n in self.cross_check_resolutions]
-            more = runner(extra, "cross-check")
-            try:
-                save_reference(store.root, sd, build_reference(
-                    [more[c.key] for c in extra], store.arrays, sd), CROSS_CHECK)
-            except ValueError:
-                pass  # no cross-check without three converged runs; the report shows none
-            cases += extra
+            cases += self._cross_check(runner)
         return cases
+
+    def _refine_until_converged(self, runner, cases: list, rows: dict) -> dict:
+        """The converged reference of an exponentially converging solver: 16 more degrees at
+        a time until its two finest runs agree (or the ladder given, or max_levels, ends);
+        ``cases`` and ``rows`` grow with the runs added."""
+        store, sd = runner.result_store(), self.scene().key_dict()
+        while True:
+            ref = build_converged_reference([rows[c.key] for c in cases], store.arrays, sd,
+                                            self.tolerance)
+            if (ref["meta"]["converged"] or self.resolutions is not None
+                    or len(cases) >= self.max_levels):
+                return ref
+            cases.append(Case(self.solver, self.scene(), cases[-1].resolution + 16))
+            rows.update(runner(cases[-1:], "reference"))
+
+    def _cross_check(self, runner) -> list:
+        """The cross-check's Richardson reference beside the main one; its cases."""
+        scene, store = self.scene(), runner.result_store()
+        sd = scene.key_dict()
+        extra = [Case(self.cross_check, scene, n) for n in self.cross_check_resolutions]
+        more = runner(extra, "cross-check")
+        try:
+            save_reference(store.root, sd, build_reference(
+                [more[c.key] for c in extra], store.arrays, sd), CROSS_CHECK)
+        except ValueError:
+            pass  # no cross-check without three converged runs; the report shows none
+        return extra
 
     def params(self) -> dict:
         return {"scene": self.scene().key_dict()}

@@ -187,28 +187,8 @@ def _profile_table(ok, sd, store_root, solver, exponential) -> list[Table]:
     meta = ref["meta"]
     errs = [None if _is_reference_run(r, meta)
             else profile_errors(store.arrays(r["key"]), ref, profile_method(solver)) for r in ok]
-    rows = []
-    for label, _, _ in PROFILES:
-        for k, norm in enumerate(("L2", "max")):
-            line, prev = [label, norm], None
-            for r, e in zip(ok, errs):
-                if e is None:
-                    line.append("the reference")
-                    prev = None
-                    continue
-                if label not in e:
-                    line.append("—")
-                    prev = None
-                    continue
-                cell = f"{100 * e[label][k]:.3g}"
-                if norm == "max":
-                    cell += f" at {profile_axis(label)} = {e[label][2]:.3f}"
-                if prev is not None and not exponential and e[label][k] > 0 and prev[1] > 0:
-                    order = math.log(prev[1] / e[label][k]) / math.log(prev[0] / r["h_eff"])
-                    cell += f" (p {order:.2f})"
-                line.append(cell)
-                prev = (r["h_eff"], e[label][k])
-            rows.append(line)
+    rows = [[label, norm] + _profile_cells(ok, errs, label, k, exponential)
+            for label, _, _ in PROFILES for k, norm in enumerate(("L2", "max"))]
     return [Table("Profile errors against the in-house reference (relative, %)",
                   ["profile", "norm"] + [str(r["resolution"]) for r in ok], rows, notes=[
         f"Reference: in-house {meta['solver']} {'/'.join(map(str, meta['resolutions']))} "
@@ -216,6 +196,26 @@ def _profile_table(ok, sd, store_root, solver, exponential) -> list[Table]:
         + ("" if exponential else "; p: the order observed from the previous grid") + "; the "
         "max with where it is. The max norm of Nu(y) is where a local wall value fails to "
         "converge, in value or place."])]
+
+
+def _profile_cells(ok: list, errs: list, label: str, k: int, exponential: bool) -> list[str]:
+    """One row of the profile-error table: the error in norm ``k`` (0: L2, 1: max, with its
+    place) of profile ``label`` on each grid, with the order observed from the grid before."""
+    cells, prev = [], None
+    for r, e in zip(ok, errs):
+        if e is None or label not in e:
+            cells.append("the reference" if e is None else "—")
+            prev = None
+            continue
+        cell = f"{100 * e[label][k]:.3g}"
+        if k == 1:
+            cell += f" at {profile_axis(label)} = {e[label][2]:.3f}"
+        if prev is not None and not exponential and e[label][k] > 0 and prev[1] > 0:
+            order = math.log(prev[1] / e[label][k]) / math.log(prev[0] / r["h_eff"])
+            cell += f" (p {order:.2f})"
+        cells.append(cell)
+        prev = (r["h_eff"], e[label][k])
+    return cells
 
 
 def _is_reference_run(row: dict, meta: dict) -> bool:
@@ -229,7 +229,6 @@ def _is_reference_run(row: dict, meta: dict) -> bool:
     if not (meta.get("kind") == "converged" and row["solver"] == meta["solver"]
             and int(row["resolution"]) == int(meta["resolutions"][-1])):
         return False
-
     cls = entry(row["solver"]).cls
     return cls is not None and row.get("options") == cls.resolve_options({})
 

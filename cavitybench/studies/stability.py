@@ -105,7 +105,6 @@ def _solver_section(solver: str, recs: list, store, p: dict) -> tuple:
     xa, ya = p["x_axis"], p["y_axis"]
     factors = p.get("time_step_factors", {})
     cells, rows = {}, []
-
     for r in recs:
         st, detail = classify(r, store.arrays(r["key"]), physical_onset(r["scene"], store))
         xv, yv = axis_value(r, xa, factors), axis_value(r, ya, factors)

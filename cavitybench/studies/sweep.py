@@ -61,17 +61,23 @@ def _metric_figure(label, metric, scenes, solvers, by, ref_of):
         return None
     series = {}
     for s in solvers:
-        pts = [(getattr(sc, axis), by.get((s, sc.key()), {}).get(metric)) for sc in scenes]
-        pts = [(x, abs(v)) for x, v in pts if v not in (None, 0)]
-        if pts:
-            series[s] = ([p[0] for p in pts], [p[1] for p in pts])
+        pts = _magnitudes((getattr(sc, axis), by.get((s, sc.key()), {}).get(metric))
+                          for sc in scenes)
+        if pts[0]:
+            series[s] = pts
     if not series:
         return None
-    refs = [(getattr(sc, axis), ref_of(sc, metric)) for sc in scenes]
-    refs = [(x, abs(r.value)) for x, r in refs if r is not None and r.value]
-    lines = {"reference": ([p[0] for p in refs], [p[1] for p in refs])} if refs else {}
+    refs = _magnitudes((getattr(sc, axis), getattr(ref_of(sc, metric), "value", None))
+                       for sc in scenes)
+    lines = {"reference": refs} if refs[0] else {}
     name = {"ra": "Ra", "pr": "Pr", "aspect": "aspect ratio"}[axis]
     return plots.metric_against_ra(series, lines, metric, f"{label} against {name}", name)
+
+
+def _magnitudes(points) -> tuple[list, list]:
+    """(x, |value|) of the points with a nonzero value, as two lists (a log axis)."""
+    kept = [(x, abs(v)) for x, v in points if v not in (None, 0)]
+    return [p[0] for p in kept], [p[1] for p in kept]
 
 
 def _runs_table(recs) -> Table:

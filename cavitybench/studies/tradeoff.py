@@ -93,14 +93,7 @@ def _median_rows(recs: list[dict]) -> list[dict]:
         rec = dict(g[0])
         ok = [r for r in g if r["status"] == Status.CONVERGED]
         if ok:
-            for column, _ in COSTS.values():
-                values = [r[column] for r in ok if r.get(column) is not None]
-                if values:
-                    rec[column] = float(statistics.median(values))
-                    rec[f"{column}_lo"], rec[f"{column}_hi"] = min(values), max(values)
-            rec["wall_lo"], rec["wall_hi"] = rec["wall_s_lo"], rec["wall_s_hi"]
-            rec["solve_s"] = float(statistics.median(r["solve_s"] for r in ok))
-            rec["status"] = Status.CONVERGED
+            _median_costs(rec, ok)
         for _, metric in METRICS:
             vals = [r[metric] for r in ok if r.get(metric) is not None]
             if len(set(vals)) > 1:
@@ -111,6 +104,18 @@ def _median_rows(recs: list[dict]) -> list[dict]:
         rec["repeats"] = len(ok)
         out.append(rec)
     return out
+
+
+def _median_costs(rec: dict, ok: list[dict]) -> None:
+    """The median of each cost over the converged repeats ``ok``, with its range, in ``rec``."""
+    for column, _ in COSTS.values():
+        values = [r[column] for r in ok if r.get(column) is not None]
+        if values:
+            rec[column] = float(statistics.median(values))
+            rec[f"{column}_lo"], rec[f"{column}_hi"] = min(values), max(values)
+    rec["wall_lo"], rec["wall_hi"] = rec["wall_s_lo"], rec["wall_s_hi"]
+    rec["solve_s"] = float(statistics.median(r["solve_s"] for r in ok))
+    rec["status"] = Status.CONVERGED
 
 
 def _targets(metric: str) -> tuple:
@@ -276,18 +281,7 @@ def _ra_section(ra: float, recs: list, solvers: list, cost_name: str = "wall",
             return literature.primary(ra, metric)
     here = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] == Status.CONVERGED]
     failed = [r for r in recs if math.isclose(r["ra"], ra) and r["status"] != Status.CONVERGED]
-    reach_rows, cheapest, figures = [], {}, []
-    for label, metric in METRICS:
-        ref = ref_of(metric)
-        if ref is None:
-            continue
-        points = _paths(here, solvers, metric, ref, cost)
-        for s, (costs, errs, _) in points.items():
-            reach_rows.append(_reach_line(label, metric, s, list(zip(costs, errs)), cheapest))
-        if points and metric == "nu_hot_mean":
-            figures += _pareto_figures(label, ra, points,
-                                       _paths(here, list(points), metric, ref, "peak_memory_mb"),
-                                       _bars(here, list(points), metric, ref, cost), cost_label)
+    reach_rows, cheapest, figures = _reach(ra, here, solvers, ref_of, cost, cost_label)
     tables = [_runs_table(ra, here, failed, ref_of), Table(
         f"Ra = {ra_tag(ra)}: cost to reach an error ({cost_label}, interpolated along each "
         "refinement path)",
@@ -301,6 +295,24 @@ def _ra_section(ra: float, recs: list, solvers: list, cost_name: str = "wall",
     if shared is not None:
         tables.append(shared)
     return tables, figures
+
+
+def _reach(ra: float, here: list, solvers: list, ref_of, cost: str, cost_label: str):
+    """(rows of the cost-to-reach table, the cheapest solver per target, the Pareto figures)
+    of the converged runs ``here`` at one Ra."""
+    reach_rows, cheapest, figures = [], {}, []
+    for label, metric in METRICS:
+        ref = ref_of(metric)
+        if ref is None:
+            continue
+        points = _paths(here, solvers, metric, ref, cost)
+        for s, (costs, errs, _) in points.items():
+            reach_rows.append(_reach_line(label, metric, s, list(zip(costs, errs)), cheapest))
+        if points and metric == "nu_hot_mean":
+            figures += _pareto_figures(label, ra, points,
+                                       _paths(here, list(points), metric, ref, "peak_memory_mb"),
+                                       _bars(here, list(points), metric, ref, cost), cost_label)
+    return reach_rows, cheapest, figures
 
 
 def _intro(recs: list) -> list[str]:

@@ -94,25 +94,33 @@ class ParticleMarch:
         t = model.t
         if self.step % 20 == 0 and ctl.blown_up(model.u, model.v, model.T, self.step, t):
             return True
+        if self.history_check(t):
+            return True
+        if ctl.at_end(t) if self.transient else self.steady_check(t, dt):
+            return True
+        if self.step % 50 == 0 and self.periodic_check(t):
+            return True
+        if self.ckpt.due():
+            self.save()
+        return False
+
+    def history_check(self, t: float) -> bool:
+        """A history sample when one is due; True when taking it failed (the run diverged)."""
         if t >= self.next_history - 1e-12:
             try:
                 self.record()
             except np.linalg.LinAlgError as exc:
-                return ctl.diverged(f"step {self.step}, t = {t:.6g}: LinAlgError: {exc}")
+                return self.ctl.diverged(f"step {self.step}, t = {t:.6g}: LinAlgError: {exc}")
             self.next_history += self.scene.history_interval
-        if self.transient:
-            if ctl.at_end(t):
-                return True
-        elif self.steady_check(t, dt):
+        return False
+
+    def periodic_check(self, t: float) -> bool:
+        """Every 50 steps: stop at the time budget (saving the state), report a transient."""
+        if self.ctl.out_of_time(self.step, t):
+            self.save()  # the retry under a longer budget goes on from here
             return True
-        if self.step % 50 == 0:
-            if ctl.out_of_time(self.step, t):
-                self.save()  # the retry under a longer budget goes on from here
-                return True
-            if self.transient:
-                ctl.report(t)
-        if self.ckpt.due():
-            self.save()
+        if self.transient:
+            self.ctl.report(t)
         return False
 
     def steady_check(self, t: float, dt: float) -> bool:
