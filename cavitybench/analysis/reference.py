@@ -29,6 +29,7 @@ and the errors of its scalars where the literature has none (:func:`reference_fo
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import math
 from functools import lru_cache
@@ -36,10 +37,13 @@ from pathlib import Path
 
 import numpy as np
 
+from cavitybench.analysis import literature
+from cavitybench.analysis.literature import ReferenceValue
 from cavitybench.api import arrays as names
 from cavitybench.api.scene import physical_part
 from cavitybench.api.solver import Status
 from cavitybench.base.atomic import write_bytes, write_text
+from cavitybench.plugins import registry
 
 #: (label, stored array, its coordinate array): the compared profiles.
 PROFILES = (("u(y) at x = 0.5", *names.profile("x0.5", "u")),
@@ -76,12 +80,14 @@ def resample(arrays: dict, name: str, coord: str, s: np.ndarray,
     order = np.argsort(x)
     x, f = x[order], f[order]
     if method == "polynomial":
+        # SciPy loads on first use (start-up: tests/test_startup.py)
         from scipy.interpolate import BarycentricInterpolator
 
         # SciPy computes the weights over a random permutation of the nodes (for stability):
         # unseeded, the resampled profile and so a report's errors would change in round-off
         # from one rendering to the next, and with them the place of a tied maximum
         return BarycentricInterpolator(x, f, rng=0)(s)
+    # SciPy loads on first use (start-up: tests/test_startup.py)
     from scipy.interpolate import CubicSpline
 
     return CubicSpline(x, f)(s)
@@ -120,6 +126,7 @@ def build_converged_reference(rows: list[dict], arrays, scene_dict: dict,
 
 def build_reference(rows: list[dict], arrays, scene_dict: dict) -> dict:
     """The extrapolated reference from converged rows of one solver (any order given)."""
+    # grid convergence: not needed by a small run
     from cavitybench.analysis.convergence import three_grid
 
     rows = sorted([r for r in rows if r["status"] == Status.CONVERGED], key=lambda r: -r["h_eff"])
@@ -180,8 +187,6 @@ def save_reference(store_root, scene_dict: dict, ref: dict, variant: str | None 
     ``variant="crosscheck"``)."""
     folder = Path(store_root) / "references"
     key = _stem(scene_dict, variant)
-    import io
-
     buf = io.BytesIO()
     np.savez(buf, **ref["arrays"])
     write_bytes(folder / f"{key}.npz", buf.getvalue())
@@ -222,8 +227,6 @@ def reference_value(store_root, scene_dict: dict, metric: str):
     """The stored in-house reference of ``metric`` for the scene as a
     :class:`~cavitybench.analysis.literature.ReferenceValue` (its uncertainty the reference's own
     estimate), or None."""
-    from cavitybench.analysis.literature import ReferenceValue
-
     ref = load_reference(store_root, scene_dict) if store_root is not None else None
     if ref is None or ref["scalars"].get(metric) is None:
         return None
@@ -246,8 +249,6 @@ def reference_for(scene_dict: dict, metric: str, store_root=None, override: str 
     the literature covers the scene and gives the metric
     (:func:`cavitybench.analysis.literature.primary`), else the scene's stored in-house reference
     (:func:`reference_value`), else None."""
-    from cavitybench.analysis import literature
-
     if literature.literature_scene(scene_dict):
         ref = literature.primary(float(scene_dict["ra"]), metric, override=override)
         if ref is not None:
@@ -259,8 +260,6 @@ def profile_method(solver: str) -> str:
     """How a solver's stored profiles are resampled: by their polynomial for an exponentially
     converging (spectral) solver, whose profiles are polynomials on its Gauss-Lobatto points (a
     spline through them would add its own error, ~1e-6 at 40 points), else by a cubic spline."""
-    from cavitybench.plugins import registry
-
     try:
         cls = registry.get_solver_class(solver)
     except Exception:  # a plugin no longer installed

@@ -19,10 +19,13 @@ stability (a steady state past the onset of unsteadiness), filled where it is kn
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 
+from cavitybench.api.scene import physical_part
 from cavitybench.api.solver import Status
+from cavitybench.base.formatting import fmt, missing
 from cavitybench.numerics.steady import coverage_factor
 
 #: The one coverage of every reported uncertainty.
@@ -98,8 +101,6 @@ def repeat_uncertainty(values: list[float]) -> float | None:
 
 def with_uncertainty(value, u, digits: int = 5) -> str:
     """``value ± u`` (u with two significant digits), or the value alone without u."""
-    from cavitybench.base.formatting import fmt, missing
-
     if missing(value):
         return "—"
     if missing(u):
@@ -135,6 +136,7 @@ def estimate_errors(rows: list[dict], metrics=("nu_hot_mean", "u_max", "v_max"))
     taken as the uncertainty of the finest (Stern et al. 2001), and a coarser run's estimate
     is its distance from the finest plus that half range. None when any metric is missing.
     """
+    # grid convergence: not needed by a small run
     from cavitybench.analysis.convergence import three_grid
 
     if len(rows) < 3:
@@ -163,10 +165,6 @@ def estimate_errors(rows: list[dict], metrics=("nu_hot_mean", "u_max", "v_max"))
 
 
 def _ladder_key(row: dict) -> tuple:
-    import json
-
-    from cavitybench.api.scene import physical_part
-
     scene = physical_part(row["scene"], ("mode", "steady_tol"))
     return (row["solver"], json.dumps(scene, sort_keys=True),
             json.dumps(row["options"], sort_keys=True), row.get("repeat") or 0)

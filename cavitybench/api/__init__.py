@@ -27,9 +27,10 @@ from cavitybench.api.fields import (FieldSet, TensorGridFields, consistent_wall_
                                     grid_fields, streamfunction_from_u, trapezoid_weights,
                                     wall_derivative)
 from cavitybench.api.metrics import compute_metrics, metric_names
-from cavitybench.api.scene import HORIZONTAL_WALLS, MODES, Scene, load_scene, preset_names
 from cavitybench.api.options import PERFORMANCE, ROLES, TIME_STEP, OptionSpec
-from cavitybench.api.solver import Capabilities, History, Progress, RunInfo, Solution, Solver, Status
+from cavitybench.api.scene import HORIZONTAL_WALLS, MODES, Scene, load_scene, preset_names
+from cavitybench.api.solver import (Capabilities, History, Progress, RunInfo, Solution, Solver,
+                                    Status)
 from cavitybench.base.errors import BudgetExpired, InputError, NewtonFailure, RunFailure
 
 __all__ = [

@@ -39,6 +39,8 @@ from __future__ import annotations
 import io
 import json
 import os
+import random
+import signal
 import sys
 import time
 from pathlib import Path
@@ -183,8 +185,6 @@ def terminate_gracefully(signum: int, frame=None) -> None:
 
 
 def _stop(signum: int) -> None:
-    import signal
-
     if signum == signal.SIGINT:
         raise KeyboardInterrupt
     sys.exit(128 + int(signum))
@@ -199,8 +199,6 @@ def subset(arrays: dict, prefix: str) -> dict:
 def rng_state() -> dict:
     """The states of the generators libraries draw from without a seed (NumPy's legacy
     global generator, which pyamg draws from; Python's ``random``), as JSON values."""
-    import random
-
     kind, keys, pos, has_gauss, cached = np.random.get_state()
     version, internal, gauss = random.getstate()
     return {"numpy": [kind, keys.tolist(), int(pos), int(has_gauss), float(cached)],
@@ -209,8 +207,6 @@ def rng_state() -> dict:
 
 def set_rng_state(state: dict) -> None:
     """Restore what :func:`rng_state` returned."""
-    import random
-
     kind, keys, pos, has_gauss, cached = state["numpy"]
     np.random.set_state((kind, np.asarray(keys, dtype=np.uint32), pos, has_gauss, cached))
     version, internal, gauss = state["python"]

@@ -226,6 +226,7 @@ def consistent_wall_nusselt(y, r) -> tuple[np.ndarray, np.ndarray]:
     converge monotonically (measured with the fem solver 16^2 ... 64^2 at Ra = 1e6: 17.640,
     17.620, 17.586, 17.558, 17.549 at y = 0.0446 ... 0.0396; Le Quere 17.54 at 0.039).
     """
+    # SciPy loads on first use (start-up: tests/test_startup.py)
     from scipy.linalg import solve_banded
 
     y, r = np.asarray(y, float), np.asarray(r, float)

@@ -125,6 +125,7 @@ def _refine_on(evaluate, a: float, b: float, kind: str, node) -> Extremum:
     search within one sample spacing of it. Sampling first, because the field is smooth only
     piecewise (element by element: kinks at the nodes and where the line crosses an element
     edge), so one Brent search over [a, b] can settle on a kink."""
+    # SciPy loads on first use (start-up: tests/test_startup.py)
     from scipy.optimize import minimize_scalar
 
     sign = -1.0 if kind == "max" else 1.0
@@ -178,6 +179,7 @@ def maximum_on(f, node, start) -> tuple[float, float, float]:
     """The maximum of a smooth field ``f(x, y)`` near a nodal maximum: Nelder-Mead from the
     quadratic-fit estimate ``start`` (value, x, y), to 1e-12 in position; never worse than
     the node ``node`` (value, x, y)."""
+    # SciPy loads on first use (start-up: tests/test_startup.py)
     from scipy.optimize import minimize
 
     res = minimize(lambda p: -float(f(p[0], p[1])), x0=np.array(start[1:]),

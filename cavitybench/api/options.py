@@ -15,7 +15,6 @@ import numpy as np
 
 from cavitybench.base.errors import InputError
 
-
 #: Option role: the option sets the time step (the stability study's time-step axis and the
 #: transient study's refined-step run find it by this role).
 TIME_STEP = "time_step"

@@ -17,6 +17,7 @@ from typing import Any, Callable, ClassVar
 
 import numpy as np
 
+from cavitybench.api.checkpoint import Checkpoint
 from cavitybench.api.options import PERFORMANCE, ROLES, TIME_STEP, OptionSpec
 from cavitybench.api.scene import HORIZONTAL_WALLS, MODES, Scene
 from cavitybench.base.errors import InputError
@@ -104,8 +105,6 @@ class Progress:
 
     def __init__(self, callback: Callable[[float | None, str], None] | None = None,
                  time_budget: float | None = None, checkpoint=None):
-        from cavitybench.api.checkpoint import Checkpoint
-
         self.callback = callback
         self.time_budget = time_budget
         self.checkpoint = checkpoint if checkpoint is not None else Checkpoint(None)

@@ -19,6 +19,7 @@ import click
 from cavitybench.base.errors import InputError
 from cavitybench.cli.options import FILE
 from cavitybench.harness.startup import defer_unused_numpy_submodules, freeze_at_exit
+from cavitybench.plugins import registry
 
 #: Command -> "module:attribute", in the order ``--help`` lists them.
 COMMANDS = {
@@ -61,7 +62,7 @@ class LazyGroup(click.Group):
 def cli(solvers_file):
     """Benchmark solvers for the differentially heated square cavity."""
     if solvers_file is not None:
-        from cavitybench.plugins import registry  # only with a solvers file
+        # a solvers file is read only when one is named
         from cavitybench.plugins.command import SOLVERS_FILE_ENV, load_solvers_file
 
         load_solvers_file(solvers_file)  # a bad file is an input error before any work

@@ -38,7 +38,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from cavitybench.base.errors import InputError
+from cavitybench.plugins import registry
 
 NUMBERS_ALLOWED = ("a number, or a comma-separated list of numbers and ranges A:B:log (per "
                    "decade), A:B:N:log, A:B:N:lin")
@@ -60,8 +63,6 @@ def _number(text: str, field: str) -> float:
 
 
 def _range(text: str, field: str) -> list[float]:
-    import numpy as np
-
     parts = [p.strip() for p in text.split(":")]
     kind = parts[-1]
     if kind not in ("log", "lin") or len(parts) not in (3, 4) or (len(parts) == 3
@@ -205,8 +206,6 @@ def parse_options(pairs) -> dict[str, str]:
 def parse_solvers(text: str | None) -> list[str]:
     """``--solvers a,b``: registered names, checked (default: every available solver that
     runs no external code, :func:`cavitybench.plugins.registry.default_solvers`)."""
-    from cavitybench.plugins import registry
-
     if text is None:
         return registry.default_solvers()
     solvers = list(dict.fromkeys(s.strip() for s in text.split(",") if s.strip()))

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -34,11 +35,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S
+from cavitybench.api.cost import check_affordable, expected_seconds
 from cavitybench.api.external import kill_session
 from cavitybench.api.scene import Scene
-from cavitybench.api.solver import Solution, Status
+from cavitybench.api.solver import Progress, Solution, Status
 from cavitybench.base.errors import InputError
+from cavitybench.base.formatting import ra_tag
+from cavitybench.harness.runner import Case, make_row, run_case
 from cavitybench.harness.store import ResultStore, normalise_row
+from cavitybench.plugins.registry import registered_by_hand
 
 #: Seconds between terminate and kill.
 GRACE_S = 5.0
@@ -69,8 +74,6 @@ class CaseSpec:
                    case.resolution, dict(case.options), time_budget, tags)
 
     def case(self):
-        from cavitybench.harness.runner import Case
-
         data = dict(self.scene)
         name = data.pop("name", "custom")
         return Case(self.solver, Scene.from_dict(data, name=name), self.resolution,
@@ -79,9 +82,6 @@ class CaseSpec:
 
 def _child_main(spec_path: str, store_root: str) -> int:
     """Run one case and write its row into the store (the child process)."""
-    from cavitybench.api.solver import Progress
-    from cavitybench.harness.runner import run_case
-
     with open(spec_path) as fh:
         raw = json.load(fh)
     spec = CaseSpec(**raw)
@@ -95,8 +95,6 @@ def _child_main(spec_path: str, store_root: str) -> int:
 
 def _failure_row(spec: CaseSpec, status: Status, reason: str, wall: float) -> dict:
     """The row of a run the harness ended (the solver never returned)."""
-    from cavitybench.harness.runner import make_row
-
     case = spec.case()
     sol = Solution.failed(case.solver_name, case.resolution, status, reason, solve_s=wall)
     row = make_row(case, sol)
@@ -229,9 +227,6 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
     rows, todo, retried = _reusable(cases, store, force, hard_timeout, time_budget,
                                     memory_limit_mb)
     reused = dict(rows)
-    from cavitybench.api.cost import check_affordable, expected_seconds
-    from cavitybench.plugins.registry import registered_by_hand
-
     check_affordable(todo, allow_large)
     if jobs > 1:  # longest first: the last runs to start are the short ones
         todo.sort(key=expected_seconds, reverse=True)
@@ -278,9 +273,6 @@ def _reusable(cases: list, store, force: bool, hard_timeout, time_budget, memory
 
 def _run_here(cases: list, store, bar, time_budget, checkpoint_every) -> dict:
     """Run ``cases`` in this process (no isolation): solvers registered by hand, debugging."""
-    from cavitybench.api.solver import Progress
-    from cavitybench.harness.runner import run_case
-
     rows = {}
     for case in cases:
         bar.started(case)
@@ -313,11 +305,7 @@ class _Feedback:
     terminal, one log line per finished run."""
 
     def __init__(self, desc: str, cases: list, reused: dict):
-        import threading
-
-        from tqdm import tqdm
-
-        from cavitybench.api.cost import expected_seconds
+        from tqdm import tqdm  # tqdm: only on a terminal
 
         self.cost = {c.key: max(expected_seconds(c), 1e-3) for c in cases}
         self.desc, self.total, self.count, self.reused = desc, len(cases), 0, len(reused)
@@ -384,14 +372,13 @@ def _lifted(row: dict, hard_timeout, time_budget, memory_limit_mb) -> bool:
 
 def _label(case) -> str:
     """A running case as the progress bar names it: solver, scene, resolution."""
-    from cavitybench.base.formatting import ra_tag
-
     where = case.scene.name or f"Ra={ra_tag(case.scene.ra)}"
     return f"{case.solver_name} {where} n={case.resolution}"
 
 
 def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None,
                force=False) -> dict:
+    # a thread pool: only for --jobs > 1
     from concurrent.futures import ThreadPoolExecutor, as_completed
 
     # threads only wait on child processes: the work happens in the children
@@ -442,7 +429,7 @@ def _stop_children() -> None:
 
 def _run_dask(todo, specs, store, scheduler, hard_timeout, bar, force=False) -> dict:
     try:
-        from distributed import Client, as_completed
+        from distributed import Client, as_completed  # Dask: only with --executor dask
     except ImportError:
         raise InputError("--executor", "dask", "installed with the extra: pip install "
                          "'cavitybench[dask]'") from None
@@ -467,13 +454,12 @@ def _apply_memory_limit() -> None:
     """Cap this (child) process's address space, before the heavy imports."""
     mb = os.environ.get("CAVITYBENCH_MEMORY_LIMIT_MB")
     if mb:
-        import resource
-
         limit = int(float(mb) * 1024 * 1024)
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
 
 if __name__ == "__main__":  # the child process
+    # here, not at the top: a module that imports this one does not start a child
     from cavitybench.api.checkpoint import terminate_gracefully
     from cavitybench.harness.startup import defer_unused_numpy_submodules, freeze_at_exit
 

@@ -11,12 +11,18 @@ from __future__ import annotations
 import math
 import os
 import platform
+import random
+import resource
 import time
+import traceback
 from datetime import datetime, timezone
 
 import numpy as np
 
 from cavitybench import __version__
+from cavitybench.analysis.reference import reference_for
+from cavitybench.analysis.uncertainty import run_uncertainty, verdict
+from cavitybench.api import external
 from cavitybench.api.arrays import solution_arrays
 from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S, Checkpoint
 from cavitybench.api.metrics import compute_metrics, metric_names
@@ -46,15 +52,13 @@ def _peak_rss_mb() -> float | None:
     except OSError:
         pass
     try:
-        import resource
-
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     except Exception:  # pragma: no cover
         return None
 
 
 def machine_info() -> dict:
-    import scipy
+    import scipy  # SciPy loads on first use (start-up: tests/test_startup.py)
 
     return {
         "machine": platform.node(),
@@ -110,16 +114,12 @@ def seed_from_key(key: str) -> int:
 def seed_global_generators(seed: int) -> None:
     """Seed the generators libraries draw from without taking a seed (NumPy's legacy global
     generator: pyamg's spectral-radius estimate draws from it; Python's ``random``)."""
-    import random
-
     np.random.seed(seed)
     random.seed(seed)
 
 
 def _cpu_s() -> tuple[float, float]:
     """(this process's CPU seconds, its reaped children's), user + system."""
-    import resource
-
     me = resource.getrusage(resource.RUSAGE_SELF)
     kids = resource.getrusage(resource.RUSAGE_CHILDREN)
     return me.ru_utime + me.ru_stime, kids.ru_utime + kids.ru_stime
@@ -135,8 +135,6 @@ def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, 
     adds what this process spent before (its imports), the whole-process figure that a
     comparison with another code's whole process needs.
     """
-    from cavitybench.api import external
-
     progress = progress or Progress()
     solver = case.cls()
     why = solver.why_not(case.scene)
@@ -154,8 +152,6 @@ def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, 
         solution = Solution.failed(case.solver_name, case.resolution, Status.ERROR,
                                    "MemoryError", solve_s=time.perf_counter() - t0)
     except Exception as exc:
-        import traceback
-
         last = traceback.format_exception_only(type(exc), exc)[-1].strip()
         solution = Solution.failed(case.solver_name, case.resolution, Status.ERROR, last,
                                    solve_s=time.perf_counter() - t0)
@@ -303,9 +299,6 @@ def _verdicts(row: dict, store_root=None) -> dict:
     (:func:`cavitybench.analysis.reference.reference_for`: the literature where it covers the scene,
     else the in-house reference stored in ``store_root``; :func:`cavitybench.analysis.uncertainty.
     verdict`)."""
-    from cavitybench.analysis.reference import reference_for
-    from cavitybench.analysis.uncertainty import run_uncertainty, verdict
-
     out = {}
     for m in metric_names():
         ref = reference_for(row["scene"], m, store_root)

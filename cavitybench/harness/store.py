@@ -40,6 +40,8 @@ import io
 import json
 import math
 import os
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -154,16 +156,13 @@ class ResultStore:
                 raise ValueError("a row file holds one JSON object")
             return flat
         # stores written before rows were JSON (Parquet through pandas/pyarrow)
-        import pyarrow.parquet as pq
+        import pyarrow.parquet as pq  # pyarrow: only for stores written before rows were JSON
 
         return pq.read_table(self._legacy_row_path(key)).to_pylist()[0]
 
     def quarantine(self, key: str, why: str) -> None:
         """Move the files of run ``key`` to ``quarantine/`` (one warning line): the run is
         recomputed when a study needs it again."""
-        import sys
-        import time
-
         folder = self.root / "quarantine"
         folder.mkdir(exist_ok=True)
         stamp = time.strftime("%Y%m%dT%H%M%S")
@@ -227,7 +226,7 @@ class ResultStore:
     def load(self):
         """Every finished run as one tidy DataFrame: one row per run, options as
         ``option_<name>`` columns, JSON columns as text (temporary files ignored)."""
-        import pandas as pd
+        import pandas as pd  # pandas: only for a DataFrame
 
         flat = [encode_row(r) for r in self.records()]
         return pd.DataFrame(flat) if flat else pd.DataFrame()

@@ -71,11 +71,14 @@ def eigenvalues_near(J, B, shift: complex, k: int = 10, tol: float = 1e-9,
     such factors are checked on one seeded vector and replaced by the default's when their
     residual exceeds 1e-10.
     """
-    import scipy.sparse as sp
+    import scipy.sparse as sp  # SciPy loads on first use (start-up: tests/test_startup.py)
+
+    # SciPy loads on first use (start-up: tests/test_startup.py)
     from scipy.sparse.linalg import LinearOperator, eigs
 
     n = J.shape[0]
     if sp.issparse(J):
+        # SciPy loads on first use (start-up: tests/test_startup.py)
         from scipy.sparse.linalg import splu
 
         A = (J.astype(complex) - shift * B).tocsc()
@@ -90,7 +93,7 @@ def eigenvalues_near(J, B, shift: complex, k: int = 10, tol: float = 1e-9,
             solve = splu(A).solve
         del A
     else:
-        import scipy.linalg as sl
+        import scipy.linalg as sl  # SciPy loads on first use (start-up: tests/test_startup.py)
 
         A = np.asfortranarray(J, dtype=complex)
         A -= shift * B.toarray()

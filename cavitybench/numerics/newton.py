@@ -16,6 +16,8 @@ import numpy as np
 
 from cavitybench.api.options import PERFORMANCE, OptionSpec
 from cavitybench.base.errors import BudgetExpired, NewtonFailure
+from cavitybench.numerics.memory import release_freed_memory
+from cavitybench.numerics.sparse_lu import factorise_ordered
 
 __all__ = ["BudgetExpired", "NewtonFailure", "NewtonResult", "newton_solve", "continuation",
            "NEWTON_TOL", "MAX_NEWTON", "CONTINUATION_FACTOR", "CONTINUATION_START", "STAGE_TOL"]
@@ -99,6 +101,7 @@ def _gmres(A, b, precondition, rtol: float, restart: int, cycles: int):
     residual and checks the true one ``rtol |b|`` only then, so ``cycles`` > 1 lets a cycle
     that stopped just short be finished.
     """
+    # SciPy loads on first use (start-up: tests/test_startup.py)
     import scipy.sparse.linalg as spla
 
     count = [0]
@@ -165,14 +168,10 @@ class ReusedFactorisation:
     def release(self) -> None:
         """Free the factors (the largest arrays of a Newton solver) once the solve is done,
         before the post-processing allocates its own."""
-        from cavitybench.numerics.memory import release_freed_memory
-
         self.lu, self.key = None, None
         release_freed_memory()
 
     def _fresh(self, A, b, key):
-        from cavitybench.numerics.memory import release_freed_memory
-
         self.lu = None  # free the old factors before the new ones exist (peak memory)
         release_freed_memory()  # and what the heap kept of them and of the steps since
         self.lu, self.key = self.factorise(A), key
@@ -192,6 +191,7 @@ class ReusedFactorisation:
 
 
 def _superlu(A):
+    # SciPy loads on first use (start-up: tests/test_startup.py)
     import scipy.sparse.linalg as spla
 
     return spla.splu(A)  # SuperLU, default COLAMD ordering, partial pivoting
@@ -243,9 +243,8 @@ class ApproximateFactorisation:
                 "gmres_iterations": self.gmres_iterations}
 
     def _factorise(self, A):
+        # SciPy loads on first use (start-up: tests/test_startup.py)
         import scipy.sparse.linalg as spla
-
-        from cavitybench.numerics.sparse_lu import factorise_ordered
 
         self._apply = None  # free the old factors first: they are the peak memory
         B = self.approximate(A)

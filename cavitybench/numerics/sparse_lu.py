@@ -69,6 +69,7 @@ class SymmetricOrderLU:
     """
 
     def __init__(self, A, pivot_threshold: float = 0.0):
+        # SciPy loads on first use (start-up: tests/test_startup.py)
         import scipy.sparse.linalg as spla
 
         self._lu = spla.splu(A, permc_spec="NATURAL", diag_pivot_thresh=pivot_threshold,

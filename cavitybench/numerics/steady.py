@@ -95,7 +95,7 @@ class SteadyStateMonitor:
 def coverage_factor(samples: int) -> float:
     """The two-sided 95 % Student-t factor for a standard error from ``samples`` values
     (``samples - 1`` degrees of freedom): 12.7 for 2, 3.18 for 4, 2.09 for 20."""
-    from scipy.stats import t
+    from scipy.stats import t  # SciPy loads on first use (start-up: tests/test_startup.py)
 
     return float(t.ppf(0.975, samples - 1))
 

@@ -72,8 +72,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cavitybench.api.scene import HORIZONTAL_WALLS, MODES
+from cavitybench.api.external import run_program
 from cavitybench.api.fields import grid_fields, trapezoid_weights, wall_derivative
+from cavitybench.api.scene import HORIZONTAL_WALLS, MODES
 from cavitybench.api.solver import (Capabilities, History, OptionSpec, RunInfo, Solution, Solver,
                                     Status)
 from cavitybench.base.errors import InputError
@@ -264,8 +265,6 @@ class CommandSolver(Solver):
                              f"{{resolution}} ({exc})") from None
 
     def solve(self, scene, resolution, options, progress):
-        from cavitybench.api.external import run_program
-
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix=f"cavitybench-{self.name}-") as work:
             work = Path(work)

@@ -37,6 +37,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from cavitybench.base.atomic import write_text
+
 #: Groups whose entries are kept: every group of this prefix.
 PREFIX = "cavitybench."
 
@@ -136,6 +138,7 @@ def _cache_file(directory: Path) -> Path:
 
 def scan() -> dict[str, list[tuple[str, str]]]:
     """group -> [(name, value)] of every ``cavitybench.`` group, from installed metadata."""
+    # the entry-point cache spares most processes this import
     from importlib.metadata import entry_points as installed
 
     found = installed()
@@ -158,8 +161,6 @@ def _read() -> dict[str, list[tuple[str, str]]]:
         pass  # none yet, damaged or foreign: scan and replace it
     groups = scan()
     try:
-        from cavitybench.base.atomic import write_text
-
         write_text(path, json.dumps({"format": FORMAT, "state": state, "groups": groups}))
     except OSError:
         pass  # not writable: every process scans, as without a cache

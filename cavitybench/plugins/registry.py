@@ -12,6 +12,7 @@ as unavailable with the reason, which says how to install it.
 
 from __future__ import annotations
 
+import traceback
 from dataclasses import dataclass
 
 from cavitybench.api.solver import Solver
@@ -53,6 +54,7 @@ def _entry_points() -> dict:
 def _command_solvers() -> dict:
     """The solvers of the solvers file named by ``CAVITYBENCH_SOLVERS_FILE``
     (:mod:`cavitybench.plugins.command`); none without one."""
+    # a solvers file is read only when one is named
     from cavitybench.plugins.command import command_solvers, solvers_file
 
     found = command_solvers()
@@ -98,6 +100,7 @@ def entry(name: str) -> SolverEntry:
         result = SolverEntry(name, f"{_manual[name].__module__}.{_manual[name].__qualname__}",
                              _manual[name])
     elif name in commands and name not in _entry_points():
+        # a solvers file is read only when one is named
         from cavitybench.plugins.command import solvers_file
 
         result = SolverEntry(name, f"solvers file {solvers_file()}", commands[name])
@@ -117,8 +120,6 @@ def entry(name: str) -> SolverEntry:
             else:
                 result.cls = cls
         except Exception as exc:  # a broken plugin is listed, not fatal
-            import traceback
-
             last = traceback.format_exception_only(type(exc), exc)[-1].strip()
             result.reason = f"import failed: {last}"
     _loaded[name] = result

@@ -11,8 +11,8 @@
 package was one module (cavitybench 0.1).
 """
 
-from cavitybench.report.model import (FAILED_STATUSES, Figure, Report, Table, figure_file,
-                                      to_html, to_markdown, write_report)
+from cavitybench.report.model import (FAILED_STATUSES, Figure, Report, Table, figure_file, to_html,
+                                      to_markdown, write_report)
 
 __all__ = ["FAILED_STATUSES", "Figure", "Report", "Table", "figure_file", "to_html",
            "to_markdown", "write_report"]

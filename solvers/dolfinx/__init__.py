@@ -35,10 +35,12 @@ from pathlib import Path
 
 import numpy as np
 
-from cavitybench.api import Capabilities, CostModel, OptionSpec, RunInfo, Solution, Solver, Status
-from cavitybench.numerics.meshes import GRADING
+from cavitybench.api import (Capabilities, CostModel, OptionSpec, RunInfo, Solution, Solver,
+                             Status, TensorGridFields, consistent_wall_nusselt, grid_fields,
+                             run_program)
+from cavitybench.numerics.meshes import GRADING, graded_points, tensor_triangles
 from cavitybench.numerics.newton import (CONTINUATION_FACTOR, CONTINUATION_START, MAX_NEWTON,
-                                         NEWTON_TOL, STAGE_TOL)
+                                         NEWTON_TOL, STAGE_TOL, ra_schedule)
 
 PROGRAM = Path(__file__).with_name("program.py")
 PYTHON_ENV = "CAVITYBENCH_DOLFINX_PYTHON"
@@ -110,10 +112,6 @@ class DolfinxSolver(Solver):
         return dolfinx_python()[1] or None
 
     def solve(self, scene, resolution, options, progress):
-        from cavitybench.api import run_program
-        from cavitybench.numerics.meshes import graded_points, tensor_triangles
-        from cavitybench.numerics.newton import ra_schedule
-
         python, why = dolfinx_python()
         if python is None:
             return Solution.failed(self.name, resolution, Status.SKIPPED, why)
@@ -157,8 +155,6 @@ class DolfinxSolver(Solver):
         return self._solution(scene, resolution, data, extra, wall, unknowns)
 
     def _solution(self, scene, resolution, data, extra, wall, unknowns) -> Solution:
-        from cavitybench.api import consistent_wall_nusselt
-
         status = Status(str(data["status"]))
         setup = float(data["import_s"]) + float(data["setup_s"])
         extra.update(import_s=float(data["import_s"]), form_setup_s=float(data["setup_s"]))
@@ -186,8 +182,6 @@ def P2GridFields(x2, y2, data, qx_integral):
     (vertices at even, edge midpoints at odd places): the cavity integral of qx from the
     element quadrature, and u, v along a mesh line (x = 0.5 or y = H/2 through vertices)
     as the P2 field itself there, piecewise quadratic through three nodes per edge."""
-    from cavitybench.api import TensorGridFields, grid_fields
-
     base = grid_fields(x2, y2, data["u"], data["v"], data["T"], psi=data["psi"], p=data["p"])
 
     class Fields(TensorGridFields):

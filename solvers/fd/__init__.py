@@ -11,8 +11,9 @@ import time
 
 import numpy as np
 
-from cavitybench.api import (TIME_STEP, Capabilities, CostModel, OptionSpec, RunInfo, Solution,
-                             Solver, Status)
+from cavitybench.api import (TIME_STEP, Capabilities, CostModel, OptionSpec, RunFailure, RunInfo,
+                             Solution, Solver, Status, TensorGridFields, trapezoid_weights)
+from cavitybench.numerics.march import MarchControl
 from cavitybench.numerics.newton import CONTINUATION_FACTOR, MAX_NEWTON, NEWTON_TOL
 
 
@@ -56,9 +57,10 @@ class FiniteDifferenceSolver(Solver):
     )
 
     def solve(self, scene, resolution, options, progress):
-        from cavitybench.api import RunFailure
-
+        # the numerics: loaded by a run, not by listing the solvers
         from .discretisation import Grid, VorticityStreamfunctionFD
+
+        # the numerics: loaded by a run, not by listing the solvers
         from .newton import solve_steady
 
         t0 = time.perf_counter()
@@ -98,9 +100,7 @@ class FiniteDifferenceSolver(Solver):
             return self._solution(op, X[:n], omega, T, options, run, common)
 
         # transient
-        from cavitybench.numerics.march import MarchControl
-
-        from .transient import march
+        from .transient import march  # the numerics: loaded by a run, not by listing the solvers
 
         op = VorticityStreamfunctionFD(grid, scene.ra, scene.pr, scene.horizontal_walls,
                                        options["wall_vorticity"])
@@ -116,6 +116,7 @@ class FiniteDifferenceSolver(Solver):
             sol.run = run
             sol.history = hist
             return sol
+        # the numerics: loaded by a run, not by listing the solvers
         from .transient import VorticityPDE
 
         psi = VorticityPDE(op).streamfunction(out["omega"])
@@ -125,8 +126,6 @@ class FiniteDifferenceSolver(Solver):
 
     @staticmethod
     def _solution(op, psi, omega, T, options, run, common):
-        from cavitybench.api import TensorGridFields, trapezoid_weights
-
         g = op.grid
         u, v = op.velocity(psi)
         shape = (g.nx, g.ny)

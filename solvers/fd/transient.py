@@ -83,6 +83,8 @@ def march(op: VorticityStreamfunctionFD, scene, tolerance: float, flux: str, ctl
     and the final steady-state measure ``steady_rate``.
     """
     import pde  # heavy: imported only when a transient run is asked for
+
+    # py-pde: only for a transient run
     from pde.trackers.base import FinishedSimulation, TrackerBase
 
     g = op.grid

@@ -11,13 +11,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from cavitybench.api import (TIME_STEP, Capabilities, CostModel, OptionSpec, RunInfo, Solution,
-                             Solver, Status)
-from cavitybench.numerics.eigen import EIGEN_SEARCH, EIGEN_SHIFTS, EIGEN_TRACK
+from cavitybench.api import (TIME_STEP, Capabilities, CostModel, OptionSpec, RunFailure, RunInfo,
+                             Solution, Solver, Status, TensorGridFields)
+from cavitybench.numerics.eigen import EIGEN_SEARCH, EIGEN_SHIFTS, EIGEN_TRACK, record_eigenvalues
+from cavitybench.numerics.march import MarchControl
 from cavitybench.numerics.memory import limit_heap_retention, release_freed_memory
 from cavitybench.numerics.meshes import GRADING
 from cavitybench.numerics.newton import (CONTINUATION_FACTOR, CONTINUATION_START, MAX_NEWTON,
-                                         NEWTON_TOL, STAGE_TOL)
+                                         NEWTON_TOL, STAGE_TOL, continuation, newton_solve)
 
 
 class FiniteElementSolver(Solver):
@@ -57,9 +58,7 @@ class FiniteElementSolver(Solver):
     )
 
     def solve(self, scene, resolution, options, progress):
-        from cavitybench.api import RunFailure
-        from cavitybench.numerics.newton import continuation, newton_solve
-
+        # the numerics: loaded by a run, not by listing the solvers
         from .discretisation import TaylorHood
 
         t0 = time.perf_counter()
@@ -106,8 +105,7 @@ class FiniteElementSolver(Solver):
                       extra={"continuation": [float(r) for r in stages],
                              "dofs": int(model.N),
                              **model.linear_solver.counters()})
-        from cavitybench.numerics.eigen import record_eigenvalues
-
+        # the numerics: loaded by a run, not by listing the solvers
         from .stability import leading_eigenvalues
 
         record_eigenvalues(run, scene, options,
@@ -118,9 +116,7 @@ class FiniteElementSolver(Solver):
 
 
     def _transient(self, model, scene, options, progress, deadline, setup, common):
-        from cavitybench.numerics.march import MarchControl
-
-        from .transient import march
+        from .transient import march  # the numerics: loaded by a run, not by listing the solvers
 
         t1 = time.perf_counter()
         ctl = MarchControl(scene, progress, max_steps=10_000_000)
@@ -153,8 +149,6 @@ def _FEFields(x, y, arrays, integrals, velocity):
     """Fields on the P2 node grid, with cavity integrals from the element quadrature and the
     P2 velocity itself along lines (``velocity``: scikit-fem's interpolator, points (2, n) ->
     (u, v)), on which the metrics refine the mid-line maxima."""
-    from cavitybench.api import TensorGridFields
-
     class FEFields(TensorGridFields):
         def integrate(self, name):
             if name in integrals:

@@ -256,6 +256,7 @@ def _stack_values(basis):
     """(values, gradients) of a scalar scikit-fem basis at its quadrature points, stacked
     over the local basis functions; the basis is given views of the stacks in place of its
     own arrays."""
+    # scikit-fem: loaded by a run, not by listing the solvers
     from skfem.element import DiscreteField
 
     fields = [f[0] for f in basis.basis]

@@ -21,6 +21,8 @@ residual onto the P2 trace on the wall.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import scipy.sparse as sp
 import skfem as fem
@@ -30,6 +32,8 @@ from cavitybench.api import consistent_wall_nusselt
 from cavitybench.numerics.meshes import graded_points
 from cavitybench.numerics.newton import ReusedFactorisation
 from cavitybench.numerics.sparse_lu import SymmetricOrderLU, grid_nested_dissection
+
+from .assembly import PatternAssembly
 
 
 def _conv(gradU, U):
@@ -151,8 +155,6 @@ class TaylorHood:
         # :meth:`with_ra`; the Ra of the factors is its reuse key
         self.free_order = self._nested_dissection(np.setdiff1d(np.arange(self.N),
                                                                self.dirichlet))
-        from .assembly import PatternAssembly
-
         self.assembly = PatternAssembly(self, self.free_order)
         self.bp.basis = None  # the pressure's values are no longer needed either
         # every integral from here on goes through the scalar basis (:mod:`.assembly`): the
@@ -166,8 +168,6 @@ class TaylorHood:
 
     def with_ra(self, ra: float) -> "TaylorHood":
         """The same mesh, bases and Ra-independent matrices at another Ra (continuation)."""
-        import copy
-
         other = copy.copy(self)
         other.ra = float(ra)
         return other

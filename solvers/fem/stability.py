@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from cavitybench.numerics.eigen import default_shifts, search
+from cavitybench.numerics.sparse_lu import SymmetricOrderLU
 
 
 def pencil(model, z: np.ndarray):
@@ -24,8 +25,6 @@ def pencil(model, z: np.ndarray):
 def leading_eigenvalues(model, z: np.ndarray, ra: float, shifts=None, k: int = 10,
                         keep: int = 6) -> dict:
     """The rightmost eigenvalues at the steady state ``z`` (one class, "full")."""
-    from cavitybench.numerics.sparse_lu import SymmetricOrderLU
-
     shifts = default_shifts(ra, model.pr) if shifts is None else shifts
     # the pencil comes in the Newton matrix's nested-dissection order: factorised in it
     return search({"full": lambda: pencil(model, z)}, shifts, k, keep,

@@ -10,9 +10,12 @@ import time
 
 import numpy as np
 
-from cavitybench.api import (PERFORMANCE, TIME_STEP, Capabilities, CostModel, OptionSpec, RunInfo,
-                             Solution, Solver, Status)
+from cavitybench.api import (PERFORMANCE, TIME_STEP, Capabilities, CostModel, OptionSpec,
+                             RunFailure, RunInfo, Solution, Solver, Status, TensorGridFields,
+                             streamfunction_from_u, subset, trapezoid_weights)
+from cavitybench.numerics.march import MarchControl
 from cavitybench.numerics.newton import CONTINUATION_FACTOR, NEWTON_TOL, STAGE_TOL
+from cavitybench.numerics.steady import SteadyStateMonitor
 
 
 class GridISPHSolver(Solver):
@@ -75,7 +78,7 @@ class GridISPHSolver(Solver):
     )
 
     def _settings(self, options):
-        from .scheme import Settings
+        from .scheme import Settings  # the numerics: loaded by a run, not by listing the solvers
 
         return Settings(h_ratio=options["h_ratio"], laplacian=options["laplacian"],
                         eta=options["eta"],
@@ -84,7 +87,7 @@ class GridISPHSolver(Solver):
                         pressure_mirror=options["pressure_mirror"])
 
     def solve(self, scene, resolution, options, progress):
-        from .scheme import GridISPH
+        from .scheme import GridISPH  # the numerics: loaded by a run, not by listing the solvers
 
         t0 = time.perf_counter()
         settings = self._settings(options)
@@ -105,8 +108,7 @@ class GridISPHSolver(Solver):
         method = options["steady_method"]
         extra["steady_method"] = method if scene.mode == "steady" else "march"
         if scene.mode == "steady" and method == "newton":
-            from cavitybench.api import RunFailure
-
+            # the numerics: loaded by a run, not by listing the solvers
             from .steady import solve_steady
 
             t1 = time.perf_counter()
@@ -129,10 +131,6 @@ class GridISPHSolver(Solver):
         return self._march(model, scene, dt, options, progress, deadline, setup, extra, common)
 
     def _march(self, model, scene, dt, options, progress, deadline, setup, extra, common):
-        from cavitybench.api import subset
-        from cavitybench.numerics.march import MarchControl
-        from cavitybench.numerics.steady import SteadyStateMonitor
-
         t1 = time.perf_counter()
         u, v, T = model.initial_state()
         p = np.zeros(model.n)
@@ -226,8 +224,6 @@ class GridISPHSolver(Solver):
 
     @staticmethod
     def _solution(model, u, v, T, p, run, common):
-        from cavitybench.api import TensorGridFields, streamfunction_from_u
-
         shape = (model.N, model.ny)
         hot, cold = model.wall_nusselt(T)
         wy = _trapezoid(model.y)
@@ -247,6 +243,4 @@ class GridISPHSolver(Solver):
 
 
 def _trapezoid(s):
-    from cavitybench.api import trapezoid_weights
-
     return trapezoid_weights(s)

@@ -103,7 +103,7 @@ class PressureSolve:
             lu = spla.splu(M.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                            options={"SymmetricMode": True})
             return spla.LinearOperator(M.shape, lu.solve)
-        import pyamg
+        import pyamg  # only above the LU size
 
         return pyamg.smoothed_aggregation_solver(
             M, symmetry="hermitian", max_coarse=200).aspreconditioner()

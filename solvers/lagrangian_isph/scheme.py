@@ -279,7 +279,7 @@ class LagrangianISPH(PressureSolve):
         """Take the state :meth:`state` returned. The preconditioner is rebuilt from its
         matrix with NumPy's global generator as it was at its first build; the caller sets the
         generator's state of the checkpoint afterwards."""
-        import scipy.sparse as sp
+        import scipy.sparse as sp  # SciPy loads on first use (start-up: tests/test_startup.py)
 
         for name in ("pos", "u", "v", "T", "p"):
             setattr(self, name, np.array(arrays[name]))

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from cavitybench.api import (TIME_STEP, Capabilities, CostModel, History, OptionSpec, RunInfo,
-                             Solution, Solver, Status)
+                             Solution, Solver, Status, grid_fields, run_program, wall_derivative)
 
 PROJECT_DIR = "/usr/share/openfoam"
 INSTALL = "install Debian's OpenFOAM (apt-get install -y openfoam)"
@@ -98,9 +98,7 @@ class OpenFOAMSolver(Solver):
         return None
 
     def solve(self, scene, resolution, options, progress):
-        from cavitybench.api import run_program
-
-        from .case import write_case
+        from .case import write_case  # the numerics: loaded by a run, not by listing the solvers
 
         t0 = time.perf_counter()
         transient = scene.mode == "transient"
@@ -146,6 +144,7 @@ class OpenFOAMSolver(Solver):
         return sol
 
     def _read(self, work, scene, resolution, shape, text, transient, options) -> Solution:
+        # the numerics: loaded by a run, not by listing the solvers
         from .case import read_internal, read_points, time_directories
 
         nx, ny = shape["nx"], shape["ny"]
@@ -219,8 +218,6 @@ class _Grid:
 
     def wall_nusselt(self, T):
         """Local Nu at the wall faces' centres (y = yc) and the face-sum means."""
-        from cavitybench.api import wall_derivative
-
         hot = -wall_derivative(0.0, self.xc[:2], 1.0, T[:2])
         cold = -wall_derivative(1.0, self.xc[::-1][:2], 0.0, T[::-1][:2])
         dy = np.diff(self.yf)
@@ -244,8 +241,6 @@ class _Grid:
         return U, V, TT
 
     def solution_parts(self, u, v, T):
-        from cavitybench.api import grid_fields
-
         wall, means = self.wall_nusselt(T)
         U, V, TT = self.completed(u, v, T)
         return grid_fields(self.x, self.y, U, V, TT), wall, means

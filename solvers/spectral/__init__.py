@@ -90,6 +90,7 @@ class SpectralSolver(Solver):
         return int(8 * math.ceil(degree / 8 - 1e-9))
 
     def solve(self, scene, resolution, options, progress):
+        # the numerics: loaded by a run, not by listing the solvers
         from .steady import solve_steady
 
         return solve_steady(self, scene, resolution, options, progress)

@@ -40,7 +40,7 @@ def leading_eigenvalues(model, z: np.ndarray, ra: float, shifts=None, k: int = 1
 def dense_spectrum(model, z: np.ndarray, ra: float, parity: int = +1) -> np.ndarray:
     """Every eigenvalue of the pencil (J, B) by QZ (scipy.linalg.eig; small models only, the
     check of the shift-invert search), sorted by decreasing real part."""
-    import scipy.linalg as sl
+    import scipy.linalg as sl  # SciPy loads on first use (start-up: tests/test_startup.py)
 
     lam = sl.eig(model.jacobian(z, ra, parity), model.mass(parity).toarray(), right=False)
     lam = lam[np.isfinite(lam)]

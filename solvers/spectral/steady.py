@@ -17,7 +17,12 @@ import time
 import numpy as np
 
 from cavitybench.api import NewtonFailure, RunFailure, RunInfo, Solution, Status
+from cavitybench.numerics.eigen import record_eigenvalues
 from cavitybench.numerics.newton import continuation, newton_solve
+
+from .discretisation import StreamfunctionTemperature
+from .fields import SpectralFields, wall_nusselt
+from .stability import leading_eigenvalues
 
 #: The residual Newton must reach, relative to its first one. Collocated fourth derivatives
 #: have a round-off floor that grows with the degree (the entries of D^4 grow as N^8: at
@@ -44,7 +49,7 @@ class DenseNewtonSystem:
         return self.model.residual(z, self.ra)
 
     def update(self, z, F):
-        import scipy.linalg as sl
+        import scipy.linalg as sl  # SciPy loads on first use (start-up: tests/test_startup.py)
 
         if self.lu is None or self.last >= self.reuse_below:
             self.lu = None  # free the old factors before the new Jacobian exists
@@ -64,8 +69,6 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
     """The steady state of ``scene`` at degree ``resolution`` (see the module docstring), with
     the rightmost eigenvalues of its linearisation when the scene asks for ``eigenvalues``
     (:mod:`.stability`)."""
-    from .fields import SpectralFields, wall_nusselt
-
     common = dict(solver=solver.name, resolution=resolution,
                   unknowns=int((resolution + 1) * (solver.degree_y(resolution, scene.aspect) + 1)))
     t0 = time.perf_counter()
@@ -74,10 +77,6 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
     except RunFailure as exc:
         return Solution.failed(**common, status=exc.status, reason=str(exc),
                                solve_s=time.perf_counter() - t0)
-    from cavitybench.numerics.eigen import record_eigenvalues
-
-    from .stability import leading_eigenvalues
-
     record_eigenvalues(run, scene, options,
                        lambda shifts: leading_eigenvalues(fine, z, scene.ra, shifts,
                                                           classes=options["eigen_classes"]))
@@ -93,8 +92,6 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
 def steady_state(solver, scene, resolution: int, options: dict, progress):
     """(model, unknowns, RunInfo) of the converged steady state; raises
     :class:`~cavitybench.base.errors.RunFailure` when Newton or the continuation fails."""
-    from .discretisation import StreamfunctionTemperature
-
     t0 = time.perf_counter()
     deadline = progress.deadline
 

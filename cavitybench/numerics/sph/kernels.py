@@ -61,7 +61,7 @@ class QuinticSpline:
         """dW/dr (<= 0)."""
         r = np.asarray(r, dtype=float)
         if r.ndim == 1 and r.size > 1000:  # pair arrays: the compiled loop, same formula
-            from .pairsum import quintic_dw
+            from .pairsum import quintic_dw  # numba: compiled on first use
 
             return self.sigma / self.h**3 * quintic_dw(r / self.h)
         return self.sigma / self.h**3 * self._dw(r / self.h)

@@ -94,7 +94,7 @@ def gradient_correction(pairs: PairList, gx, gy, V, n: int) -> np.ndarray:
 
     Raises numpy.linalg.LinAlgError where an L_i is singular (particles on a line).
     """
-    from .pairsum import correction_inverse
+    from .pairsum import correction_inverse  # numba: compiled on first use
 
     V = np.broadcast_to(np.asarray(V, float), pairs.r.shape)
     Linv, bad = correction_inverse(row_pointer(pairs), gx, gy, pairs.dx, pairs.dy,
@@ -106,7 +106,7 @@ def gradient_correction(pairs: PairList, gx, gy, V, n: int) -> np.ndarray:
 
 def apply_correction(pairs: PairList, Linv, gx, gy):
     """Eq. (58): grad W~_ij = L_i^{-1} grad_i W_ij."""
-    from .pairsum import apply_row_matrices
+    from .pairsum import apply_row_matrices  # numba: compiled on first use
 
     return apply_row_matrices(row_pointer(pairs), Linv, gx, gy)
 
