@@ -57,7 +57,11 @@ def test_run_json_contract(tmp_path):
                 "nu_min_y", "u_max", "u_max_y", "v_max", "v_max_x", "psi_mid", "psi_max",
                 "psi_max_x", "psi_max_y", "u_max_node", "u_max_y_node", "nu_max_node"):
         assert isinstance(data["metrics"][key], float), key
-    assert set(data["timing"]) == {"setup_s", "warmup_s", "solve_s", "cpu_s", "process_cpu_s"}
+    assert set(data["timing"]) == {"setup_s", "warmup_s", "solve_s", "cpu_s", "process_cpu_s",
+                                   "estimate_s"}
+    assert data["resolution_verdict"] == "resolved"  # fd 21 at Ra = 1e3: within 1 %
+    assert data["discretisation"]["companion_resolution"] == 11
+    assert data["stability"]["verdict"] == "stable"  # below the literature's onset
     assert data["timing"]["cpu_s"] > 0 and data["timing"]["process_cpu_s"] >= data["timing"]["cpu_s"]
     assert data["scene"]["ra"] == 1000.0 and data["status"] == "converged"
     assert data["eigenvalues"] is None  # the scene does not ask for them
@@ -69,7 +73,9 @@ def test_run_json_prints_the_eigenvalues_a_scene_asks_for(tmp_path):
     p.write_text('ra = 1e5\noutputs = ["metrics", "eigenvalues"]\n')
     out = cli("run", str(p), "--solver", "spectral", "--resolution", "16", "--json",
               cwd=tmp_path)
-    assert out.returncode == 0, out.stderr
+    # degree 16 at Ra = 1e5: converged, but its Chebyshev tail says under-resolved (exit 4)
+    assert out.returncode == 4, out.stderr
+    assert json.loads(out.stdout)["resolution_verdict"] == "under-resolved"
     ev = json.loads(out.stdout)["eigenvalues"]
     assert ev["leading_pair"][0] < 0 and ev["leading_pair"][1] > 0
     assert {"symmetric", "antisymmetric", "leading"} <= set(ev)
@@ -98,7 +104,8 @@ def test_compare_then_report_rerenders_identically(tmp_path):
     rep = cli("report", "--store", "st", "--out", "rep3", cwd=tmp_path)
     assert rep.returncode == 0, rep.stderr
     assert (tmp_path / "rep3" / "compare.md").read_text() == md
-    assert len(list((tmp_path / "st" / "runs").glob("*.json"))) == 2
+    # the two runs and their two companions (fd 9), nothing run twice
+    assert len(list((tmp_path / "st" / "runs").glob("*.json"))) == 4
 
 
 def test_refine_writes_three_grid_report(tmp_path):

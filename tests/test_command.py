@@ -71,7 +71,8 @@ def test_example_program_conforms(solvers_file):
 def test_example_end_to_end_through_the_cli(tmp_path):
     out = cli("--solvers-file", str(EXAMPLE), "run", "dvd-1e4", "--solver", "stream-fd",
               "--resolution", "21", "--store", str(tmp_path / "s"), "--json")
-    assert out.returncode == 0, out.stderr
+    # converged, but 3 % off at 21 nodes, which its error bar says: under-resolved, exit 4
+    assert out.returncode == 4, out.stderr
     data = json.loads(out.stdout)
     assert data["status"] == "converged"
     m = data["metrics"]

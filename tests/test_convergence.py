@@ -74,3 +74,21 @@ def test_fd_nu_at_ra_1e4_is_second_order_with_gci():
     assert r.behaviour == "monotone" and 1.8 < r.order < 2.2
     assert abs(r.extrapolated / 2.2448 - 1) < 2e-4  # Hortmann 1990 within its digits
     assert r.gci_fine < 1e-3
+
+
+def test_exponential_convergence_is_in_range_and_an_algebraic_check_would_reject_it():
+    """Spectral values whose differences shrink by 100 each refinement: in range as
+    exponential convergence; the algebraic check with the old formal order 8 called the
+    observed order (tens) out of range."""
+    h = [1 / 24, 1 / 40, 1 / 56, 1 / 72]
+    f = [4.0 + 1e-3 * 0.01**k for k in range(4)]
+    check = asymptotic_check(h, f, 8.0, "exponential")
+    assert check.in_range and check.verdict.startswith("exponential")
+    assert not asymptotic_check(h, f, 8.0).in_range
+
+
+def test_exponential_convergence_at_round_off_and_a_stalled_sequence():
+    h = [1 / 24, 1 / 40, 1 / 56]
+    assert asymptotic_check(h, [4.0, 4.0 + 1e-13, 4.0 - 1e-13], 8.0, "exponential").in_range
+    stalled = asymptotic_check(h, [4.0, 4.001, 4.0018], 8.0, "exponential")
+    assert not stalled.in_range and "not shrinking" in stalled.verdict

@@ -52,7 +52,7 @@ def test_interrupted_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
     store_dir = tmp_path / "store"
     cmd = [sys.executable, "-c", "from cavitybench.cli import main; main()", "sweep",
            "--ra", "1e3,3e3,1e4,3e4,1e5,3e5", "--solvers", "fd", "--resolution", "61",
-           "--store", str(store_dir), "--out", str(tmp_path / "out")]
+           "--store", str(store_dir), "--out", str(tmp_path / "out"), "--no-estimate"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     runs = store_dir / "runs"
@@ -95,7 +95,9 @@ def test_dask_executor_on_a_local_cluster(tmp_path):
         local = run_cases(cases, ResultStore(tmp_path / "local"))
         for c in cases:
             assert rows[c.key]["nu_hot_mean"] == local[c.key]["nu_hot_mean"]
-        assert len(ResultStore(tmp_path).keys()) == 3
+        # the three runs and their companions (fd 6, also run on the cluster)
+        assert len(ResultStore(tmp_path).keys()) == 6
+        assert all(r["discretisation"]["status"] == "estimated" for r in rows.values())
     finally:
         cluster.close()
 
@@ -123,13 +125,15 @@ def test_off_a_terminal_every_finished_run_is_a_log_line(tmp_path, capfd):
     err = capfd.readouterr().err.splitlines()
     lines = [e for e in err if e.startswith("compare [")]
     assert len(lines) == 2 and all("fd" in e and "converged in" in e for e in lines)
-    assert err[-1] == "compare: 2 run, 0 reused, 0 failed"
+    assert "compare: 2 run, 0 reused, 0 failed" in err
+    assert err[-1] == "compare (error estimates): 2 run, 0 reused, 0 failed"
     # repeated, with one more case: the stored runs are named as reused, the new one as run
     run_cases(cases + [Case("fd", scene_for_ra(1e5), 11)], store, desc="compare")
     err = capfd.readouterr().err.splitlines()
     assert sum(e.startswith("compare [reused] fd dvd-1e") for e in err) == 2
     assert sum(e.startswith("compare [1/1] fd dvd-1e5 res 11: converged in") for e in err) == 1
-    assert err[-1] == "compare: 1 run, 2 reused, 0 failed"
+    assert "compare: 1 run, 2 reused, 0 failed" in err
+    assert err[-1] == "compare (error estimates): 1 run, 0 reused, 0 failed"
 
 
 @pytest.mark.parametrize("damage", ["truncated row", "empty row", "truncated arrays",
@@ -167,7 +171,7 @@ def test_report_on_a_damaged_store_keeps_working(tmp_path, monkeypatch, capfd):
     monkeypatch.chdir(tmp_path)
     main(["sweep", "--ra", "1e3,1e4", "--solvers", "fd", "--resolution", "11"])
     store = ResultStore(tmp_path / "results")
-    key = store.keys()[0]
+    key = next(k for k in store.keys() if store.get(k)["resolution"] == 11)  # not a companion
     (store.runs / f"{key}.json").write_bytes(b"garbage")
     capfd.readouterr()
     main(["report"])  # renders, naming the set-aside run once

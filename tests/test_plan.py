@@ -82,7 +82,8 @@ def test_plan_uses_a_single_run_measured_against_the_reference(tmp_path):
 
     store = ResultStore(tmp_path / "s")
     scene = load_scene("dvd-1e4")
-    row, _, _ = run_case(Case("fd", scene, 41), store)
+    # a single run, without its companion (and so without an error bar of its own)
+    row, _, _ = run_case(Case("fd", scene, 41), store, estimate=False)
     plan = make_plan(store.records(), scene, 0.01, store.root)
     fd = next(c for c in plan.candidates if c.solver == "fd")
     assert fd.basis == "measured" and fd.resolution == 41

@@ -26,14 +26,18 @@ def test_stability_over_time_step_and_prandtl(tmp_path, monkeypatch):
           "--hard-timeout", "120"])
     md = (tmp_path / "results" / "reports" / ("stability-time_step-resolution-solvers-"
           "lagrangian-isph-ra-1e4-resolutions-12-time-step-1-30.md")).read_text()
-    assert "| 1 | 12 | stable |" in md and "| 30 | 12 | **diverged** |" in md  # marked
+    # 12^2 converges, with an error bar from its 6^2 companion far above 1 %
+    assert "| 1 | 12 | under-resolved |" in md and "| 30 | 12 | **diverged** |" in md
     main(["stability", "--solvers", "fd", "--x", "pr", "--y", "ra", "--ra", "1e3,1e5",
           "--pr", "0.01,0.71,1000", "--resolutions", "11"])
     md = (tmp_path / "results" / "reports" /
           "stability-pr-ra-solvers-fd-ra-1e3-1e5-pr-0.01-0.71-1000-resolutions-11.md").read_text()
     # Newton converges in every cell at 11^2 (measured: 13 to 46 iterations); a cell that
     # diverged or timed out would be a regression, not an alternative outcome
-    assert md.count("| stable |") == 6
+    # converged in every cell, and under-resolved at 11^2 (error bars from 7^2); stability
+    # known below the literature's onset at Pr = 0.71 only
+    assert md.count("| under-resolved |") == 6
+    assert md.count("stability: unknown, no eigenvalues") == 4
 
 
 def test_a_steady_state_past_the_onset_is_physically_unstable_not_stable():
@@ -52,3 +56,30 @@ def test_a_steady_state_past_the_onset_is_physically_unstable_not_stable():
     conducting = dict(adiabatic, horizontal_walls="conducting")
     assert physical_onset(conducting)[0] == 2.1e6
     assert physical_onset(dict(adiabatic, pr=2.0)) is None  # no anchor, no stored onset
+
+
+def _steady(ra, leading=None):
+    row = {"status": "converged", "ra": ra, "mode": "steady", "reason": ""}
+    if leading is not None:
+        row["run_extra"] = {"eigenvalues": {"leading": leading}}
+    return row
+
+
+def test_no_state_is_stable_without_evidence():
+    """Issue 30: the run's own eigenvalues decide where they were computed, a known onset
+    where it is known, and otherwise the verdict is unknown, never stable."""
+    from cavitybench.analysis.stability import STABLE, UNKNOWN, UNSTABLE, physical_verdict
+
+    # Pr = 0.01, Ra = 1e5, fem 24: no onset is known, its leading pair grows
+    assert physical_verdict(_steady(1e5, [1.107, 86.76]), None) == (
+        UNSTABLE, "its leading eigenvalue grows: +1.107 ± 86.76i")
+    assert physical_verdict(_steady(1e5, [-23.35, 0.0]), None)[0] == STABLE
+    assert physical_verdict(_steady(1e5), None)[0] == UNKNOWN
+    # a growth rate at the search's round-off decides nothing either way
+    assert physical_verdict(_steady(1e5, [1e-9, 86.76]), None)[0] == UNKNOWN
+    onset = (1.82e8, "LeQuereBehnia1998")
+    assert physical_verdict(_steady(2e8), onset)[0] == UNSTABLE
+    assert physical_verdict(_steady(1e8), onset)[0] == STABLE
+    # its own eigenvalues outrank the onset when they grow below it
+    assert physical_verdict(_steady(1e8, [5.0, 100.0]), onset)[0] == UNSTABLE
+    assert physical_verdict({"status": "diverged", "ra": 1e5}, onset) is None

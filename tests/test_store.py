@@ -134,7 +134,7 @@ def test_one_row_shape_options_as_columns_and_layout_1_migrated(tmp_path):
     assert stored["option_wall_flux"] == "two_point"
     assert not any(isinstance(v, float) and v != v for v in stored.values())  # no NaN
     df = st.load()
-    assert list(df[df.option_wall_flux == "two_point"].key) == [fresh["key"]]
+    assert fresh["key"] in list(df[df.option_wall_flux == "two_point"].key)
     # layout 1 in a Parquet row file (stores before JSON rows): options only as JSON text, no
     # option columns
     path = st.runs / f"{fresh['key']}.json"
@@ -143,7 +143,7 @@ def test_one_row_shape_options_as_columns_and_layout_1_migrated(tmp_path):
     old["schema_version"] = 1
     old.to_parquet(st.runs / f"{fresh['key']}.parquet", index=False)
     path.unlink()
-    assert st.keys() == [fresh["key"]]
+    assert fresh["key"] in st.keys()  # beside its companion run
     migrated = st.get(fresh["key"])
     assert migrated["option_wall_flux"] == "two_point" and migrated["options"] == fresh["options"]
     assert {k: v for k, v in migrated.items() if k != "schema_version"} == \

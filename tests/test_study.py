@@ -23,7 +23,8 @@ def test_sweep_tradeoff_stability_reports_and_rerender(tmp_path, monkeypatch):
           "--hard-timeout", "60"])
     stability = "stability-ra-resolution-solvers-fd-ra-0-1e3-1e5-resolutions-5-9"
     md = (tmp_path / "results" / "reports" / f"{stability}.md").read_text()
-    assert md.count("| stable |") == 6
+    # 5^2 has no coarser companion, 9^2 has 5^2: under-resolved but at Ra = 0 (exact)
+    assert md.count("| stable |") == 4 and md.count("| under-resolved |") == 2
     n_rows = len(ResultStore(tmp_path / "results").keys())
     for f in (tmp_path / "results" / "reports").iterdir():
         f.unlink()

@@ -92,17 +92,32 @@ class AsymptoticCheck:
     triples: tuple  #: the ThreeGridResult of each consecutive triple, coarse to fine
 
 
-def asymptotic_check(h, f, p_formal: float) -> AsymptoticCheck:
+#: Largest ratio of consecutive differences of an exponentially converging sequence.
+GEOMETRIC_RATIO = 0.5
+#: Relative difference below which two runs agree to round-off.
+ROUND_OFF = 1e-11
+
+
+def asymptotic_check(h, f, p_formal: float, convergence: str = "algebraic") -> AsymptoticCheck:
     """The asymptotic-range check of a sequence of at least three grids (any order given).
 
-    In range when the finest triple converges monotonically with |p - p_formal| <=
-    0.3 p_formal and, with four or more grids, the observed orders of consecutive triples
-    agree within 15 % (relative to the larger); an oscillatory, divergent or undefined triple
-    is out of range and named.
+    Algebraic convergence: in range when the finest triple converges monotonically with
+    |p - p_formal| <= 0.3 p_formal and, with four or more grids, the observed orders of
+    consecutive triples agree within 15 % (relative to the larger); an oscillatory,
+    divergent or undefined triple is out of range and named. Exponential convergence
+    (:func:`exponential_check`): the differences between consecutive grids shrink
+    geometrically, with no order to compare.
     """
     pts = sorted(zip(h, f), reverse=True)  # coarse to fine
     if len(pts) < 3:
         raise ValueError("an asymptotic check needs at least three grids")
+    if convergence == "exponential":
+        return exponential_check([p[1] for p in pts])
+    return _algebraic_check(pts, p_formal)
+
+
+def _algebraic_check(pts: list, p_formal: float) -> AsymptoticCheck:
+    """:func:`asymptotic_check` of points (h, f), coarse to fine, converging algebraically."""
     triples = tuple(three_grid([p[0] for p in pts[k:k + 3]], [p[1] for p in pts[k:k + 3]])
                     for k in range(len(pts) - 2))
     for res in triples:
@@ -123,3 +138,25 @@ def asymptotic_check(h, f, p_formal: float) -> AsymptoticCheck:
             return AsymptoticCheck(False, f"orders of consecutive triples disagree "
                                           f"({a:.3g}, {b:.3g})", triples)
     return AsymptoticCheck(True, f"observed order {p:.3g}, formal {p_formal:g}", triples)
+
+
+def exponential_check(f) -> AsymptoticCheck:
+    """Whether values ``f`` (coarse to fine) converge exponentially: each difference between
+    consecutive grids at most :data:`GEOMETRIC_RATIO` of the one before, until they agree to
+    round-off (:data:`ROUND_OFF` relative), after which they only have to stay there."""
+    scale = max(abs(v) for v in f) or 1.0
+    d = [abs(b - a) for a, b in zip(f, f[1:])]
+    ratios = []
+    for a, b in zip(d, d[1:]):
+        if b <= ROUND_OFF * scale:
+            continue  # at round-off: nothing left to shrink
+        if b > GEOMETRIC_RATIO * a:
+            return AsymptoticCheck(False, f"differences {a:.2g} then {b:.2g}: not shrinking "
+                                          f"geometrically (ratio {b / a:.2g})", ())
+        ratios.append(b / a)
+    if not ratios:
+        return AsymptoticCheck(True, "converged to round-off", ())
+    return AsymptoticCheck(True, "exponential: each difference "
+                           + ", then ".join(f"{r:.2g}" for r in ratios) + " of the one before",
+                           ())
+

@@ -189,3 +189,20 @@ def literature_scene(scene_dict: dict) -> bool:
     return (_same(float(scene_dict.get("pr", 0.71)), 0.71)
             and _same(float(scene_dict.get("aspect", 1.0)), 1.0)
             and scene_dict.get("horizontal_walls", "adiabatic") == "adiabatic")
+
+
+#: The literature's onsets of unsteadiness: walls -> (source, quantity) in reference_data
+#: (Pr = 0.71, the square only).
+ONSET_ANCHORS = {"adiabatic": ("LeQuereBehnia1998", "ra_crit"),
+                 "conducting": ("Winters1987", "ra_crit_conducting")}
+
+
+def onset_anchor(scene_dict: dict) -> ReferenceValue | None:
+    """The published critical Rayleigh number of the scene's Pr, aspect ratio and walls, or
+    None where the literature gives none (any aspect but 1, any Pr it does not list)."""
+    source, quantity = ONSET_ANCHORS.get(scene_dict.get("horizontal_walls", "adiabatic"),
+                                         (None, None))
+    if source is None or float(scene_dict.get("aspect", 1.0)) != 1.0:
+        return None
+    return get(source, None, quantity, float(scene_dict.get("pr", 0.71)))
+

@@ -195,11 +195,18 @@ def ladder_uncertainties(records: list[dict], metrics) -> dict:
 
 def combined(row: dict, metric: str, ladder: dict) -> tuple[float | None, str | None]:
     """A row's expanded uncertainty of ``metric``: its own (a time average's, for instance)
-    and its ladder's discretisation estimate, in quadrature where both exist."""
-    own, kind = run_uncertainty(row, metric)
+    and its discretisation estimate, in quadrature. The estimate of a stored ladder (three
+    grids, the order observed, Fs 1.25) replaces the row's two-grid one (order assumed, Fs 3,
+    :mod:`cavitybench.analysis.estimate`) where both exist."""
     disc = ladder.get(row["key"], {}).get(metric)
     if disc is None:
-        return own, kind
+        return run_uncertainty(row, metric)
+    estimated = row.get("discretisation") or {}
+    if estimated.get("status") == "estimated":
+        own = (estimated.get("own") or {}).get(metric)
+        kind = (estimated.get("own_kind") or {}).get(metric)
+    else:
+        own, kind = run_uncertainty(row, metric)
     if own is None:
         return disc
     return math.hypot(own, disc[0]), f"{kind} + {disc[1]}"

@@ -265,6 +265,13 @@ class Solver(ABC):
     #: "exponential" (spectral: a ladder is refined until its two finest runs agree, and the
     #: finest run is the value, their difference its uncertainty).
     convergence: ClassVar[str] = "algebraic"
+    #: Whether the solver's own Solution.uncertainty already holds the discretisation error
+    #: of every metric (the spectral solver's Chebyshev tail): the harness then runs no
+    #: companion (:meth:`companion_resolution`).
+    estimates_discretisation: ClassVar[bool] = False
+    #: For a node grid with the walls: its companion resolution is odd, so that the centre,
+    #: where the mid-line values are read, stays a node (11 -> 7, not 6).
+    odd_companion: ClassVar[bool] = False
     #: Jobs of the harness this solver is the preferred one for, where no solver is named:
     #: "reference" (the in-house reference of ``cavitybench reference``), "explore" (the
     #: cheap first refinement of ``cavitybench plan --explore``). See
@@ -292,6 +299,21 @@ class Solver(ABC):
         """The formal order of convergence of ``metric`` (:attr:`formal_order`)."""
         base = metric[:-5] if metric.endswith("_node") else metric
         return float(cls.formal_order.get(base, cls.formal_order["default"]))
+
+    @classmethod
+    def companion_resolution(cls, resolution: int) -> int | None:
+        """The coarser resolution whose run gives this one's discretisation error estimate
+        (:mod:`cavitybench.analysis.estimate`), None when there is none below it or the
+        solver estimates the error itself (:attr:`estimates_discretisation`). Default: h
+        doubled for an algebraic solver (``(n + 1) // 2``: 81 -> 41 nodes with the walls,
+        24 -> 12 elements), 16 degrees fewer for an exponential one. Optional to override."""
+        if cls.estimates_discretisation:
+            return None
+        n = (resolution + 1) // 2 if cls.convergence == "algebraic" else resolution - 16
+        if cls.odd_companion and n % 2 == 0:
+            n += 1
+        n = max(n, cls.min_resolution)
+        return n if n < resolution else None
 
     @classmethod
     def options_with_role(cls, role: str) -> list[OptionSpec]:

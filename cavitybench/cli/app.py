@@ -24,6 +24,7 @@ from cavitybench.plugins import registry
 #: Command -> "module:attribute", in the order ``--help`` lists them.
 COMMANDS = {
     "compare": "cavitybench.cli.studies:compare_cmd",
+    "coverage": "cavitybench.cli.studies:coverage_cmd",
     "dashboard": "cavitybench.cli.render:dashboard_cmd",
     "export": "cavitybench.cli.render:export_cmd",
     "onset": "cavitybench.cli.studies:onset_cmd",

@@ -23,6 +23,9 @@ CHECKPOINT_HELP = ("Seconds of wall time between the saved states of a marching 
                    "(Lagrangian ISPH, grid ISPH marching): a run killed or timed out resumes "
                    "from its last one when run again, with the same result.")
 
+ESTIMATE_HELP = ("Give every steady run the discretisation error of each value, from a companion "
+                 "run with h doubled (a stored run of its own; about 15-30 % more time).")
+
 
 def given(param: str) -> bool:
     """Whether the option whose parameter is ``param`` was typed on the command line, as

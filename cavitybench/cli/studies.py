@@ -12,6 +12,7 @@ import json
 import click
 
 from cavitybench.api.scene import HORIZONTAL_WALLS, load_scene
+from cavitybench.base.errors import InputError
 from cavitybench.cli.grammar import (ResolutionSpec, parse_choices, parse_fraction, parse_number,
                                      parse_numbers, parse_options, parse_per_resolution,
                                      parse_solvers)
@@ -20,6 +21,7 @@ from cavitybench.cli.study_options import (STUDY_FIELDS, name_from_options, name
                                            scene_ras, study_base, study_ra, with_runner)
 from cavitybench.plugins.registry import available_solvers, get_solver_class, preferred_solver
 from cavitybench.studies.compare import DEFAULT_RAS, CompareStudy
+from cavitybench.studies.coverage import CoverageStudy
 from cavitybench.studies.onset import OnsetStudy, result_json
 from cavitybench.studies.plan import explore_and_plan, run_plan
 from cavitybench.studies.reference import ReferenceStudy
@@ -156,7 +158,11 @@ def tradeoff_cmd(ra_text, solver_list, resolutions, repeats, cost, scene_spec, p
 def stability_cmd(solver_list, x_axis, y_axis, ra_text, pr_text, resolutions, dt_text, name,
                   out, runner):
     """Stability map: every cell stable / diverged / unsteady / timeout, never a hang."""
-    ladder = ResolutionSpec.parse(resolutions, "--resolutions").every or None
+    spec = ResolutionSpec.parse(resolutions, "--resolutions")
+    if spec.per_solver:
+        raise InputError("--resolutions", resolutions, "one list for every solver (41,81): a "
+                         "stability map puts every solver on the same resolution axis")
+    ladder = spec.every or None
     steps = parse_numbers(dt_text, "--time-step", 0, exclusive=True) if dt_text else None
     if name is None:
         name = name_from_options(f"stability-{x_axis}-{y_axis}",
@@ -280,3 +286,28 @@ def plan_cmd(scene, tolerance, do_run, explore, runner):
     if do_run:
         for line in run_plan(plan, sc, tol, runner):
             click.echo(line)
+
+
+@click.command("coverage")
+@click.option("--solvers", "solver_list", default=None,
+              help="Comma-separated solver names (default: every available solver).")
+@click.option("--ra", "ra_text", default="1e3,1e4,1e5,1e6", show_default=True,
+              help="Ra values (the literature's square).")
+@click.option("--resolutions", default=None,
+              help="Per solver ladders of two or more: fd=41/81,fem=16/24 (default: the first "
+                   "two steps of each solver's ladder).")
+@name_option
+@out_option
+@with_runner
+def coverage_cmd(solver_list, ra_text, resolutions, name, out, runner):
+    """Whether the error bars hold: coverage and sharpness of every solver's bars against
+    the in-house reference of each scene."""
+    solvers = parse_solvers(solver_list)
+    spec = ResolutionSpec.parse(resolutions, "--resolutions")
+    spec.check_solvers(solvers)
+    if name is None:
+        name = name_from_options("coverage", ("solver_list", "ra_text", "resolutions"))
+    run_and_write(CoverageStudy(solvers, parse_numbers(ra_text, "--ra", 0),
+                                {s: spec.ladder(s) for s in solvers if spec.ladder(s)}),
+                  runner, out, name)
+

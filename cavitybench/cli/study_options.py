@@ -25,7 +25,7 @@ from cavitybench.base.errors import InputError
 from cavitybench.base.paths import writable_directory
 from cavitybench.cli.grammar import parse_number, parse_numbers
 from cavitybench.cli.options import (ALLOW_LARGE_HELP, CHECKPOINT_HELP, DEFAULT_OUT, DEFAULT_STORE,
-                                     DIRECTORY, given)
+                                     DIRECTORY, ESTIMATE_HELP, given)
 from cavitybench.report.model import write_report
 from cavitybench.studies.base import Runner, run_study
 from cavitybench.studies.scenes import STUDY_FIELDS
@@ -33,7 +33,9 @@ from cavitybench.studies.scenes import STUDY_FIELDS
 
 def execution_options(f):
     """--jobs, --executor, --scheduler, --hard-timeout, --time-budget, --force, --store,
-    --allow-large, --checkpoint-every."""
+    --allow-large, --checkpoint-every, --estimate."""
+    f = click.option("--estimate/--no-estimate", default=True, show_default=True,
+                     help=ESTIMATE_HELP)(f)
     f = click.option("--checkpoint-every", type=float, default=DEFAULT_INTERVAL_S,
                      show_default=True, help=CHECKPOINT_HELP)(f)
     f = click.option("--allow-large", is_flag=True, help=ALLOW_LARGE_HELP)(f)

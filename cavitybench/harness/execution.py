@@ -40,8 +40,10 @@ from cavitybench.api.external import kill_session
 from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Progress, Solution, Status
 from cavitybench.base.errors import InputError
-from cavitybench.base.formatting import ra_tag
-from cavitybench.harness.runner import Case, make_row, run_case
+from cavitybench.analysis.estimate import OFF
+from cavitybench.harness.runner import (Case, attach_estimate, companion_case, make_row, run_case,
+                                        wants_estimate)
+from cavitybench.harness.feedback import Feedback, summary_line
 from cavitybench.harness.store import ResultStore, normalise_row
 from cavitybench.plugins.registry import registered_by_hand
 
@@ -87,9 +89,11 @@ def _child_main(spec_path: str, store_root: str) -> int:
     spec = CaseSpec(**raw)
     case = spec.case()
     extra = {"parallel_jobs": spec.tags.get("parallel_jobs", 1), "limits": _limits(spec)}
+    # the parent runs the companions (run_cases): they parallelise and are reused there
     run_case(case, ResultStore(store_root), force=True,
              progress=Progress(time_budget=spec.time_budget), row_extra=extra,
-             checkpoint_every=spec.tags.get("checkpoint_every", DEFAULT_INTERVAL_S))
+             checkpoint_every=spec.tags.get("checkpoint_every", DEFAULT_INTERVAL_S),
+             estimate=None)
     return 0
 
 
@@ -190,8 +194,14 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
               time_budget: float | None = None, force: bool = False, desc: str = "runs",
               in_process: bool = False, memory_limit_mb: float | None = None,
               allow_large: bool = False,
-              checkpoint_every: float | None = DEFAULT_INTERVAL_S) -> dict:
+              checkpoint_every: float | None = DEFAULT_INTERVAL_S,
+              estimate: bool | None = True) -> dict:
     """Run every case not yet in the store; returns {key: row} for all of them.
+
+    With ``estimate`` (the default), every converged steady row that lacks its
+    discretisation estimate, reused or new, gets it from its companion run
+    (:mod:`cavitybench.analysis.estimate`): the companions run afterwards, in the same way
+    and under the same limits, and are stored as runs of their own.
 
     Before any run, every case to run is checked against the machine's memory by its
     solver's cost model (:func:`cavitybench.api.cost.check_affordable`; ``allow_large`` skips
@@ -219,6 +229,10 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
     in_process : bool
         Run in this process (no isolation, no hard limit): for debugging. Solvers registered
         by hand (:func:`cavitybench.plugins.registry.register_solver`) always run here.
+    estimate : bool or None
+        Estimate every steady run's discretisation error from a companion run (False: the
+        rows run now say the estimate is off; None: rows as they come, as for the
+        companions themselves).
     """
     if jobs < 1:
         raise InputError("--jobs", jobs, "an integer >= 1")
@@ -239,7 +253,7 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
                          memory_limit_mb=memory_limit_mb, retry=c.key in retried,
                          checkpoint_every=checkpoint_every)
              for c in todo]
-    bar = _Feedback(desc, here + todo, rows)
+    bar = Feedback(desc, here + todo, rows)
     try:
         rows.update(_run_here(here, store, bar, time_budget, checkpoint_every))
         if todo and executor == "dask":
@@ -250,7 +264,56 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
     finally:
         bar.close()
     print(summary_line(desc, rows, reused, retried), file=sys.stderr)
+    limits = dict(jobs=jobs, executor=executor, scheduler=scheduler, hard_timeout=hard_timeout,
+                  time_budget=time_budget, in_process=in_process,
+                  memory_limit_mb=memory_limit_mb, allow_large=allow_large,
+                  checkpoint_every=checkpoint_every)
+    rows.update(_estimated(estimate, cases, rows, reused, store, desc, force, limits))
     return rows
+
+
+def _estimated(estimate, cases, rows, reused, store, desc, force, limits) -> dict:
+    """The rows whose error estimate changes: gained (``estimate`` True), said to be off
+    (False), none (None)."""
+    if estimate:
+        return _with_estimates(cases, rows, store, desc, force, limits)
+    if estimate is False:
+        return _estimate_off(cases, rows, reused, store)
+    return {}
+
+
+def _with_estimates(cases: list, rows: dict, store: ResultStore, desc: str, force: bool,
+                    limits: dict) -> dict:
+    """{key: row} of the rows that gain their discretisation estimate, written back: the
+    companions of the cases whose rows lack one, run (or reused) as cases of their own."""
+    need = {c.key: c for c in cases if c.key in rows and wants_estimate(c, rows[c.key])}
+    if not need:
+        return {}
+    companions = {k: companion_case(c) for k, c in need.items()}
+    fresh = {c.key for c in companions.values() if c.key in rows}
+    todo = [c for c in companions.values() if c.key not in fresh]
+    coarse = {k: rows[k] for k in fresh}
+    coarse.update(run_cases(todo, store, desc=f"{desc} (error estimates)",
+                            force=force, estimate=None, **limits))
+    out = {}
+    for key, case in need.items():
+        comp = companions[key]
+        row = attach_estimate(case, rows[key], coarse[comp.key], reused=comp.key in fresh)
+        store.write(row)
+        out[key] = normalise_row(row)
+    return out
+
+
+def _estimate_off(cases: list, rows: dict, reused: dict, store: ResultStore) -> dict:
+    """The rows run now without an estimate say so (a reused row stays as stored)."""
+    out = {}
+    for case in cases:
+        row = rows.get(case.key)
+        if row is not None and case.key not in reused and "discretisation" not in row:
+            row = {**row, "discretisation": {"status": OFF}}
+            store.write(row)
+            out[case.key] = normalise_row(row)
+    return out
 
 
 def _reusable(cases: list, store, force: bool, hard_timeout, time_budget, memory_limit_mb):
@@ -277,81 +340,10 @@ def _run_here(cases: list, store, bar, time_budget, checkpoint_every) -> dict:
     for case in cases:
         bar.started(case)
         row, _, _ = run_case(case, store, force=True, progress=Progress(time_budget=time_budget),
-                             checkpoint_every=checkpoint_every)
+                             checkpoint_every=checkpoint_every, estimate=None)
         rows[case.key] = row
         bar.done(case, row)
     return rows
-
-
-def summary_line(desc: str, rows: dict, reused: dict, retried: set) -> str:
-    """'desc: N run, M reused, K failed' with the reused failures named and the way to rerun
-    them."""
-    failed = [r for r in rows.values() if r["status"] != Status.CONVERGED]
-    line = (f"{desc}: {len(rows) - len(reused)} run, {len(reused)} reused, {len(failed)} "
-            "failed")
-    if retried:
-        line += f" ({len(retried)} failures from a lifted harness limit retried)"
-    stale = [r for r in failed if r["key"] in reused]
-    if stale:
-        names = ", ".join(f"{r['solver']} {r['resolution']} ({r['status']})" for r in stale[:5])
-        line += (f"; reused failures: {names}{' ...' if len(stale) > 5 else ''} "
-                 "(--force reruns them)")
-    return line
-
-
-class _Feedback:
-    """Progress on a terminal (a tqdm bar labelled with the run in progress, its estimate
-    weighted by each run's expected cost, :func:`cavitybench.api.cost.expected_seconds`) or, off a
-    terminal, one log line per finished run."""
-
-    def __init__(self, desc: str, cases: list, reused: dict):
-        from tqdm import tqdm  # tqdm: only on a terminal
-
-        self.cost = {c.key: max(expected_seconds(c), 1e-3) for c in cases}
-        self.desc, self.total, self.count, self.reused = desc, len(cases), 0, len(reused)
-        self.running: dict = {}
-        self.lock = threading.Lock()
-        # the bar counts expected seconds, so its rate and remaining time follow the cost
-        self.bar = tqdm(total=sum(self.cost.values()), desc=desc, file=sys.stderr,
-                        disable=None, unit="s", unit_scale=False,
-                        bar_format="{desc}: {percentage:3.0f}%|{bar}| "
-                                   "[{elapsed}<{remaining}]{postfix}")
-        self._label()
-        if self.bar.disable:  # a log says what it did not run, too
-            for row in reused.values():
-                self._log("reused", row)
-
-    def _log(self, what: str, row: dict) -> None:
-        print(f"{self.desc} [{what}] {row['solver']} {row.get('scene_name', '')} res "
-              f"{row['resolution']}: {row['status']} in {(row.get('wall_s') or 0.0):.3g} s",
-              file=sys.stderr, flush=True)
-
-    def _label(self) -> None:
-        now = ", ".join(_label(c) for c in self.running.values()) or "—"
-        self.bar.set_postfix_str(f"{self.count}/{self.total} runs ({self.reused} reused); "
-                                 f"running {now}")
-
-    def started(self, case) -> None:
-        with self.lock:
-            self.running[case.key] = case
-            self._label()
-
-    def stopped(self, case) -> None:
-        """The case's run ended (called where it ran, before its row is handed on)."""
-        with self.lock:
-            self.running.pop(case.key, None)
-
-    def done(self, case, row: dict) -> None:
-        with self.lock:
-            self.running.pop(case.key, None)
-            self.count += 1
-            self.bar.update(self.cost.get(case.key, 0.0))
-            self._label()
-            if self.bar.disable:  # not a terminal: a line a log keeps
-                self._log(f"{self.count}/{self.total}", row)
-
-    def close(self) -> None:
-        self.bar.close()
 
 
 def _lifted(row: dict, hard_timeout, time_budget, memory_limit_mb) -> bool:
@@ -368,12 +360,6 @@ def _lifted(row: dict, hard_timeout, time_budget, memory_limit_mb) -> bool:
         if caused and (now is None or limits.get(name) is None or now > limits[name]):
             return True
     return False
-
-
-def _label(case) -> str:
-    """A running case as the progress bar names it: solver, scene, resolution."""
-    where = case.scene.name or f"Ra={ra_tag(case.scene.ra)}"
-    return f"{case.solver_name} {where} n={case.resolution}"
 
 
 def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None,

@@ -21,6 +21,9 @@ import numpy as np
 
 from cavitybench import __version__
 from cavitybench.analysis.reference import reference_for
+from cavitybench.analysis.estimate import OFF, combine, discretisation_errors, resolution_verdict
+from cavitybench.analysis.literature import onset_anchor
+from cavitybench.analysis.stability import physical_verdict
 from cavitybench.analysis.uncertainty import run_uncertainty, verdict
 from cavitybench.api import external
 from cavitybench.api.arrays import solution_arrays
@@ -230,13 +233,18 @@ def make_row(case: Case, solution: Solution) -> dict:
 def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
              progress: Progress | None = None, row_extra: dict | None = None,
              checkpoint_every: float | None = DEFAULT_INTERVAL_S,
-             ) -> tuple[dict, Solution | None, bool]:
+             estimate: bool | None = True) -> tuple[dict, Solution | None, bool]:
     """Run a case, or reuse its stored row.
 
     A run into a store checkpoints (:mod:`cavitybench.api.checkpoint`: a solver that marches saves
     its state every ``checkpoint_every`` seconds, None for only at a timeout, and resumes from
     it when the case is run again); the checkpoint is removed once the row of a run that did
     not time out is stored.
+
+    With ``estimate`` (the default), a converged steady run also gets the discretisation
+    error of every metric from its companion run (:mod:`cavitybench.analysis.estimate`),
+    itself a stored run; a stored row without one gets it when reused. With False, the row
+    says that the estimate was turned off; with None it is left as it comes (a companion).
 
     Returns
     -------
@@ -246,6 +254,9 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
     if store is not None and not force:
         row = store.get(case.key)
         if row is not None:
+            if estimate and wants_estimate(case, row):
+                row = add_estimate(case, row, store, checkpoint_every)
+                store.write(row)  # its arrays stay as they are
             return row, None, True
     progress = progress or Progress()
     if store is not None:
@@ -256,6 +267,10 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
     solution, _ = solve_case(case, progress)
     row = make_row(case, solution)
     row.update(row_extra or {})
+    if estimate is False:
+        row["discretisation"] = {"status": OFF}
+    elif estimate and wants_estimate(case, row):
+        row = add_estimate(case, row, store, checkpoint_every, progress.time_budget)
     if store is not None:
         arrays = solution_arrays(case.scene, solution)
         row["has_arrays"] = bool(arrays)
@@ -263,6 +278,57 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
         if Status(solution.run.status) != Status.TIMEOUT:
             progress.checkpoint.discard()
     return normalise_row(row), solution, False
+
+
+def wants_estimate(case: Case, row: dict) -> bool:
+    """Whether a row lacks the discretisation estimate it can have: a converged steady run
+    whose solver has a coarser companion resolution."""
+    return ("discretisation" not in row and row["status"] == Status.CONVERGED
+            and case.scene.mode == "steady"
+            and case.cls.companion_resolution(case.resolution) is not None)
+
+
+def companion_case(case: Case) -> Case:
+    """The run whose difference from ``case`` estimates its discretisation error."""
+    return Case(case.solver_name, case.scene, case.cls.companion_resolution(case.resolution),
+                case.options, case.repeat)
+
+
+def add_estimate(case: Case, row: dict, store: ResultStore | None,
+                 checkpoint_every: float | None = DEFAULT_INTERVAL_S,
+                 time_budget: float | None = None) -> dict:
+    """The row with its discretisation errors from the companion run, run here (or reused
+    from the store): :func:`attach_estimate`."""
+    companion = companion_case(case)
+    coarse, _, reused = run_case(companion, store, progress=Progress(time_budget=time_budget),
+                                 checkpoint_every=checkpoint_every, estimate=None)
+    return attach_estimate(case, row, coarse, reused)
+
+
+def attach_estimate(case: Case, row: dict, coarse: dict, reused: bool = False) -> dict:
+    """The row with the discretisation errors of :mod:`cavitybench.analysis.estimate` against
+    the companion's row ``coarse``: in ``uncertainty`` and ``uncertainty_kind`` (in quadrature
+    with the solver's own), how they were made in ``discretisation``, the companion's wall
+    time in ``estimate_s``. The companion is an ordinary run: stored, and reused by any study
+    that needs it."""
+    row = dict(row)
+    info = {"companion_key": coarse["key"], "companion_resolution": coarse["resolution"],
+            "companion_status": coarse["status"], "companion_reused": bool(reused)}
+    row["estimate_s"] = coarse["wall_s"]
+    if coarse["status"] != Status.CONVERGED:
+        why = f"none: the companion run {coarse['status']}"
+        row["discretisation"] = {**info, "status": why}
+        # a bar without its discretisation part says so: it covers the noise alone
+        row["uncertainty_kind"] = {k: f"{v} ({why}: no discretisation part)"
+                                   for k, v in (row.get("uncertainty_kind") or {}).items()}
+        return row
+    own = {k: v for k, v in (row.get("uncertainty") or {}).items() if v is not None}
+    own_kind = {k: (row.get("uncertainty_kind") or {}).get(k) for k in own}
+    disc, disc_kind = discretisation_errors(case.cls, row, coarse)
+    row["uncertainty"], row["uncertainty_kind"] = combine(own, own_kind, disc, disc_kind)
+    row["discretisation"] = {**info, "status": "estimated", "u": disc, "own": own,
+                             "own_kind": own_kind}
+    return row
 
 
 def row_to_json(row: dict, store_root=None) -> dict:
@@ -286,12 +352,30 @@ def row_to_json(row: dict, store_root=None) -> dict:
                              for k in metric_names()},
         "timing": {"setup_s": row["setup_s"], "warmup_s": row["warmup_s"],
                    "solve_s": row["solve_s"], "cpu_s": row.get("cpu_s"),
-                   "process_cpu_s": row.get("process_cpu_s")},
+                   "process_cpu_s": row.get("process_cpu_s"),
+                   "estimate_s": row.get("estimate_s")},
         "peak_memory_mb": plain(row["peak_memory_mb"]),
         "eigenvalues": (row.get("run_extra") or {}).get("eigenvalues"),
         "verdict": _verdicts(row, store_root),
+        "resolution_verdict": (resolution_verdict(row)[0]
+                               if row["status"] == Status.CONVERGED else None),
+        "stability": stability_json(row, literature_onset(row["scene"])),
+        "discretisation": row.get("discretisation"),
         "key": row["key"],
     }
+
+
+def literature_onset(scene_dict: dict) -> tuple | None:
+    """(Ra_c, source) of the literature's onset of unsteadiness for the scene, or None."""
+    anchor = onset_anchor(scene_dict)
+    return None if anchor is None else (anchor.value, anchor.source)
+
+
+def stability_json(row: dict, onset: tuple | None) -> dict | None:
+    """``{"verdict", "evidence"}`` of a converged steady run
+    (:func:`cavitybench.analysis.stability.physical_verdict`), else None."""
+    found = physical_verdict(row, onset)
+    return None if found is None else {"verdict": found[0], "evidence": found[1]}
 
 
 def _verdicts(row: dict, store_root=None) -> dict:

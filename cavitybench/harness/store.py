@@ -56,7 +56,8 @@ ROW_LAYOUT_VERSION = 2
 KEY_VERSION = 1
 
 #: Row fields stored as JSON text.
-JSON_COLUMNS = ("scene", "options", "run_extra", "uncertainty", "uncertainty_kind", "limits")
+JSON_COLUMNS = ("scene", "options", "run_extra", "uncertainty", "uncertainty_kind", "limits",
+                "discretisation")
 
 #: Prefix of the flattened option columns.
 OPTION_PREFIX = "option_"

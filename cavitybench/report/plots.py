@@ -31,6 +31,7 @@ from cavitybench.api import arrays as names
 from cavitybench.report.model import Figure
 
 STATUS_COLOURS = {"converged": "#4caf50", "steady": "#4caf50", "stable": "#4caf50",
+                  "unknown": "#a5d6a7", "under-resolved": "#cddc39",
                   "physically unstable": "#29b6f6", "unsteady": "#ffb300",
                   "diverged": "#e53935", "timeout": "#8e24aa", "max_steps": "#fb8c00",
                   "error": "#424242", "skipped": "#bdbdbd", "not run": "#ffffff"}

@@ -100,6 +100,9 @@ class Runner:
     allow_large: bool = False
     #: seconds between the checkpoints of a marching run (:mod:`cavitybench.api.checkpoint`)
     checkpoint_every: float = DEFAULT_INTERVAL_S
+    #: each steady run's discretisation error from a companion run
+    #: (:mod:`cavitybench.analysis.estimate`)
+    estimate: bool = True
 
     def __post_init__(self):
         """Every limit and path checked before any work starts."""
@@ -116,13 +119,16 @@ class Runner:
     def result_store(self) -> ResultStore:
         return ResultStore(self.store)
 
-    def __call__(self, cases: list, desc: str) -> dict:
-        """Run every case not yet stored; {key: row} for all of them."""
+    def __call__(self, cases: list, desc: str, estimate: bool = True) -> dict:
+        """Run every case not yet stored; {key: row} for all of them. ``estimate`` False: a
+        study whose cases need no error estimates of their own (an onset search: its
+        uncertainty comes from its ladder) asks for none, and the rows stay as they come."""
         return run_cases(cases, self.result_store(), jobs=self.jobs, executor=self.executor,
                          scheduler=self.scheduler, hard_timeout=self.hard_timeout,
                          time_budget=self.time_budget, force=self.force, desc=desc,
                          memory_limit_mb=self.memory_limit, allow_large=self.allow_large,
-                         checkpoint_every=self.checkpoint_every)
+                         checkpoint_every=self.checkpoint_every,
+                         estimate=self.estimate if estimate else None)
 
 
 class Study(ABC):

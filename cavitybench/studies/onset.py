@@ -42,8 +42,7 @@ from cavitybench.studies.base import Study, load_records
 from cavitybench.studies.scenes import scene_tag, study_scene
 
 #: Literature anchors: walls -> (source, quantity) in reference_data (Pr = 0.71 only).
-ANCHORS = {"adiabatic": ("LeQuereBehnia1998", "ra_crit"),
-           "conducting": ("Winters1987", "ra_crit_conducting")}
+ANCHORS = literature.ONSET_ANCHORS
 
 
 def _pair(row: dict):
@@ -180,7 +179,7 @@ class OnsetStudy(Study):
                         options[EIGEN_CLASSES.name] = last["class"]  # in its symmetry class
                 case = Case(self.solver, self._scene(ra), n, options)
                 cases.append(case)
-                row = runner([case], f"onset {n}")[case.key]
+                row = runner([case], f"onset {n}", estimate=False)[case.key]
                 rows.append(row)
                 pair = _pair(row)
                 if pair is None:
@@ -412,10 +411,7 @@ def physical_onset(scene_dict: dict, store=None, with_frequency: bool = False):
             record, res = onsets[0]
             found = (res["ra_c"], f"cavitybench onset ({record.stem})", res["omega_c"])
             return found if with_frequency else found[:2]
-    source, quantity = ANCHORS.get(walls, (None, None))
-    if source is None or aspect != 1.0:
-        return None
-    anchor = literature.get(source, None, quantity, pr)
+    anchor = literature.onset_anchor({"pr": pr, "aspect": aspect, "horizontal_walls": walls})
     if anchor is None:
         return None
     return (anchor.value, anchor.source, None) if with_frequency else (anchor.value,

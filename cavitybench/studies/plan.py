@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from cavitybench.analysis.convergence import three_grid
 from cavitybench.analysis.reference import reference_for
 from cavitybench.analysis.uncertainty import estimate_errors, run_uncertainty
 from cavitybench.api.scene import physical_part
@@ -141,12 +142,47 @@ def error_bounds(rows: list[dict], scene, store_root) -> dict[int, tuple[dict, s
     for r in rows:
         n = int(r["resolution"])
         measured = measured_bounds(r, scene, store_root)
-        bounds = {m: measured.get(m, gci.get(n, {}).get(m)) for m in PLAN_METRICS}
+        ladder = {m: gci.get(n, {}).get(m) for m in PLAN_METRICS}
+        own = _own_bounds(r)
+        bounds = {m: measured.get(m, ladder[m] if ladder[m] is not None else own.get(m))
+                  for m in PLAN_METRICS}
         if all(v is not None for v in bounds.values()):
-            basis = "measured" if len(measured) == len(PLAN_METRICS) else \
-                ("GCI" if not measured else "measured + GCI")
-            out[n] = (bounds, basis)
+            used = {"measured" if m in measured else "GCI" if ladder[m] is not None
+                    else "own estimate" for m in PLAN_METRICS}
+            out[n] = (bounds, " + ".join(b for b in ("measured", "GCI", "own estimate")
+                                          if b in used))
     return out
+
+
+def _own_bounds(row: dict) -> dict:
+    """metric -> the row's own relative uncertainty (its discretisation estimate from a
+    companion run, :mod:`cavitybench.analysis.estimate`), where it has one."""
+    out = {}
+    for m in PLAN_METRICS:
+        v, u = row.get(m), (row.get("uncertainty") or {}).get(m)
+        if v and u is not None:
+            out[m] = abs(u / v)
+    return out
+
+
+def why_no_estimate(rows: list[dict]) -> str:
+    """Why the stored rows of a solver bound no error: too few resolutions, or a finest
+    triple that converges in no way a GCI can use (divergent, undefined)."""
+    if len(rows) < 3:
+        return (f"{len(rows)} converged run(s) of this scene stored, none against a reference "
+                "or with its own error estimate, and fewer than 3 resolutions for a GCI "
+                "estimate")
+    fine3 = sorted(rows, key=lambda r: -r["h_eff"])[-3:]
+    ladder = "/".join(str(r["resolution"]) for r in fine3)
+    for m in PLAN_METRICS:
+        vals = [r.get(m) for r in fine3]
+        if any(v is None for v in vals):
+            return f"{m} missing from a run of the finest three ({ladder})"
+        res = three_grid([r["h_eff"] for r in fine3], vals)
+        if res.behaviour not in ("monotone", "oscillatory", "converged"):
+            return (f"the finest three runs ({ladder}) are {res.behaviour} in {m}: no GCI "
+                    "estimate")
+    return f"no usable estimate from the finest three runs ({ladder})"
 
 
 def predicted_wall(cls, scene, finest: dict, n_new: int) -> float:
@@ -212,9 +248,7 @@ def _candidate(s: str, records: list[dict], scene, tolerance: float, store_root)
     rows = same_scene_rows(records, scene, s)
     bounds = error_bounds(rows, scene, store_root)
     if not bounds:
-        return Candidate(s, None, None, note=(
-            f"no estimate: {len(rows)} converged run(s) of this scene stored, none "
-            "against a reference and fewer than 3 resolutions for a GCI estimate"))
+        return Candidate(s, None, None, note=f"no estimate: {why_no_estimate(rows)}")
     by_n = {int(r["resolution"]): r for r in rows}
     ok = [n for n, (b, _) in bounds.items() if all(v <= tolerance for v in b.values())]
     if ok:

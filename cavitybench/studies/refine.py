@@ -9,8 +9,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from cavitybench.analysis.convergence import (ORDER_TOLERANCE, TRIPLE_AGREEMENT, asymptotic_check,
-                                              three_grid)
+from cavitybench.analysis.convergence import (GEOMETRIC_RATIO, ORDER_TOLERANCE, TRIPLE_AGREEMENT,
+                                              asymptotic_check, three_grid)
 from cavitybench.analysis.reference import (PROFILES, load_reference, profile_axis, profile_errors,
                                             profile_method, reference_for)
 from cavitybench.analysis.uncertainty import ROW_CELL_NOTE, row_cell
@@ -93,21 +93,28 @@ def _three_grid_table(ok, ref_of, solver) -> Table:
 
 
 def _asymptotic_table(ok, solver) -> Table:
+    exponential = registry.get_solver_class(solver).convergence == "exponential"
     rows = []
     for label, metric, _ in QUANTITIES:
         pts = [(r["h_eff"], r[metric]) for r in ok if r.get(metric) is not None]
         p_formal = _formal_order(solver, metric)
         if len(pts) < 3 or p_formal is None:
             continue
-        check = asymptotic_check([p[0] for p in pts], [p[1] for p in pts], p_formal)
-        rows.append([label, f"{p_formal:g}", "yes" if check.in_range else "NO", check.verdict])
+        convergence = registry.get_solver_class(solver).convergence
+        check = asymptotic_check([p[0] for p in pts], [p[1] for p in pts], p_formal,
+                                 convergence)
+        rows.append([label, f"{p_formal:g}" if convergence == "algebraic" else convergence,
+                     "yes" if check.in_range else "NO", check.verdict])
     return Table("Asymptotic range", ["quantity", "formal order", "in asymptotic range",
                                       "why"], rows, notes=[
         f"In range when the finest triple converges monotonically with |p - p_formal| <= "
         f"{ORDER_TOLERANCE:g} p_formal and, with four or more grids, the observed orders of "
         f"consecutive triples agree within {100 * TRIPLE_AGREEMENT:g} %. Formal orders are "
         "declared by each solver (Solver.formal_order). Outside the range the extrapolated "
-        "value and the GCI are not reliable error estimates."])
+        "value and the GCI are not reliable error estimates."] + ([
+        f"{solver} converges exponentially (Solver.convergence): in range when each "
+        f"difference between consecutive grids is at most {GEOMETRIC_RATIO:g} of the one "
+        "before, or at round-off."] if exponential else []))
 
 
 def _runs_table(recs) -> Table:

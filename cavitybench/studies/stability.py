@@ -5,9 +5,15 @@ solver's time-step option, the option whose role is ``time_step``: 2 doubles the
 cell is one run in a child process with a hard time limit, so each ends with a status and the
 map never hangs or crashes:
 
-- ``stable``: converged;
+- ``stable``: converged, with evidence that the flow stays there
+  (:func:`cavitybench.analysis.stability.physical_verdict`: the run's own eigenvalues decay,
+  or its Ra is below a known onset of unsteadiness);
 - ``physically unstable``: converged to a steady state past the scene's onset of unsteadiness
-  (:func:`cavitybench.studies.onset.physical_onset`): numerically stable, physically not;
+  (:func:`cavitybench.studies.onset.physical_onset`), or whose own eigenvalues grow:
+  numerically stable, physically not;
+- ``unknown``: converged, with no evidence either way (no eigenvalues, no known onset);
+- ``under-resolved``: converged, but its error estimate on Nu, u_max or v_max exceeds 1 %
+  (:func:`cavitybench.analysis.estimate.resolution_verdict`);
 - ``diverged``: with the step, time and reason the solver gave (CFL, non-finite values,
   Newton failure, continuation stall, particles through a wall);
 - ``unsteady``: the march ended without a steady state (step limit or budget) while the
@@ -25,6 +31,8 @@ import dataclasses
 
 import numpy as np
 
+from cavitybench.analysis.estimate import UNDER_RESOLVED, resolution_verdict
+from cavitybench.analysis.stability import UNSTABLE, physical_verdict
 from cavitybench.api import arrays as names
 from cavitybench.api.scene import scene_for_ra
 from cavitybench.api.solver import Status
@@ -77,11 +85,16 @@ def classify(row: dict, arrays: dict | None, onset: tuple | None = None) -> tupl
     is on the unstable branch, numerically fine but not what the flow does."""
     status = row["status"]
     if status == Status.CONVERGED:
-        if onset is not None and row.get("mode", "steady") == "steady" and \
-                float(row["ra"]) > onset[0]:
-            return "physically unstable", (f"a steady state past the onset of unsteadiness, "
-                                           f"Ra_c = {onset[0]:.4g} ({onset[1]})")
-        return "stable", ""
+        physical = physical_verdict(row, onset)
+        if physical is None:  # a transient run that reached its end
+            return "stable", ""
+        verdict, evidence = physical
+        if verdict == UNSTABLE:
+            return UNSTABLE, f"a steady state {evidence}"
+        resolved, metric, u = resolution_verdict(row)
+        if resolved == UNDER_RESOLVED:
+            return UNDER_RESOLVED, f"{metric} ± {100 * u:.3g} % (stability: {verdict}, {evidence})"
+        return verdict, evidence
     if status in (Status.MAX_STEPS, Status.TIMEOUT) and arrays and names.HISTORY_T in arrays:
         osc = oscillation(arrays[names.HISTORY_T], arrays[names.HISTORY_NU_HOT])
         if osc is not None:
@@ -139,11 +152,14 @@ def build_stability_report(recs: list[dict], p: dict, store) -> Report:
         f"Axes: {p['x_axis']} (x) and {p['y_axis']} (y); fixed: " + ", ".join(
             f"{k} = {v}" for k, v in p.get("fixed", {}).items()) + ". Each cell ran in a "
         f"child process with a hard limit of {p.get('hard_timeout')} s.",
-        "Statuses: stable (converged), physically unstable (converged, numerically fine, "
-        "but a steady state past the onset of unsteadiness of its scene: our own `cavitybench "
-        "onset` result where the store has one, else Le Quéré & Behnia 1998 / Winters 1987), "
-        "diverged (reason), unsteady (no steady state, Nu oscillating: period and amplitude "
-        "measured from the history), timeout, error."],
+        "Statuses: stable (converged, and its own eigenvalues decay or its Ra is below a "
+        "known onset of unsteadiness), physically unstable (converged, numerically fine, "
+        "but past the onset of unsteadiness of its scene: our own `cavitybench onset` result "
+        "where the store has one, else Le Quéré & Behnia 1998 / Winters 1987; or its own "
+        "eigenvalues grow), unknown (converged, with no evidence of either), under-resolved "
+        "(converged, its error estimate on Nu, u_max or v_max above 1 %), diverged (reason), "
+        "unsteady (no steady state, Nu oscillating: period and amplitude measured from the "
+        "history), timeout, error."],
         tables=tables, figures=figures)
 
 

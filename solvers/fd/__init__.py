@@ -33,6 +33,7 @@ class FiniteDifferenceSolver(Solver):
     default_resolution = 81
     min_resolution = 5
     refinement_ladder = (21, 41, 81, 161)
+    odd_companion = True  # nodes on the walls: an odd count has the centre as a node
     #: Peak memory and wall time from the resolution (the resolution ceiling on a machine).
     cost_model = CostModel(60, 0.0045, 2.1, 1.0, 7e-5, 2.2,
                            fitted_to="fd 41, 81, 161, 241 at dvd-1e5 on the project's 2-core machine, 2026-12-18 (sparse LU: ~n^2 log n)")

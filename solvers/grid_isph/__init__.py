@@ -31,6 +31,7 @@ class GridISPHSolver(Solver):
     default_resolution = 41
     min_resolution = 9
     refinement_ladder = (21, 41, 81, 161)
+    odd_companion = True  # nodes on the walls: an odd count has the centre as a node
     #: Peak memory and wall time from the resolution (the resolution ceiling on a machine).
     cost_model = CostModel(170, 0.086, 1.85, 1.8, 7.4e-5, 2.8,
                            fitted_to="grid-isph 21, 41, 81 at dvd-1e5 on the project's 2-core machine, 2026-12-18, 161 in reports/refine-grid-isph-ra1e6")

@@ -51,6 +51,8 @@ class SpectralSolver(Solver):
     # observed order against this generous floor (any order above it is "in range").
     formal_order = {"default": 8.0}
     convergence = "exponential"
+    #: its Chebyshev tail bounds the discretisation error of every metric (steady.py)
+    estimates_discretisation = True
     preferred_for = ("reference",)
     smoke_resolution = 12
     options = (

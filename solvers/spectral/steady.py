@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from cavitybench.api import NewtonFailure, RunFailure, RunInfo, Solution, Status
+from cavitybench.api import NewtonFailure, RunFailure, RunInfo, Solution, Status, compute_metrics
 from cavitybench.numerics.eigen import record_eigenvalues
 from cavitybench.numerics.newton import continuation, newton_solve
 
@@ -80,13 +80,52 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
     record_eigenvalues(run, scene, options,
                        lambda shifts: leading_eigenvalues(fine, z, scene.ra, shifts,
                                                           classes=options["eigen_classes"]))
-    nodal = fine.nodal_fields(z)
-    wall = wall_nusselt(fine, nodal)
-    fields = SpectralFields(fine.x, fine.y, {k: nodal[k] for k in ("u", "v", "T", "psi", "qx")},
-                            fine.nx, fine.ny, scene.aspect)
+    sol = _solution(fine, z, scene.aspect, common, run)
+    tail_uncertainty(sol, solver, fine, z, scene, common)
+    return sol
+
+
+def _solution(model, z, aspect: float, common: dict, run) -> Solution:
+    """The Solution of the unknowns ``z`` of ``model``, read through its polynomials."""
+    nodal = model.nodal_fields(z)
+    wall = wall_nusselt(model, nodal)
+    fields = SpectralFields(model.x, model.y, {k: nodal[k] for k in ("u", "v", "T", "psi", "qx")},
+                            model.nx, model.ny, aspect)
     return Solution(**common, run=run, nu_hot_mean=wall["mean"]["hot"],
                     nu_cold_mean=wall["mean"]["cold"], wall_nu=wall["nodes"],
                     wall_nu_function=wall["function"], fields=fields)
+
+
+#: Degrees below the run's at which its own solution is interpolated for its error estimate:
+#: the largest change over several, since two interpolants can agree by accident at a point
+#: (an extremum, a node they share).
+TAILS = (3, 4, 5)
+
+
+def tail_uncertainty(sol: Solution, solver, fine, z, scene, common: dict) -> None:
+    """The discretisation error of every metric, bounded by the tail of the solution's
+    Chebyshev expansion: the largest change of the metric between the solution and its
+    interpolants at degrees N - :data:`TAILS`. With the coefficients decaying
+    geometrically, what the last few degrees carry bounds what the degrees beyond N would; no
+    new solve."""
+    here = compute_metrics(sol, scene.aspect)
+    lows = [fine.nx - k for k in TAILS if fine.nx - k >= solver.min_resolution]
+    if not lows:
+        return
+    change: dict = {}
+    for n in lows:
+        low = StreamfunctionTemperature(n, solver.degree_y(n, scene.aspect), scene.pr,
+                                        scene.aspect, scene.horizontal_walls)
+        coarse = _solution(low, low.interpolate_from(fine, z), scene.aspect, common, sol.run)
+        for m, c in compute_metrics(coarse, scene.aspect).items():
+            v = here.get(m)
+            if v is not None and c is not None and math.isfinite(v) and math.isfinite(c):
+                change[m] = max(change.get(m, 0.0), abs(v - c))
+    kind = (f"discretisation: bound from the Chebyshev tail (the largest change to the "
+            f"solution's interpolants at degrees {min(lows)}-{max(lows)}, from {fine.nx})")
+    for m, u in change.items():
+        sol.uncertainty[m] = u
+        sol.uncertainty_kind[m] = kind
 
 
 def steady_state(solver, scene, resolution: int, options: dict, progress):

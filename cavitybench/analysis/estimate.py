@@ -1,0 +1,97 @@
+"""The discretisation error of a single run, from a companion run at a coarser resolution.
+
+Every steady run of an algebraically converging solver gets, by default, a companion solve
+of the same case with h doubled (:meth:`~cavitybench.api.solver.Solver.companion_resolution`)
+and from the pair a two-grid grid convergence index for every metric (Roache 1997, eq. 3.6;
+Celik et al. 2008):
+
+    u = Fs |f_h - f_2h| / (r^p - 1),   r = h_2h / h_h,   Fs = 3,
+
+with the solver's formal order p (:attr:`~cavitybench.api.solver.Solver.formal_order`): with
+the order assumed rather than observed, Roache's safety factor for two grids is 3, and the
+interval is read at about 95 %. Where a stored ladder of three or more grids observes the
+order, the three-grid GCI with Fs = 1.25 replaces it
+(:func:`cavitybench.analysis.uncertainty.ladder_uncertainties`).
+
+An exponentially converging solver (spectral) is compared with its run 16 degrees lower:
+u = |f_N - f_(N-16)|, a bound, since degree N's error is far below degree N - 16's.
+
+A solver's own uncertainty (the batch-means noise of a time average) is combined with the
+discretisation part in quadrature. Each value's kind says which were used.
+"""
+
+from __future__ import annotations
+
+import math
+
+from cavitybench.api.metrics import HEADLINE, metric_names
+
+#: Roache's safety factor of a two-grid GCI with the order assumed.
+TWO_GRID_SAFETY = 3.0
+
+#: What a row says when the estimate was turned off for it.
+OFF = "off"
+
+
+def two_grid(fine: float, coarse: float, ratio: float, order: float) -> float:
+    """The two-grid GCI (absolute) of ``fine`` against ``coarse`` (module docstring)."""
+    return TWO_GRID_SAFETY * abs(fine - coarse) / (ratio ** order - 1.0)
+
+
+def discretisation_errors(cls, fine_row: dict, coarse_row: dict) -> tuple[dict, dict]:
+    """({metric: u}, {metric: kind}) of the fine run against its companion; a metric
+    either lacks is left out."""
+    ratio = coarse_row["h_eff"] / fine_row["h_eff"]
+    exponential = cls.convergence == "exponential"
+    out, kinds = {}, {}
+    for m in metric_names():
+        f, c = fine_row.get(m), coarse_row.get(m)
+        if f is None or c is None or not (math.isfinite(f) and math.isfinite(c)):
+            continue
+        if exponential:
+            out[m] = abs(f - c)
+            kinds[m] = (f"discretisation: bound |f_N - f_N-16| from the run at "
+                        f"{coarse_row['resolution']} (exponential convergence)")
+        else:
+            p = cls.order_of(m)
+            out[m] = two_grid(f, c, ratio, p)
+            kinds[m] = (f"discretisation: two-grid GCI (Fs {TWO_GRID_SAFETY:g}, order "
+                        f"{p:g} assumed, r {ratio:.3g}) against the run at "
+                        f"{coarse_row['resolution']}")
+    return out, kinds
+
+
+def combine(own: dict, own_kind: dict, disc: dict, disc_kind: dict) -> tuple[dict, dict]:
+    """Each metric's own uncertainty and its discretisation part, in quadrature."""
+    u, kinds = dict(own), dict(own_kind)
+    for m, d in disc.items():
+        if own.get(m) is None:
+            u[m], kinds[m] = d, disc_kind[m]
+        else:
+            u[m] = math.hypot(own[m], d)
+            kinds[m] = f"{own_kind.get(m)} + {disc_kind[m]}"
+    return u, kinds
+
+
+#: The relative uncertainty of a headline value above which a run is under-resolved.
+RESOLVED_WITHIN = 0.01
+
+UNDER_RESOLVED, RESOLVED, UNKNOWN = "under-resolved", "resolved", "unknown"
+
+
+def resolution_verdict(row: dict) -> tuple[str, str | None, float | None]:
+    """(verdict, metric, relative u) of a converged run: under-resolved when the expanded
+    uncertainty of a headline value (Nu, u_max, v_max) exceeds :data:`RESOLVED_WITHIN` of
+    it, resolved when all three are within it, unknown without their uncertainties. The
+    metric and u are the worst headline's."""
+    if str((row.get("discretisation") or {}).get("status", "")).startswith("none"):
+        return UNKNOWN, None, None  # the bars lack their discretisation part
+    worst, worst_u = None, None
+    for _, m in HEADLINE:
+        v, u = row.get(m), (row.get("uncertainty") or {}).get(m)
+        if v is None or u is None or not v:
+            return UNKNOWN, None, None
+        rel = abs(u / v)
+        if worst_u is None or rel > worst_u:
+            worst, worst_u = m, rel
+    return (UNDER_RESOLVED if worst_u > RESOLVED_WITHIN else RESOLVED), worst, worst_u

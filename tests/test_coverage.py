@@ -1,0 +1,48 @@
+"""The coverage study: the error bars judged against in-house references."""
+
+import pytest
+
+from cavitybench.cli import main
+from cavitybench.harness.store import ResultStore
+from cavitybench.studies.coverage import METRICS, judge, summary
+
+
+def _row(key, value, u, resolution=21):
+    return {"key": key, "solver": "fd", "ra": 1e3, "resolution": resolution,
+            "status": "converged", "scene": {"ra": 1e3},
+            **{m: value for m in METRICS}, "uncertainty": {m: u for m in METRICS},
+            "uncertainty_kind": {m: "test" for m in METRICS}}
+
+
+def test_judge_counts_a_bar_that_contains_the_reference_and_its_sharpness(monkeypatch):
+    """Reference 1.0 +- 0.001: 1.01 +- 0.02 covers it (sharpness 2), 1.05 +- 0.02 does not."""
+    from cavitybench.analysis.literature import ReferenceValue
+    from cavitybench.studies import coverage
+
+    ref = ReferenceValue("in-house", 1e3, 0.71, "m", 1.0, {}, "INHOUSE", "", "",
+                         stated_uncertainty=0.001)
+    monkeypatch.setattr(coverage, "reference_value", lambda root, scene, m: ref)
+    monkeypatch.setattr(coverage, "load_reference", lambda root, scene: None)
+    store = ResultStore.__new__(ResultStore)
+    store.root = None
+    entries = judge([_row("a", 1.01, 0.02), _row("b", 1.05, 0.02, 41)], store)
+    assert len(entries) == 2 * len(METRICS)
+    a = [e for e in entries if e["key"] == "a"]
+    assert all(e["covered"] for e in a) and a[0]["sharpness"] == pytest.approx(2.0)
+    assert not any(e["covered"] for e in entries if e["key"] == "b")
+    (n, covered, fraction, sharp), = summary(entries, by=()).values()
+    assert (n, covered, fraction) == (8, 4, 0.5)
+
+
+def test_coverage_study_end_to_end(tmp_path, monkeypatch, capsys):
+    """fd at 11 and 21 nodes, Ra = 1e3, against the spectral in-house reference: counts and
+    the misses listed, on the terminal and in the report."""
+    monkeypatch.chdir(tmp_path)
+    main(["coverage", "--solvers", "fd", "--ra", "1e3", "--resolutions", "fd=11/21"])
+    out = capsys.readouterr().out
+    assert out.splitlines()[0].split() == ["solver", "n", "covered", "coverage", "sharpness"]
+    fd = next(line.split() for line in out.splitlines() if line.startswith("fd "))
+    assert fd[1] == str(2 * len(METRICS))
+    md = (tmp_path / "results" / "reports" /
+          "coverage-solvers-fd-ra-1e3-resolutions-fd-11-21.md").read_text()
+    assert "## Coverage per solver and metric" in md and "## Misses" in md

@@ -1,0 +1,115 @@
+"""Every run's discretisation error, from its companion run or the solver's own estimator."""
+
+import json
+import math
+
+import pytest
+
+from cavitybench.analysis import literature
+from cavitybench.analysis.estimate import (OFF, RESOLVED, TWO_GRID_SAFETY, UNDER_RESOLVED, combine,
+                                           resolution_verdict, two_grid)
+from cavitybench.api.scene import load_scene
+from cavitybench.cli import main
+from cavitybench.harness.execution import run_cases
+from cavitybench.harness.runner import Case, run_case
+from cavitybench.harness.store import ResultStore
+
+
+def test_two_grid_gci_of_an_exactly_second_order_sequence_is_three_times_its_error():
+    """f_h = f* + C h^2: |f_h - f_2h| / (2^2 - 1) is the error of f_h, and Fs = 3 scales it."""
+    exact, c, h = 1.0, 0.7, 0.05
+    fine, coarse = exact + c * h**2, exact + c * (2 * h) ** 2
+    assert two_grid(fine, coarse, 2.0, 2.0) == pytest.approx(TWO_GRID_SAFETY * c * h**2)
+    assert TWO_GRID_SAFETY == 3.0
+
+
+def test_own_and_discretisation_uncertainties_add_in_quadrature():
+    u, kinds = combine({"nu": 3.0}, {"nu": "noise"}, {"nu": 4.0, "u_max": 1.0},
+                       {"nu": "disc", "u_max": "disc"})
+    assert u == {"nu": 5.0, "u_max": 1.0}
+    assert kinds == {"nu": "noise + disc", "u_max": "disc"}
+
+
+def test_a_steady_run_carries_an_error_bar_that_covers_the_reference_and_is_sharp():
+    """fd at 21^2, Ra = 1e3: every headline value gets its two-grid GCI from the run at 11^2,
+    covers the literature value, and is no more than five times the actual error."""
+    row, _, _ = run_case(Case("fd", load_scene("dvd-1e3"), 21))
+    disc = row["discretisation"]
+    assert disc["status"] == "estimated" and disc["companion_resolution"] == 11
+    for metric in ("nu_hot_mean", "u_max", "v_max"):
+        ref = literature.primary(1e3, metric)
+        u = row["uncertainty"][metric]
+        error = abs(row[metric] - ref.value)
+        assert error <= math.hypot(u, ref.uncertainty), metric
+        assert u <= 5 * max(error, ref.uncertainty), metric
+        assert "two-grid GCI" in row["uncertainty_kind"][metric]
+    assert row["estimate_s"] < row["wall_s"]
+
+
+def test_the_estimate_can_be_turned_off_and_the_row_says_so():
+    row, _, _ = run_case(Case("fd", load_scene("dvd-1e3"), 11), estimate=False)
+    assert row["discretisation"] == {"status": OFF}
+    assert row["uncertainty"].get("nu_hot_mean") is None
+
+
+def test_a_stored_row_without_an_estimate_gains_it_when_reused(tmp_path):
+    store = ResultStore(tmp_path)
+    case = Case("fd", load_scene("dvd-1e3"), 13)
+    run_case(case, store, estimate=None)  # a row as stores held them before
+    assert "discretisation" not in store.get(case.key)
+    row, _, reused = run_case(case, store)
+    assert reused and row["discretisation"]["status"] == "estimated"
+    assert store.get(case.key)["discretisation"]["companion_resolution"] == 7
+    assert store.get(row["discretisation"]["companion_key"])["resolution"] == 7
+
+
+def test_a_study_estimates_its_runs_through_stored_companions(tmp_path):
+    """The companions run as cases of their own (stored, reused); a case that is another's
+    companion is not run twice."""
+    store = ResultStore(tmp_path)
+    cases = [Case("fd", load_scene("dvd-1e3"), n) for n in (11, 21)]
+    rows = run_cases(cases, store, in_process=True)
+    assert rows[cases[1].key]["discretisation"]["companion_key"] == cases[0].key
+    assert rows[cases[1].key]["discretisation"]["companion_reused"]
+    assert rows[cases[0].key]["discretisation"]["companion_resolution"] == 7  # odd: see fd
+    assert len(store.keys()) == 3
+    off = run_cases([Case("fd", load_scene("dvd-1e4"), 11)], store, in_process=True,
+                    estimate=False)
+    assert [r["discretisation"] for r in off.values()] == [{"status": OFF}]
+
+
+def test_the_spectral_solver_bounds_its_error_by_its_chebyshev_tail():
+    """No companion run: the tail of the solution's own expansion bounds every metric's
+    error, and the bound covers the literature (Hortmann et al. 1990 at Ra = 1e4)."""
+    row, _, _ = run_case(Case("spectral", load_scene("dvd-1e4"), 24))
+    assert "discretisation" not in row  # the solver's own estimate, no companion
+    ref = literature.primary(1e4, "nu_hot_mean")
+    u = row["uncertainty"]["nu_hot_mean"]
+    # degree 24 resolves Nu at Ra = 1e4 to far better than 1e-5 of itself: so must its bound
+    assert 0 < u < 1e-5 * row["nu_hot_mean"]
+    assert "Chebyshev tail" in row["uncertainty_kind"]["nu_hot_mean"]
+    assert abs(row["nu_hot_mean"] - ref.value) <= math.hypot(u, ref.uncertainty)
+    values = [m for m in row["uncertainty"] if not m.endswith(("_x", "_y", "_node"))]
+    assert values and all(row["uncertainty"][m] > 0 for m in values)
+
+
+def test_resolution_verdict():
+    row = {"nu_hot_mean": 2.0, "u_max": 10.0, "v_max": 10.0,
+           "uncertainty": {"nu_hot_mean": 0.01, "u_max": 0.05, "v_max": 0.2}}
+    assert resolution_verdict(row) == (UNDER_RESOLVED, "v_max", pytest.approx(0.02))
+    row["uncertainty"]["v_max"] = 0.05
+    assert resolution_verdict(row)[0] == RESOLVED
+    row["uncertainty"]["v_max"] = None
+    assert resolution_verdict(row)[0] == "unknown"
+
+
+def test_run_exits_4_when_under_resolved(tmp_path, capsys, monkeypatch):
+    """A coarse run converges (status converged) but its error bar on Nu, u_max or v_max
+    exceeds 1 %: the verdict says under-resolved and the exit code is 4."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        main(["run", "dvd-1e5", "--solver", "fd", "--resolution", "21", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert exit_.value.code == 4
+    assert out["status"] == "converged" and out["resolution_verdict"] == UNDER_RESOLVED
+    assert out["timing"]["estimate_s"] > 0
