@@ -113,3 +113,16 @@ def test_run_exits_4_when_under_resolved(tmp_path, capsys, monkeypatch):
     assert exit_.value.code == 4
     assert out["status"] == "converged" and out["resolution_verdict"] == UNDER_RESOLVED
     assert out["timing"]["estimate_s"] > 0
+
+
+def test_a_run_no_coarser_companion_resolves_is_under_resolved(tmp_path, capsys, monkeypatch):
+    """fem 24^2 at Ra = 1e8 converges, but neither its 12^2 companion nor the fallback at
+    18^2 does: no coarser grid resolves the flow, so the run is at the edge of its own
+    (u_max is 17.65 % off Le Quere's 1991 value): under-resolved, exit code 4."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        main(["run", "lequere-1e8", "--solver", "fem", "--resolution", "24", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert exit_.value.code == 4 and out["status"] == "converged"
+    assert out["resolution_verdict"] == UNDER_RESOLVED
+    assert out["discretisation"]["companions_tried"] == [12, 18]

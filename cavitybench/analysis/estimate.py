@@ -83,8 +83,14 @@ def resolution_verdict(row: dict) -> tuple[str, str | None, float | None]:
     """(verdict, metric, relative u) of a converged run: under-resolved when the expanded
     uncertainty of a headline value (Nu, u_max, v_max) exceeds :data:`RESOLVED_WITHIN` of
     it, resolved when all three are within it, unknown without their uncertainties. The
-    metric and u are the worst headline's."""
-    if str((row.get("discretisation") or {}).get("status", "")).startswith("none"):
+    metric and u are the worst headline's (None when no coarser companion converged, the
+    run then under-resolved for want of any)."""
+    disc = row.get("discretisation") or {}
+    if str(disc.get("status", "")).startswith("none"):
+        # no coarser run converges, at h x 2 nor h x 4/3: the run is at the edge of what
+        # its grid resolves; one companion alone failing says nothing either way
+        if len(disc.get("companions_tried") or ()) >= 2:
+            return UNDER_RESOLVED, None, None
         return UNKNOWN, None, None  # the bars lack their discretisation part
     worst, worst_u = None, None
     for _, m in HEADLINE:

@@ -295,10 +295,21 @@ def _with_estimates(cases: list, rows: dict, store: ResultStore, desc: str, forc
     coarse = {k: rows[k] for k in fresh}
     coarse.update(run_cases(todo, store, desc=f"{desc} (error estimates)",
                             force=force, estimate=None, **limits))
+    # where a companion failed (too coarse to converge), its fallback at h times 4/3
+    failed = {k: companion_case(need[k], fallback=True) for k, c in companions.items()
+              if coarse[c.key]["status"] != Status.CONVERGED}
+    failed = {k: c for k, c in failed.items() if c is not None}
+    if failed:
+        coarse.update(run_cases([c for c in failed.values() if c.key not in coarse], store,
+                                desc=f"{desc} (error estimates, finer)", force=force,
+                                estimate=None, **limits))
+        companions.update(failed)
     out = {}
     for key, case in need.items():
         comp = companions[key]
-        row = attach_estimate(case, rows[key], coarse[comp.key], reused=comp.key in fresh)
+        tried = [companion_case(case).resolution] + ([comp.resolution] if key in failed else [])
+        row = attach_estimate(case, rows[key], coarse[comp.key], reused=comp.key in fresh,
+                              tried=tried)
         store.write(row)
         out[key] = normalise_row(row)
     return out

@@ -288,35 +288,56 @@ def wants_estimate(case: Case, row: dict) -> bool:
             and case.cls.companion_resolution(case.resolution) is not None)
 
 
-def companion_case(case: Case) -> Case:
-    """The run whose difference from ``case`` estimates its discretisation error."""
-    return Case(case.solver_name, case.scene, case.cls.companion_resolution(case.resolution),
-                case.options, case.repeat)
+def companion_case(case: Case, fallback: bool = False) -> Case | None:
+    """The run whose difference from ``case`` estimates its discretisation error; with
+    ``fallback``, the one to try when that run fails (h times 4/3 instead of 2: a coarse
+    companion may not converge where the run does), None when there is none."""
+    n = case.cls.companion_resolution(case.resolution)
+    if fallback:
+        finer = max((3 * case.resolution + 1) // 4, n + 1)
+        if case.cls.odd_companion and finer % 2 == 0:
+            finer += 1
+        if finer >= case.resolution:
+            return None
+        n = finer
+    return Case(case.solver_name, case.scene, n, case.options, case.repeat)
 
 
 def add_estimate(case: Case, row: dict, store: ResultStore | None,
                  checkpoint_every: float | None = DEFAULT_INTERVAL_S,
                  time_budget: float | None = None) -> dict:
     """The row with its discretisation errors from the companion run, run here (or reused
-    from the store): :func:`attach_estimate`."""
-    companion = companion_case(case)
-    coarse, _, reused = run_case(companion, store, progress=Progress(time_budget=time_budget),
-                                 checkpoint_every=checkpoint_every, estimate=None)
-    return attach_estimate(case, row, coarse, reused)
+    from the store), or from the fallback companion where that failed:
+    :func:`attach_estimate`."""
+    tried = []
+    for fallback in (False, True):
+        companion = companion_case(case, fallback)
+        if companion is None:
+            break
+        coarse, _, reused = run_case(companion, store,
+                                     progress=Progress(time_budget=time_budget),
+                                     checkpoint_every=checkpoint_every, estimate=None)
+        tried.append(companion.resolution)
+        if coarse["status"] == Status.CONVERGED:
+            break
+    return attach_estimate(case, row, coarse, reused, tried)
 
 
-def attach_estimate(case: Case, row: dict, coarse: dict, reused: bool = False) -> dict:
+def attach_estimate(case: Case, row: dict, coarse: dict, reused: bool = False,
+                    tried: list | None = None) -> dict:
     """The row with the discretisation errors of :mod:`cavitybench.analysis.estimate` against
     the companion's row ``coarse``: in ``uncertainty`` and ``uncertainty_kind`` (in quadrature
     with the solver's own), how they were made in ``discretisation``, the companion's wall
     time in ``estimate_s``. The companion is an ordinary run: stored, and reused by any study
-    that needs it."""
+    that needs it. ``tried``: the companion resolutions run, in order (``coarse`` the last)."""
     row = dict(row)
     info = {"companion_key": coarse["key"], "companion_resolution": coarse["resolution"],
-            "companion_status": coarse["status"], "companion_reused": bool(reused)}
+            "companion_status": coarse["status"], "companion_reused": bool(reused),
+            "companions_tried": list(tried or [coarse["resolution"]])}
     row["estimate_s"] = coarse["wall_s"]
     if coarse["status"] != Status.CONVERGED:
-        why = f"none: the companion run {coarse['status']}"
+        why = (f"none: no companion run converged (at "
+               f"{', '.join(map(str, info['companions_tried']))})")
         row["discretisation"] = {**info, "status": why}
         # a bar without its discretisation part says so: it covers the noise alone
         row["uncertainty_kind"] = {k: f"{v} ({why}: no discretisation part)"

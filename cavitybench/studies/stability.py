@@ -93,7 +93,9 @@ def classify(row: dict, arrays: dict | None, onset: tuple | None = None) -> tupl
             return UNSTABLE, f"a steady state {evidence}"
         resolved, metric, u = resolution_verdict(row)
         if resolved == UNDER_RESOLVED:
-            return UNDER_RESOLVED, f"{metric} ± {100 * u:.3g} % (stability: {verdict}, {evidence})"
+            bar = (f"{metric} ± {100 * u:.3g} %" if metric is not None else
+                   (row.get("discretisation") or {}).get("status", ""))
+            return UNDER_RESOLVED, f"{bar} (stability: {verdict}, {evidence})"
         return verdict, evidence
     if status in (Status.MAX_STEPS, Status.TIMEOUT) and arrays and names.HISTORY_T in arrays:
         osc = oscillation(arrays[names.HISTORY_T], arrays[names.HISTORY_NU_HOT])
