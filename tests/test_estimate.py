@@ -126,3 +126,13 @@ def test_a_run_no_coarser_companion_resolves_is_under_resolved(tmp_path, capsys,
     assert exit_.value.code == 4 and out["status"] == "converged"
     assert out["resolution_verdict"] == UNDER_RESOLVED
     assert out["discretisation"]["companions_tried"] == [12, 18]
+
+
+def test_a_study_tries_the_finer_companion_where_the_first_fails(tmp_path):
+    """The same through run_cases: the 12^2 companion fails, the 18^2 fallback is run after
+    it as a case of its own, and fails too."""
+    case = Case("fem", load_scene("lequere-1e8"), 24)
+    rows = run_cases([case], ResultStore(tmp_path), in_process=True)
+    disc = rows[case.key]["discretisation"]
+    assert disc["companions_tried"] == [12, 18] and disc["status"].startswith("none")
+    assert resolution_verdict(rows[case.key])[0] == UNDER_RESOLVED

@@ -289,29 +289,33 @@ def _with_estimates(cases: list, rows: dict, store: ResultStore, desc: str, forc
     need = {c.key: c for c in cases if c.key in rows and wants_estimate(c, rows[c.key])}
     if not need:
         return {}
-    companions = {k: companion_case(c) for k, c in need.items()}
-    fresh = {c.key for c in companions.values() if c.key in rows}
-    todo = [c for c in companions.values() if c.key not in fresh]
-    coarse = {k: rows[k] for k in fresh}
-    coarse.update(run_cases(todo, store, desc=f"{desc} (error estimates)",
-                            force=force, estimate=None, **limits))
+    first = {k: companion_case(c) for k, c in need.items()}
+    coarse = _companion_rows(list(first.values()), rows, store, f"{desc} (error estimates)",
+                             force, limits)
     # where a companion failed (too coarse to converge), its fallback at h times 4/3
-    failed = {k: companion_case(need[k], fallback=True) for k, c in companions.items()
+    second = {k: companion_case(need[k], fallback=True) for k, c in first.items()
               if coarse[c.key]["status"] != Status.CONVERGED}
-    failed = {k: c for k, c in failed.items() if c is not None}
-    if failed:
-        coarse.update(run_cases([c for c in failed.values() if c.key not in coarse], store,
-                                desc=f"{desc} (error estimates, finer)", force=force,
-                                estimate=None, **limits))
-        companions.update(failed)
+    second = {k: c for k, c in second.items() if c is not None}
+    coarse.update(_companion_rows(list(second.values()), {**rows, **coarse}, store,
+                                  f"{desc} (error estimates, finer)", force, limits))
     out = {}
     for key, case in need.items():
-        comp = companions[key]
-        tried = [companion_case(case).resolution] + ([comp.resolution] if key in failed else [])
-        row = attach_estimate(case, rows[key], coarse[comp.key], reused=comp.key in fresh,
+        comp = second.get(key, first[key])
+        tried = [first[key].resolution] + ([comp.resolution] if key in second else [])
+        row = attach_estimate(case, rows[key], coarse[comp.key], reused=comp.key in rows,
                               tried=tried)
         store.write(row)
         out[key] = normalise_row(row)
+    return out
+
+
+def _companion_rows(companions: list, known: dict, store, desc: str, force: bool,
+                    limits: dict) -> dict:
+    """{key: row} of the companions: those among ``known`` rows as they are, the rest run."""
+    out = {c.key: known[c.key] for c in companions if c.key in known}
+    todo = [c for c in companions if c.key not in out]
+    if todo:
+        out.update(run_cases(todo, store, desc=desc, force=force, estimate=None, **limits))
     return out
 
 
