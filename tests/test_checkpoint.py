@@ -179,7 +179,9 @@ def test_a_killed_run_resumes_where_it_was_saved(tmp_path, uninterrupted):
     proc.wait()
     store = ResultStore(store_dir)
     assert not store.has(case.key), "the run finished before the kill: nothing was tested"
-    out = subprocess.run(argv, capture_output=True, text=True, check=True)
+    out = subprocess.run(argv, capture_output=True, text=True)
+    # converged, and under-resolved at 20^2 by its error bar (exit code 4)
+    assert out.returncode == 4, out.stderr
     assert json.loads(out.stdout)["status"] == "converged"
     row = store.get(case.key)
     assert row["run_extra"]["resumed_from"]["step"] > 0
