@@ -104,3 +104,58 @@ def test_a_knob_that_moves_the_answer_fails_the_check(courant_heat):
 
     with pytest.raises(AssertionError, match="performance knob chunk"):
         check_solver(Broken)
+
+
+class _NoisyMarch(Solver):
+    """A noisy march whose performance knob ``blocks`` shifts Nu by :attr:`shift`, and whose
+    runs carry a batch-means uncertainty of 0.01 with 3 degrees of freedom."""
+
+    name = "noisy-march"
+    description = "test plugin: a time average with noise"
+    capabilities = Capabilities(modes=("steady",))
+    resolution_meaning = "nodes per side"
+    default_resolution = 9
+    min_resolution = 5
+    refinement_ladder = (5, 9, 17)
+    determinism_case = (1e5, 9)
+    options = (OptionSpec("blocks", 1, "steps per block", minimum=1, role=PERFORMANCE,
+                          invariance_tol=0.0, probe=(2,)),)
+    shift = 0.0
+
+    def solve(self, scene, resolution, options, progress):
+        nu = 2.0 + self.shift * (options["blocks"] - 1)
+        return Solution(self.name, resolution, resolution ** 2,
+                        RunInfo(Status.CONVERGED, "steady"), nu_hot_mean=nu, nu_cold_mean=nu,
+                        uncertainty={"nu_hot_mean": 0.01, "nu_cold_mean": 0.01},
+                        uncertainty_dof={"nu_hot_mean": 3, "nu_cold_mean": 3})
+
+
+def test_a_performance_knob_may_move_a_noisy_answer_only_within_its_noise():
+    """Issue 30 (devito's rule for a chaotic march): LU against AMG moves Lagrangian ISPH's
+    Nu by 0.5 % at Ra = 1e5, a new realisation within the batch-means noise. The limit is the
+    Student-t quantile at 1 % family-wise (Bonferroni) times the standard error of the
+    difference: 2 comparisons, 3 degrees of freedom, t = 7.45 against t_0.975 = 3.18."""
+    from scipy.stats import t
+
+    from cavitybench.harness.conformance import KNOB_ALPHA, check_knobs_against_noise, noise_limit
+
+    limit = t.ppf(1 - KNOB_ALPHA / 4, 3) * np.hypot(0.01, 0.01) / t.ppf(0.975, 3)
+    assert noise_limit(0.01, 0.01, 3, 2) == pytest.approx(limit)
+    assert 0.0330 < limit < 0.0332
+    _NoisyMarch.shift = 0.03
+    found = check_knobs_against_noise(_NoisyMarch)
+    assert [c["metric"] for c in found] == ["nu_hot_mean", "nu_cold_mean"]
+    _NoisyMarch.shift = 0.034
+    with pytest.raises(AssertionError, match="blocks=2 moves nu_hot_mean by 0.034, beyond"):
+        check_knobs_against_noise(_NoisyMarch)
+
+
+@pytest.mark.slow
+def test_every_performance_knob_stays_within_the_noise_of_a_chaotic_march():
+    """Lagrangian ISPH at Ra = 1e5 on 20^2 (its determinism case), every probe of
+    ppe_preconditioner, amg_reuse and lu_reuse (measured: at most 0.23 of the limit,
+    jacobi's nu_cold_mean, 23 December 2026; about 60 s)."""
+    from cavitybench.harness.conformance import check_knobs_against_noise
+
+    for name in registry.available_solvers():
+        check_knobs_against_noise(registry.get_solver_class(name))

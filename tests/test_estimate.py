@@ -7,7 +7,7 @@ import pytest
 
 from cavitybench.analysis import literature
 from cavitybench.analysis.estimate import (OFF, RESOLVED, TWO_GRID_SAFETY, UNDER_RESOLVED, combine,
-                                           resolution_verdict, two_grid)
+                                           growth_rates, resolution_verdict, two_grid)
 from cavitybench.api.scene import load_scene
 from cavitybench.cli import main
 from cavitybench.harness.execution import run_cases
@@ -21,6 +21,24 @@ def test_two_grid_gci_of_an_exactly_second_order_sequence_is_three_times_its_err
     fine, coarse = exact + c * h**2, exact + c * (2 * h) ** 2
     assert two_grid(fine, coarse, 2.0, 2.0) == pytest.approx(TWO_GRID_SAFETY * c * h**2)
     assert TWO_GRID_SAFETY == 3.0
+
+
+def test_each_growth_rate_gets_the_two_grid_estimate_of_its_nearest_companion():
+    """The companion's eigenvalue nearest each one is its counterpart, whatever its rank
+    there: FEM 48^2 and 24^2 at Pr = 0.01, Ra = 1e5 (the pair near 87i leads at 24^2, the
+    real mode -2.81 at 48^2)."""
+    from cavitybench.plugins.registry import get_solver_class
+
+    def row(h, full):
+        return {"h_eff": h, "run_extra": {"eigenvalues": {"leading": full[0], "full": full}}}
+    fine = row(1 / 48, [[-2.81, 0.0], [-3.398, 87.07]])
+    coarse = row(1 / 24, [[1.107, 86.76], [-2.79, 0.0], [-4.1, 0.0]])
+    fem = get_solver_class("fem")
+    first, second = growth_rates(fem, fine, coarse)
+    assert first["companion"] == [-2.79, 0.0] and second["companion"] == [1.107, 86.76]
+    assert first["u"] == pytest.approx(TWO_GRID_SAFETY * 0.02 / (2.0 ** 3 - 1))
+    assert second["u"] == pytest.approx(TWO_GRID_SAFETY * 4.505 / (2.0 ** 3 - 1))
+    assert growth_rates(fem, fine, {"h_eff": 1 / 24}) is None
 
 
 def test_own_and_discretisation_uncertainties_add_in_quadrature():

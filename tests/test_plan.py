@@ -113,3 +113,35 @@ def test_explore_extends_the_ladder_until_the_tolerance_is_met(tmp_path, monkeyp
     assert "exploring: fd at" in out and "exploring: fd at 21" not in out
     assert "achieved: within the tolerance" in out
     assert "(measured" in [line for line in out.splitlines() if line.startswith("chosen:")][0]
+
+
+def test_plan_answers_an_unknown_stability_with_the_leading_eigenvalues(tmp_path,
+                                                                        monkeypatch):
+    """Issue 30: no onset is known at Pr = 2, so the stability of a steady state is a
+    question. Without --explore the plan says how to answer it (eigenvalues, or a transient
+    check); --explore computes them (FEM, here at 8^2 against its companion at 4^2 to keep
+    the test short), and the verdict is then stored evidence."""
+    from cavitybench.api.scene import Scene
+    from cavitybench.plugins.registry import get_solver_class
+    from cavitybench.studies import plan as planning
+    from cavitybench.studies.base import Runner
+
+    monkeypatch.setattr(get_solver_class("fem"), "default_resolution", 8)
+    scene = Scene(ra=1e4, pr=2.0, name="pr2")
+    runner = Runner(str(tmp_path / "s"))
+    plan = planning.explore_and_plan(scene, 0.05, runner, explore=False)
+    assert plan.stability[0] == "unknown"
+    assert "`--explore` computes the leading eigenvalues (fem" in plan.advice
+    assert "mode = 'transient'" in plan.advice
+    verdict, evidence, _ = planning.explore_stability(scene, runner, echo=lambda s: None)
+    assert verdict == "stable" and evidence.startswith("fem 8: all ")
+    assert "decay beyond their uncertainty" in evidence
+    again = planning.explore_and_plan(scene, 0.05, runner, explore=False)
+    assert again.stability == (verdict, evidence)
+    assert "stability unknown" not in again.advice
+    # a growing eigenvalue refuses the steady solve, with a step from its frequency
+    monkeypatch.setattr(planning, "stored_stability",
+                        lambda *a: ("physically unstable", "fem 48: an eigenvalue grows", 87.0))
+    refused = planning.explore_and_plan(scene, 0.05, runner, explore=False)
+    assert refused.chosen is None and "refused" in refused.advice
+    assert f"{2 * math.pi / 87.0 / 40:.3g}" in refused.advice

@@ -130,6 +130,20 @@ def test_cavity_ra_1e5_coarse():
         assert abs(m[key] / ref - 1) < tol, (key, m[key], ref)
 
 
+def test_repeats_sample_the_realisation_noise():
+    """Issue 30: a repeat after the first starts from a seeded jitter of 1e-6 dx, so at
+    Ra = 1e5 it ends on another realisation: its Nu differs from the first repeat's by far
+    more than the jitter, and by no more than their batch-means uncertainties allow."""
+    scene = Scene(ra=1e5)
+    first, again = (solve_case(Case("lagrangian-isph", scene, 20, repeat=k))[0] for k in (0, 1))
+    assert first.status == again.status == Status.CONVERGED
+    a, b = compute_metrics(first), compute_metrics(again)
+    for key in ("nu_hot_mean", "u_max", "v_max"):
+        assert abs(a[key] / b[key] - 1) > 1e-5, key
+        u = np.hypot(first.uncertainty[key], again.uncertainty[key])
+        assert abs(a[key] - b[key]) <= 3 * u, (key, a[key], b[key], u)
+
+
 def test_transient_history_follows_an_independent_solver():
     """The Nu_hot(t) history of a transient run from rest against finite differences at
     41^2 (a different discretisation of the same equations): within 1 % of it at every

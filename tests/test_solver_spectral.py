@@ -188,3 +188,22 @@ def test_resolution_is_chosen_from_the_scene():
     assert SpectralSolver.resolution_for(low.with_(pr=0.071)) == \
         SpectralSolver.resolution_for(low.with_(ra=1e4))
     assert SpectralSolver.degree_y(40, 0.5) == 20 and SpectralSolver.degree_y(40, 2.0) == 80
+
+
+@pytest.mark.parametrize("preset,n", [("dvd-1e4", 32), ("dvd-1e5", 48)])
+def test_velocity_maxima_are_the_polynomials_to_round_off(preset, n):
+    """Issue 30: u_max and v_max are the maxima of the discrete solution's own polynomial on
+    the mid-lines, to round-off. Checked against an independent search: the roots of the
+    derivative of the line's Chebyshev series (numpy.polynomial), fitted through its
+    Gauss-Lobatto values. Measured: 1e-16 to 4e-15 relative."""
+    from numpy.polynomial import chebyshev as C
+
+    m, sol = _metrics(load_scene(preset), n)
+    for metric, (name, axis) in {"u_max": ("u", "y"), "v_max": ("v", "x")}.items():
+        s, f = sol.fields.line(name, axis, 0.5)
+        t = 2 * (s - s[0]) / (s[-1] - s[0]) - 1
+        series = C.Chebyshev.fit(t, f, len(s) - 1, domain=[-1, 1])
+        roots = series.deriv().roots()
+        roots = roots[np.isreal(roots)].real
+        best = series(roots[(roots > -1) & (roots < 1)]).max()
+        assert abs(m[metric] / best - 1) < 5e-14, (metric, m[metric], best)

@@ -58,28 +58,66 @@ def test_a_steady_state_past_the_onset_is_physically_unstable_not_stable():
     assert physical_onset(dict(adiabatic, pr=2.0)) is None  # no anchor, no stored onset
 
 
-def _steady(ra, leading=None):
+def _steady(ra, leading=None, u=None, companion=None):
     row = {"status": "converged", "ra": ra, "mode": "steady", "reason": ""}
     if leading is not None:
         row["run_extra"] = {"eigenvalues": {"leading": leading}}
+    if u is not None:
+        row["discretisation"] = {"growth_rates": [{"eigenvalue": leading, "u": u,
+                                                   "companion": companion or leading}]}
     return row
 
 
 def test_no_state_is_stable_without_evidence():
-    """Issue 30: the run's own eigenvalues decide where they were computed, a known onset
-    where it is known, and otherwise the verdict is unknown, never stable."""
+    """Issue 30: the run's own eigenvalues decide where they were computed and their growth
+    rate is beyond its uncertainty, a known onset where it is known, and otherwise the
+    verdict is unknown, never stable."""
     from cavitybench.analysis.stability import STABLE, UNKNOWN, UNSTABLE, physical_verdict
 
-    # Pr = 0.01, Ra = 1e5, fem 24: no onset is known, its leading pair grows
-    assert physical_verdict(_steady(1e5, [1.107, 86.76]), None) == (
-        UNSTABLE, "its leading eigenvalue grows: +1.107 ± 86.76i")
-    assert physical_verdict(_steady(1e5, [-23.35, 0.0]), None)[0] == STABLE
+    # Pr = 0.01, Ra = 1e5: FEM 48^2 against 24^2, -3.398 ± 3 (4.505 / 7) = ± 1.93
+    verdict, evidence = physical_verdict(_steady(1e5, [-3.398, 87.07], 1.93, [1.107, 86.76]),
+                                         None)
+    assert verdict == STABLE and "-3.398 ± 87.07i (Re lambda ± 1.9" in evidence
+    # one eigenvalue of several undecided leaves the whole undecided
+    row = _steady(1e5, [-2.81, 0.0], 0.03)
+    row["discretisation"]["growth_rates"].append(
+        {"eigenvalue": [-3.398, 87.07], "u": 4.0, "companion": [1.107, 86.76]})
+    verdict, evidence = physical_verdict(row, None)
+    assert verdict == UNKNOWN and "-3.398 ± 87.07i" in evidence
+    assert physical_verdict(_steady(1e5, [1.107, 86.76], 0.5), None)[0] == UNSTABLE
+    # FEM 24^2 against 12^2: the pair's growth is not resolved, so nothing is decided
+    assert physical_verdict(_steady(1e5, [1.107, 86.76], 4.0), None)[0] == UNKNOWN
+    assert physical_verdict(_steady(1e5, [-1.107, 86.76], 4.0), None)[0] == UNKNOWN
+    # eigenvalues without an uncertainty (estimate off) decide nothing either
+    verdict, evidence = physical_verdict(_steady(1e5, [1.107, 86.76]), None)
+    assert verdict == UNKNOWN and "no uncertainty" in evidence
+    assert physical_verdict(_steady(1e5, [-23.35, 0.0], 0.1), None)[0] == STABLE
     assert physical_verdict(_steady(1e5), None)[0] == UNKNOWN
     # a growth rate at the search's round-off decides nothing either way
-    assert physical_verdict(_steady(1e5, [1e-9, 86.76]), None)[0] == UNKNOWN
+    assert physical_verdict(_steady(1e5, [1e-9, 86.76], 0.0), None)[0] == UNKNOWN
     onset = (1.82e8, "LeQuereBehnia1998")
     assert physical_verdict(_steady(2e8), onset)[0] == UNSTABLE
     assert physical_verdict(_steady(1e8), onset)[0] == STABLE
     # its own eigenvalues outrank the onset when they grow below it
-    assert physical_verdict(_steady(1e8, [5.0, 100.0]), onset)[0] == UNSTABLE
+    assert physical_verdict(_steady(1e8, [5.0, 100.0], 1.0), onset)[0] == UNSTABLE
+    # an undecided growth rate leaves the onset to decide
+    assert physical_verdict(_steady(1e8, [5.0, 100.0]), onset)[0] == STABLE
     assert physical_verdict({"status": "diverged", "ra": 1e5}, onset) is None
+
+
+def test_compare_shows_each_runs_resolution_and_stability_verdicts():
+    """Issue 30: the comparison's runs table and console summary carry both verdicts."""
+    from cavitybench.studies.compare import verdict_cells
+
+    row = dict(_steady(2e8), pr=0.71, scene={"ra": 2e8, "pr": 0.71, "aspect": 1.0,
+                                              "horizontal_walls": "adiabatic"},
+               nu_hot_mean=30.0, u_max=300.0, v_max=2000.0,
+               uncertainty={"nu_hot_mean": 0.6, "u_max": 1.0, "v_max": 1.0})
+    resolved, stability = verdict_cells(row, None)
+    assert resolved == "under-resolved (nu_hot_mean ± 2 %)"
+    assert stability.startswith("physically unstable: past the onset")
+    cold = dict(row, ra=1e5, scene=dict(row["scene"], pr=2.0), uncertainty={})
+    assert verdict_cells(cold, None) == ("unknown", "unknown: no eigenvalues computed and no "
+                                         "known onset for this Pr, aspect ratio and walls")
+    assert verdict_cells({"status": "diverged", "ra": 1e5, "scene": row["scene"]},
+                         None) == ("", "")

@@ -61,6 +61,42 @@ def discretisation_errors(cls, fine_row: dict, coarse_row: dict) -> tuple[dict, 
     return out, kinds
 
 
+def growth_rates(cls, fine_row: dict, coarse_row: dict) -> list | None:
+    """Every eigenvalue the fine run found, with the discretisation error of its growth rate:
+    ``[{"eigenvalue": [re, im], "u": u, "companion": [re, im]}]``, leading first. Each one's
+    counterpart is the companion's eigenvalue nearest it in the same symmetry class; ``u``
+    is what the metrics' estimate gives at the velocity's order (Re lambda is assumed to
+    converge as the velocity does). None without eigenvalues in both runs."""
+    fine, coarse = _eigenvalues(fine_row), _eigenvalues(coarse_row)
+    every = [complex(*z) for name in _classes(coarse) for z in coarse[name]]
+    out = []
+    for name in _classes(fine):
+        there = [complex(*z) for z in coarse.get(name) or []] or every
+        for z in fine[name]:
+            lam = complex(*z)
+            if not there:
+                return None
+            near = min(there, key=lambda c: abs(c - lam))
+            if cls.convergence == "exponential":
+                u = abs(lam.real - near.real)
+            else:
+                ratio = coarse_row["h_eff"] / fine_row["h_eff"]
+                u = two_grid(lam.real, near.real, ratio, cls.order_of("u_max"))
+            out.append({"eigenvalue": [lam.real, lam.imag], "u": u,
+                        "companion": [near.real, near.imag]})
+    out.sort(key=lambda e: -e["eigenvalue"][0])
+    return out or None
+
+
+def _eigenvalues(row: dict) -> dict:
+    return (row.get("run_extra") or {}).get("eigenvalues") or {}
+
+
+def _classes(found: dict) -> list[str]:
+    """The symmetry classes of an eigenvalue search's result (its lists of eigenvalues)."""
+    return [k for k, v in found.items() if not k.startswith("leading") and isinstance(v, list)]
+
+
 def combine(own: dict, own_kind: dict, disc: dict, disc_kind: dict) -> tuple[dict, dict]:
     """Each metric's own uncertainty and its discretisation part, in quadrature."""
     u, kinds = dict(own), dict(own_kind)

@@ -101,13 +101,21 @@ class Progress:
         Seconds of wall time the solve may take.
     checkpoint : cavitybench.api.checkpoint.Checkpoint, optional
         The run's checkpoint (default: off).
+    seed : int, optional
+        The seed of the run's own random draws, a function of its key (set by the harness).
+    repeat : int
+        Which repeat of its case the run is, 0 the first (set by the harness). A solver whose
+        answer is one realisation of a noisy process draws a different realisation for each
+        repeat > 0 from ``seed``, so that repeats sample that noise.
     """
 
     def __init__(self, callback: Callable[[float | None, str], None] | None = None,
-                 time_budget: float | None = None, checkpoint=None):
+                 time_budget: float | None = None, checkpoint=None, seed: int | None = None,
+                 repeat: int = 0):
         self.callback = callback
         self.time_budget = time_budget
         self.checkpoint = checkpoint if checkpoint is not None else Checkpoint(None)
+        self.seed, self.repeat = seed, int(repeat)
         self._start = time.perf_counter()
 
     def update(self, fraction: float | None = None, message: str = "") -> None:
@@ -201,6 +209,10 @@ class Solution:
         harness adds the others it can estimate.
     uncertainty_kind : dict
         Metric -> how its uncertainty was estimated.
+    uncertainty_dof : dict
+        Metric -> degrees of freedom of a noise uncertainty (K - 1 for K batch means): what a
+        statistical comparison of two runs needs. Absent for an uncertainty that is no
+        statistical estimate.
     """
 
     solver: str
@@ -215,6 +227,7 @@ class Solution:
     history: History | None = None
     uncertainty: dict = field(default_factory=dict)
     uncertainty_kind: dict = field(default_factory=dict)
+    uncertainty_dof: dict = field(default_factory=dict)
 
     @property
     def status(self) -> Status:

@@ -15,6 +15,10 @@ metric sanity (pure conduction, Ra = 0, gives Nu = 1 on both walls, to the solve
 ``conduction_tol``); performance knobs (options of role ``performance``) that leave the answer
 within their declared ``invariance_tol`` (devito's rule); refusal of bad options and of a
 resolution below the minimum. Each failure raises AssertionError saying what is wrong.
+
+A chaotic march turns a knob's round-off differences into another realisation, so on such a
+case a knob is held to the noise of the answer, not to a tolerance:
+:func:`check_knobs_against_noise` (a minute for Lagrangian ISPH; the slow tier runs it).
 """
 
 from __future__ import annotations
@@ -154,6 +158,60 @@ def check_performance_knobs(cls, scene: Scene, resolution: int, baseline: dict) 
                 assert change <= spec.invariance_tol, (
                     f"performance knob {spec.name}={value!r} moves {key} by {change:.2e} "
                     f"(declared invariance_tol {spec.invariance_tol:g})")
+
+
+#: The family-wise false-alarm rate of :func:`check_knobs_against_noise`: the chance that a
+#: knob which leaves the statistics alone fails on one of its comparisons.
+KNOB_ALPHA = 0.01
+
+
+def noise_limit(u_a: float, u_b: float, dof: int, comparisons: int) -> float:
+    """The largest |a - b| two noisy estimates of one value may differ by: the two-sided
+    Student-t quantile at ``KNOB_ALPHA / comparisons`` (Bonferroni over the comparisons made)
+    times the standard error of the difference. Each expanded uncertainty is t_0.975(dof)
+    standard errors (:func:`cavitybench.numerics.steady.coverage_factor`)."""
+    from scipy.stats import t  # SciPy loads on first use (start-up: tests/test_startup.py)
+
+    k95 = float(t.ppf(0.975, dof))
+    return float(t.ppf(1 - KNOB_ALPHA / (2 * comparisons), dof)) * math.hypot(u_a, u_b) / k95
+
+
+def check_knobs_against_noise(cls, scene: Scene | None = None,
+                              resolution: int | None = None) -> list[dict]:
+    """Every performance knob moves no metric by more than the metric's noise allows
+    (:func:`noise_limit`), on the solver's ``determinism_case``, where a chaotic march
+    amplifies the knob's round-off differences into another realisation. A solver whose
+    runs carry no noise uncertainty (``Solution.uncertainty_dof``) is checked exactly by
+    :func:`check_performance_knobs` instead. Returns the comparisons made, for a report."""
+    if scene is None:
+        if cls.determinism_case is None:
+            return []
+        ra, resolution = cls.determinism_case
+        scene = Scene(ra=ra, name="conformance-noise")
+    base = _run(cls, scene, resolution)
+    if not base.uncertainty_dof:
+        return []
+    probes = [(spec.name, v) for spec in cls.options_with_role(PERFORMANCE)
+              for v in spec.probe_values()]
+    metrics = [m for m in INVARIANT_METRICS if m in base.uncertainty_dof]
+    count = max(1, len(probes) * len(metrics))
+    a = compute_metrics(base, scene.aspect)
+    out = []
+    for name, value in probes:
+        sol = _run(cls, scene, resolution, {name: value})
+        assert sol.status == Status.CONVERGED, f"{name}={value!r}: {sol.status}"
+        b = compute_metrics(sol, scene.aspect)
+        for m in metrics:
+            dof = min(base.uncertainty_dof[m], sol.uncertainty_dof.get(m, 1))
+            limit = noise_limit(base.uncertainty[m], sol.uncertainty[m], dof, count)
+            out.append({"knob": name, "value": value, "metric": m, "change": b[m] - a[m],
+                        "limit": limit})
+            assert abs(b[m] - a[m]) <= limit, (
+                f"performance knob {name}={value!r} moves {m} by {b[m] - a[m]:.3g}, beyond "
+                f"its noise ({limit:.3g}: family-wise {KNOB_ALPHA:g} over {count} "
+                "comparisons); it changes the answer, so it is no performance knob: drop its "
+                "role (every option is in the run key) and say what it moves")
+    return out
 
 
 def check_solver(solver, resolution: int | None = None,

@@ -21,7 +21,8 @@ import numpy as np
 
 from cavitybench import __version__
 from cavitybench.analysis.reference import reference_for
-from cavitybench.analysis.estimate import OFF, combine, discretisation_errors, resolution_verdict
+from cavitybench.analysis.estimate import (OFF, combine, discretisation_errors, growth_rates,
+                                          resolution_verdict)
 from cavitybench.analysis.literature import onset_anchor
 from cavitybench.analysis.stability import physical_verdict
 from cavitybench.analysis.uncertainty import run_uncertainty, verdict
@@ -146,6 +147,7 @@ def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, 
     exact_peak = _peak_rss_reset()
     external.reset_accounts()
     seed_global_generators(case.seed)  # nothing drawn before this run counts
+    progress.seed, progress.repeat = case.seed, case.repeat
     cpu0 = _cpu_s()
     t0 = time.perf_counter()
     try:
@@ -349,6 +351,9 @@ def attach_estimate(case: Case, row: dict, coarse: dict, reused: bool = False,
     row["uncertainty"], row["uncertainty_kind"] = combine(own, own_kind, disc, disc_kind)
     row["discretisation"] = {**info, "status": "estimated", "u": disc, "own": own,
                              "own_kind": own_kind}
+    rates = growth_rates(case.cls, row, coarse)
+    if rates is not None:
+        row["discretisation"]["growth_rates"] = rates
     return row
 
 

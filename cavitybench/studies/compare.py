@@ -17,8 +17,10 @@ from __future__ import annotations
 import dataclasses
 
 from cavitybench.analysis import literature
+from cavitybench.analysis.estimate import resolution_verdict
 from cavitybench.analysis.reference import (PROFILES, load_reference, profile_errors,
                                             profile_method, reference_for, reference_value)
+from cavitybench.analysis.stability import physical_verdict
 from cavitybench.analysis.uncertainty import (COVERAGE, combined, ladder_uncertainties, verdict,
                                               with_uncertainty)
 from cavitybench.api.metrics import QUANTITIES
@@ -30,6 +32,7 @@ from cavitybench.plugins import registry
 from cavitybench.report import plots
 from cavitybench.report.model import Report, Table
 from cavitybench.studies.base import Study
+from cavitybench.studies.onset import physical_onset
 from cavitybench.studies.reference import ensure_references
 from cavitybench.studies.scenes import check_study_fields, scene_label, scene_tag, study_scene
 
@@ -163,31 +166,54 @@ def _error_table(solvers, ras, by, override, ladder, scene_of, store) -> Table:
     ])
 
 
-def _runs_table(solvers, ras, by) -> Table:
+def _runs_table(solvers, ras, by, store) -> Table:
     rows = []
     for s in solvers:
         for ra in ras:
             rec = by.get((s, ra))
             if rec is None:
                 rows.append([s, ra_tag(ra), "—", "", "—", "not run", "", "", "", "", "", "",
-                             "", ""])
+                             "", "", "", ""])
                 continue
+            resolved, stability = verdict_cells(rec, store)
             rows.append([s, ra_tag(ra), str(rec["resolution"]), _knobs(rec),
                          fmt(rec.get("h_eff"), 3),
-                         rec["status"], rec.get("reason") or "", fmt_int(rec.get("steps")),
+                         rec["status"], rec.get("reason") or "", resolved, stability,
+                         fmt_int(rec.get("steps")),
                          fmt(rec.get("setup_s"), 3), fmt(rec.get("warmup_s"), 3),
                          fmt(rec.get("solve_s"), 3), fmt(rec.get("wall_s"), 3),
                          fmt(rec.get("peak_memory_mb"), 4), rec["key"]])
     return Table("Runs", ["solver", "Ra", "resolution", "knobs that move the answer", "h_eff",
-                          "status", "reason", "steps", "setup s", "warm-up s", "solve s",
+                          "status", "reason", "resolution verdict", "physical stability",
+                          "steps", "setup s", "warm-up s", "solve s",
                           "wall s", "peak MB", "run key"], rows, notes=[
         "Run key: what `cavitybench export KEY` and `ResultStore.get(KEY)` take.",
         "Knobs that move the answer: options the converged values depend on beyond the "
         "resolution (grid ISPH's steady state depends on dt_safety through its approximate "
         "projection), at the values these runs used.",
+        "Resolution verdict: under-resolved where the expanded uncertainty of Nu, u_max or "
+        "v_max exceeds 1 % of it (the worst one named), resolved where all three are within "
+        "it, unknown without their bars.",
+        "Physical stability: physically unstable past a known onset of unsteadiness (a "
+        "stored onset study, else the literature's) or where the run's own leading "
+        "eigenvalue grows; stable where its eigenvalues all decay or it lies below a known "
+        "onset; unknown without either. `cavitybench plan` on the scene answers an unknown "
+        "one.",
         "Wall time split into setup (assembly, JIT), warm-up (continuation stages before the "
         "target Ra) and solve. Peak MB is the peak resident memory of the process during the "
         "run (interpreter and libraries included)."])
+
+
+def verdict_cells(rec: dict, store) -> tuple[str, str]:
+    """(resolution verdict, physical stability with its evidence) of a run, for a table;
+    empty for a run that did not converge."""
+    found = physical_verdict(rec, physical_onset(rec["scene"], store))
+    if found is None:
+        return "", ""
+    resolved, metric, u = resolution_verdict(rec)
+    if metric is not None and u is not None:
+        resolved += f" ({metric} ± {100 * u:.2g} %)"
+    return resolved, f"{found[0]}: {found[1]}"
 
 
 def _knobs(rec: dict) -> str:
@@ -390,22 +416,26 @@ class CompareStudy(Study):
             tables=[_table1(solvers, ras, by, ladder, scene_of, store),
                     _error_table(solvers, ras, by, p.get("reference"), ladder, scene_of,
                                  store),
-                    *_profile_table(solvers, ras, by, store), _runs_table(solvers, ras, by)],
+                    *_profile_table(solvers, ras, by, store),
+                    _runs_table(solvers, ras, by, store)],
             figures=_figures(solvers, ras, by, store, p.get("reference")))
 
 
 def summary_lines(record, store) -> list[str]:
     """The console summary of a comparison: one line per run with its Nu error."""
     lines = [f"{'solver':<10} {'Ra':>6} {'res':>5} {'status':<10} {'Nu hot':>9} "
-             f"{'err %':>7} {'wall s':>8}"]
+             f"{'err %':>7} {'wall s':>8}  verdicts"]
     recs = sorted(store.records(record.keys), key=lambda r: (r["solver"], r["ra"]))
     for rec in recs:
         ref = reference_for(rec["scene"], "nu_hot_mean", store.root,
                             record.params.get("reference"))
         nu = rec.get("nu_hot_mean")
         err = fmt_error(nu, ref.value) if ref is not None else "—"
+        resolved, stability = verdict_cells(rec, store)
+        verdicts = ", ".join(v.partition(":")[0] for v in (resolved, stability) if v)
         lines.append(f"{rec['solver']:<10} {ra_tag(rec['ra']):>6} {rec['resolution']:>5} "
-                     f"{rec['status']:<10} {fmt(nu, 6):>9} {err:>7} {fmt(rec['wall_s'], 3):>8}")
+                     f"{rec['status']:<10} {fmt(nu, 6):>9} {err:>7} {fmt(rec['wall_s'], 3):>8}"
+                     f"  {verdicts}")
     counts: dict = {}
     for rec in recs:
         counts[rec["status"]] = counts.get(rec["status"], 0) + 1

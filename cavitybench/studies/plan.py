@@ -21,6 +21,15 @@ judges what it achieved against the reference, ``--explore`` first makes the dat
 lacks (a short refinement where a solver has nothing; the predicted resolution where the
 stored runs fall short, until a run meets the tolerance).
 
+A steady plan also answers whether the steady state is what the flow does
+(:mod:`cavitybench.analysis.stability`). Past a known onset of unsteadiness it is refused,
+with the transient run to make instead. Where no onset is known for the scene's Pr, aspect
+and walls and no stored run's eigenvalues decide it, the stability is a question:
+``--explore`` computes the leading eigenvalues (the solver preferred for ``eigenvalues``,
+FEM, at its default resolution, then twice it while the growth rate stays within its
+uncertainty of zero), and without ``--explore`` the plan says how to answer it, by those
+eigenvalues or by a transient check.
+
 What the scene asks for sets the mode: steady metrics only -> a steady solve (solvers that
 have a Newton method use it); ``history`` wanted (mode transient) -> a time march, chosen on
 the same spatial error estimates (the time-step error of the history is a separate check, see
@@ -34,11 +43,13 @@ from dataclasses import dataclass, field
 
 from cavitybench.analysis.convergence import three_grid
 from cavitybench.analysis.reference import reference_for
+from cavitybench.analysis.stability import UNKNOWN, UNSTABLE, physical_verdict
 from cavitybench.analysis.uncertainty import estimate_errors, run_uncertainty
 from cavitybench.api.scene import physical_part
 from cavitybench.api.solver import Status
 from cavitybench.base.errors import InputError
 from cavitybench.harness.runner import Case
+from cavitybench.numerics.eigen import computes_eigenvalues
 from cavitybench.plugins import registry
 from cavitybench.plugins.registry import preferred_solver
 from cavitybench.studies.onset import physical_onset
@@ -73,9 +84,13 @@ class Plan:
     chosen: Candidate | None
     candidates: list
     advice: str
+    #: (verdict, evidence) of the steady state's physical stability; None for a transient plan
+    stability: tuple | None = None
 
     def lines(self) -> list[str]:
         out = [f"plan for {self.scene_name} ({self.mode}), tolerance {100 * self.tolerance:g} %:"]
+        if self.stability is not None:
+            out.append(f"stability: {self.stability[0]} ({self.stability[1]})")
         for c in self.candidates:
             est = ", ".join(f"{k} {100 * v:.3g} %" for k, v in c.estimates.items())
             cost = "predicted " if c.basis == "predicted" else ""
@@ -233,8 +248,13 @@ def _advice(chosen, wants_history: bool, names: list[str], scene) -> str:
                            else "steady solve (only steady outputs are asked for)")
     first = preferred_solver("explore", names)
     ladder = registry.get_solver_class(first).refinement_ladder[:3]
+    fields = "".join(f" --{flag} {value:g}" if isinstance(value, float) else f" --{flag} {value}"
+                     for flag, value, default in (("pr", scene.pr, 0.71),
+                                                  ("aspect", scene.aspect, 1.0),
+                                                  ("walls", scene.horizontal_walls, "adiabatic"))
+                     if value != default)
     return (f"no stored data bounds the error: run a refinement first, e.g. "
-            f"`cavitybench refine --solver {first} --ra {scene.ra:g} --resolutions "
+            f"`cavitybench refine --solver {first} --ra {scene.ra:g}{fields} --resolutions "
             f"{','.join(map(str, ladder))}` (or use --explore)")
 
 
@@ -279,40 +299,141 @@ def check_against_reference(row: dict, scene, store_root=None) -> dict:
 
 def past_onset(scene, store, tolerance: float) -> Plan | None:
     """A refusal when ``scene`` asks for a steady state past its onset of unsteadiness
-    (:func:`cavitybench.studies.onset.physical_onset`), with the transient run to make instead: a time
-    step of a fortieth of the period and a duration of a diffusive time (the start-up) plus 30
-    periods. The period is 2 pi / omega_c of a stored onset study; without one, of the
-    buoyancy frequency sqrt(Ra Pr) (the upper end of the internal-wave frequencies, so the
-    step is on the safe side)."""
+    (:func:`cavitybench.studies.onset.physical_onset`), with the transient run to make
+    instead (:func:`transient_check`)."""
     if scene.mode != "steady":
         return None
     found = physical_onset(scene.key_dict(), store, with_frequency=True)
     if found is None or scene.ra <= found[0]:
         return None
     ra_c, source, omega = found
-    basis = "the onset's frequency" if omega else "the buoyancy frequency sqrt(Ra Pr)"
+    why = (f"Ra = {scene.ra:.4g} is past the onset of unsteadiness Ra_c = {ra_c:.4g} "
+           f"({source})")
+    return refusal(scene, tolerance, why, omega)
+
+
+def refusal(scene, tolerance: float, why: str, omega: float | None) -> Plan:
+    """The plan that refuses a steady solve for ``why``, with the transient run instead."""
+    advice = (f"refused: {why}; a steady solve there finds the unstable branch, not the "
+              f"flow. Run it transient instead: {transient_check(scene, omega)}.")
+    return Plan(scene.name, tolerance, "transient (steady refused)", None, [], advice,
+                (UNSTABLE, why))
+
+
+def transient_check(scene, omega: float | None = None) -> str:
+    """The transient run that shows whether the flow leaves its steady state: a time step of
+    a fortieth of the period and a duration of a diffusive time (the start-up) plus 30
+    periods. The period is 2 pi / omega, omega the frequency of a stored onset study or of
+    a growing eigenvalue; without one, the buoyancy frequency sqrt(Ra Pr) (the upper end of
+    the internal-wave frequencies, so the step is on the safe side)."""
+    basis = "the instability's frequency" if omega else "the buoyancy frequency sqrt(Ra Pr)"
     omega = omega or math.sqrt(scene.ra * scene.pr)
     period = 2 * math.pi / omega
     dt, t_end = period / 40, 1.0 + 30 * period
-    advice = (f"refused: Ra = {scene.ra:.4g} is past the onset of unsteadiness Ra_c = "
-              f"{ra_c:.4g} ({source}); a steady solve there finds the unstable branch, not the "
-              f"flow. Run it transient instead: mode = 'transient', t_end = {t_end:.3g}, "
-              f"history_interval = {dt:.3g}, with a time step of at most {dt:.3g} "
-              f"(1/40 of the period 2 pi / omega = {period:.4g}, omega from {basis}).")
-    return Plan(scene.name, tolerance, "transient (steady refused)", None, [], advice)
+    return (f"mode = 'transient', t_end = {t_end:.3g}, history_interval = {dt:.3g}, with a "
+            f"time step of at most {dt:.3g} (1/40 of the period 2 pi / omega = "
+            f"{period:.4g}, omega from {basis})")
+
+
+def stored_stability(scene, store) -> tuple[str, str, float | None]:
+    """(verdict, evidence, omega) of the scene's steady state from what the store holds: the
+    decided eigenvalues of a stored steady run of the same physics and Ra (the one with the
+    smallest uncertainties on its growth rates; omega its leading frequency, None for a real
+    leading eigenvalue),
+    else a known onset (:func:`cavitybench.studies.onset.physical_onset`), else unknown."""
+    want = _physics(scene.key_dict())
+    decided = []
+    for r in store.records():
+        if r["status"] != Status.CONVERGED or _physics(r["scene"]) != want:
+            continue
+        found = physical_verdict(r, None)
+        rates = (r.get("discretisation") or {}).get("growth_rates")
+        if found is not None and found[0] != UNKNOWN and rates:
+            decided.append((max(float(e["u"]) for e in rates), found, r))
+    if decided:
+        _, (verdict, evidence), r = min(decided, key=lambda d: d[0])
+        imag = abs(r["run_extra"]["eigenvalues"]["leading"][1])
+        return verdict, f"{r['solver']} {r['resolution']}: {evidence}", imag or None
+    found = physical_verdict({"status": Status.CONVERGED, "ra": scene.ra},
+                             physical_onset(scene.key_dict(), store))
+    if found[0] == UNKNOWN:
+        return (UNKNOWN, "no known onset for this Pr, aspect ratio and walls, and no stored "
+                "run's eigenvalues decide it", None)
+    return (*found, None)
+
+
+def eigen_solver(scene) -> str | None:
+    """The solver that computes eigenvalues for ``scene`` (preferred for ``eigenvalues``),
+    or None where no available one can."""
+    able = [n for n in registry.available_solvers()
+            if computes_eigenvalues(registry.get_solver_class(n))
+            and registry.get_solver_class(n)().why_not(scene.with_(mode="steady")) is None]
+    return preferred_solver("eigenvalues", able) if able else None
+
+
+def unknown_advice(scene) -> str:
+    """How to answer a steady state's unknown stability."""
+    solver = eigen_solver(scene)
+    ask = "" if solver is None else (
+        f"`--explore` computes the leading eigenvalues ({solver}, or give the scene "
+        "outputs = ['metrics', 'eigenvalues']); or ")
+    return (f"stability unknown: answer it before trusting a steady solve. {ask}check it "
+            f"in time: {transient_check(scene)}.")
+
+
+def explore_stability(scene, runner, echo=print) -> tuple:
+    """The leading eigenvalues of ``scene``'s steady state: the eigenvalue solver at its
+    default resolution, then twice it while the growth rate is within its uncertainty of
+    zero (at most :data:`EXPLORE_STEPS` runs). Returns :func:`stored_stability` after."""
+    store = runner.result_store()
+    solver = eigen_solver(scene)
+    found = stored_stability(scene, store)
+    if solver is None:
+        return found
+    cls = registry.get_solver_class(solver)
+    asked = scene.with_(mode="steady", outputs=tuple(dict.fromkeys(
+        (*scene.outputs, "metrics", "eigenvalues"))))
+    n = cls.resolution_for(asked)
+    for _ in range(EXPLORE_STEPS):
+        echo(f"exploring the stability: {solver} at {n}, its leading eigenvalues")
+        runner([Case(solver, asked, n)], "explore")
+        found = stored_stability(scene, store)
+        if found[0] != UNKNOWN:
+            break
+        n *= 2
+        try:
+            cls.check_resolution(n)
+        except InputError:  # above the solver's ceiling
+            break
+    return found
 
 
 def explore_and_plan(scene, tolerance: float, runner, explore: bool, echo=print) -> Plan:
-    """The plan from the runner's store; with ``explore``, first the data it lacks: where no
-    solver has an error bound, a short refinement (the first three ladder steps) of the
-    preferred solver; then, while the choice is only predicted, the predicted run (at most
+    """The plan from the runner's store; with ``explore``, first the data it lacks: an
+    unknown stability answered by eigenvalues (:func:`explore_stability`); where no solver
+    has an error bound, a short refinement (the first three ladder steps) of the preferred
+    solver; then, while the choice is only predicted, the predicted run (at most
     :data:`EXPLORE_STEPS` of them), so the plan ends on a measured choice where it can."""
     store = runner.result_store()
     refused = past_onset(scene, store, tolerance)
     if refused is not None:
         return refused
+    stability = stored_stability(scene, store) if scene.mode == "steady" else None
+    if stability is not None and stability[0] == UNKNOWN and explore:
+        stability = explore_stability(scene, runner, echo)
+    if stability is not None and stability[0] == UNSTABLE:
+        return refusal(scene, tolerance, f"the steady state is physically unstable, "
+                       f"{stability[1]}", stability[2])
     steady = scene.with_(mode="steady")
-    plan = make_plan(store.records(), scene, tolerance, store.root)
+
+    def planned():
+        plan = make_plan(store.records(), scene, tolerance, store.root)
+        if stability is not None:
+            plan.stability = stability[:2]
+            if stability[0] == UNKNOWN:
+                plan.advice += "\n" + unknown_advice(scene)
+        return plan
+    plan = planned()
     if not explore:
         return plan
     if plan.chosen is None:
@@ -321,7 +442,7 @@ def explore_and_plan(scene, tolerance: float, runner, explore: bool, echo=print)
         cases = [Case(first, steady, n) for n in cls.refinement_ladder[:3]]
         echo(f"exploring: {first} at {', '.join(str(c.resolution) for c in cases)}")
         runner(cases, "explore")
-        plan = make_plan(store.records(), scene, tolerance, store.root)
+        plan = planned()
     for _ in range(EXPLORE_STEPS):
         if plan.chosen is None or plan.chosen.basis != "predicted":
             break
@@ -329,7 +450,7 @@ def explore_and_plan(scene, tolerance: float, runner, explore: bool, echo=print)
         echo(f"exploring: {case.solver_name} at {case.resolution} (predicted to meet the "
              "tolerance)")
         runner([case], "explore")
-        plan = make_plan(store.records(), scene, tolerance, store.root)
+        plan = planned()
     return plan
 
 

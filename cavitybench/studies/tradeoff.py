@@ -8,7 +8,10 @@ resolution above the target and the first one below it ("not reached" where none
 the cheapest solver at each accuracy.
 
 Timing protocol: each row times setup, warm-up and solve separately (see the runs table);
-with ``--repeats k`` each case runs k times and the median wall time is used. Thread counts
+with ``--repeats k`` each case runs k times and the median wall time is used. The metrics are
+averaged over repeats only where they differ: a deterministic solver's repeats are identical,
+and only a solver that draws each repeat's realisation from its seed (Lagrangian ISPH's start
+jitter) samples noise by them. Thread counts
 and BLAS are in every row; throughput is unknowns x steps per second of solve time.
 
 The cost axis is the run's wall time (``--cost wall``, the default) or its whole-process CPU
@@ -162,6 +165,10 @@ def _runs_table(ra: float, here: list, failed: list, ref_of) -> Table:
                  notes=["u: expanded uncertainty (about 95 %) of the error: the mean of seeded "
                         "repeats' (Student-t), or the run's own time-average error; the wall "
                         "time is the median over the repeats with its range.",
+                        "Repeats: a deterministic solver's repeats are bitwise identical, so "
+                        "they repeat the timing only and its u is the run's own. Lagrangian "
+                        "ISPH's repeats after the first start from a seeded jitter of 1e-6 "
+                        "particle spacings and sample its realisation noise.",
                         "Run key: the first repeat's (`cavitybench export KEY`)."])
 
 

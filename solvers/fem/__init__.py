@@ -34,6 +34,8 @@ class FiniteElementSolver(Solver):
     default_resolution = 24
     min_resolution = 2
     refinement_ladder = (8, 16, 32, 64)
+    # its leading eigenvalues at 24^2 take seconds, the spectral solver's at degree 80 minutes
+    preferred_for = ("eigenvalues",)
     #: Peak memory and wall time from the resolution (the resolution ceiling on a machine).
     cost_model = CostModel(62, 0.047, 2.05, 0.6, 0.003, 2.0,
                            fitted_to="fem 16, 32, 48, 64 at dvd-1e5 on the project's 2-core machine, 2026-12-18 (sparse LU in nested-dissection order)")

@@ -14,6 +14,11 @@ fields are averages over the last four windows; every metric carries its uncerta
 k batch-means standard errors (the spread of the metric over those four windows / 2, k = 3.18
 the Student-t factor of four batches). A run
 that reaches ``steady_max_time`` first ends as ``not_steady``, with the drift and its error.
+
+Repeats sample the realisation noise: the first repeat of a case starts on the lattice, each
+later one on the lattice jittered by 1e-6 particle spacings, drawn from the run's seed
+(:data:`.march.REPEAT_JITTER`). The march is chaotic at convective Ra, so such repeats end
+on independent realisations; at Ra = 1e3 they agree to about the jitter.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ class LagrangianISPHSolver(Solver):
     description = ("Lagrangian ISPH: moving particles, projection with an AMG-CG pressure "
                    "solve, mirror walls, Fickian shifting; window-averaged steady state")
     # bumped whenever stored results change; the git log says what changed
-    version = "4"
+    version = "5"
     capabilities = Capabilities()
     resolution_meaning = "particles per side (at cell centres, none on the walls)"
     default_resolution = 40
@@ -71,8 +76,9 @@ class LagrangianISPHSolver(Solver):
         OptionSpec("shift_floor", 0.3, "velocity floor of the shifting coefficient, as a "
                    "fraction of the a-priori velocity scale 0.35 sqrt(Ra Pr)", minimum=0.0,
                    maximum=10.0),
-        # performance knobs: the PPE is solved to ppe_tol whichever way (on the conformance
-        # case the metrics agree to ~1e-10)
+        # performance knobs: the PPE is solved to ppe_tol whichever way. On the conformance
+        # case at Ra = 1e3 the metrics agree to ~1e-10. At Ra = 1e5 the march is chaotic and
+        # a knob picks another realisation, within the noise: check_knobs_against_noise.
         OptionSpec("ppe_preconditioner", "auto", "CG preconditioner for the PPE (auto: the LU "
                    "factors of a recent PPE matrix up to 6400 particles, AMG above)",
                    choices=("auto", "lu", "amg", "jacobi", "none"), role=PERFORMANCE,

@@ -27,6 +27,10 @@ SETTINGS = ("h_ratio", "eta", "kernel_gradient_correction", "dt_safety", "shifti
             "amg_reuse", "lu_reuse", "pressure_mirror", "diffusion_laplacian", "wall_guard",
             "density_invariance")
 
+#: The start's jitter of a repeat after the first, in particle spacings
+#: (:meth:`.scheme.LagrangianISPH.jitter`). The first repeat starts on the lattice itself.
+REPEAT_JITTER = 1e-6
+
 #: Particle-disorder series recorded in the history beside the standard ones.
 DISORDER = ("nn_spread", "nn_min", "volume_drift")
 
@@ -39,6 +43,8 @@ class ParticleMarch:
         t0 = time.perf_counter()
         self.model = LagrangianISPH(resolution, scene.ra, scene.pr, scene.horizontal_walls,
                                     Settings(**{k: options[k] for k in SETTINGS}), scene.aspect)
+        if progress.repeat > 0:  # repeats sample the realisation noise
+            self.model.jitter(np.random.default_rng(progress.seed), REPEAT_JITTER)
         self.grid = OutputGrid(self.model, options["steady_batches"])
         self.setup = time.perf_counter() - t0
         self.common = dict(solver=solver, resolution=resolution, unknowns=int(self.model.n))
@@ -256,9 +262,11 @@ class ParticleMarch:
                 continue
             sol.uncertainty[key] = float(k * np.std(vals, ddof=1) / np.sqrt(n))
             sol.uncertainty_kind[key] = kind
+            sol.uncertainty_dof[key] = n - 1
         for key, mon in (("nu_hot_mean", self.hot), ("nu_cold_mean", self.cold)):
             sol.uncertainty[key] = k * mon.stderr
             sol.uncertainty_kind[key] = kind
+            sol.uncertainty_dof[key] = mon.batches - 1
 
 
 class OutputGrid:

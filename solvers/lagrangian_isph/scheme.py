@@ -389,6 +389,15 @@ class LagrangianISPH(PressureSolve):
     #: Distance from a wall (in dx) below which ``wall_guard = "reflect"`` acts.
     GUARD = 1e-3
 
+    def jitter(self, rng, amplitude: float) -> None:
+        """Move every particle by a uniform draw from [-amplitude, amplitude] dx in each
+        coordinate: a realisation of the start. The march is chaotic at convective Ra, so a
+        start that differs by 1e-6 dx follows another realisation of the same statistics
+        (LU and AMG pressure solves, whose answers differ by 1e-10, end 0.5 % apart in Nu
+        at Ra = 1e5 on 20^2, within the batch-means uncertainty). Particles start dx/2
+        from the walls, so they stay inside."""
+        self.pos = self.pos + rng.uniform(-amplitude, amplitude, self.pos.shape) * self.dx
+
     def _check_inside(self):
         """Keep particles in the cavity, or report the first that left it.
 
