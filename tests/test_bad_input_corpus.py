@@ -19,11 +19,17 @@ SCENE_FILES = {
     "badwalls.toml": b"ra = 1e4\nhorizontal_walls = 'leaky'\n",
     "transient.toml": b"ra = 1e4\nmode = 'transient'\n",
     "empty.toml": b"",
+    # issue 31: a number beyond the float range, and nesting no parser should recurse into
+    "hugeint.toml": b"ra = 1" + b"0" * 400 + b"\n",
+    "deep.toml": b"ra = 1e3\nx = " + b"[" * 200_000 + b"]" * 200_000 + b"\n",
 }
 #: What each bad scene file's error must name: the file, or the field and its value.
 SCENE_NEEDLES = {"badvalue.toml": "ra: -5", "badtype.toml": "ra: 'high'",
+                 "hugeint.toml": "float range", "deep.toml": "nested at most",
                  "badwalls.toml": "horizontal_walls: 'leaky'", "transient.toml": "mode"}
 STUDIES = ("compare", "sweep", "tradeoff")
+#: A run key of the right form that no store holds.
+ABSENT = "0" * 20
 LIMITS = [("--hard-timeout", "nan"), ("--hard-timeout", "-1"), ("--hard-timeout", "0"),
           ("--hard-timeout", "inf"), ("--time-budget", "-1"), ("--time-budget", "nan"),
           ("--memory-limit", "-1"), ("--memory-limit", "0"), ("--jobs", "0"),
@@ -70,9 +76,13 @@ def _cases():
     add(["run", "dvd-1e3", "--solver", "fd", "--checkpoint-every", "-5"], "--checkpoint-every",
         "run-checkpoint-every")
     add(["report", "--out", "afile/below"], "--out", "report-out-under-file")
-    add(["export", "nosuchkey", "--out", "x.foo"], "--out", "export-out-suffix")
-    add(["export", "nosuchkey", "--store", "store"], "KEY", "export-unknown-key")
-    add(["export", "nosuchkey"], "--store", "export-no-store")
+    add(["export", ABSENT, "--out", "x.foo"], "--out", "export-out-suffix")
+    add(["export", ABSENT, "--store", "store"], "KEY", "export-unknown-key")
+    add(["export", ABSENT], "--store", "export-no-store")
+    # keys name files: one that is no key is refused before the store is opened
+    add(["export", "../../etc/passwd"], "KEY", "export-key-path")
+    add(["export", "/etc/passwd"], "KEY", "export-key-absolute")
+    add(["export", "0123456789ABCDEF0123"], "KEY", "export-key-upper")
     # ranges and lists
     for text in ("1e3:inf:log", "1e3:1e6:1000000000:log", "nan", "-1e3", "", "a:b", "1e3:1e6:0:lin",
                  "1e3,,1e4"):
@@ -116,9 +126,9 @@ def _cases():
     add(["plan", "dvd-1e3", "--tolerance", "200%"], "--tolerance", "plan-tolerance")
     add(["reference", "--tolerance", "2"], "--tolerance", "reference-tolerance")
     add(["onset", "--solver", "fd"], "eigenvalues", "onset-solver-without-eigenvalues")
-    add(["export", "nosuchkey", "--out", "x.xdmf"], "--out", "export-out-xdmf")
-    add(["export", "nosuchkey", "--out", "/proc/x.vtu"], "--out", "export-out-proc")
-    add(["export", "nosuchkey", "--out", "afile/x.vtu"], "--out", "export-out-under-file")
+    add(["export", ABSENT, "--out", "x.xdmf"], "--out", "export-out-xdmf")
+    add(["export", ABSENT, "--out", "/proc/x.vtu"], "--out", "export-out-proc")
+    add(["export", ABSENT, "--out", "afile/x.vtu"], "--out", "export-out-under-file")
     add(["dashboard", "--history", "nosuch"], "--history", "dashboard-history-missing")
     # names
     for bad in ("../x", ".hidden", "a b", "-x"):

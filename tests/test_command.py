@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "command_solver" / "solvers.toml"
 MISBEHAVING = Path(__file__).with_name("data") / "misbehaving_program.py"
 MODES = ("crash", "hang", "spawn-and-hang", "nothing", "garbage", "bad-status", "bad-shape",
-         "nan", "diverged")
+         "nan", "diverged", "daemon")
 
 
 @pytest.fixture
@@ -140,7 +140,8 @@ def test_bad_entry_fields_named(tmp_path, field, value, needle):
         load_solvers_file(path)
 
 
-def test_every_misbehaviour_is_a_failure_row(tmp_path, solvers_file):
+def test_every_misbehaviour_is_a_failure_row(tmp_path, solvers_file, monkeypatch):
+    monkeypatch.setenv("MISBEHAVING_PIDFILE", str(tmp_path / "daemon.pid"))
     solvers_file(_misbehaving_file(tmp_path))
     store = ResultStore(tmp_path / "store")
     scene = Scene(ra=1e3, name="misbehave")
@@ -153,7 +154,8 @@ def test_every_misbehaviour_is_a_failure_row(tmp_path, solvers_file):
               "spawn-and-hang": ("timeout", "hard time limit"),
               "nothing": ("error", "wrote no result"), "garbage": ("error", "npz"),
               "bad-status": ("error", "status 'fine'"), "bad-shape": ("error", "shape"),
-              "nan": ("error", "non-finite"), "diverged": ("diverged", "residual grew")}
+              "nan": ("error", "non-finite"), "diverged": ("diverged", "residual grew"),
+              "daemon": ("error", "wrote no result")}
     for mode, (status, needle) in expect.items():
         row = by[f"bad-{mode}"]
         assert row["status"] == status, (mode, row["status"], row["reason"])
@@ -171,6 +173,65 @@ def test_overrun_ends_the_programs_whole_group(tmp_path, solvers_file):
             and _cmdline(p).endswith("time.sleep(3600)")
             or "misbehaving_program.py spawn-and-hang" in _cmdline(p)]
     assert not left, "the program or its grandchild outlived the run"
+
+
+def _gone(pid: int, within: float = 5.0) -> bool:
+    """Whether process ``pid`` has ended (or is a zombie) within ``within`` seconds."""
+    deadline = time.time() + within
+    while time.time() < deadline:
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                if fh.read().rsplit(")", 1)[-1].split()[0] == "Z":
+                    return True
+        except OSError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.parametrize("how", ["study", "run"])
+def test_a_daemon_a_program_leaves_ends_with_its_run(tmp_path, solvers_file, monkeypatch, how):
+    """Issue 31: before, a program could start a grandchild in a session of its own (setsid),
+    which outlived `run`, the study and --hard-timeout. The run's process is a subreaper now
+    and ends every descendant it adopted."""
+    from cavitybench.cli import main
+
+    pidfile = tmp_path / "daemon.pid"
+    monkeypatch.setenv("MISBEHAVING_PIDFILE", str(pidfile))
+    solvers_file(_misbehaving_file(tmp_path))
+    if how == "study":
+        run_cases([Case("bad-daemon", Scene(ra=1e3))], ResultStore(tmp_path / "store"))
+    else:
+        with pytest.raises(SystemExit):
+            main(["run", "dvd-1e3", "--solver", "bad-daemon"])
+    pid = int(pidfile.read_text())
+    assert _gone(pid), "the daemon outlived its run"
+
+
+def test_a_run_ends_with_its_study_even_a_study_killed_with_sigkill(tmp_path):
+    """Issue 31: before, after SIGKILL of a study its running child went on with no limit.
+    The child has the parent-death signal: it gets SIGTERM and ends its program with it."""
+    import signal
+
+    from cavitybench.api.external import descendants
+
+    solvers = _misbehaving_file(tmp_path)
+    code = ("import sys; from cavitybench.cli import main; main(sys.argv[1:])")
+    proc = subprocess.Popen([sys.executable, "-c", code, "--solvers-file", str(solvers),
+                             "sweep", "--solvers", "bad-hang", "--ra", "1e3", "--store",
+                             str(tmp_path / "s"), "--out", str(tmp_path / "o")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline, tree = time.time() + 60, []
+    while time.time() < deadline:
+        tree = descendants(proc.pid)
+        if any("misbehaving_program.py hang" in _cmdline(Path(f"/proc/{p}")) for p in tree):
+            break
+        time.sleep(0.1)
+    assert tree, "the study never started its run"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert all(_gone(p, within=10.0) for p in tree), json.dumps(
+        {p: _cmdline(Path(f"/proc/{p}")) for p in tree})
 
 
 def _cmdline(proc: Path) -> str:

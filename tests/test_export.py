@@ -1,5 +1,7 @@
 """Export of stored fields to VTK."""
 
+import json
+
 import numpy as np
 
 from cavitybench.api.arrays import picture
@@ -43,6 +45,12 @@ def test_export_of_a_run_stored_without_its_fields_writes_the_picture_grid(tmp_p
     kept = {k: v for k, v in np.load(path).items() if k not in ("x", "y")
             and not k.startswith("field_")}
     np.savez_compressed(path, **kept)
+    # such a store predates the checksums too
+    row_file = path.with_suffix(".json")
+    flat = json.loads(row_file.read_text())
+    for k in ("arrays_sha256", "row_sha256"):
+        flat.pop(k)
+    row_file.write_text(json.dumps(dict(flat, schema_version=2)))
     monkeypatch.chdir(tmp_path)
     capsys.readouterr()
     main(["export", row["key"], "--out", "f.vtk"])

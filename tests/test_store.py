@@ -11,18 +11,26 @@ import time
 from cavitybench.harness.store import ResultStore, run_key
 
 
+def _key(name: str) -> str:
+    """A valid run key (20 lowercase hex digits) for a short test name."""
+    import hashlib
+
+    return hashlib.sha256(name.encode()).hexdigest()[:20]
+
+
 def _row(key, value=1.0):
-    return {"key": key, "solver": "x", "status": "converged", "nu_hot_mean": value,
+    key = key if len(key) == 20 else _key(key)
+    return {"key": key, "resolution": 8, "scene": {"ra": 1e3}, "solver": "x", "status": "converged", "nu_hot_mean": value,
             "reason": "", "options": {"a": 1}, "missing": None}
 
 
 def test_write_read_roundtrip(tmp_path):
     st = ResultStore(tmp_path)
     st.write(_row("k1", 2.5), {"a": [1, 2, 3]})
-    assert st.has("k1") and not st.has("k2")
-    row = st.get("k1")
+    assert st.has(_key("k1")) and not st.has(_key("k2"))
+    row = st.get(_key("k1"))
     assert row["nu_hot_mean"] == 2.5 and row["missing"] is None
-    assert list(st.arrays("k1")["a"]) == [1, 2, 3]
+    assert list(st.arrays(_key("k1"))["a"]) == [1, 2, 3]
     assert len(st.load()) == 1
 
 
@@ -68,15 +76,16 @@ KILLED_WRITER = textwrap.dedent("""
     import os, sys, time
     from cavitybench.harness import store
     st = store.ResultStore(sys.argv[1])
-    st.write({"key": "done", "solver": "x", "status": "converged", "nu_hot_mean": 1.0})
+    row = {"solver": "x", "status": "converged", "resolution": 8, "scene": {}, "options": {}}
+    st.write({**row, "key": "d" * 20, "nu_hot_mean": 1.0})
     real_replace = os.replace
     def slow_replace(src, dst):
-        if str(dst).endswith("victim.json"):
+        if str(dst).endswith("e" * 20 + ".json"):
             open(sys.argv[2], "w").close()   # tell the parent: temp written, rename pending
             time.sleep(60)
         real_replace(src, dst)
     store.os.replace = slow_replace
-    st.write({"key": "victim", "solver": "x", "status": "converged", "nu_hot_mean": 2.0})
+    st.write({**row, "key": "e" * 20, "nu_hot_mean": 2.0})
 """)
 
 
@@ -94,8 +103,8 @@ def test_sigkill_between_temp_write_and_rename_leaves_store_complete(tmp_path):
     temps = [p for p in st.runs.iterdir() if p.name.startswith(".tmp-")]
     assert temps, "the temporary file should be left behind by the kill"
     df = st.load()
-    assert list(df["key"]) == ["done"]
-    assert not st.has("victim")
+    assert list(df["key"]) == ["d" * 20]
+    assert not st.has("e" * 20)
 
 
 CONCURRENT_WRITER = textwrap.dedent("""
@@ -103,9 +112,10 @@ CONCURRENT_WRITER = textwrap.dedent("""
     from cavitybench.harness.store import ResultStore
     st = ResultStore(sys.argv[1])
     tag = sys.argv[2]
+    row = {"status": "converged", "resolution": 8, "scene": {}, "options": {}}
     for i in range(25):
-        st.write({"key": f"{tag}-{i}", "solver": tag, "status": "converged", "nu_hot_mean": i})
-        st.write({"key": "shared", "solver": "both", "status": "converged", "nu_hot_mean": 7.0})
+        st.write({**row, "key": f"{tag}{i:019x}", "solver": tag, "nu_hot_mean": i})
+        st.write({**row, "key": "5" * 20, "solver": "both", "nu_hot_mean": 7.0})
 """)
 
 
@@ -115,7 +125,7 @@ def test_two_concurrent_writers_lose_nothing(tmp_path):
     assert all(p.wait(timeout=120) == 0 for p in procs)
     df = ResultStore(tmp_path).load()
     assert len(df) == 51
-    assert set(df["key"]) == {f"{t}-{i}" for t in "ab" for i in range(25)} | {"shared"}
+    assert set(df["key"]) == {f"{t}{i:019x}" for t in "ab" for i in range(25)} | {"5" * 20}
 
 
 def test_one_row_shape_options_as_columns_and_layout_1_migrated(tmp_path):
@@ -158,5 +168,5 @@ def test_files_follow_the_umask(tmp_path):
         st.write(_row("k2"), {"a": [1]})
     finally:
         os.umask(old)
-    assert (st.runs / "k2.json").stat().st_mode & 0o777 == 0o644
-    assert (st.runs / "k2.npz").stat().st_mode & 0o777 == 0o644
+    assert (st.runs / f"{_key('k2')}.json").stat().st_mode & 0o777 == 0o644
+    assert (st.runs / f"{_key('k2')}.npz").stat().st_mode & 0o777 == 0o644

@@ -199,3 +199,73 @@ def kill_session(sid: int) -> None:
         os.killpg(sid, signal.SIGKILL)
     except (ProcessLookupError, PermissionError):
         pass
+
+
+# ------------------------------------------------------------------ descendants that end
+#: prctl(2) options (linux/prctl.h).
+PR_SET_PDEATHSIG, PR_SET_CHILD_SUBREAPER = 1, 36
+
+
+def _prctl(option: int, value: int) -> bool:
+    """prctl(2) through the C library; False where there is none (not Linux)."""
+    try:
+        import ctypes  # only where a process asks for its lifetime rules
+
+        return ctypes.CDLL(None, use_errno=True).prctl(option, value, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def adopt_orphans() -> bool:
+    """Make this process a child subreaper (Linux 3.4): a descendant whose parent ends, a
+    daemon that forks twice and calls setsid included, becomes this process's child instead
+    of init's, so :func:`end_descendants` still finds it. False where unsupported."""
+    return _prctl(PR_SET_CHILD_SUBREAPER, 1)
+
+
+def die_with_parent(parent: int, sig: int = signal.SIGTERM) -> bool:
+    """Have the kernel send ``sig`` to this process when the thread that started it ends
+    (PR_SET_PDEATHSIG), and send it now if ``parent`` has already gone. False where
+    unsupported."""
+    ok = _prctl(PR_SET_PDEATHSIG, int(sig))
+    if os.getppid() != parent:
+        os.kill(os.getpid(), sig)
+    return ok
+
+
+def descendants(pid: int | None = None) -> list[int]:
+    """Every descendant of ``pid`` (this process by default), children first, from
+    ``/proc/PID/task/TID/children`` of each of its threads (empty where not readable)."""
+    out, todo = [], [os.getpid() if pid is None else pid]
+    while todo:
+        p = todo.pop()
+        try:
+            tasks = os.listdir(f"/proc/{p}/task")
+        except OSError:
+            continue
+        for tid in tasks:
+            try:
+                with open(f"/proc/{p}/task/{tid}/children") as fh:
+                    kids = [int(k) for k in fh.read().split()]
+            except (OSError, ValueError):
+                continue
+            out += kids
+            todo += kids
+    return out
+
+
+def end_descendants(keep=()) -> int:
+    """SIGKILL every descendant of this process but ``keep`` (pids there before, which are
+    not ours to end) and reap those that are its children; returns how many were ended."""
+    victims = [p for p in descendants() if p not in set(keep)]
+    for pid in victims:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+    for pid in victims:
+        try:
+            os.waitpid(pid, 0)
+        except (ChildProcessError, OSError):  # not our child: its own parent reaps it
+            pass
+    return len(victims)

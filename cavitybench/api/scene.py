@@ -21,11 +21,11 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from cavitybench.base.errors import InputError
+from cavitybench.base.tomlfile import load_toml
 
 HORIZONTAL_WALLS = ("adiabatic", "conducting")
 MODES = ("steady", "transient")
@@ -215,10 +215,7 @@ def scene_for_ra(ra: float) -> Scene:
 
 
 def _parse_toml(text: str, where: str) -> dict:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError("scene file", where, f"valid TOML ({exc})") from None
+    return load_toml(text, "scene file", where)
 
 
 def load_scene(spec: "str | Path | Scene") -> Scene:

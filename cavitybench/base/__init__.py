@@ -4,9 +4,12 @@
    failures a run ends with (:class:`~.errors.RunFailure` and its kinds);
 2. :mod:`.atomic`: the one atomic writer (temporary file in the target folder, fsync,
    rename), so that nothing is ever written half;
-3. :mod:`.paths`: folders the user names, checked before any work starts;
-4. :mod:`.formatting`: numbers as tables print them;
-5. :mod:`.moved`: the flat module names of cavitybench 0.1, answered for one more release.
+3. :mod:`.paths`: folders the user names, checked before any work starts; the one name check
+   for every name that becomes part of a file name, and the run-key check;
+4. :mod:`.tomlfile`: TOML read with every failure an input error (syntax, nesting, numbers
+   beyond the float range);
+5. :mod:`.formatting`: numbers as tables print them;
+6. :mod:`.moved`: the flat module names of cavitybench 0.1, answered for one more release.
 
 The layers, lowest first: base, :mod:`~cavitybench.api`, :mod:`~cavitybench.numerics`,
 :mod:`~cavitybench.plugins`, :mod:`~cavitybench.analysis`, :mod:`~cavitybench.harness`,

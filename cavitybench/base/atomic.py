@@ -33,11 +33,13 @@ def write_bytes(path: str | os.PathLike, data: bytes) -> Path:
         # mkstemp creates 0600; a store or report shared with others follows the umask
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(exc, OSError) and exc.filename is None:
+            exc.filename = str(path)  # a full disk is reported with the file it stopped
         raise
     return path
 

@@ -9,9 +9,12 @@ exit with 2 as well.
 
 from __future__ import annotations
 
+import errno
 import importlib
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 import click
@@ -72,10 +75,31 @@ def cli(solvers_file):
         registry.forget_loaded()
 
 
+#: Exit code of a command that stopped because the disk (or the user's quota) is full.
+EXIT_DISK_FULL = 5
+
+#: Errors of a full disk or quota: one line naming the file, nothing written half.
+DISK_FULL = (errno.ENOSPC, errno.EDQUOT)
+
+
+def _terminated(signum, frame):
+    """SIGTERM ends a command as Ctrl-C does (its runs stop and save, nothing is written
+    half), with the exit code of SIGTERM."""
+    global _signal_exit
+    _signal_exit = 128 + signum
+    raise KeyboardInterrupt
+
+
+_signal_exit = 130
+
+
 def main(argv=None):
-    """Entry point: InputError -> one line on stderr, exit code 2."""
+    """Entry point: InputError -> one line on stderr, exit code 2; a full disk -> one line,
+    exit code :data:`EXIT_DISK_FULL`; Ctrl-C and SIGTERM -> the runs stopped, 130 and 143."""
     defer_unused_numpy_submodules()
     freeze_at_exit()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminated)
     try:
         code = cli.main(args=argv, prog_name="cavitybench", standalone_mode=False)
         if isinstance(code, int) and code:  # click returns an Exit's code without standalone
@@ -83,9 +107,16 @@ def main(argv=None):
     except InputError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)
+    except OSError as exc:
+        if exc.errno not in DISK_FULL:
+            raise
+        click.echo(f"error: {exc.strerror} writing {exc.filename or 'a file'}; nothing was "
+                   "written half, and finished runs are kept: free space and repeat the "
+                   "command", err=True)
+        sys.exit(EXIT_DISK_FULL)
     except click.exceptions.Abort:
         click.echo("aborted", err=True)
-        sys.exit(130)
+        sys.exit(_signal_exit)
     except click.ClickException as exc:
         exc.show()
         sys.exit(exc.exit_code)

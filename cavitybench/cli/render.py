@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from cavitybench.base.errors import InputError
-from cavitybench.base.paths import writable_directory
+from cavitybench.base.paths import checked_key, writable_directory
 from cavitybench.cli.options import DEFAULT_STORE, DIRECTORY, FILE
 from cavitybench.cli.study_options import out_option
 from cavitybench.harness.store import ResultStore
@@ -38,7 +38,15 @@ def report_cmd(store, out):
         raise InputError("--store", store, "a store with a comparison or a study (run "
                          "`cavitybench compare` first)")
     for rec in records:
-        md, html = write_report(render(rec, st), Path(out), rec.stem)
+        try:
+            report = render(rec, st)
+        except InputError:
+            raise
+        except Exception as exc:  # a record this code cannot render: the others still are
+            click.echo(f"warning: study {rec.stem} ({rec.kind}) not rendered: "
+                       f"{type(exc).__name__}: {exc}", err=True)
+            continue
+        md, html = write_report(report, Path(out), rec.stem)
         click.echo(f"wrote {md} and {html}")
 
 
@@ -50,10 +58,12 @@ def report_cmd(store, out):
               help="Output file (default KEY.vtu); the suffix picks the format.")
 def export_cmd(key, store, out_path):
     """Export a stored run's fields to VTK (meshio) for ParaView."""
+    checked_key(key, "KEY")
     out = check_out_path(out_path or f"{key}.vtu")
     st = _store(store)
     if st.get(key) is None:
-        raise InputError("KEY", key, f"a run key in {store} (see the runs tables)")
+        raise InputError("KEY", key, f"a run key in {store} (see the runs tables; "
+                         "`cavitybench run` stores its run only when given --store)")
     path, which = export_vtk(st.arrays(key), out)
     click.echo(f"wrote {path} ({which})")
 

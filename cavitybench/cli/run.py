@@ -14,6 +14,7 @@ from cavitybench.analysis.estimate import OFF, UNDER_RESOLVED
 from cavitybench.analysis.uncertainty import with_uncertainty
 from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S, terminate_gracefully
 from cavitybench.api.cost import check_affordable
+from cavitybench.api.external import adopt_orphans, descendants, end_descendants
 from cavitybench.api.scene import load_scene
 from cavitybench.api.solver import Status
 from cavitybench.base.errors import InputError
@@ -79,10 +80,17 @@ def run_cmd(scene, solver_name, resolution, options, as_json, store, force, allo
     check_affordable([case], allow_large)
     if store:
         writable_directory(store, "--store")
-        # Ctrl-C: a checkpointing march saves at the end of its step, then stops
+        # Ctrl-C and SIGTERM: a checkpointing march saves at the end of its step, then stops
         signal.signal(signal.SIGINT, terminate_gracefully)
-    row, _, reused = run_case(case, ResultStore(store) if store else None, force=force,
-                              checkpoint_every=checkpoint_every, estimate=estimate)
+        signal.signal(signal.SIGTERM, terminate_gracefully)
+    # the run ends with everything it started, daemons included (they are adopted here)
+    before = set(descendants())
+    adopt_orphans()
+    try:
+        row, _, reused = run_case(case, ResultStore(store) if store else None, force=force,
+                                  checkpoint_every=checkpoint_every, estimate=estimate)
+    finally:
+        end_descendants(keep=before)
     out = row_to_json(row, store)
     if store:  # a stored onset study of the scene, where the store has one
         from cavitybench.studies.onset import physical_onset  # studies: only with --store

@@ -36,7 +36,8 @@ from pathlib import Path
 
 from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S
 from cavitybench.api.cost import check_affordable, expected_seconds
-from cavitybench.api.external import kill_session
+from cavitybench.api.external import (adopt_orphans, descendants, die_with_parent,
+                                      end_descendants, kill_session)
 from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Progress, Solution, Status
 from cavitybench.base.errors import InputError
@@ -135,13 +136,16 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
     # kill_session`)
     # -P: the child does not put the current folder first on its path, so it runs the
     # installed cavitybench, never a `cavitybench/` folder wherever the user happens to be
-    proc = subprocess.Popen([sys.executable, "-P", "-m", "cavitybench.harness.execution", path,
-                             store_root],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True,
-                            env={**os.environ, "CAVITYBENCH_MEMORY_LIMIT_MB":
-                                 str(memory_limit_mb or "")})
+    # started under the lock, so that a sweep for orphans (:func:`_end_orphans`) never
+    # sees a run child it does not know yet
     with _running_lock:
+        proc = subprocess.Popen([sys.executable, "-P", "-m", "cavitybench.harness.execution",
+                                 path, store_root],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True,
+                                env={**os.environ, "CAVITYBENCH_MEMORY_LIMIT_MB":
+                                     str(memory_limit_mb or ""),
+                                     PARENT_ENV: str(os.getpid())})
         _running.add(proc)
         if _interrupted.is_set():  # started as the study was being stopped
             proc.terminate()
@@ -151,6 +155,7 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
         with _running_lock:
             _running.discard(proc)
         kill_session(proc.pid)  # nothing the run started outlives it
+        _end_orphans()
         os.unlink(path)
     wall = time.perf_counter() - t0
     row = store.get(key)
@@ -172,6 +177,57 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
         store.write(row)
         row = normalise_row(row)
     return row
+
+
+#: The environment variable that tells a run child its parent's pid (:func:`die_with_parent`).
+PARENT_ENV = "CAVITYBENCH_PARENT_PID"
+
+#: The children this process had when it began to adopt orphans (None: it does not adopt).
+_adopted_from: set | None = None
+
+
+def adopt_run_orphans() -> None:
+    """Make this study process a subreaper for its runs (:func:`cavitybench.api.external.
+    adopt_orphans`), once: a daemon a run started, whose run child was killed, becomes
+    its child, and :func:`_end_orphans` ends it when that run has ended. Children it
+    already had are left alone."""
+    global _adopted_from
+    if _adopted_from is None and adopt_orphans():
+        _adopted_from = set(direct_children())
+
+
+def _end_orphans() -> None:
+    """SIGKILL the orphans this process adopted: its children that are no run child of its
+    own and were not there when it began to adopt."""
+    if _adopted_from is None:
+        return
+    with _running_lock:
+        ours = {p.pid for p in _running}
+        for pid in direct_children():
+            if pid not in ours and pid not in _adopted_from:
+                for victim in [*descendants(pid), pid]:
+                    try:
+                        os.kill(victim, signal.SIGKILL)
+                    except (ProcessLookupError, PermissionError):
+                        pass
+                try:
+                    os.waitpid(pid, 0)
+                except ChildProcessError:
+                    pass
+
+
+def direct_children() -> list[int]:
+    """The children of every thread of this process (``/proc``)."""
+    mine = os.getpid()
+    return [p for p in descendants() if _parent(p) == mine]
+
+
+def _parent(pid: int) -> int | None:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return int(fh.read().rsplit(")", 1)[-1].split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def _wait(proc: subprocess.Popen, hard_timeout: float | None) -> tuple[str, str]:
@@ -385,6 +441,7 @@ def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None
     # threads only wait on child processes: the work happens in the children
     out = {}
     _interrupted.clear()
+    adopt_run_orphans()
 
     def run(case, spec):
         bar.started(case)
@@ -466,7 +523,15 @@ if __name__ == "__main__":  # the child process
 
     # SIGTERM (the hard time limit) ends the child; a checkpointing march saves first
     signal.signal(signal.SIGTERM, terminate_gracefully)
+    # the run ends with its study, even one killed with SIGKILL, and its descendants with it,
+    # daemons included (they are adopted here and ended at the end)
+    if os.environ.get(PARENT_ENV):
+        die_with_parent(int(os.environ[PARENT_ENV]))
+    adopt_orphans()
     defer_unused_numpy_submodules()
     freeze_at_exit()
     _apply_memory_limit()
-    sys.exit(_child_main(sys.argv[1], sys.argv[2]))
+    try:
+        sys.exit(_child_main(sys.argv[1], sys.argv[2]))
+    finally:
+        end_descendants()

@@ -254,7 +254,7 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
     from the store.
     """
     if store is not None and not force:
-        row = store.get(case.key)
+        row = store.finished(case.key)  # reused only with its arrays verified
         if row is not None:
             if estimate and wants_estimate(case, row):
                 row = add_estimate(case, row, store, checkpoint_every)
@@ -276,7 +276,7 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
     if store is not None:
         arrays = solution_arrays(case.scene, solution)
         row["has_arrays"] = bool(arrays)
-        store.write(row, arrays)
+        row = store.write(row, arrays)
         if Status(solution.run.status) != Status.TIMEOUT:
             progress.checkpoint.discard()
     return normalise_row(row), solution, False

@@ -67,7 +67,6 @@ import os
 import sys
 import tempfile
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -78,6 +77,8 @@ from cavitybench.api.scene import HORIZONTAL_WALLS, MODES
 from cavitybench.api.solver import (Capabilities, History, OptionSpec, RunInfo, Solution, Solver,
                                     Status)
 from cavitybench.base.errors import InputError
+from cavitybench.base.paths import file_name
+from cavitybench.base.tomlfile import load_toml
 
 #: The environment variable naming the solvers file (``--solvers-file`` sets it, so the
 #: runs' child processes see the same solvers).
@@ -119,16 +120,18 @@ def load_solvers_file(path) -> dict[str, type[Solver]]:
     path = Path(path)
     where = f"solvers file {path}"
     try:
-        data = tomllib.loads(path.read_text())
+        text = path.read_text()
     except OSError as exc:
         raise InputError(where, str(path), f"a readable file ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(where, str(path), f"valid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise InputError(where, str(path), "a UTF-8 text (TOML) file") from None
+    data = load_toml(text, "solvers file", str(path))
     extra = set(data) - {"solvers"}
     if extra or not isinstance(data.get("solvers"), dict) or not data["solvers"]:
         raise InputError(where, sorted(data), "one table [solvers.NAME] per solver")
     out = {}
     for name, entry in data["solvers"].items():
+        file_name(name, f"{where}: solver name")  # a solver's name becomes part of file names
         out[name] = _solver_class(name, entry, path.resolve().parent, f"{where}: solvers.{name}")
     return out
 

@@ -13,12 +13,15 @@ h5py), so they are refused before anything is read.
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 from pathlib import Path
 
 import meshio
 import numpy as np
 
 from cavitybench.api import arrays as names
+from cavitybench.base.atomic import write_bytes
 from cavitybench.base.errors import InputError
 from cavitybench.base.paths import writable_directory
 
@@ -72,11 +75,14 @@ def export_vtk(arrays: dict, path: Path) -> tuple[Path, str]:
             if np.size(v) == nx * ny}
     if {"u", "v"} <= set(data):  # one vector for ParaView's glyphs and stream tracers
         data["velocity"] = np.column_stack([data["u"], data["v"], np.zeros(nx * ny)])
-    tmp = path.with_name(f".tmp-{path.name}")
+    # meshio writes to a name, so it writes inside a folder only this process can enter
+    # (mkdtemp: a fresh name, mode 0700), and the one atomic writer moves the bytes into place
+    work = tempfile.mkdtemp(prefix=".tmp-export-", dir=path.parent)
     try:
-        meshio.write(str(tmp), meshio.Mesh(points, [("quad", quads)], point_data=data),
+        inner = Path(work) / f"out{path.suffix}"
+        meshio.write(str(inner), meshio.Mesh(points, [("quad", quads)], point_data=data),
                      file_format=FORMATS[path.suffix.lower()])
-        tmp.replace(path)
+        write_bytes(path, inner.read_bytes())
     finally:
-        tmp.unlink(missing_ok=True)
+        shutil.rmtree(work, ignore_errors=True)
     return path, which

@@ -25,6 +25,7 @@ import jinja2
 from cavitybench.analysis.uncertainty import CELL_MARKS
 from cavitybench.api.solver import Status
 from cavitybench.base.atomic import write_bytes, write_text
+from cavitybench.base.paths import file_name
 
 
 @dataclass
@@ -127,8 +128,9 @@ def to_html(report: Report) -> str:
 
 def write_report(report: Report, out_dir: Path, stem: str) -> tuple[Path, Path]:
     """Write ``stem.md`` (with its PNG figures) and ``stem.html`` into ``out_dir``, each file
-    atomically."""
+    atomically. ``stem`` passes the one name check: it may come from a stored record."""
     out_dir = Path(out_dir)
+    file_name(stem, "report stem")
     md, html = out_dir / f"{stem}.md", out_dir / f"{stem}.html"
     for k, fig in enumerate(report.figures):
         write_bytes(out_dir / figure_file(stem, k), fig.png)

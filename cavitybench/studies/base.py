@@ -28,7 +28,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import re
+import os
+import sys
+import time
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import ClassVar
@@ -37,7 +39,7 @@ from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S
 from cavitybench.api.cost import check_affordable
 from cavitybench.base.atomic import write_text
 from cavitybench.base.errors import InputError
-from cavitybench.base.paths import writable_directory
+from cavitybench.base.paths import checked_key, file_name, writable_directory
 from cavitybench.harness.execution import run_cases
 from cavitybench.harness.store import ResultStore
 from cavitybench.plugins.entrypoints import entry_points
@@ -69,10 +71,16 @@ RENAMED_KINDS = {"inhouse": "reference"}
 def load_records(store_root) -> list[StudyRecord]:
     """Every study stored in ``store_root``, each under its kind's current name
     (:data:`RENAMED_KINDS`); a comparison stored by the layout before studies is migrated:
-    ``compare_selection.json``."""
+    ``compare_selection.json``. A record that is not one (:func:`read_record`: unreadable,
+    the wrong shape, a stem or key that is no name) is set aside like a damaged row, with one
+    warning, and the rest are returned."""
     folder = Path(store_root) / "studies"
-    records = [StudyRecord(**json.loads(p.read_text()))
-               for p in sorted(folder.glob("*.json"))] if folder.is_dir() else []
+    records = []
+    for path in sorted(folder.glob("*.json")) if folder.is_dir() else []:
+        try:
+            records.append(read_record(path))
+        except Exception as exc:  # any damage: set aside, never a crash of the report
+            set_aside(Path(store_root), path, f"{type(exc).__name__}: {exc}")
     for record in records:
         record.kind = RENAMED_KINDS.get(record.kind, record.kind)
     legacy = Path(store_root) / "compare_selection.json"
@@ -82,6 +90,36 @@ def load_records(store_root) -> list[StudyRecord]:
             "solvers": sel["solvers"], "ras": sel["ras"], "reference": sel.get("reference")},
             sel["keys"]))
     return records
+
+
+def read_record(path: Path) -> StudyRecord:
+    """The study record in ``path``; ValueError (or an OSError) unless it is a regular file
+    holding ``{"kind": str, "stem": name, "params": dict, "keys": [run key, ...]}``."""
+    if path.is_symlink() or not path.is_file():
+        raise ValueError("not a regular file")
+    data = json.loads(path.read_text(encoding="utf-8"))
+    if not isinstance(data, dict) or set(data) != {"kind", "stem", "params", "keys"}:
+        raise ValueError("not a study record (kind, stem, params, keys)")
+    if not isinstance(data["kind"], str) or not isinstance(data["params"], dict) \
+            or not isinstance(data["keys"], list):
+        raise ValueError("a field of the wrong type")
+    file_name(data["stem"], "its stem")
+    for key in data["keys"]:
+        checked_key(key, "a run key of it")
+    return StudyRecord(**data)
+
+
+def set_aside(store_root: Path, path: Path, why: str) -> None:
+    """Move a damaged study record to ``quarantine/`` (one warning); never raises."""
+    stamp = time.strftime("%Y%m%dT%H%M%S")
+    try:
+        (store_root / "quarantine").mkdir(exist_ok=True)
+        os.replace(path, store_root / "quarantine" / f"study-{path.name}.{stamp}")
+        where = "set aside in quarantine/"
+    except OSError as exc:
+        where = f"not used, and could not be set aside ({exc.strerror or exc})"
+    print(f"warning: store {store_root}: study record {path.name} {where} ({why}); the "
+          "other reports render without it", file=sys.stderr)
 
 
 @dataclasses.dataclass
@@ -204,13 +242,9 @@ def render(record: StudyRecord, store: ResultStore):
 
 
 def study_name(name: str) -> str:
-    """``name`` as a study's name (the stem of its record and report files): letters, digits,
-    '.', '_' and '-', not starting with '.' or '-', at most 100 characters; an InputError
-    naming --name otherwise."""
-    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9._-]{0,99}", name):
-        raise InputError("--name", name, "letters, digits, '.', '_' and '-' (at most 100, "
-                                         "not starting with '.' or '-')")
-    return name
+    """``name`` as a study's name (the stem of its record and report files): the one name
+    check (:func:`cavitybench.base.paths.file_name`), naming --name."""
+    return file_name(name, "--name")
 
 
 def run_study(study: Study, runner: Runner, name: str | None = None):

@@ -19,6 +19,14 @@ if mode == "spawn-and-hang":  # a grandchild in the program's group, then a hang
     with open(out + ".pid", "w") as fh:
         fh.write(str(child.pid))
     time.sleep(3600)
+if mode == "daemon":  # a daemon in a session of its own, left behind; then no result
+    import os
+
+    daemon = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(3600)"],
+                              start_new_session=True)
+    with open(os.environ["MISBEHAVING_PIDFILE"], "w") as fh:
+        fh.write(str(daemon.pid))
+    raise SystemExit(0)
 if mode == "nothing":
     raise SystemExit(0)
 if mode == "garbage":
