@@ -65,6 +65,13 @@ def test_run_json_contract(tmp_path):
     assert data["timing"]["cpu_s"] > 0 and data["timing"]["process_cpu_s"] >= data["timing"]["cpu_s"]
     assert data["scene"]["ra"] == 1000.0 and data["status"] == "converged"
     assert data["eigenvalues"] is None  # the scene does not ask for them
+    # the README lists every field (issue 32)
+    from pathlib import Path
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    listed = readme.split("--json` prints one JSON object with these fields:")[1][:2000]
+    missing = [k for k in data if f"`{k}`" not in listed]
+    assert not missing, missing
 
 
 def test_run_json_prints_the_eigenvalues_a_scene_asks_for(tmp_path):

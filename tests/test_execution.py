@@ -136,6 +136,23 @@ def test_off_a_terminal_every_finished_run_is_a_log_line(tmp_path, capfd):
     assert err[-1] == "compare (error estimates): 1 run, 0 reused, 0 failed"
 
 
+def test_off_a_terminal_a_long_run_is_never_silent(tmp_path, capfd, monkeypatch):
+    """Issue 32: before, a 6-minute Lagrangian run printed nothing until it ended. Every
+    heartbeat (here each 0.5 s) names the run, its time and what it last said of itself
+    (its simulated time)."""
+    from cavitybench.api.scene import Scene
+    from cavitybench.harness import feedback
+
+    monkeypatch.setattr(feedback, "HEARTBEAT_S", 0.5)
+    run_cases([Case("lagrangian-isph", Scene(ra=1e3), 16)], ResultStore(tmp_path),
+              desc="sweep", estimate=False)
+    beats = [e for e in capfd.readouterr().err.splitlines()
+             if e.startswith("sweep [running] lagrangian-isph custom n=16: ")]
+    assert len(beats) >= 3, beats
+    assert any("; t = " in e for e in beats), beats
+    assert not list(tmp_path.glob("*.progress"))
+
+
 @pytest.mark.parametrize("damage", ["truncated row", "empty row", "truncated arrays",
                                     "deleted arrays"])
 def test_a_damaged_file_is_set_aside_and_only_its_run_recomputed(tmp_path, capfd, damage):

@@ -4,6 +4,7 @@ The eigenvalue searches themselves run in tests/test_spectral_stability.py; here
 written by hand (a growth rate linear in log Ra through a chosen zero), so that the choice of
 the reference onset is tested on its own."""
 
+import hashlib
 import math
 
 from cavitybench.harness.store import ResultStore
@@ -19,7 +20,8 @@ def _rows(solver, n, ra_c, omega_c, width=1e-3):
     rows = []
     for ra in (ra_c / (1 + width / 2), ra_c * (1 + width / 2)):
         g = 1e3 * math.log(ra / ra_c)
-        rows.append({"key": f"{solver}-{n}-{ra:.9g}", "solver": solver, "resolution": n,
+        key = hashlib.sha256(f"{solver}-{n}-{ra:.9g}".encode()).hexdigest()[:20]
+        rows.append({"key": key, "solver": solver, "resolution": n, "options": {},
                      "ra": ra, "status": "converged", "scene": dict(ADIABATIC, ra=ra),
                      "run_extra": {"eigenvalues": {"leading_pair": [g, omega_c + g / 10]}}})
     return rows

@@ -118,3 +118,22 @@ def test_an_option_whose_default_is_not_a_choice_is_refused_at_declaration():
 
     with pytest.raises(ValueError, match="default 'auto' is not one of"):
         OptionSpec("preconditioner", "auto", "x", choices=("amg", "lu"))
+
+
+def test_the_solvers_command_has_an_availability_column(capsys, monkeypatch):
+    """Issue 32: an unavailable solver is listed as such, with why and how to install it."""
+    from cavitybench.cli import main
+
+    monkeypatch.setenv("PATH", "/nonexistent")
+    registry.forget_loaded()
+    try:
+        main(["solvers"])
+    finally:
+        registry.forget_loaded()
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split()[:2] == ["solver", "available"]
+    rows = {line.split()[0]: line.split()[1] for line in lines[1:] if not line.startswith(" ")}
+    assert set(rows) == set(registry.solver_names()) and set(rows.values()) <= {"yes", "NO"}
+    assert rows["openfoam"] == "NO" and rows["fd"] == "yes"
+    assert "apt-get install -y openfoam" in next(line for line in lines if
+                                                 line.startswith("openfoam"))

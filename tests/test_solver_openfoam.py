@@ -69,12 +69,19 @@ def test_iteration_limit_is_max_steps_with_the_residuals():
 
 
 def test_time_budget_ends_the_solver():
+    """The solver's program ends with the budget. Only this test's own process tree is
+    looked at (issue 32: another OpenFOAM run on the machine is none of its business); as a
+    subreaper, the test keeps even a program that daemonised in that tree."""
+    from cavitybench.api.external import adopt_orphans, descendants
+
+    adopt_orphans()
+    before = set(descendants())
     t0 = time.perf_counter()
     sol, _ = _run(Scene(ra=1e6), 128, Progress(time_budget=2.0))
     assert sol.status == "timeout" and "ended" in sol.run.reason
     assert time.perf_counter() - t0 < 15
-    left = [p for p in Path("/proc").iterdir() if p.name.isdigit() and
-            b"buoyantBoussinesq" in _cmdline(p)]
+    left = [p for p in descendants() if p not in before
+            and b"buoyantBoussinesq" in _cmdline(Path(f"/proc/{p}"))]
     assert not left
 
 

@@ -1,12 +1,16 @@
 """The study layer: every study kind runs, stores its record and re-renders from the store."""
 
+import pytest
+
 from cavitybench.cli import main
 from cavitybench.harness.store import ResultStore
 
-
-def test_sweep_tradeoff_stability_reports_and_rerender(tmp_path, monkeypatch):
+def test_sweep_tradeoff_stability_reports_and_rerender(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     main(["sweep", "--ra", "1e3:1e5:log", "--solvers", "fd", "--resolution", "11"])
+    # each study prints its answer on the terminal (issue 32), not only where it wrote it
+    out = capsys.readouterr().out
+    assert "Nu hot mean over the sweep" in out and "fd" in out.split("over the sweep")[1]
     # a study given parameters is named by them (the default one keeps the plain name)
     sweep = "sweep-ra-1e3-1e5-log-solvers-fd-resolution-11"
     md = (tmp_path / "results" / "reports" / f"{sweep}.md").read_text()
@@ -16,12 +20,19 @@ def test_sweep_tradeoff_stability_reports_and_rerender(tmp_path, monkeypatch):
     html = (tmp_path / "results" / "reports" / f"{sweep}.html").read_text()
     assert "data:image/png;base64," in html
     main(["tradeoff", "--ra", "1e4", "--solvers", "fd", "--resolutions", "fd=11/21/41"])
-    tradeoff = "tradeoff-ra-1e4-solvers-fd-resolutions-fd-11-21-41"
+    out = capsys.readouterr().out
+    assert "Ra = 1e4: cheapest solver at each accuracy" in out and "cheapest solver" in out
+    # a name too long to read (50 characters) is the kind and a digest (issue 32)
+    tradeoff = next((tmp_path / "results" / "reports").glob("tradeoff-*.md")).stem
+    assert len(tradeoff) == len("tradeoff-") + 8
     md = (tmp_path / "results" / "reports" / f"{tradeoff}.md").read_text()
     assert "cost to reach" in md and "cheapest solver" in md
     main(["stability", "--solvers", "fd", "--ra", "0,1e3,1e5", "--resolutions", "5,9",
           "--hard-timeout", "60"])
-    stability = "stability-ra-resolution-solvers-fd-ra-0-1e3-1e5-resolutions-5-9"
+    out = capsys.readouterr().out
+    assert "fd: 4 stable, 2 under-resolved" in out and "all: 4 stable, 2 under-resolved" in out
+    stability = next((tmp_path / "results" / "reports").glob("stability-*.md")).stem
+    assert len(stability) == len("stability-ra-resolution-") + 8
     md = (tmp_path / "results" / "reports" / f"{stability}.md").read_text()
     # 5^2 has no coarser companion, 9^2 has 5^2: under-resolved but at Ra = 0 (exact)
     assert md.count("| stable |") == 4 and md.count("| under-resolved |") == 2
@@ -104,3 +115,27 @@ def test_a_comparison_stored_before_studies_is_migrated(tmp_path, monkeypatch):
     before = (tmp_path / "results" / "reports" / "compare.md").read_text()
     main(["report"])
     assert (tmp_path / "results" / "reports" / "compare.md").read_text() == before
+
+
+def test_a_study_with_other_parameters_never_replaces_a_stored_one(tmp_path, monkeypatch,
+                                                                   capsys):
+    """Issue 32: a study's identity is its parameters. Before, `compare --ra 1e4` after
+    `compare --ra 1e3` replaced compare.md and its record without a word."""
+    from cavitybench.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    base = ["compare", "--solvers", "fd", "--resolution", "11", "--no-estimate"]
+    main(base + ["--ra", "1e3"])
+    main(base + ["--ra", "1e4"])
+    err = capsys.readouterr().err
+    assert "holds a compare study with other parameters as compare; this one is compare-" in err
+    reports = tmp_path / "results" / "reports"
+    assert len(list(reports.glob("compare*.md"))) == 2
+    assert len(list((tmp_path / "results" / "studies").glob("compare*.json"))) == 2
+    main(base + ["--ra", "1e3"])  # the same parameters: the same study, rerun in place
+    assert len(list(reports.glob("compare*.md"))) == 2
+    with pytest.raises(SystemExit) as exit_:
+        main(base + ["--ra", "1e4", "--name", "compare"])
+    assert exit_.value.code == 2 and "--force replaces it" in capsys.readouterr().err
+    main(base + ["--ra", "1e4", "--name", "compare", "--force"])
+    assert len(list(reports.glob("compare*.md"))) == 2

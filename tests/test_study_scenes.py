@@ -21,7 +21,7 @@ def test_sweep_over_pr_and_walls_with_in_house_references(tmp_path, monkeypatch)
     monkeypatch.chdir(tmp_path)
     main(["sweep", "--ra", "1e4", "--pr", "0.71,2", "--walls", "adiabatic,conducting",
           "--solvers", "fd", "--resolution", "21"])
-    stem = "sweep-ra-1e4-solvers-fd-resolution-21-pr-0.71-2-walls-adiabatic-conducting"
+    stem = next(_reports(tmp_path).glob("sweep-*.md")).stem  # the kind and a digest
     md = (_reports(tmp_path) / f"{stem}.md").read_text()
     # four scenes, each with a reference: the literature's for Pr = 0.71 adiabatic, the
     # spectral in-house reference for the three others

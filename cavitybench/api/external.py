@@ -254,10 +254,16 @@ def descendants(pid: int | None = None) -> list[int]:
     return out
 
 
-def end_descendants(keep=()) -> int:
+def end_descendants(keep=(), foreign_only: bool = False) -> int:
     """SIGKILL every descendant of this process but ``keep`` (pids there before, which are
-    not ours to end) and reap those that are its children; returns how many were ended."""
-    victims = [p for p in descendants() if p not in set(keep)]
+    not ours to end) and reap those that are its children; returns how many were ended.
+    ``foreign_only``: only those in a session other than this process's, the daemons a run
+    left (a run child leads a session of its own, and a daemon calls setsid); a helper this
+    process started itself (multiprocessing's resource tracker, say) shares its session
+    and is left alone."""
+    mine = os.getsid(0)
+    victims = [p for p in descendants() if p not in set(keep)
+               and not (foreign_only and _session(p) in (mine, None))]
     for pid in victims:
         try:
             os.kill(pid, signal.SIGKILL)
@@ -269,3 +275,10 @@ def end_descendants(keep=()) -> int:
         except (ChildProcessError, OSError):  # not our child: its own parent reaps it
             pass
     return len(victims)
+
+
+def _session(pid: int) -> int | None:
+    try:
+        return os.getsid(pid)
+    except OSError:
+        return None

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -168,6 +169,8 @@ class Scene:
 def _check_number(name, value, ok, allowed):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(name, value, allowed)
+    if isinstance(value, int) and abs(value) > sys.float_info.max:  # no float holds it
+        raise InputError(name, f"an integer of {len(str(abs(value)))} digits", allowed)
     if not math.isfinite(value) or not ok(value):
         raise InputError(name, value, allowed)
 

@@ -41,16 +41,18 @@ def solvers_cmd(as_json):
     if as_json:
         click.echo(json.dumps(infos, indent=1))
         return
+    width = max([len(i["name"]) for i in infos] + [len("solver")])
+    click.echo(f"{'solver':<{width}}  {'available':<11}  what it is")
     for info in infos:
         if info["available"]:
-            click.echo(f"{info['name']:<10} {info['description']}")
+            click.echo(f"{info['name']:<{width}}  {'yes':<11}  {info['description']}")
             default = ("chosen from the scene" if info.get("resolution_from_scene") else
                        f"default {info['default_resolution']}")
-            click.echo(f"{'':<10} resolution: {info['resolution_meaning']} ({default}, "
-                       f"minimum {info['min_resolution']}); "
+            click.echo(f"{'':<{width}}  {'':<11}  resolution: {info['resolution_meaning']} "
+                       f"({default}, minimum {info['min_resolution']}); "
                        f"modes {info['capabilities']['modes']}")
-        else:
-            click.echo(f"{info['name']:<10} UNAVAILABLE: {info['reason']}")
+        else:  # the reason says how to install what is missing
+            click.echo(f"{info['name']:<{width}}  {'NO':<11}  {info['reason']}")
 
 
 @click.command("run")
@@ -90,7 +92,7 @@ def run_cmd(scene, solver_name, resolution, options, as_json, store, force, allo
         row, _, reused = run_case(case, ResultStore(store) if store else None, force=force,
                                   checkpoint_every=checkpoint_every, estimate=estimate)
     finally:
-        end_descendants(keep=before)
+        end_descendants(keep=before, foreign_only=True)
     out = row_to_json(row, store)
     if store:  # a stored onset study of the scene, where the store has one
         from cavitybench.studies.onset import physical_onset  # studies: only with --store

@@ -27,7 +27,7 @@ from cavitybench.cli.grammar import parse_number, parse_numbers
 from cavitybench.cli.options import (ALLOW_LARGE_HELP, CHECKPOINT_HELP, DEFAULT_OUT, DEFAULT_STORE,
                                      DIRECTORY, ESTIMATE_HELP, given)
 from cavitybench.report.model import write_report
-from cavitybench.studies.base import Runner, run_study
+from cavitybench.studies.base import AutoName, Runner, run_study
 from cavitybench.studies.scenes import STUDY_FIELDS
 
 
@@ -152,8 +152,9 @@ def name_option(f):
 def name_from_options(kind: str, options: tuple) -> str | None:
     """The name of a study whose command was given some of ``options`` (parameter names)
     explicitly: ``kind`` and each given option's name and value, file-safe (``sweep-ra-1e3-1e5-
-    3-log-solvers-fd``); None when every one took its default (the study's plain name). Long
-    names are cut, with 8 hex digits of the full name's hash, to 100 characters."""
+    3-log-solvers-fd``); None when every one took its default (the study's plain name). A name
+    longer than :data:`MAX_AUTO_NAME` is the kind and 8 hex digits of its hash. It is an
+    :class:`~cavitybench.studies.base.AutoName`: a default, never a name the user chose."""
     ctx = click.get_current_context()
     parts = [kind]
     for name in options:
@@ -166,9 +167,13 @@ def name_from_options(kind: str, options: tuple) -> str | None:
     if len(parts) == 1:
         return None
     full = "-".join(p for p in parts if p)
-    if len(full) > 100:
-        full = full[:91].rstrip("-.") + "-" + hashlib.sha256(full.encode()).hexdigest()[:8]
-    return full
+    if len(full) > MAX_AUTO_NAME:  # short beats complete: the report's header has it all
+        full = f"{kind}-{hashlib.sha256(full.encode()).hexdigest()[:8]}"
+    return AutoName(full)
+
+
+#: The longest automatic study name spelled out; a longer one becomes the kind and a digest.
+MAX_AUTO_NAME = 48
 
 
 def run_and_write(study, runner, out: str, name: str | None = None, lines=None,

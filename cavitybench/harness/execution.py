@@ -42,9 +42,10 @@ from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Progress, Solution, Status
 from cavitybench.base.errors import InputError
 from cavitybench.analysis.estimate import OFF
+from cavitybench.harness.claims import claimed
 from cavitybench.harness.runner import (Case, attach_estimate, companion_case, make_row, run_case,
                                         wants_estimate)
-from cavitybench.harness.feedback import Feedback, summary_line
+from cavitybench.harness.feedback import Feedback, progress_writer, summary_line
 from cavitybench.harness.store import ResultStore, normalise_row
 from cavitybench.plugins.registry import registered_by_hand
 
@@ -91,8 +92,10 @@ def _child_main(spec_path: str, store_root: str) -> int:
     case = spec.case()
     extra = {"parallel_jobs": spec.tags.get("parallel_jobs", 1), "limits": _limits(spec)}
     # the parent runs the companions (run_cases): they parallelise and are reused there
+    where = os.environ.get(PROGRESS_ENV)
     run_case(case, ResultStore(store_root), force=True,
-             progress=Progress(time_budget=spec.time_budget), row_extra=extra,
+             progress=Progress(progress_writer(where) if where else None,
+                               time_budget=spec.time_budget), row_extra=extra,
              checkpoint_every=spec.tags.get("checkpoint_every", DEFAULT_INTERVAL_S),
              estimate=None)
     return 0
@@ -127,9 +130,27 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
         row = store.finished(key)
         if row is not None:
             return row
+    # one process computes a case: another that holds its claim is waited for, and its row
+    # reused (:mod:`cavitybench.harness.claims`)
+    with claimed(store.root / "claims", key, store.finished) as (_, row):
+        if row is not None:
+            return {**row, SHARED: True}
+        return _run_claimed(spec, store, key, hard_timeout, memory_limit_mb)
+
+
+#: The mark of a row another process computed while this one waited for it (counted as
+#: reused, never stored).
+SHARED = "_computed_by_another_process"
+
+
+def _run_claimed(spec: CaseSpec, store: ResultStore, key: str, hard_timeout: float | None,
+                 memory_limit_mb: float | None) -> dict:
+    """The body of :func:`run_in_child`, with the case's claim held."""
+    store_root = str(store.root)
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as fh:
         json.dump(vars(spec), fh)
         path = fh.name
+    _progress_files[key] = f"{path}.progress"  # what the heartbeat reads of the run
     t0 = time.perf_counter()
     # the child leads a session of its own: the external programs it starts (in process
     # groups of their own) stay in it, and end with it (:func:`cavitybench.api.external.
@@ -145,7 +166,8 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
                                 start_new_session=True,
                                 env={**os.environ, "CAVITYBENCH_MEMORY_LIMIT_MB":
                                      str(memory_limit_mb or ""),
-                                     PARENT_ENV: str(os.getpid())})
+                                     PARENT_ENV: str(os.getpid()),
+                                     PROGRESS_ENV: _progress_files[key]})
         _running.add(proc)
         if _interrupted.is_set():  # started as the study was being stopped
             proc.terminate()
@@ -157,6 +179,12 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
         kill_session(proc.pid)  # nothing the run started outlives it
         _end_orphans()
         os.unlink(path)
+        for leftover in (_progress_files.pop(key, None), f"{path}.progress.tmp"):
+            if leftover:
+                try:
+                    os.unlink(leftover)
+                except FileNotFoundError:
+                    pass
     wall = time.perf_counter() - t0
     row = store.get(key)
     if row is None and _interrupted.is_set():
@@ -182,6 +210,13 @@ def run_in_child(spec: CaseSpec, store_root: str, hard_timeout: float | None,
 #: The environment variable that tells a run child its parent's pid (:func:`die_with_parent`).
 PARENT_ENV = "CAVITYBENCH_PARENT_PID"
 
+#: The environment variable naming the file a run child keeps its last progress report in
+#: (:func:`cavitybench.harness.feedback.progress_writer`).
+PROGRESS_ENV = "CAVITYBENCH_PROGRESS_FILE"
+
+#: Run key -> the progress file of its child while it runs.
+_progress_files: dict = {}
+
 #: The children this process had when it began to adopt orphans (None: it does not adopt).
 _adopted_from: set | None = None
 
@@ -198,13 +233,19 @@ def adopt_run_orphans() -> None:
 
 def _end_orphans() -> None:
     """SIGKILL the orphans this process adopted: its children that are no run child of its
-    own and were not there when it began to adopt."""
+    own, were not there when it began to adopt, and live in another session than its own
+    (a helper it started itself, such as multiprocessing's resource tracker, shares it)."""
     if _adopted_from is None:
         return
+    mine = os.getsid(0)
     with _running_lock:
         ours = {p.pid for p in _running}
         for pid in direct_children():
-            if pid not in ours and pid not in _adopted_from:
+            try:
+                foreign = os.getsid(pid) != mine
+            except OSError:
+                continue
+            if foreign and pid not in ours and pid not in _adopted_from:
                 for victim in [*descendants(pid), pid]:
                     try:
                         os.kill(victim, signal.SIGKILL)
@@ -309,7 +350,7 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
                          memory_limit_mb=memory_limit_mb, retry=c.key in retried,
                          checkpoint_every=checkpoint_every)
              for c in todo]
-    bar = Feedback(desc, here + todo, rows)
+    bar = Feedback(desc, here + todo, rows, progress_of=_progress_files.get)
     try:
         rows.update(_run_here(here, store, bar, time_budget, checkpoint_every))
         if todo and executor == "dask":
@@ -319,6 +360,9 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
                                    memory_limit_mb, force))
     finally:
         bar.close()
+    for key, row in list(rows.items()):  # computed by another process while we waited
+        if row is not None and row.pop(SHARED, False):
+            reused[key] = row
     print(summary_line(desc, rows, reused, retried), file=sys.stderr)
     limits = dict(jobs=jobs, executor=executor, scheduler=scheduler, hard_timeout=hard_timeout,
                   time_budget=time_budget, in_process=in_process,

@@ -254,6 +254,7 @@ class ResultStore:
             write_bytes(self._arrays_path(key), data)
             row["arrays_sha256"] = hashlib.sha256(data).hexdigest()
         flat = encode_row(row)
+        check_row(flat, key)  # what would be set aside on reading is never written
         flat["row_sha256"] = row_checksum(flat)
         text = json.dumps(flat, sort_keys=True, allow_nan=False)
         write_bytes(self._row_path(key), text.encode())

@@ -36,6 +36,20 @@ class Table:
     notes: list[str] = field(default_factory=list)
 
 
+def text_table(table: Table, width: int = 30) -> list[str]:
+    """A table as aligned text for the terminal: its title, then its columns padded to their
+    widest cell (each cell cut to ``width`` characters)."""
+    def cut(text) -> str:
+        text = str(text).replace("**", "")
+        return text if len(text) <= width else text[:width - 1] + "…"
+    cells = [[cut(c) for c in table.columns]] + [[cut(c) for c in row] for row in table.rows]
+    widths = [max(len(row[k]) for row in cells if k < len(row)) for k in range(len(cells[0]))]
+    lines = [table.title]
+    for row in cells:
+        lines.append("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip())
+    return lines
+
+
 @dataclass
 class Figure:
     title: str

@@ -26,6 +26,7 @@ built-in studies are registered, as a third-party package would register its own
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -43,6 +44,7 @@ from cavitybench.base.paths import checked_key, file_name, writable_directory
 from cavitybench.harness.execution import run_cases
 from cavitybench.harness.store import ResultStore
 from cavitybench.plugins.entrypoints import entry_points
+from cavitybench.report.model import text_table
 
 #: The entry-point group of study kinds.
 ENTRY_POINT_GROUP = "cavitybench.studies"
@@ -197,9 +199,17 @@ class Study(ABC):
         """The report's file stem (default: the kind)."""
         return self.kind
 
+    #: What in the titles of the study's report tables marks those that are its answer,
+    #: printed on the terminal when it ends (:meth:`summary`).
+    answer_tables: ClassVar[tuple[str, ...]] = ()
+
     def summary(self, record: StudyRecord, report, store) -> list[str]:
-        """The study's answer in a few lines for the terminal (none by default)."""
-        return []
+        """The study's answer for the terminal: its :attr:`answer_tables`, aligned."""
+        lines = []
+        for table in report.tables:
+            if any(mark in table.title for mark in self.answer_tables):
+                lines += text_table(table) + [""]
+        return lines[:-1]
 
     def params(self) -> dict:
         """What the report needs besides the rows (JSON): by default every field."""
@@ -224,7 +234,7 @@ class Study(ABC):
     def run(self, runner: Runner, name: str | None = None) -> StudyRecord:
         """Execute the study and store its record, under ``name`` if given (else
         :meth:`stem`)."""
-        stem = self.stem() if name is None else study_name(name)
+        stem = self.own_stem(runner, name)
         # what the study will run, checked against the machine before anything runs (a
         # study that runs in stages, such as compare's references first, checks each stage
         # again as it goes)
@@ -236,9 +246,43 @@ class Study(ABC):
         return record
 
 
+    def own_stem(self, runner: Runner, name: str | None = None) -> str:
+        """The stem this study is stored under: ``name``, else :meth:`stem`. A study's
+        identity is its parameters, so a stored study of that stem with other parameters is
+        never replaced silently: a default stem gets a digest of the parameters
+        (``compare-1a2b3c``, said on stderr), and a ``name`` given is refused unless
+        ``runner.force``."""
+        stem = self.stem() if name is None else study_name(name)
+        chosen = name is not None and not isinstance(name, AutoName)
+        path = Path(runner.store) / "studies" / f"{stem}.json"
+        try:
+            held = read_record(path)
+        except Exception:  # nothing there, or damage (set aside when the store is read)
+            return stem
+        if RENAMED_KINDS.get(held.kind, held.kind) == self.kind and held.params == self.params():
+            return stem
+        if chosen:
+            if getattr(runner, "force", False):
+                return stem
+            raise InputError("--name", name, f"a name no other study in {runner.store} has "
+                             f"(it holds a {held.kind} study with other parameters under it; "
+                             "--force replaces it)")
+        digest = hashlib.sha256(json.dumps(self.params(), sort_keys=True).encode()).hexdigest()
+        own = f"{stem}-{digest[:6]}"
+        print(f"note: {runner.store} holds a {held.kind} study with other parameters as "
+              f"{stem}; this one is {own} (--name chooses another)", file=sys.stderr)
+        return own
+
+
 def render(record: StudyRecord, store: ResultStore):
     """The report of a stored study of any kind."""
     return Study.from_name(record.kind).render(record, store)
+
+
+class AutoName(str):
+    """A study name made from the options given on the command line
+    (:func:`cavitybench.cli.study_options.name_from_options`): a default, so a stored study of
+    that name with other parameters makes it a new name, never a refusal."""
 
 
 def study_name(name: str) -> str:

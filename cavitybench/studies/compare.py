@@ -423,9 +423,10 @@ class CompareStudy(Study):
 
 def summary_lines(record, store) -> list[str]:
     """The console summary of a comparison: one line per run with its Nu error."""
-    lines = [f"{'solver':<10} {'Ra':>6} {'res':>5} {'status':<10} {'Nu hot':>9} "
-             f"{'err %':>7} {'wall s':>8}  verdicts"]
     recs = sorted(store.records(record.keys), key=lambda r: (r["solver"], r["ra"]))
+    w = max([len(r["solver"]) for r in recs] + [len("solver")])  # every name in line
+    lines = [f"{'solver':<{w}} {'Ra':>6} {'res':>5} {'status':<10} {'Nu hot':>9} "
+             f"{'err %':>7} {'wall s':>8}  verdicts"]
     for rec in recs:
         ref = reference_for(rec["scene"], "nu_hot_mean", store.root,
                             record.params.get("reference"))
@@ -433,7 +434,7 @@ def summary_lines(record, store) -> list[str]:
         err = fmt_error(nu, ref.value) if ref is not None else "—"
         resolved, stability = verdict_cells(rec, store)
         verdicts = ", ".join(v.partition(":")[0] for v in (resolved, stability) if v)
-        lines.append(f"{rec['solver']:<10} {ra_tag(rec['ra']):>6} {rec['resolution']:>5} "
+        lines.append(f"{rec['solver']:<{w}} {ra_tag(rec['ra']):>6} {rec['resolution']:>5} "
                      f"{rec['status']:<10} {fmt(nu, 6):>9} {err:>7} {fmt(rec['wall_s'], 3):>8}"
                      f"  {verdicts}")
     counts: dict = {}

@@ -165,6 +165,7 @@ class ReferenceStudy(Study):
     cross_check_resolutions: list = dataclasses.field(default_factory=lambda: [16, 24, 32])
 
     kind = "reference"
+    answer_tables = ("Reference scalars",)
 
     def __post_init__(self):
         if self.solver is None:

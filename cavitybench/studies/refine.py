@@ -283,6 +283,7 @@ class RefineStudy(Study):
     scene: dict = dataclasses.field(default_factory=dict)
 
     kind = "refine"
+    answer_tables = ("Three-grid analysis", "Asymptotic range", "Self-convergence")
 
     def __post_init__(self):
         check_study_fields(self.scene, "refine")

@@ -191,6 +191,24 @@ class StabilityStudy(Study):
 
     kind = "stability"
 
+    def summary(self, record, report, store) -> list[str]:
+        """The counts of each class of cell, per solver and in all."""
+        lines, total = [], {}
+        for table in report.tables:
+            if not table.title.endswith(": every cell"):
+                continue
+            k = table.columns.index("status")
+            counts: dict = {}
+            for row in table.rows:
+                cls = str(row[k]).replace("**", "")
+                counts[cls] = counts.get(cls, 0) + 1
+                total[cls] = total.get(cls, 0) + 1
+            solver = table.title.rsplit(": every cell", 1)[0]
+            lines.append(f"{solver}: " + ", ".join(f"{v} {c}" for c, v in sorted(counts.items())))
+        if total:
+            lines.append("all: " + ", ".join(f"{v} {c}" for c, v in sorted(total.items())))
+        return lines
+
     def __post_init__(self):
         for axis, name in ((self.x_axis, "--x"), (self.y_axis, "--y")):
             if axis not in AXES:

@@ -134,6 +134,7 @@ class SweepStudy(Study):
     vary: dict = dataclasses.field(default_factory=dict)
 
     kind = "sweep"
+    answer_tables = (" over the sweep",)
 
     def __post_init__(self):
         check_study_fields(self.scene, "sweep")

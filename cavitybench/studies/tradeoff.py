@@ -366,6 +366,7 @@ class TradeoffStudy(Study):
     scene: dict = dataclasses.field(default_factory=dict)
 
     kind = "tradeoff"
+    answer_tables = ("cheapest solver at each accuracy",)
 
     def __post_init__(self):
         check_study_fields(self.scene, "tradeoff")

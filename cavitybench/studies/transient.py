@@ -160,6 +160,7 @@ class TransientStudy(Study):
     snapshots: list | None = None
 
     kind = "transient"
+    answer_tables = ("Transient runs to t",)
 
     def __post_init__(self):
         self.solvers = [s for s in self.solvers
