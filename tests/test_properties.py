@@ -11,7 +11,9 @@ from cavitybench.api.scene import SCENE_KEYS, Scene, load_scene
 from cavitybench.base.errors import InputError
 from cavitybench.harness.store import DamagedRow, ResultStore, normalise_row
 
-SETTINGS = settings(max_examples=150, deadline=None, database=None,
+# derandomize: the same examples on every run, so that CI is reproducible; a new seed is a
+# new search, made on purpose (hypothesis's --hypothesis-seed)
+SETTINGS = settings(max_examples=300, deadline=None, database=None, derandomize=True,
                     suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 scalars = st.none() | st.booleans() | st.integers(-2**70, 2**70) | st.floats() | \

@@ -24,14 +24,14 @@ def test_stability_over_time_step_and_prandtl(tmp_path, monkeypatch):
     main(["stability", "--solvers", "lagrangian-isph", "--x", "time_step", "--y",
           "resolution", "--ra", "1e4", "--resolutions", "12", "--time-step", "1,30",
           "--hard-timeout", "120"])
-    md = (tmp_path / "results" / "reports" / ("stability-time_step-resolution-solvers-"
-          "lagrangian-isph-ra-1e4-resolutions-12-time-step-1-30.md")).read_text()
+    # a name too long to read is the kind and a digest (issue 32)
+    md = next((tmp_path / "results" / "reports").glob("stability-time_step-resolution-*.md")
+              ).read_text()
     # 12^2 converges, with an error bar from its 6^2 companion far above 1 %
     assert "| 1 | 12 | under-resolved |" in md and "| 30 | 12 | **diverged** |" in md
     main(["stability", "--solvers", "fd", "--x", "pr", "--y", "ra", "--ra", "1e3,1e5",
           "--pr", "0.01,0.71,1000", "--resolutions", "11"])
-    md = (tmp_path / "results" / "reports" /
-          "stability-pr-ra-solvers-fd-ra-1e3-1e5-pr-0.01-0.71-1000-resolutions-11.md").read_text()
+    md = next((tmp_path / "results" / "reports").glob("stability-pr-ra-*.md")).read_text()
     # Newton converges in every cell at 11^2 (measured: 13 to 46 iterations); a cell that
     # diverged or timed out would be a regression, not an alternative outcome
     # converged in every cell, and under-resolved at 11^2 (error bars from 7^2); stability

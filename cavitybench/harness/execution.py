@@ -179,12 +179,10 @@ def _run_claimed(spec: CaseSpec, store: ResultStore, key: str, hard_timeout: flo
         kill_session(proc.pid)  # nothing the run started outlives it
         _end_orphans()
         os.unlink(path)
-        for leftover in (_progress_files.pop(key, None), f"{path}.progress.tmp"):
-            if leftover:
-                try:
-                    os.unlink(leftover)
-                except FileNotFoundError:
-                    pass
+        try:
+            os.unlink(_progress_files.pop(key))
+        except (KeyError, FileNotFoundError):
+            pass
     wall = time.perf_counter() - t0
     row = store.get(key)
     if row is None and _interrupted.is_set():

@@ -11,7 +11,6 @@ of itself (its simulated time or step, from the run's progress file:
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import sys
 import threading
@@ -19,6 +18,7 @@ import time
 
 from cavitybench.api.cost import expected_seconds
 from cavitybench.api.solver import Status
+from cavitybench.base.atomic import write_text
 from cavitybench.base.formatting import ra_tag
 
 
@@ -56,11 +56,8 @@ def progress_writer(path: str):
         if now - last[0] < PROGRESS_EVERY_S:
             return
         last[0] = now
-        tmp = f"{path}.tmp"
-        try:
-            with open(tmp, "w") as fh:
-                json.dump({"fraction": fraction, "message": message}, fh)
-            os.replace(tmp, path)
+        try:  # the one atomic writer: a fresh name beside it, never a planted one
+            write_text(path, json.dumps({"fraction": fraction, "message": message}))
         except OSError:  # progress is a courtesy: never a failure of the run
             pass
     return write

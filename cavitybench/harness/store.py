@@ -128,7 +128,7 @@ def encode_row(row: dict) -> dict:
             flat[k] = plain(v)
     for name, value in (row.get("options") or {}).items():
         if isinstance(value, (bool, int, float, str)):
-            flat[OPTION_PREFIX + name] = value
+            flat[OPTION_PREFIX + name] = plain(value)
     return flat
 
 
@@ -179,6 +179,16 @@ def check_row(flat: dict, key: str) -> None:
                              f"{' or '.join(k.__name__ for k in kinds)}")
     if flat["key"] != key:
         raise DamagedRow(f"its key {flat['key']!r} is not its file's")
+    for name in JSON_COLUMNS:  # JSON text, or nothing
+        value = flat.get(name)
+        if value is None or (name in ("scene", "options") and isinstance(value, dict)):
+            continue
+        try:
+            if not isinstance(value, str):
+                raise TypeError(type(value).__name__)
+            json.loads(value)
+        except (TypeError, ValueError):
+            raise DamagedRow(f"field {name} is no JSON text") from None
     for name in NUMBER_FIELDS:
         value = flat.get(name)
         if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
