@@ -82,7 +82,7 @@ def test_two_sweeps_on_one_store_compute_every_case_once(tmp_path):
     6 runs between them, the rest reused, and each row was written once."""
     store = tmp_path / "store"
     cmd = [sys.executable, "-c", "from cavitybench.cli import main; main()", "sweep",
-           "--ra", "1e3,3e3,1e4,3e4,1e5,3e5", "--solvers", "fd", "--resolution", "81",
+           "--ra", "1e3,3e3,1e4,3e4,1e5,3e5", "--solvers", "fd", "--resolution", "61",
            "--store", str(store), "--no-estimate"]
     procs = [subprocess.Popen(cmd + ["--out", str(tmp_path / f"out{k}")],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
