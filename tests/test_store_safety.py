@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+from cavitybench.api.external import children_of
 from cavitybench.api.scene import Scene
 from cavitybench.base.errors import InputError
 from cavitybench.cli import main
@@ -256,10 +257,10 @@ def test_sigterm_stops_a_study_as_ctrl_c_does(tmp_path):
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline and not list(tmp_path.glob("store/checkpoints/*")) \
-            and not _children(proc.pid):
+            and not children_of(proc.pid):
         time.sleep(0.1)
     time.sleep(1.0)
-    children = _children(proc.pid)
+    children = children_of(proc.pid)
     assert children, "the sweep never started a run"
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
@@ -267,23 +268,6 @@ def test_sigterm_stops_a_study_as_ctrl_c_does(tmp_path):
     assert "Traceback" not in err
     time.sleep(0.5)
     assert not any(os.path.exists(f"/proc/{pid}") and _alive(pid) for pid in children)
-
-
-def _children(pid: int) -> list[int]:
-    """The children of every thread of ``pid`` (a study starts its runs from worker
-    threads, and /proc lists a child under the thread that started it)."""
-    out = []
-    try:
-        tasks = os.listdir(f"/proc/{pid}/task")
-    except OSError:
-        return []
-    for tid in tasks:
-        try:
-            with open(f"/proc/{pid}/task/{tid}/children") as fh:
-                out += [int(p) for p in fh.read().split()]
-        except OSError:
-            pass
-    return out
 
 
 def _alive(pid: int) -> bool:

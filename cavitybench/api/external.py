@@ -157,6 +157,11 @@ def _end_group(pid: int):
     return status, usage
 
 
+def children_of(pid: int) -> list[int]:
+    """The children of process ``pid``, of every thread of it (Linux ``/proc``)."""
+    return _members(lambda fields: int(fields[1]) == pid)
+
+
 def session_members(sid: int) -> list[int]:
     """Processes of session ``sid`` (Linux ``/proc``; empty where it is not readable)."""
     return _members(lambda fields: int(fields[3]) == sid)

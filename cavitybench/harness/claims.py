@@ -93,13 +93,11 @@ def _dead(path: Path) -> bool:
     vanished meanwhile counts as dead (there is nothing to wait for)."""
     try:
         age = time.time() - path.stat().st_mtime
-        holder = json.loads(path.read_text() or "{}")
     except FileNotFoundError:
         return True
-    except (OSError, ValueError):  # being written: give it its heartbeat's time
-        return age > STALE_S if "age" in locals() else False
     if age > STALE_S:
         return True
+    holder = _read_holder(path)  # {} while its holder is still writing it
     if holder.get("host") == socket.gethostname() and isinstance(holder.get("pid"), int):
         try:
             os.kill(holder["pid"], 0)

@@ -36,8 +36,8 @@ from pathlib import Path
 
 from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S
 from cavitybench.api.cost import check_affordable, expected_seconds
-from cavitybench.api.external import (adopt_orphans, descendants, die_with_parent,
-                                      end_descendants, kill_session)
+from cavitybench.api.external import (adopt_orphans, children_of, descendants,
+                                      die_with_parent, end_descendants, kill_session)
 from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Progress, Solution, Status
 from cavitybench.base.errors import InputError
@@ -226,7 +226,7 @@ def adopt_run_orphans() -> None:
     already had are left alone."""
     global _adopted_from
     if _adopted_from is None and adopt_orphans():
-        _adopted_from = set(direct_children())
+        _adopted_from = set(children_of(os.getpid()))
 
 
 def _end_orphans() -> None:
@@ -238,7 +238,7 @@ def _end_orphans() -> None:
     mine = os.getsid(0)
     with _running_lock:
         ours = {p.pid for p in _running}
-        for pid in direct_children():
+        for pid in children_of(os.getpid()):
             try:
                 foreign = os.getsid(pid) != mine
             except OSError:
@@ -253,20 +253,6 @@ def _end_orphans() -> None:
                     os.waitpid(pid, 0)
                 except ChildProcessError:
                     pass
-
-
-def direct_children() -> list[int]:
-    """The children of every thread of this process (``/proc``)."""
-    mine = os.getpid()
-    return [p for p in descendants() if _parent(p) == mine]
-
-
-def _parent(pid: int) -> int | None:
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return int(fh.read().rsplit(")", 1)[-1].split()[1])
-    except (OSError, ValueError, IndexError):
-        return None
 
 
 def _wait(proc: subprocess.Popen, hard_timeout: float | None) -> tuple[str, str]:
