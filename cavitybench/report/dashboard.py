@@ -18,7 +18,7 @@ from pathlib import Path
 from matplotlib.ticker import MaxNLocator
 
 from cavitybench.report.model import Figure, Report, Table
-from cavitybench.report.plots import MARKERS, png, pyplot
+from cavitybench.report.plots import MARKERS, figure, png
 
 
 @dataclass
@@ -114,8 +114,7 @@ def build_dashboard(runs: list[BenchRun], threshold: float) -> Report:
 
 
 def _trend(series: dict, machine: str):
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6, 3.6))
+    fig, ax = figure(5.0)
     for k, (name, meds) in enumerate(series.items()):
         ax.plot(range(1, len(meds) + 1), meds, lw=1, ms=4, label=name, color=f"C{k % 10}",
                 marker=MARKERS[k % len(MARKERS)])
@@ -125,6 +124,6 @@ def _trend(series: dict, machine: str):
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # runs are counted, not measured
     ax.grid(alpha=0.3, which="both")
     # beside the axes, not over the data: a dashboard has a dozen benchmarks or more
-    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
-    ax.set_title(machine, fontsize=9)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
+    ax.set_title(machine)
     return Figure(f"Median time per run: {machine}", png(fig))

@@ -37,10 +37,30 @@ STATUS_COLOURS = {"converged": "#4caf50", "steady": "#4caf50", "stable": "#4caf5
                   "error": "#424242", "skipped": "#bdbdbd", "not run": "#ffffff"}
 
 
+#: Pixels per inch of every figure. With :data:`PAGE_WIDTH` the figures come out as wide as
+#: the HTML report's text column (80em of 16 px), so a browser shows them at about their own
+#: size and a point of font is 100/72 of a pixel.
+DPI = 100
+#: Width of every figure in inches: the report's column at :data:`DPI`.
+PAGE_WIDTH = 12.8
+#: The one style of the reports' figures. The smallest text, 9 pt, is 12.5 px at DPI.
+STYLE = {"font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10,
+         "xtick.labelsize": 9, "ytick.labelsize": 9, "legend.fontsize": 9,
+         "figure.titlesize": 12, "figure.dpi": DPI, "savefig.dpi": DPI}
+
+
 def pyplot():
-    """matplotlib.pyplot on the Agg backend (no display needed)."""
+    """matplotlib.pyplot on the Agg backend (no display needed), in the reports' style."""
     matplotlib.use("Agg", force=True)
+    matplotlib.rcParams.update(STYLE)
     return plt
+
+
+def figure(height: float, rows: int = 1, cols: int = 1, **kw):
+    """A new figure a page wide and ``height`` inches high, with a grid of axes."""
+    # constrained layout keeps legends placed beside the axes inside the page width
+    return pyplot().subplots(rows, cols, figsize=(PAGE_WIDTH, height), layout="constrained",
+                             **kw)
 
 
 def png(fig) -> bytes:
@@ -48,7 +68,7 @@ def png(fig) -> bytes:
     plt = pyplot()
     buf = io.BytesIO()
     # no timestamp in the PNG metadata: equal inputs give equal bytes
-    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight", metadata={"Software": None})
+    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight", metadata={"Software": None})
     plt.close(fig)
     return buf.getvalue()
 
@@ -62,9 +82,9 @@ def field_pictures(entries: list[tuple[str, dict]], title: str) -> Figure | None
     entries = [(lab, a) for lab, a in entries if names.picture("psi") in a]
     if not entries:
         return None
-    plt = pyplot()
     n = len(entries)
-    fig, axes = plt.subplots(2, n, figsize=(2.6 * n, 5.4), squeeze=False)
+    # square panels side by side, a page wide
+    fig, axes = figure(2 * min(PAGE_WIDTH / n, 3.2) + 0.6, 2, n, squeeze=False)
     for k, (label, a) in enumerate(entries):
         x, y = a[names.PICTURE_X], a[names.PICTURE_Y]
         for row, (name, cmap) in enumerate(((names.picture("psi"), "viridis"),
@@ -81,10 +101,10 @@ def field_pictures(entries: list[tuple[str, dict]], title: str) -> Figure | None
             ax.set_xticks([])
             ax.set_yticks([])
             if row == 0:
-                ax.set_title(label, fontsize=8)
-        axes[0, 0].set_ylabel("streamlines", fontsize=8)
-        axes[1, 0].set_ylabel("isotherms", fontsize=8)
-    fig.suptitle(title, fontsize=9)
+                ax.set_title(label)
+        axes[0, 0].set_ylabel("streamlines")
+        axes[1, 0].set_ylabel("isotherms")
+    fig.suptitle(title)
     return Figure(title, png(fig), "Contours of the stream function (top; 5 % to 95 % of "
                   "its extreme) and of the temperature (bottom; 0.05 to 0.95), from each run's "
                   "stored picture grid.")
@@ -98,8 +118,7 @@ def profiles(entries: list[tuple[str, dict]], title: str) -> Figure | None:
     entries = [(lab, a) for lab, a in entries if names.profile("x0.5", "u")[0] in a]
     if not entries:
         return None
-    plt = pyplot()
-    fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
+    fig, axes = figure(4.2, 1, 3)
     for ax, (key, name, coord) in zip(axes, plots):
         for label, a in entries:
             if key in a:
@@ -107,10 +126,10 @@ def profiles(entries: list[tuple[str, dict]], title: str) -> Figure | None:
                     ax.plot(a[key], a[key + "_s"], label=label, lw=1)
                 else:
                     ax.plot(a[key + "_s"], a[key], label=label, lw=1)
-        ax.set_title(name, fontsize=9)
+        ax.set_title(name)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
-    fig.suptitle(title, fontsize=9)
+    axes[0].legend()
+    fig.suptitle(title)
     return Figure(title, png(fig))
 
 
@@ -134,17 +153,14 @@ def profile_differences(entries: list, reference: dict, ref_method: str, ref_lab
     entries = [e for e in entries if any(name in e[1] for _, name, _ in panels)]
     if not panels or not entries:
         return None
-    plt = pyplot()
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.3 * len(panels), 3.4))
+    fig, axes = figure(4.4, 1, len(panels))
     axes = np.atleast_1d(axes)
     for ax, (lab, name, coord) in zip(axes, panels):
         _difference_panel(ax, lab, name, coord, entries, reference, ref_method,
                           literature.get(lab, []))
     handles, labels = _merged_legend(axes)
-    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=4,
-               fontsize=7, frameon=False)
-    fig.suptitle(f"{title} (reference: {ref_label})", fontsize=9)
-    fig.tight_layout()
+    fig.legend(handles, labels, loc="outside lower center", ncol=5, frameon=False)
+    fig.suptitle(f"{title} (reference: {ref_label})")
     return Figure(title, png(fig))
 
 
@@ -172,10 +188,9 @@ def _difference_panel(ax, lab: str, name: str, coord: str, entries: list, refere
             xy = (o, a) if vertical else (a, o)
             ax.plot(*xy, "k", marker="x+1234"[j % 6], ms=8, ls="none", label=source)
     (ax.axvline if vertical else ax.axhline)(0.0, color="k", lw=0.6)
-    ax.set_title(f"{lab}: minus reference", fontsize=8)
-    ax.set_xlabel("difference" if vertical else coord_label(coord), fontsize=8)
-    ax.set_ylabel(coord_label(coord) if vertical else "difference", fontsize=8)
-    ax.tick_params(labelsize=7)
+    ax.set_title(f"{lab}: minus reference")
+    ax.set_xlabel("difference" if vertical else coord_label(coord))
+    ax.set_ylabel(coord_label(coord) if vertical else "difference")
     ax.grid(alpha=0.3)
 
 
@@ -202,8 +217,7 @@ def speed_accuracy(points: dict, title: str, xlabel: str = "wall time (s)",
     points = _positive(points)
     if not points:
         return None
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6.2, 4.0))
+    fig, ax = figure(5.0)
     labels = list(dict.fromkeys(lab for pts in points.values() for lab, _, _ in pts))
     marker = {lab: MARKERS[k % len(MARKERS)] for k, lab in enumerate(labels)}
     for k, (solver, pts) in enumerate(points.items()):
@@ -217,8 +231,8 @@ def speed_accuracy(points: dict, title: str, xlabel: str = "wall time (s)",
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5), frameon=False)
-    ax.set_title(title, fontsize=9)
+    ax.legend(loc="center left", bbox_to_anchor=(1.02, 0.5), frameon=False)
+    ax.set_title(title)
     return Figure(title, png(fig))
 
 
@@ -234,8 +248,7 @@ def metric_against_ra(series: dict, references: dict, metric: str, title: str,
                       xlabel: str = "Ra") -> Figure:
     """``series``: label -> (ra array, values); ``references``: label -> (ra, values); the x
     axis (log) is Ra, or the field ``xlabel`` names (a sweep over Pr or the aspect ratio)."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(5, 3.6))
+    fig, ax = figure(5.0)
     for label, (ra, val) in series.items():
         ax.plot(ra, val, "o-", label=label, ms=4, lw=1)
     for label, (ra, val) in references.items():
@@ -245,8 +258,8 @@ def metric_against_ra(series: dict, references: dict, metric: str, title: str,
     ax.set_xlabel(xlabel)
     ax.set_ylabel(metric)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
-    ax.set_title(title, fontsize=9)
+    ax.legend()
+    ax.set_title(title)
     return Figure(title, png(fig))
 
 
@@ -256,8 +269,7 @@ def convergence(series: dict, title: str) -> Figure | None:
               if len(h) and np.any(np.asarray(e) > 0)}
     if not series:
         return None
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(5, 3.6))
+    fig, ax = figure(5.0)
     for label, (h, e) in series.items():
         ok = e > 0
         ax.plot(h[ok], e[ok], "o-", label=label, ms=4, lw=1)
@@ -267,20 +279,20 @@ def convergence(series: dict, title: str) -> Figure | None:
     for p in (1, 2):
         hh = np.array([hs.min(), h0])
         ax.plot(hh, e0 * (hh / h0) ** p, "k:", lw=0.8)
-        ax.annotate(f"slope {p}", (hh[0], e0 * (hh[0] / h0) ** p), fontsize=7)
+        ax.annotate(f"slope {p}", (hh[0], e0 * (hh[0] / h0) ** p))
     ax.set_xscale("log")
     ax.set_yscale("log")
     # the grids' own h as the x labels: a ladder spans less than a decade or two, where the
     # log axis would label its minor ticks on top of each other
     ticks = np.unique(hs)
     ax.xaxis.set_major_locator(FixedLocator(ticks))
-    ax.set_xticklabels([f"{h:.3g}" for h in ticks], fontsize=7)
+    ax.set_xticklabels([f"{h:.3g}" for h in ticks])
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("h_eff")
     ax.set_ylabel("|relative error|")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
-    ax.set_title(title, fontsize=9)
+    ax.legend()
+    ax.set_title(title)
     return Figure(title, png(fig))
 
 
@@ -289,8 +301,7 @@ def pareto(points: dict, front: list, title: str, xlabel: str = "wall time (s)",
     """``points``: solver -> (cost array, error array, resolutions); ``front``: (cost, err);
     ``bars``: solver -> (cost low/high offsets (2, n), error uncertainty (n,)) drawn as error
     bars on both axes (NaN: none)."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(5.4, 3.8))
+    fig, ax = figure(5.0)
     for label, (c, e, res) in points.items():
         c, e = np.asarray(c, float), np.asarray(e, float)
         ok = e > 0
@@ -301,7 +312,7 @@ def pareto(points: dict, front: list, title: str, xlabel: str = "wall time (s)",
             ax.errorbar(c[ok], e[ok], xerr=xerr, yerr=np.minimum(yerr, 0.999 * e[ok]),
                         fmt="none", ecolor=line.get_color(), elinewidth=0.8, capsize=2)
         for ci, ei, r in zip(c[ok], e[ok], np.asarray(res)[ok]):
-            ax.annotate(str(r), (ci, ei), fontsize=6, xytext=(2, 2), textcoords="offset points")
+            ax.annotate(str(r), (ci, ei), xytext=(2, 2), textcoords="offset points")
     if front:
         fc, fe = zip(*sorted(front))
         ax.step(fc, fe, "k--", where="post", lw=0.8, label="Pareto front")
@@ -310,9 +321,13 @@ def pareto(points: dict, front: list, title: str, xlabel: str = "wall time (s)",
     ax.set_xlabel(xlabel)
     ax.set_ylabel("|relative error|")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
-    ax.set_title(title, fontsize=9)
+    ax.legend()
+    ax.set_title(title)
     return Figure(title, png(fig))
+
+
+#: Inches a status map's cell needs for its status written whole: "physically" at 9 pt.
+CELL_TEXT_WIDTH = 0.9
 
 
 def status_map(rows: list, cols: list, cells: dict, title: str, xlabel: str,
@@ -326,25 +341,32 @@ def status_map(rows: list, cols: list, cells: dict, title: str, xlabel: str,
             return fn(v)
         return f"{v:g}" if isinstance(v, float) else str(v)
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(1.0 + 0.7 * len(cols), 1.0 + 0.45 * len(rows)))
+    # the cells share the page left of the legend; a status is written whole in its cell
+    # where the widest word fits, and the legend names the colours always
+    cell = min(2.5, (PAGE_WIDTH - 3.0) / max(len(cols), 1))
+    fig, ax = plt.subplots(figsize=(2.0 + cell * len(cols), 1.2 + 0.55 * len(rows)),
+                           layout="constrained")
+    words = cell >= CELL_TEXT_WIDTH
     for i, r in enumerate(rows):
         for j, c in enumerate(cols):
             status = cells.get((r, c), "not run")
             ax.add_patch(plt.Rectangle((j, i), 1, 1, color=STATUS_COLOURS.get(status, "#999"),
                                        ec="k", lw=0.5))
-            ax.text(j + 0.5, i + 0.5, status[:4], ha="center", va="center", fontsize=6)
+            if words:
+                ax.text(j + 0.5, i + 0.5, status.replace(" ", "\n").replace("-", "-\n"),
+                        ha="center", va="center", fontsize="small")
     ax.set_xlim(0, len(cols))
     ax.set_ylim(0, len(rows))
     ax.set_xticks(np.arange(len(cols)) + 0.5)
-    ax.set_xticklabels([text(c, col_label) for c in cols], fontsize=7, rotation=45)
+    ax.set_xticklabels([text(c, col_label) for c in cols], rotation=45)
     ax.set_yticks(np.arange(len(rows)) + 0.5)
-    ax.set_yticklabels([text(r, row_label) for r in rows], fontsize=7)
+    ax.set_yticklabels([text(r, row_label) for r in rows])
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     used = sorted({s for s in cells.values()})
     ax.legend(handles=[Patch(color=STATUS_COLOURS.get(s, "#999"), label=s) for s in used],
-              fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1))
-    ax.set_title(title, fontsize=9)
+              loc="upper left", bbox_to_anchor=(1.01, 1))
+    ax.set_title(title)
     return Figure(title, png(fig))
 
 
@@ -353,8 +375,7 @@ def histories(entries: list[tuple[str, dict]], title: str) -> Figure | None:
     entries = [(lab, a) for lab, a in entries if names.HISTORY_T in a and len(a[names.HISTORY_T]) > 1]
     if not entries:
         return None
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(5.4, 3.6))
+    fig, ax = figure(5.0)
     for k, (label, a) in enumerate(entries):
         colour = f"C{k % 10}"
         ax.plot(a[names.HISTORY_T], a[names.HISTORY_NU_HOT], "-", color=colour, lw=1,
@@ -364,8 +385,8 @@ def histories(entries: list[tuple[str, dict]], title: str) -> Figure | None:
     ax.set_xlabel("t (L^2/alpha)")
     ax.set_ylabel("Nu_m")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    ax.set_title(title, fontsize=9)
+    ax.legend()
+    ax.set_title(title)
     return Figure(title, png(fig))
 
 
@@ -374,13 +395,12 @@ def wall_nusselt(entries: list[tuple[str, dict]], title: str) -> Figure | None:
     entries = [(lab, a) for lab, a in entries if names.wall_nu("hot")[0] in a]
     if not entries:
         return None
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(4.5, 3.4))
+    fig, ax = figure(5.0)
     for label, a in entries:
         ax.plot(a[names.wall_nu("hot")[0]], a[names.wall_nu("hot")[1]], label=label, lw=1)
     ax.set_xlabel("Nu(y), hot wall")
     ax.set_ylabel("y")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    ax.set_title(title, fontsize=9)
+    ax.legend()
+    ax.set_title(title)
     return Figure(title, png(fig))
