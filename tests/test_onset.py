@@ -7,6 +7,8 @@ the reference onset is tested on its own."""
 import hashlib
 import math
 
+import pytest
+
 from cavitybench.harness.store import ResultStore
 from cavitybench.studies.base import StudyRecord
 from cavitybench.studies.onset import OnsetStudy, crossing, physical_onset, stored_onsets
@@ -82,3 +84,41 @@ def test_an_onset_its_uncertainty_does_not_cover_is_said_so(tmp_path):
            {80: (1.8232e8, 3955.0), 96: (1.8231e8, 3954.9)})
     intro = " ".join(OnsetStudy.render(fem, store).intro)
     assert "do not cover the difference." in intro
+
+
+def test_an_onset_search_says_its_cost_and_progress_and_resumes_where_it_stopped(
+        tmp_path, monkeypatch, capsys):
+    """Issue 32, item 7: the search says up front how many runs and seconds it expects, one
+    line per run with the bracket's width, and a search stopped after two runs resumes: its
+    two runs are reused, and it ends on the crossing the whole search finds."""
+    from cavitybench.studies.base import Runner, run_study
+    from cavitybench.studies.onset import OnsetStudy
+
+    def study():
+        return OnsetStudy("spectral", [20], horizontal_walls="conducting", ra_start=2.1e6,
+                          factor=1.01, rtol=5e-3)
+    runner = Runner(str(tmp_path / "store"), estimate=False)
+    calls = {"n": 0}
+    real = Runner.__call__
+
+    def stop_after_two(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] > 2:
+            raise KeyboardInterrupt
+        return real(self, *a, **k)
+    monkeypatch.setattr(Runner, "__call__", stop_after_two)
+    capsys.readouterr()
+    with pytest.raises(KeyboardInterrupt):
+        run_study(study(), runner)
+    first = capsys.readouterr().err
+    assert "onset: expects about" in first and "s each" in first
+    assert first.count("onset 20 [run ") == 2
+    monkeypatch.setattr(Runner, "__call__", real)
+    record, _ = run_study(study(), runner)
+    again = capsys.readouterr().err
+    lines = [ln for ln in again.splitlines() if ln.startswith("onset 20 [run ")]
+    assert [("(reused)" in ln) for ln in lines[:3]] == [True, True, False], again
+    assert "width" in lines[-1] and "runs, 2 reused" in again
+    assert "1 run, 0 reused" not in again  # the study's lines, not one summary per run
+    res = OnsetStudy.result(record, runner.result_store())
+    assert res["per_resolution"][20]["width"] <= 5e-3

@@ -14,7 +14,8 @@ runs). The memory model decides the **resolution ceiling**: a run whose estimate
 machine's physical memory is refused before any work starts (``--allow-large`` runs it
 anyway). The time model gives the expected cost of a run, which orders the runs and drives the
 progress estimate; it holds within a factor of about three at Ra <= 1e6 (a marching solver's
-step count grows with Ra, which the model does not know), so it is never a limit.
+step count grows with Ra, which the model does not know), so it is never a limit. A solver
+that computes eigenvalues may declare what their search adds, as a third power law.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import os
 from dataclasses import dataclass
 
 from cavitybench.base.errors import InputError
+from cavitybench.base.formatting import duration
 
 #: The share of the machine's physical memory a run may be estimated to need.
 MEMORY_SHARE = 0.9
@@ -41,14 +43,21 @@ class CostModel:
     time_exponent: float
     #: the stored runs the constants were fitted to
     fitted_to: str = ""
+    #: the eigenvalue search a case asking for ``eigenvalues`` adds, seconds = coeff * n**exp
+    #: (0: none declared); fitted to the search that spreads its shifts, the dearer kind
+    eigen_s_coeff: float = 0.0
+    eigen_exponent: float = 0.0
+    eigen_fitted_to: str = ""
 
     def memory_mb(self, resolution: int, aspect: float = 1.0) -> float:
         n = resolution * math.sqrt(aspect)
         return self.base_mb + self.mb_coeff * n ** self.memory_exponent
 
-    def seconds(self, resolution: int, aspect: float = 1.0) -> float:
+    def seconds(self, resolution: int, aspect: float = 1.0, eigenvalues: bool = False) -> float:
+        """Wall seconds of a run; ``eigenvalues``: with its eigenvalue search."""
         n = resolution * math.sqrt(aspect)
-        return self.base_s + self.s_coeff * n ** self.time_exponent
+        extra = self.eigen_s_coeff * n ** self.eigen_exponent if eigenvalues else 0.0
+        return self.base_s + self.s_coeff * n ** self.time_exponent + extra
 
     def max_resolution(self, memory_mb: float, aspect: float = 1.0) -> int:
         """The largest N whose estimated memory fits in ``memory_mb``."""
@@ -71,7 +80,9 @@ def estimate(case) -> tuple[float, float] | None:
     if model is None:
         return None
     aspect = float(case.scene.aspect)
-    return model.memory_mb(case.resolution, aspect), model.seconds(case.resolution, aspect)
+    eigen = "eigenvalues" in (case.scene.outputs or ())
+    return (model.memory_mb(case.resolution, aspect),
+            model.seconds(case.resolution, aspect, eigenvalues=eigen))
 
 
 def expected_seconds(case, default: float = 10.0) -> float:
@@ -98,14 +109,5 @@ def check_affordable(cases, allow_large: bool = False, memory_mb: float | None =
             "--resolution", f"{case.solver_name}={case.resolution}",
             f"at most {top} for {case.solver_name} on this machine: the estimated peak memory "
             f"at {case.resolution} is {est[0] / 1024:.3g} GB of {total / 1024:.3g} GB "
-            f"(expected {_duration(est[1])}; cavitybench.api.cost); --allow-large runs it anyway")
+            f"(expected {duration(est[1])}; cavitybench.api.cost); --allow-large runs it anyway")
 
-
-def _duration(seconds: float) -> str:
-    if seconds < 120:
-        return f"{seconds:.2g} s"
-    if seconds < 7200:
-        return f"{seconds / 60:.2g} min"
-    if seconds < 2 * 86400:
-        return f"{seconds / 3600:.2g} h"
-    return f"{seconds / 86400:.2g} days"

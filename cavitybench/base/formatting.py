@@ -47,3 +47,16 @@ def ra_tag(ra: float) -> str:
     mant, exp = f"{ra:.6e}".split("e")
     mant = mant.rstrip("0").rstrip(".")
     return f"{mant}e{int(exp)}"
+
+
+def duration(seconds: float) -> str:
+    """A time span in the unit a reader takes in at a glance: 42 s, 3.5 min, 1.4 h, 2.1 days."""
+    if seconds < 10:
+        return f"{seconds:.2g} s"
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.2g} min"
+    if seconds < 2 * 86400:
+        return f"{seconds / 3600:.2g} h"
+    return f"{seconds / 86400:.2g} days"

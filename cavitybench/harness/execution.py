@@ -276,7 +276,7 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
               in_process: bool = False, memory_limit_mb: float | None = None,
               allow_large: bool = False,
               checkpoint_every: float | None = DEFAULT_INTERVAL_S,
-              estimate: bool | None = True) -> dict:
+              estimate: bool | None = True, quiet: bool = False) -> dict:
     """Run every case not yet in the store; returns {key: row} for all of them.
 
     With ``estimate`` (the default), every converged steady row that lacks its
@@ -314,6 +314,9 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
         Estimate every steady run's discretisation error from a companion run (False: the
         rows run now say the estimate is off; None: rows as they come, as for the
         companions themselves).
+    quiet : bool
+        No line per run and no summary line: for a study that prints its own line per run
+        (the onset search). A long run's heartbeat stays.
     """
     if jobs < 1:
         raise InputError("--jobs", jobs, "an integer >= 1")
@@ -334,7 +337,7 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
                          memory_limit_mb=memory_limit_mb, retry=c.key in retried,
                          checkpoint_every=checkpoint_every)
              for c in todo]
-    bar = Feedback(desc, here + todo, rows, progress_of=_progress_files.get)
+    bar = Feedback(desc, here + todo, rows, progress_of=_progress_files.get, quiet=quiet)
     try:
         rows.update(_run_here(here, store, bar, time_budget, checkpoint_every))
         if todo and executor == "dask":
@@ -347,7 +350,8 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
     for key, row in list(rows.items()):  # computed by another process while we waited
         if row is not None and row.pop(SHARED, False):
             reused[key] = row
-    print(summary_line(desc, rows, reused, retried), file=sys.stderr)
+    if not quiet:
+        print(summary_line(desc, rows, reused, retried), file=sys.stderr)
     limits = dict(jobs=jobs, executor=executor, scheduler=scheduler, hard_timeout=hard_timeout,
                   time_budget=time_budget, in_process=in_process,
                   memory_limit_mb=memory_limit_mb, allow_large=allow_large,

@@ -84,11 +84,15 @@ class Feedback:
     weighted by each run's expected cost, :func:`cavitybench.api.cost.expected_seconds`) or, off a
     terminal, one log line per finished run."""
 
-    def __init__(self, desc: str, cases: list, reused: dict, progress_of=None):
+    def __init__(self, desc: str, cases: list, reused: dict, progress_of=None,
+                 quiet: bool = False):
+        """``quiet``: no line per finished or reused run (a study that prints its own line per
+        run, the onset search); the bar and the heartbeat of a long run stay."""
         from tqdm import tqdm  # tqdm: only on a terminal
 
         self.cost = {c.key: max(expected_seconds(c), 1e-3) for c in cases}
         self.desc, self.total, self.count, self.reused = desc, len(cases), 0, len(reused)
+        self.quiet = quiet
         self.running: dict = {}
         self.since: dict = {}
         self.lock = threading.Lock()
@@ -102,7 +106,7 @@ class Feedback:
         self._label()
         self._stop = threading.Event()
         if self.bar.disable:  # a log says what it did not run, too, and what it is running
-            for row in reused.values():
+            for row in reused.values() if not quiet else ():
                 self._log("reused", row)
             threading.Thread(target=self._heartbeat, daemon=True, name="heartbeat").start()
 
@@ -150,7 +154,7 @@ class Feedback:
             self.count += 1
             self.bar.update(self.cost.get(case.key, 0.0))
             self._label()
-            if self.bar.disable:  # not a terminal: a line a log keeps
+            if self.bar.disable and not self.quiet:  # not a terminal: a line a log keeps
                 self._log(f"{self.count}/{self.total}", row)
 
     def close(self) -> None:

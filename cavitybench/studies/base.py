@@ -159,16 +159,18 @@ class Runner:
     def result_store(self) -> ResultStore:
         return ResultStore(self.store)
 
-    def __call__(self, cases: list, desc: str, estimate: bool = True) -> dict:
+    def __call__(self, cases: list, desc: str, estimate: bool = True,
+                 quiet: bool = False) -> dict:
         """Run every case not yet stored; {key: row} for all of them. ``estimate`` False: a
         study whose cases need no error estimates of their own (an onset search: its
-        uncertainty comes from its ladder) asks for none, and the rows stay as they come."""
+        uncertainty comes from its ladder) asks for none, and the rows stay as they come.
+        ``quiet``: the study prints its own line per run (``run_cases``)."""
         return run_cases(cases, self.result_store(), jobs=self.jobs, executor=self.executor,
                          scheduler=self.scheduler, hard_timeout=self.hard_timeout,
                          time_budget=self.time_budget, force=self.force, desc=desc,
                          memory_limit_mb=self.memory_limit, allow_large=self.allow_large,
                          checkpoint_every=self.checkpoint_every,
-                         estimate=self.estimate if estimate else None)
+                         estimate=self.estimate if estimate else None, quiet=quiet)
 
 
 class Study(ABC):

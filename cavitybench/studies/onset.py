@@ -29,9 +29,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
+import time
 
 from cavitybench.analysis import literature
+from cavitybench.api.cost import expected_seconds
 from cavitybench.api.solver import Status
+from cavitybench.base.formatting import duration
 from cavitybench.base.errors import InputError
 from cavitybench.harness.runner import Case
 from cavitybench.numerics.eigen import (EIGEN_CLASSES, EIGEN_SEARCH, EIGEN_TRACK,
@@ -161,13 +165,63 @@ class OnsetStudy(Study):
         return [Case(self.solver, self._scene(self.start(n)), n, self.options)
                 for n in self.resolutions]
 
+    def expected_runs(self, store=None) -> tuple[dict, str | None]:
+        """({resolution: runs} the search expects, what it expects the onset from): the
+        bracketing from ``ra_start`` by ``factor`` to past an onset known beforehand (a stored
+        one or the literature's, :func:`physical_onset`; without one, ``max_bracket``
+        runs at most), then the regula falsi from a bracket of ``factor`` to ``rtol``. That
+        converges superlinearly (order about 1.4): 1 + log2 log2 of the ratio of the two
+        log-widths, 5 runs from a factor 2 to 1e-3, as the committed conducting searches took.
+        With ``eigen_search=tracked``, one spread run more at the end."""
+        guess = physical_onset({"pr": self.pr, "aspect": self.aspect,
+                                "horizontal_walls": self.horizontal_walls}, store)
+        ratio = math.log(self.factor) / math.log1p(self.rtol)
+        refine = 0 if ratio <= 1 else 1 + math.ceil(math.log2(max(math.log2(ratio), 1.0)))
+        refine = min(refine, self.max_refine)
+        extra = int(self.options.get(EIGEN_SEARCH.name) == "tracked")
+        out = {}
+        for n in self.resolutions:
+            start = self.start(n)
+            if guess is None:
+                bracket = 1 + self.max_bracket
+            else:
+                steps = math.log(guess[0] / start) / math.log(self.factor)
+                bracket = 1 + min(max(math.ceil(steps), 1), self.max_bracket)
+            out[n] = bracket + refine + extra
+        return out, None if guess is None else guess[1]
+
+    def announce(self, store) -> tuple[dict, dict]:
+        """The line said before the search: its runs and seconds expected per resolution,
+        from the solver's cost model (its eigenvalue search included where declared).
+        Returns ({n: runs}, {n: seconds per run})."""
+        runs, source = self.expected_runs(store)
+        cls = get_solver_class(self.solver)
+        per = {n: expected_seconds(Case(self.solver, self._scene(self.start(n)), n,
+                                        self.options)) for n in self.resolutions}
+        total = sum(runs[n] * per[n] for n in self.resolutions)
+        model = getattr(cls, "cost_model", None)
+        how = ("its cost model" + ("" if model is None or model.eigen_s_coeff else
+                                   ", which leaves out the eigenvalue search"))
+        told = ", ".join(f"{runs[n]} at {n} ({per[n]:.3g} s each)" for n in self.resolutions)
+        print(f"onset: expects about {sum(runs.values())} runs: {told}; about "
+              f"{duration(total)} by {how}"
+              + (f" (the bracketing aims past the onset known from {source})" if source else
+                 f" (no onset known for this scene: the bracketing may take up to "
+                 f"{self.max_bracket + 1} runs a resolution)")
+              + ". Finished runs are reused: a stopped search resumes where it stopped.",
+              file=sys.stderr, flush=True)
+        return runs, per
+
     def execute(self, runner) -> list:
         specs = get_solver_class(self.solver).option_specs()
         tracks, by_class = EIGEN_TRACK.name in specs, EIGEN_CLASSES.name in specs
+        expected, _ = self.announce(runner.result_store())
         cases = []
+        tally = {"runs": 0, "reused": 0, "computed": 0, "wall": 0.0, "t0": time.monotonic()}
         for n in self.resolutions:
             rows = []
             last = {}
+            bracket = {}
 
             def run(ra, n=n, rows=rows, last=last, spread=False):
                 options = dict(self.options)
@@ -179,9 +233,19 @@ class OnsetStudy(Study):
                         options[EIGEN_CLASSES.name] = last["class"]  # in its symmetry class
                 case = Case(self.solver, self._scene(ra), n, options)
                 cases.append(case)
-                row = runner([case], f"onset {n}", estimate=False)[case.key]
+                stored = runner.result_store().has(case.key)
+                row = runner([case], f"onset {n}", estimate=False, quiet=True)[case.key]
                 rows.append(row)
                 pair = _pair(row)
+                tally["runs"] += 1
+                tally["reused"] += stored
+                if not stored:
+                    tally["computed"] += 1
+                    tally["wall"] += row.get("wall_s") or 0.0
+                left = sum(expected[m] for m in self.resolutions) - tally["runs"]
+                each = tally["wall"] / tally["computed"] if tally["computed"] else None
+                self._progress(n, len(rows), expected[n], ra, row, pair, stored, bracket,
+                               spread, None if each is None else max(left, 0) * each)
                 if pair is None:
                     raise InputError("onset", f"{self.solver} {n} at Ra = {ra:.6g}",
                                      "a converged steady state with eigenvalues (status "
@@ -228,7 +292,32 @@ class OnsetStudy(Study):
                     side = 1
             if self.options.get(EIGEN_SEARCH.name) == "tracked":
                 self._check_nothing_else_crossed(run, lo, n)
+        print(f"onset: {tally['runs']} runs, {tally['reused']} reused, in "
+              f"{duration(time.monotonic() - tally['t0'])}", file=sys.stderr, flush=True)
         return cases
+
+    @staticmethod
+    def _progress(n, done, expected, ra, row, pair, stored, bracket, spread, left) -> None:
+        """One line per run of the search: its place in the expected count, what it found,
+        the bracket so far and its width, and ``left``: the seconds the runs still expected
+        take at the mean wall time of those run so far."""
+        if pair is not None and not spread:
+            side = "hi" if pair[0] >= 0 else "lo"
+            if side == "lo" and ra > bracket.get("lo", 0) or \
+                    side == "hi" and ra < bracket.get("hi", math.inf):
+                bracket[side] = ra
+        found = ("no eigenvalues: " + str(row.get("status")) if pair is None else
+                 f"growth {pair[0]:+.4g}, omega {pair[1]:.6g}")
+        if "lo" in bracket and "hi" in bracket:
+            where = (f"bracket {bracket['lo']:.6g} .. {bracket['hi']:.6g}, width "
+                     f"{100 * (bracket['hi'] / bracket['lo'] - 1):.3g} %")
+        else:
+            where = "bracketing"
+        how = "reused" if stored else f"{(row.get('wall_s') or 0.0):.3g} s"
+        print(f"onset {n} [run {done} of about {max(expected, done)}] Ra = {ra:.6g}: "
+              f"{found}{' (spread check)' if spread else ''} ({how}); {where}"
+              + ("" if not left else f"; about {duration(left)} left"),
+              file=sys.stderr, flush=True)
 
     def _check_nothing_else_crossed(self, run, lo: float, n: int) -> None:
         """A tracked search follows one pair; another may cross first (at low resolution or
