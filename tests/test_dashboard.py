@@ -1,5 +1,6 @@
 """The timing dashboard from saved pytest-benchmark runs."""
 
+import os
 import subprocess
 import sys
 
@@ -14,11 +15,13 @@ def test_dashboard_from_two_benchmark_runs(tmp_path, monkeypatch):
                      "    benchmark.extra_info['nu_err'] = 0.001\n"
                      "    benchmark(lambda: np.sum(np.arange(1000)))\n")
     storage = tmp_path / "bench-history"
+    # a pytest of its own: not an xdist worker, whose variables would switch benchmarks off
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_XDIST")}
     for name in ("first", "second"):
         subprocess.run([sys.executable, "-m", "pytest", str(bench), "-q", "-p", "no:cacheprovider",
                         "--benchmark-enable", "--benchmark-only", "-o", "addopts=",
                         f"--benchmark-storage=file://{storage}", f"--benchmark-save={name}"],
-                       check=True, capture_output=True, cwd=tmp_path)
+                       check=True, capture_output=True, cwd=tmp_path, env=env)
     monkeypatch.chdir(tmp_path)
     main(["dashboard", "--history", str(storage), "--out", "dash"])
     md = (tmp_path / "dash" / "dashboard.md").read_text()

@@ -90,7 +90,8 @@ def test_an_onset_search_says_its_cost_and_progress_and_resumes_where_it_stopped
         tmp_path, monkeypatch, capsys):
     """Issue 32, item 7: the search says up front how many runs and seconds it expects, one
     line per run with the bracket's width, and a search stopped after two runs resumes: its
-    two runs are reused, and it ends on the crossing the whole search finds."""
+    two runs are reused, and it ends on a crossing within 1 % of Winters's. (The slow tier's
+    test_onset_with_conducting_walls_is_winters does it at degrees 24 and 32.)"""
     from cavitybench.studies.base import Runner, run_study
     from cavitybench.studies.onset import OnsetStudy
 
@@ -122,3 +123,5 @@ def test_an_onset_search_says_its_cost_and_progress_and_resumes_where_it_stopped
     assert "1 run, 0 reused" not in again  # the study's lines, not one summary per run
     res = OnsetStudy.result(record, runner.result_store())
     assert res["per_resolution"][20]["width"] <= 5e-3
+    # Winters (1987), Ra_c = 2.1e6 (two digits, CHECKED): degree 20 is within 1 % of it
+    assert abs(res["ra_c"] / 2.1e6 - 1) < 0.01, res["ra_c"]

@@ -68,12 +68,13 @@ def _metrics(solver, scene, resolution=None):
 
 
 def _reference(scene):
-    """The spectral reference: its degree for the scene plus 16 (converged far below any
-    tolerance here: its own change over those 16 degrees is checked below 1e-6)."""
+    """The spectral reference: its degree for the scene plus 8 (converged far below any
+    tolerance here: its own change over those 8 degrees is checked below 1e-6; at aspect 2
+    and Ra = 1e4 degrees 32 and 40 agree to 4e-10)."""
     from cavitybench_solvers.spectral import SpectralSolver
 
-    n = SpectralSolver.resolution_for(scene) + 16
-    fine, coarse = _metrics("spectral", scene, n), _metrics("spectral", scene, n - 16)
+    n = SpectralSolver.resolution_for(scene) + 8
+    fine, coarse = _metrics("spectral", scene, n), _metrics("spectral", scene, n - 8)
     for m in METRICS:
         assert abs(coarse[m] / fine[m] - 1) < 1e-6, m
     return fine

@@ -77,6 +77,7 @@ def test_the_full_system_has_the_union_of_both_classes():
         assert np.min(np.abs(both - lam)) < 1e-7 * abs(lam), lam
 
 
+@pytest.mark.slow  # 110 s; the fast tier's onset search is test_onset.py's, at degree 20
 def test_onset_with_conducting_walls_is_winters(tmp_path, monkeypatch, capsys):
     """Winters (1987): Ra_c = 2.1e6 (two digits, CHECKED). At degrees 24 and 32 the search is
     within 1 % of it and the two degrees agree to 0.5 %; --json prints the fields."""
@@ -112,6 +113,7 @@ def test_a_tracked_search_finds_the_spread_search_pair_with_one_factorisation():
     assert default_shifts(1e6, 0.71, 4, 0.0, tracked_only=True)[0] == 0j  # nothing to track
 
 
+@pytest.mark.slow  # 34 s; the fast tier checks the tracked search on one case just above
 def test_a_tracked_onset_search_finds_the_spread_one(tmp_path, monkeypatch, capsys):
     """The onset with eigen_search=tracked (after a first run that spreads its shifts, one
     shift in one class a case) lands on the same crossing as the search that spreads every
