@@ -33,3 +33,20 @@ def require_solver():
                         f"{entry.reason}")
         pytest.skip(f"{name} unavailable: {entry.reason}")
     return require
+
+
+#: The test files that take longest, longest first (seconds on one core, 23 December 2026).
+#: xdist hands a file to whichever worker is free, in collection order: these go first, so
+#: that the two workers end together instead of one waiting on a long file at the end.
+LONGEST_FIRST = ("test_checkpoint.py", "test_execution.py", "test_physics.py",
+                 "test_estimate.py", "test_cli.py", "test_study_scenes.py",
+                 "test_solver_lagrangian_isph.py", "test_spectral_stability.py",
+                 "test_reference.py", "test_conformance.py", "test_study.py",
+                 "test_solver_spectral.py", "test_refine.py", "test_solver_fd.py",
+                 "test_cost.py", "test_command.py", "test_store_safety.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The longest files first (:data:`LONGEST_FIRST`); within a file, the order written."""
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))

@@ -161,8 +161,9 @@ def test_onset_starts_each_resolution_where_told(tmp_path, monkeypatch, capsys):
     from cavitybench.harness.store import ResultStore
 
     monkeypatch.chdir(tmp_path)
+    # the bracket of factor 1.05 is already within --rtol: the bracketing runs alone
     base = ["onset", "--walls", "conducting", "--resolutions", "20,22", "--factor", "1.05",
-            "--rtol", "1e-2"]
+            "--rtol", "0.06"]
     from cavitybench.studies.onset import OnsetStudy
 
     study = OnsetStudy("spectral", [8, 96, 112], ra_start={112: 3e6, 8: 1e6, 96: 2e6})
