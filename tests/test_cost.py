@@ -76,7 +76,8 @@ def test_the_memory_model_matches_measured_peaks(tmp_path):
     from cavitybench.harness.store import ResultStore
 
     cases = [Case(s, load_scene("dvd-1e5"), n) for s, n in MEASURED]
-    rows = run_cases(cases, ResultStore(tmp_path / "s"), desc="cost")
+    # the runs' own peaks: their companions would measure nothing more
+    rows = run_cases(cases, ResultStore(tmp_path / "s"), desc="cost", estimate=False)
     for case in cases:
         row = rows[case.key]
         assert row["status"] == "converged"

@@ -68,12 +68,12 @@ def _metrics(solver, scene, resolution=None):
 
 
 def _reference(scene):
-    """The spectral reference: its degree for the scene plus 8 (converged far below any
-    tolerance here: its own change over those 8 degrees is checked below 1e-6; at aspect 2
-    and Ra = 1e4 degrees 32 and 40 agree to 4e-10)."""
+    """The spectral reference: its degree for the scene, converged far below any tolerance
+    here: its change from 8 degrees fewer is checked below 1e-6 (at aspect 2 and Ra = 1e4,
+    degree 32, it agrees with degree 40 to 4e-10)."""
     from cavitybench_solvers.spectral import SpectralSolver
 
-    n = SpectralSolver.resolution_for(scene) + 8
+    n = SpectralSolver.resolution_for(scene)
     fine, coarse = _metrics("spectral", scene, n), _metrics("spectral", scene, n - 8)
     for m in METRICS:
         assert abs(coarse[m] / fine[m] - 1) < 1e-6, m

@@ -34,7 +34,8 @@ from cavitybench.studies.transient import TransientStudy
 
 @click.command("compare")
 @click.option("--solvers", "solver_list", default=None,
-              help="Comma-separated solver names (default: every available solver).")
+              help="Comma-separated solver names (default: every available in-house "
+                   "solver; the adapters of external codes run when named).")
 @click.option("--ra", "ras", multiple=True, help="Rayleigh numbers (default 1e3,1e4,1e5,1e6).")
 @click.option("--resolution", default=None,
               help="One value for all solvers or per solver: fd=81,fem=32.")
@@ -290,7 +291,8 @@ def plan_cmd(scene, tolerance, do_run, explore, runner):
 
 @click.command("coverage")
 @click.option("--solvers", "solver_list", default=None,
-              help="Comma-separated solver names (default: every available solver).")
+              help="Comma-separated solver names (default: every available in-house "
+                   "solver; the adapters of external codes run when named).")
 @click.option("--ra", "ra_text", default="1e3,1e4,1e5,1e6", show_default=True,
               help="Ra values (the literature's square).")
 @click.option("--resolutions", default=None,
