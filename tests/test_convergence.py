@@ -92,3 +92,14 @@ def test_exponential_convergence_at_round_off_and_a_stalled_sequence():
     assert asymptotic_check(h, [4.0, 4.0 + 1e-13, 4.0 - 1e-13], 8.0, "exponential").in_range
     stalled = asymptotic_check(h, [4.0, 4.001, 4.0018], 8.0, "exponential")
     assert not stalled.in_range and "not shrinking" in stalled.verdict
+
+
+def test_a_runaway_order_iteration_is_held_at_p_max():
+    """fd at Ra = 1e3, u_max_y on 13, 11 and 7 nodes (a compare after a stability map, in one
+    store): on these unequal ratios the fixed-point iteration for p runs away, and r**p once
+    overflowed and crashed the report. It is held at p_max, as the result always was."""
+    h = [1 / 13, 1 / 11, 1 / 7]
+    f = [0.8069476001384897, 0.8016958771266617, 0.7869023870357882]
+    res = three_grid(h, f)
+    assert res.behaviour == "monotone" and res.order == 20.0
+    assert abs(res.extrapolated - f[0]) < abs(f[1] - f[0])

@@ -60,14 +60,17 @@ def three_grid(h, f, p_min: float = 0.0, p_max: float = 20.0) -> ThreeGridResult
         return ThreeGridResult(hs, fs, "oscillatory", None, None, None)
     if abs(ratio) <= math.log(r32) / math.log(r21):
         return ThreeGridResult(hs, fs, "divergent", None, None, None)
-    p = abs(math.log(abs(ratio))) / math.log(r21)
+    p = min(abs(math.log(abs(ratio))) / math.log(r21), p_max)
     for _ in range(200):
         q = math.log((r21**p - s) / (r32**p - s))
-        p_new = abs(math.log(abs(ratio)) + q) / math.log(r21)
+        # held at p_max: on unequal ratios the iterate can run away and r**p overflow
+        p_new = min(abs(math.log(abs(ratio)) + q) / math.log(r21), p_max)
         if abs(p_new - p) < 1e-12:
             p = p_new
             break
         p = p_new
+    else:  # no fixed point: the triple gives no order
+        return ThreeGridResult(hs, fs, "undefined", None, None, None)
     p = min(max(p, p_min), p_max)
     if p == 0:
         return ThreeGridResult(hs, fs, "undefined", p, None, None)
