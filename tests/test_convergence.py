@@ -103,3 +103,12 @@ def test_a_runaway_order_iteration_is_held_at_p_max():
     res = three_grid(h, f)
     assert res.behaviour == "monotone" and res.order == 20.0
     assert abs(res.extrapolated - f[0]) < abs(f[1] - f[0])
+
+
+def test_round_off_differences_give_no_order():
+    """grid-isph's Nu_bar in pure conduction on 11, 13, 21 nodes: the three values differ in
+    the last bit, and the iteration for p went to 0, where it once divided by zero."""
+    h = [1 / 11, 1 / 13, 1 / 21]
+    f = [1.0007954430582309, 1.000795443058231, 1.0007954430582313]
+    res = three_grid(h, f)
+    assert res.behaviour == "undefined" and res.order is None

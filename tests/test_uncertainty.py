@@ -102,3 +102,18 @@ def test_plan_names_a_divergent_triple_as_the_reason_it_has_no_estimate():
     fd = next(c for c in make_plan(rows, scene, 0.01).candidates if c.solver == "fd")
     assert "no estimate" in fd.note and "21/41/81" in fd.note
     assert "fewer than 3" not in fd.note
+
+
+def test_a_ladder_of_zeros_gets_no_estimate_and_does_not_crash():
+    """Pure conduction (Ra = 0) on three grids, as a stability map leaves in a store: u_max is
+    0 on every one. A relative error of zero has no meaning, so that metric gets no estimate;
+    once this divided by zero and crashed every report of the store."""
+    from cavitybench.analysis.uncertainty import estimate_errors, ladder_uncertainties
+
+    rows = [{"key": f"k{n}", "solver": "fd", "resolution": n, "h_eff": 1 / n,
+             "status": "converged", "scene": {"ra": 0.0, "mode": "steady"}, "options": {},
+             "u_max": 0.0, "nu_hot_mean": 1.0 + 1 / n**2} for n in (11, 13, 21)]
+    assert estimate_errors(rows, ("u_max",)) is None
+    out = ladder_uncertainties(rows, ("u_max", "nu_hot_mean"))
+    assert all("u_max" not in v for v in out.values())
+    assert set(out) == {"k11", "k13", "k21"}  # Nu still has its estimate

@@ -62,6 +62,8 @@ def three_grid(h, f, p_min: float = 0.0, p_max: float = 20.0) -> ThreeGridResult
         return ThreeGridResult(hs, fs, "divergent", None, None, None)
     p = min(abs(math.log(abs(ratio))) / math.log(r21), p_max)
     for _ in range(200):
+        if p <= 0:  # equal differences on equal ratios, or an iterate that reached 0: no order
+            return ThreeGridResult(hs, fs, "undefined", None, None, None)
         q = math.log((r21**p - s) / (r32**p - s))
         # held at p_max: on unequal ratios the iterate can run away and r**p overflow
         p_new = min(abs(math.log(abs(ratio)) + q) / math.log(r21), p_max)

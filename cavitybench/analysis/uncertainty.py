@@ -134,7 +134,8 @@ def estimate_errors(rows: list[dict], metrics=("nu_hot_mean", "u_max", "v_max"))
     value f_ext and the safety factor Fs = 1.25 of the three-grid procedure (Roache 1997;
     Celik et al. 2008). Oscillatory convergence has no order; the half range of the three solutions is
     taken as the uncertainty of the finest (Stern et al. 2001), and a coarser run's estimate
-    is its distance from the finest plus that half range. None when any metric is missing.
+    is its distance from the finest plus that half range. None when any metric is missing,
+    or is zero on the finest grid (a relative error of zero has no meaning).
     """
     # grid convergence: not needed by a small run
     from cavitybench.analysis.convergence import three_grid
@@ -149,6 +150,9 @@ def estimate_errors(rows: list[dict], metrics=("nu_hot_mean", "u_max", "v_max"))
             return None
         res = three_grid([r["h_eff"] for r in fine3], vals)
         ext = res.extrapolated
+        if vals[-1] == 0 or ext == 0:
+            # no relative error of a zero (u_max in pure conduction): no estimate
+            return None
         if res.behaviour == "monotone" and ext is not None and math.isfinite(ext):
             for r in rows:
                 out[int(r["resolution"])][m] = SAFETY_FACTOR * abs(r[m] - ext) / abs(ext)
@@ -186,7 +190,12 @@ def ladder_uncertainties(records: list[dict], metrics) -> dict:
     for by_res in ladders.values():
         rows = [by_res[n] for n in sorted(by_res)]
         for m in metrics:
-            est = estimate_errors(rows, (m,)) if len(rows) >= 3 else None
+            try:
+                est = estimate_errors(rows, (m,)) if len(rows) >= 3 else None
+            except ArithmeticError:
+                # a ladder of any study in the store, however degenerate, may not crash the
+                # report being rendered: it goes without this estimate
+                est = None
             for r in rows if est else ():
                 rel = est[int(r["resolution"])][m]
                 out.setdefault(r["key"], {})[m] = (rel * abs(r[m]), GCI_KIND)
