@@ -103,9 +103,16 @@ def test_batch_means_monitor_resumes_exactly():
 SCENE, RESOLUTION = "dvd-1e5", 20
 
 
+#: The AMG path's case: a transient to t = 0.08 (about 500 steps, 26 hierarchies built), a
+#: third of the steady march; the AMG state is what its test resumes, not the steady stop.
+AMG_T_END = 0.08
+
+
 def _case(preconditioner):
-    return Case("lagrangian-isph", load_scene(SCENE), RESOLUTION,
-                {"ppe_preconditioner": preconditioner})
+    scene = load_scene(SCENE)
+    if preconditioner == "amg":
+        scene = scene.with_(mode="transient", t_end=AMG_T_END)
+    return Case("lagrangian-isph", scene, RESOLUTION, {"ppe_preconditioner": preconditioner})
 
 
 def _answer(row, arrays):
@@ -124,17 +131,26 @@ def _same(a, b):
         assert np.array_equal(a[1][name], b[1][name], equal_nan=True), name
 
 
-@pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory):
-    """The reference runs, one per preconditioner path, never interrupted."""
-    out = {}
-    for kind in ("lu", "amg"):
-        store = ResultStore(tmp_path_factory.mktemp(f"whole-{kind}"))
+class _Uninterrupted(dict):
+    """The reference run of each preconditioner path, never interrupted, made when first
+    asked for."""
+
+    def __init__(self, factory):
+        super().__init__()
+        self.factory = factory
+
+    def __missing__(self, kind):
+        store = ResultStore(self.factory.mktemp(f"whole-{kind}"))
         row, _, _ = run_case(_case(kind), store, checkpoint_every=1e9)
         assert row["status"] == "converged"
         assert row["run_extra"]["checkpoints_saved"] == 0
-        out[kind] = _answer(row, store.arrays(row["key"]))
-    return out
+        self[kind] = _answer(row, store.arrays(row["key"]))
+        return self[kind]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    return _Uninterrupted(tmp_path_factory)
 
 
 def test_a_timed_out_run_resumes_under_a_longer_budget(tmp_path, uninterrupted):
@@ -315,7 +331,7 @@ STOP_ON_CTRL_C = ("import signal, sys\n"
 
 
 @pytest.mark.parametrize("command", ["compare", "run"])
-def test_ctrl_c_stops_at_once_and_keeps_the_state(tmp_path, command, uninterrupted):
+def test_ctrl_c_stops_at_once_and_keeps_the_state(tmp_path, command):
     """Ctrl-C on a study stops its running child (SIGTERM: the march saves the step it is in)
     instead of waiting for the run to end, and records nothing of it, so the study run again
     resumes it; ``cavitybench run --store`` does the same in its own process. Exit code 130,
