@@ -3,16 +3,20 @@
 import json
 import math
 
+import numpy as np
 import pytest
 
 from cavitybench.analysis import literature
 from cavitybench.analysis.estimate import (OFF, RESOLVED, TWO_GRID_SAFETY, UNDER_RESOLVED, combine,
                                            growth_rates, resolution_verdict, two_grid)
+from cavitybench.api.fields import TensorGridFields
 from cavitybench.api.scene import load_scene
+from cavitybench.api.solver import Capabilities, RunInfo, Solution, Solver, Status
 from cavitybench.cli import main
 from cavitybench.harness.execution import run_cases
 from cavitybench.harness.runner import Case, run_case
 from cavitybench.harness.store import ResultStore
+from cavitybench.plugins import registry
 
 
 def test_two_grid_gci_of_an_exactly_second_order_sequence_is_three_times_its_error():
@@ -146,11 +150,41 @@ def test_a_run_no_coarser_companion_resolves_is_under_resolved(tmp_path, capsys,
     assert out["discretisation"]["companions_tried"] == [12, 18]
 
 
+class _CoarseFails(Solver):
+    """A plugin that converges from 20 cells per side up and diverges below: the shape of FEM
+    at Ra = 1e8 above, in milliseconds (the fluid at rest, T = 1 - x)."""
+
+    name = "coarse-fails"
+    description = "test plugin: diverges below 20 cells"
+    capabilities = Capabilities()
+    resolution_meaning = "cells per side"
+    default_resolution = 24
+    min_resolution = 4
+    refinement_ladder = (12, 24, 48)
+
+    def solve(self, scene, resolution, options, progress):
+        if resolution < 20:
+            return Solution(self.name, resolution, resolution**2,
+                            RunInfo(Status.DIVERGED, "too coarse for this flow"))
+        x = np.linspace(0, 1, resolution + 1)
+        y = np.linspace(0, scene.aspect, resolution + 1)
+        T = 1 - np.meshgrid(x, y, indexing="ij")[0]
+        zero = np.zeros_like(T)
+        fields = TensorGridFields(x, y, {"u": zero, "v": zero, "T": T, "psi": zero,
+                                         "qx": zero})
+        return Solution(self.name, resolution, T.size, RunInfo(Status.CONVERGED, "exact"),
+                        nu_hot_mean=1.0, nu_cold_mean=1.0, fields=fields)
+
+
 def test_a_study_tries_the_finer_companion_where_the_first_fails(tmp_path):
-    """The same through run_cases: the 12^2 companion fails, the 18^2 fallback is run after
-    it as a case of its own, and fails too."""
-    case = Case("fem", load_scene("lequere-1e8"), 24)
-    rows = run_cases([case], ResultStore(tmp_path), in_process=True)
+    """The same through run_cases: the 12 companion fails, the 18 fallback is run after it as
+    a case of its own, and fails too (a plugin of that shape, registered by hand, runs here)."""
+    registry.register_solver(_CoarseFails)
+    try:
+        case = Case(_CoarseFails.name, load_scene("dvd-1e3"), 24)
+        rows = run_cases([case], ResultStore(tmp_path), in_process=True)
+    finally:
+        registry.unregister_solver(_CoarseFails.name)
     disc = rows[case.key]["discretisation"]
     assert disc["companions_tried"] == [12, 18] and disc["status"].startswith("none")
     assert resolution_verdict(rows[case.key])[0] == UNDER_RESOLVED
