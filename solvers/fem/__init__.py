@@ -40,7 +40,10 @@ class FiniteElementSolver(Solver):
     cost_model = CostModel(62, 0.047, 2.05, 0.6, 0.003, 2.0,
                            fitted_to="fem 16, 32, 48, 64 at dvd-1e5 on the project's 2-core machine, 2026-12-18 (sparse LU in nested-dissection order)",
                            eigen_s_coeff=3.9e-4, eigen_exponent=2.9,
-                           eigen_fitted_to="the spread searches of reports/onset-fem-conducting (24, 32, 40: 5.0, 7.9, 12.3 s) and onset-fem-adiabatic (80, 96: 145, 212 s), within 40 %")
+                           eigen_fitted_to=("the spread searches of reports/onset-fem-conducting "
+                                            "(24, 32, 40: 5.0, 7.9, 12.3 s) and "
+                                            "onset-fem-adiabatic (80, 96: 145, 212 s), within "
+                                            "40 %"))
     conduction_tol = 1e-12
     # P2 point values O(h^3); wall means by the consistent (residual) flux are functionals,
     # O(h^4); local wall fluxes are derivatives on the boundary, O(h^2)

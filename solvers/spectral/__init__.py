@@ -46,7 +46,10 @@ class SpectralSolver(Solver):
     cost_model = CostModel(75, 1.53e-5, 4.0, 1.0, 3.2e-11, 6.0,
                            fitted_to="spectral 32, 48, 64, 80 at dvd-1e5 on the project's 2-core machine, 2026-12-18 (dense LU of the half system: n^4 numbers, n^6 work; 128 at Ra = 1e8: 4.0 GB, reports/refine-spectral-ra1e8)",
                            eigen_s_coeff=2.8e-8, eigen_exponent=5.3,
-                           eigen_fitted_to="the spread searches of reports/onset-spectral-conducting (32, 40: 2.9, 8.4 s) and onset-spectral-adiabatic (80, 96: 350, 960 s), within 7 %")
+                           eigen_fitted_to=("the spread searches of "
+                                            "reports/onset-spectral-conducting (32, 40: 2.9, "
+                                            "8.4 s) and onset-spectral-adiabatic (80, 96: 350, "
+                                            "960 s), within 7 %"))
     conduction_tol = 1e-12
     thread_invariant = False  # the dense LU is multithreaded BLAS
     # Exponential convergence: no algebraic order; a refinement's asymptotic check sets the
