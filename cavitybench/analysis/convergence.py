@@ -60,19 +60,20 @@ def three_grid(h, f, p_min: float = 0.0, p_max: float = 20.0) -> ThreeGridResult
         return ThreeGridResult(hs, fs, "oscillatory", None, None, None)
     if abs(ratio) <= math.log(r32) / math.log(r21):
         return ThreeGridResult(hs, fs, "divergent", None, None, None)
-    p = min(abs(math.log(abs(ratio))) / math.log(r21), p_max)
+    p = abs(math.log(abs(ratio))) / math.log(r21)
     for _ in range(200):
-        if p <= 0:  # equal differences on equal ratios, or an iterate that reached 0: no order
+        if p <= 0:  # an iterate that reached 0 (round-off differences): no order
             return ThreeGridResult(hs, fs, "undefined", None, None, None)
-        q = math.log((r21**p - s) / (r32**p - s))
-        # held at p_max: on unequal ratios the iterate can run away and r**p overflow
-        p_new = min(abs(math.log(abs(ratio)) + q) / math.log(r21), p_max)
+        try:
+            q = math.log((r21**p - s) / (r32**p - s))
+        except OverflowError:  # on unequal ratios the iterate can run away: past p_max
+            p = p_max
+            break
+        p_new = abs(math.log(abs(ratio)) + q) / math.log(r21)
         if abs(p_new - p) < 1e-12:
             p = p_new
             break
         p = p_new
-    else:  # no fixed point: the triple gives no order
-        return ThreeGridResult(hs, fs, "undefined", None, None, None)
     p = min(max(p, p_min), p_max)
     if p == 0:
         return ThreeGridResult(hs, fs, "undefined", p, None, None)

@@ -190,10 +190,10 @@ class OnsetStudy(Study):
             out[n] = bracket + refine + extra
         return out, None if guess is None else guess[1]
 
-    def announce(self, store) -> tuple[dict, dict]:
+    def announce(self, store) -> dict:
         """The line said before the search: its runs and seconds expected per resolution,
         from the solver's cost model (its eigenvalue search included where declared).
-        Returns ({n: runs}, {n: seconds per run})."""
+        Returns {n: runs}."""
         runs, source = self.expected_runs(store)
         cls = get_solver_class(self.solver)
         per = {n: expected_seconds(Case(self.solver, self._scene(self.start(n)), n,
@@ -210,18 +210,17 @@ class OnsetStudy(Study):
                  f"{self.max_bracket + 1} runs a resolution)")
               + ". Finished runs are reused: a stopped search resumes where it stopped.",
               file=sys.stderr, flush=True)
-        return runs, per
+        return runs
 
     def execute(self, runner) -> list:
         specs = get_solver_class(self.solver).option_specs()
         tracks, by_class = EIGEN_TRACK.name in specs, EIGEN_CLASSES.name in specs
-        expected, _ = self.announce(runner.result_store())
+        expected = self.announce(runner.result_store())
         cases = []
         tally = {"runs": 0, "reused": 0, "computed": 0, "wall": 0.0, "t0": time.monotonic()}
         for n in self.resolutions:
             rows = []
             last = {}
-            bracket = {}
 
             def run(ra, n=n, rows=rows, last=last, spread=False):
                 options = dict(self.options)
@@ -244,8 +243,8 @@ class OnsetStudy(Study):
                     tally["wall"] += row.get("wall_s") or 0.0
                 left = sum(expected[m] for m in self.resolutions) - tally["runs"]
                 each = tally["wall"] / tally["computed"] if tally["computed"] else None
-                self._progress(n, len(rows), expected[n], ra, row, pair, stored, bracket,
-                               spread, None if each is None else max(left, 0) * each)
+                self._progress(n, rows, expected[n], ra, row, pair, stored, spread,
+                               None if each is None else max(left, 0) * each)
                 if pair is None:
                     raise InputError("onset", f"{self.solver} {n} at Ra = {ra:.6g}",
                                      "a converged steady state with eigenvalues (status "
@@ -297,23 +296,18 @@ class OnsetStudy(Study):
         return cases
 
     @staticmethod
-    def _progress(n, done, expected, ra, row, pair, stored, bracket, spread, left) -> None:
+    def _progress(n, rows, expected, ra, row, pair, stored, spread, left) -> None:
         """One line per run of the search: its place in the expected count, what it found,
         the bracket so far and its width, and ``left``: the seconds the runs still expected
         take at the mean wall time of those run so far."""
-        if pair is not None and not spread:
-            side = "hi" if pair[0] >= 0 else "lo"
-            if side == "lo" and ra > bracket.get("lo", 0) or \
-                    side == "hi" and ra < bracket.get("hi", math.inf):
-                bracket[side] = ra
         found = ("no eigenvalues: " + str(row.get("status")) if pair is None else
                  f"growth {pair[0]:+.4g}, omega {pair[1]:.6g}")
-        if "lo" in bracket and "hi" in bracket:
-            where = (f"bracket {bracket['lo']:.6g} .. {bracket['hi']:.6g}, width "
-                     f"{100 * (bracket['hi'] / bracket['lo'] - 1):.3g} %")
-        else:
-            where = "bracketing"
+        bracket = crossing(rows)  # the tightest bracket of the runs so far
+        where = "bracketing" if bracket is None else (
+            f"bracket {bracket['bracket'][0]:.6g} .. {bracket['bracket'][1]:.6g}, width "
+            f"{100 * bracket['width']:.3g} %")
         how = "reused" if stored else f"{(row.get('wall_s') or 0.0):.3g} s"
+        done = len(rows)
         print(f"onset {n} [run {done} of about {max(expected, done)}] Ra = {ra:.6g}: "
               f"{found}{' (spread check)' if spread else ''} ({how}); {where}"
               + ("" if not left else f"; about {duration(left)} left"),
