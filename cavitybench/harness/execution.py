@@ -34,18 +34,19 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from cavitybench.analysis.estimate import OFF
 from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S
 from cavitybench.api.cost import check_affordable, expected_seconds
-from cavitybench.api.external import (adopt_orphans, children_of, descendants,
-                                      die_with_parent, end_descendants, kill_session)
+from cavitybench.api.external import (adopt_orphans, children_of, descendants, die_with_parent,
+                                      end_descendants, kill_session)
 from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Progress, Solution, Status
 from cavitybench.base.errors import InputError
-from cavitybench.analysis.estimate import OFF
+from cavitybench.harness import warm
 from cavitybench.harness.claims import claimed
+from cavitybench.harness.feedback import Feedback, progress_writer, summary_line
 from cavitybench.harness.runner import (Case, attach_estimate, companion_case, make_row, run_case,
                                         wants_estimate)
-from cavitybench.harness.feedback import Feedback, progress_writer, summary_line
 from cavitybench.harness.store import ResultStore, normalise_row
 from cavitybench.plugins.registry import registered_by_hand
 
@@ -152,22 +153,13 @@ def _run_claimed(spec: CaseSpec, store: ResultStore, key: str, hard_timeout: flo
         path = fh.name
     _progress_files[key] = f"{path}.progress"  # what the heartbeat reads of the run
     t0 = time.perf_counter()
-    # the child leads a session of its own: the external programs it starts (in process
-    # groups of their own) stay in it, and end with it (:func:`cavitybench.api.external.
-    # kill_session`)
-    # -P: the child does not put the current folder first on its path, so it runs the
-    # installed cavitybench, never a `cavitybench/` folder wherever the user happens to be
+    env = {**os.environ, "CAVITYBENCH_MEMORY_LIMIT_MB": str(memory_limit_mb or ""),
+           PARENT_ENV: str(os.getpid()), PROGRESS_ENV: _progress_files[key]}
+    server = warm.server(spec.solver)  # before the lock: it may have to start
     # started under the lock, so that a sweep for orphans (:func:`_end_orphans`) never
     # sees a run child it does not know yet
     with _running_lock:
-        proc = subprocess.Popen([sys.executable, "-P", "-m", "cavitybench.harness.execution",
-                                 path, store_root],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                                start_new_session=True,
-                                env={**os.environ, "CAVITYBENCH_MEMORY_LIMIT_MB":
-                                     str(memory_limit_mb or ""),
-                                     PARENT_ENV: str(os.getpid()),
-                                     PROGRESS_ENV: _progress_files[key]})
+        proc = _start_child([path, store_root], env, server)
         _running.add(proc)
         if _interrupted.is_set():  # started as the study was being stopped
             proc.terminate()
@@ -203,6 +195,26 @@ def _run_claimed(spec: CaseSpec, store: ResultStore, key: str, hard_timeout: flo
         store.write(row)
         row = normalise_row(row)
     return row
+
+
+def _start_child(argv: list[str], env: dict, server=None):
+    """A run child for ``argv``: forked by this process's warm ``server``
+    (:mod:`cavitybench.harness.warm`), or a fresh interpreter where there is none.
+
+    The child leads a session of its own: the external programs it starts (in process
+    groups of their own) stay in it, and end with it
+    (:func:`cavitybench.api.external.kill_session`). A cold child runs with ``-P``: the
+    current folder does not come first on its path, so it runs the installed cavitybench,
+    never a ``cavitybench/`` folder wherever the user happens to be.
+    """
+    if server is not None:
+        try:
+            return server.start(argv, env)
+        except OSError:  # the server ended under us: this run starts cold
+            pass
+    return subprocess.Popen([sys.executable, "-P", "-m", "cavitybench.harness.execution", *argv],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, env=env)
 
 
 #: The environment variable that tells a run child its parent's pid (:func:`die_with_parent`).
@@ -548,8 +560,10 @@ def _apply_memory_limit() -> None:
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
 
-if __name__ == "__main__":  # the child process
-    # here, not at the top: a module that imports this one does not start a child
+def child_process(spec_path: str, store_root: str, parent: int | None = None) -> int:
+    """The body of a run child, cold (``python -m cavitybench.harness.execution``) or forked
+    warm (:mod:`cavitybench.harness.warm`): its signals, lifetime and limits, then the run.
+    ``parent``: the process whose end ends this one (the study, or the warm server)."""
     from cavitybench.api.checkpoint import terminate_gracefully
     from cavitybench.harness.startup import defer_unused_numpy_submodules, freeze_at_exit
 
@@ -557,13 +571,19 @@ if __name__ == "__main__":  # the child process
     signal.signal(signal.SIGTERM, terminate_gracefully)
     # the run ends with its study, even one killed with SIGKILL, and its descendants with it,
     # daemons included (they are adopted here and ended at the end)
-    if os.environ.get(PARENT_ENV):
-        die_with_parent(int(os.environ[PARENT_ENV]))
+    if parent is not None:
+        die_with_parent(parent)
     adopt_orphans()
     defer_unused_numpy_submodules()
     freeze_at_exit()
     _apply_memory_limit()
     try:
-        sys.exit(_child_main(sys.argv[1], sys.argv[2]))
+        return _child_main(spec_path, store_root)
     finally:
         end_descendants()
+
+
+if __name__ == "__main__":  # the cold child process
+    # here, not at the top: a module that imports this one does not start a child
+    sys.exit(child_process(sys.argv[1], sys.argv[2],
+                           int(os.environ[PARENT_ENV]) if os.environ.get(PARENT_ENV) else None))

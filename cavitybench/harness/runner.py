@@ -8,6 +8,7 @@ Bad input (unknown solver, resolution below the minimum, bad options) does raise
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import platform
@@ -20,10 +21,10 @@ from datetime import datetime, timezone
 import numpy as np
 
 from cavitybench import __version__
-from cavitybench.analysis.reference import reference_for
 from cavitybench.analysis.estimate import (OFF, combine, discretisation_errors, growth_rates,
-                                          resolution_verdict)
+                                           resolution_verdict)
 from cavitybench.analysis.literature import onset_anchor
+from cavitybench.analysis.reference import reference_for
 from cavitybench.analysis.stability import physical_verdict
 from cavitybench.analysis.uncertainty import run_uncertainty, verdict
 from cavitybench.api import external
@@ -62,6 +63,14 @@ def _peak_rss_mb() -> float | None:
 
 
 def machine_info() -> dict:
+    """The machine and software a run's timings were taken on."""
+    return {**_machine_facts(), "omp_num_threads": os.environ.get("OMP_NUM_THREADS", "")}
+
+
+@functools.cache
+def _machine_facts() -> dict:
+    """What does not change while a process lives, read once: ``platform.platform()`` reads
+    the interpreter's binary for its C library (ms per run otherwise)."""
     import scipy  # SciPy loads on first use (start-up: tests/test_startup.py)
 
     return {
@@ -72,7 +81,6 @@ def machine_info() -> dict:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "scipy": scipy.__version__,
-        "omp_num_threads": os.environ.get("OMP_NUM_THREADS", ""),
         "blas": _blas_name(),
     }
 
@@ -122,11 +130,17 @@ def seed_global_generators(seed: int) -> None:
     random.seed(seed)
 
 
+#: CPU seconds a forked run child's server spent on the start-up and imports the child found
+#: done (:mod:`cavitybench.harness.warm`): counted as this process's, so that
+#: ``process_cpu_s`` stays the whole process's figure a cold child reports.
+INHERITED_CPU_S = 0.0
+
+
 def _cpu_s() -> tuple[float, float]:
     """(this process's CPU seconds, its reaped children's), user + system."""
     me = resource.getrusage(resource.RUSAGE_SELF)
     kids = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return me.ru_utime + me.ru_stime, kids.ru_utime + kids.ru_stime
+    return INHERITED_CPU_S + me.ru_utime + me.ru_stime, kids.ru_utime + kids.ru_stime
 
 
 def solve_case(case: Case, progress: Progress | None = None) -> tuple[Solution, float | None]:

@@ -5,6 +5,7 @@ Layout of a store directory::
     runs/<key>.json      one row (the commit marker of a run)
     runs/<key>.npz       the run's arrays (:mod:`cavitybench.api.arrays`)
     studies/<stem>.json  stored studies (:mod:`cavitybench.studies.base`)
+    index/rows.parquet   every row in one file, for loading (:mod:`cavitybench.harness.store_index`)
     checkpoints/<key>.npz  the saved state of a marching run not yet ended
                          (:mod:`cavitybench.api.checkpoint`)
 
@@ -404,9 +405,9 @@ class ResultStore:
                        for p in self.runs.glob(pattern) if KEY_PATTERN.fullmatch(p.stem)})
 
     def load(self):
-        """Every finished run as one tidy DataFrame: one row per run, options as
-        ``option_<name>`` columns, JSON columns as text (temporary files ignored)."""
-        import pandas as pd  # pandas: only for a DataFrame
+        """Every finished run as one tidy DataFrame: one row per run (sorted by key), options
+        as ``option_<name>`` columns, JSON columns as text (temporary files ignored), read
+        through the store's index (:mod:`cavitybench.harness.store_index`)."""
+        from cavitybench.harness.store_index import load_frame
 
-        flat = [encode_row(r) for r in self.records()]
-        return pd.DataFrame(flat) if flat else pd.DataFrame()
+        return load_frame(self)

@@ -1,0 +1,111 @@
+"""A store of 100 000 rows (issue 34): its load through the index against the load from the
+rows, one lookup, and one study's reuse check (pytest-benchmark; recorded, never asserted).
+
+The rows are synthetic: one real fd row (9^2, Ra = 1e3) with a new key, Ra and scene for
+each, written through the store's own writer (``ResultStore.write``: checksum, atomic file,
+fsync), so they are what the reader meets in a real store. ``CAVITYBENCH_BENCH_ROWS`` sets
+their number (100 000 by default; building them takes a few minutes). Loads run in a fresh
+process each (what a report pays), from-rows and indexed interleaved, and record their wall
+time and peak resident memory.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from cavitybench.api.scene import Scene
+from cavitybench.harness.execution import _reusable
+from cavitybench.harness.runner import Case, run_case
+from cavitybench.harness.store import ResultStore
+from cavitybench.harness.store_index import INDEX_PATH
+
+pytestmark = pytest.mark.benchmark
+
+ROUNDS = 3
+#: Cases of the reuse check (the first ones of the store, so all reused).
+REUSE = 1000
+
+LOAD = """
+import json, resource, sys, time
+t0 = time.perf_counter()
+import pandas as pd
+from cavitybench.harness.store import ResultStore, encode_row
+store = ResultStore(sys.argv[1])
+if sys.argv[2] == "rows":
+    frame = pd.DataFrame([encode_row(r) for r in store.records()])
+else:
+    frame = store.load()
+print(json.dumps({"s": time.perf_counter() - t0, "rows": len(frame),
+                  "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+
+def _cases(n: int) -> list:
+    return [Case("fd", Scene(ra=1e3 + k), 9, {}) for k in range(n)]
+
+
+@pytest.fixture(scope="module")
+def big_store(tmp_path_factory):
+    n = int(os.environ.get("CAVITYBENCH_BENCH_ROWS", "100000"))
+    root = tmp_path_factory.mktemp("big")
+    template = ResultStore(root / "template")
+    run_case(Case("fd", Scene(ra=1e3), 9, {}), template, estimate=None)
+    row = template.get(template.keys()[0])
+    store = ResultStore(root / "store")
+    t0 = time.perf_counter()
+    for case in _cases(n):
+        store.write({**row, "key": case.key, "ra": case.scene.ra,
+                     "scene": case.scene.key_dict(), "has_arrays": False})
+    return store, n, time.perf_counter() - t0
+
+
+def _load(store, how: str) -> dict:
+    out = subprocess.run([sys.executable, "-c", LOAD, str(store.root), how],
+                         capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)
+
+
+def test_bench_store_load(benchmark, big_store):
+    store, n, built = big_store
+    benchmark.extra_info.update(rows=n, build_s=built)
+    index = store.root / INDEX_PATH
+    index.unlink(missing_ok=True)
+    first = _load(store, "index")  # builds the index from the rows
+    benchmark.extra_info["index_build_s"] = first["s"]
+    results = {"rows": [], "index": []}
+
+    def interleaved():
+        for _ in range(ROUNDS):
+            for how in ("rows", "index"):
+                results[how].append(_load(store, how))
+
+    benchmark.pedantic(interleaved, rounds=1, iterations=1)
+    for how, runs in results.items():
+        assert all(r["rows"] == n for r in runs)
+        times = sorted(r["s"] for r in runs)
+        benchmark.extra_info[f"load_{how}_s"] = times[len(times) // 2]
+        benchmark.extra_info[f"load_{how}_peak_mb"] = max(r["peak_mb"] for r in runs)
+    benchmark.extra_info["load_rows_over_index"] = (benchmark.extra_info["load_rows_s"]
+                                                     / benchmark.extra_info["load_index_s"])
+    print(benchmark.extra_info)
+
+
+def test_bench_store_lookup(benchmark, big_store):
+    store = big_store[0]
+    key = _cases(1)[0].key
+    row = benchmark(store.finished, key)
+    assert row is not None and row["key"] == key
+
+
+def test_bench_store_reuse_check(benchmark, big_store):
+    """What a study does before it runs anything: which of its cases the store has."""
+    store, n, _ = big_store
+    cases = _cases(min(REUSE, n))
+    rows, todo, _ = benchmark.pedantic(_reusable, args=(cases, store, False, None, None, None),
+                                       rounds=3, iterations=1)
+    assert len(rows) == len(cases) and not todo
+    benchmark.extra_info["cases"] = len(cases)
