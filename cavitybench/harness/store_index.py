@@ -52,6 +52,9 @@ SIGNATURE = ("_index_ino", "_index_mtime_ns", "_index_size")
 #: their files (at least one row).
 REWRITE_FRACTION = 0.01
 
+#: The files of a run in ``runs/``: its row (JSON, or Parquet in old stores) and its arrays.
+ROW_EXTENSIONS = frozenset(("json", "parquet", "npz"))
+
 #: The metadata key of the columns stored as JSON text (a column of mixed types).
 JSON_COLUMNS = b"cavitybench_json_columns"
 
@@ -59,14 +62,15 @@ JSON_COLUMNS = b"cavitybench_json_columns"
 def scan(runs: Path) -> tuple[dict, set]:
     """({key: signature} of the row files in ``runs``, {keys with an array file})."""
     rows, arrays = {}, set()
+    match = KEY_PATTERN.fullmatch
     with os.scandir(runs) as entries:
         for entry in entries:
-            stem, dot, ext = entry.name.rpartition(".")
-            if not dot or not KEY_PATTERN.fullmatch(stem):
+            stem, _, ext = entry.name.rpartition(".")
+            if ext not in ROW_EXTENSIONS or not match(stem):
                 continue
             if ext == "npz":
                 arrays.add(stem)
-            elif ext in ("json", "parquet"):
+            else:
                 try:
                     st = entry.stat(follow_symlinks=False)
                 except OSError:
@@ -88,7 +92,7 @@ def load_frame(store):
     if damage:
         _set_aside(store, path, damage)
     fresh = _fresh(indexed, signatures, arrays)
-    fresh_keys = set() if fresh is None else set(fresh["key"])
+    fresh_keys = set() if fresh is None else set(fresh["key"].tolist())
     todo = sorted(k for k in signatures if k not in fresh_keys)
     read = []
     for key in todo:
@@ -113,13 +117,13 @@ def _fresh(indexed, signatures: dict, arrays: set):
     array file, if they have one, is still there)."""
     if indexed is None or not len(indexed):
         return indexed
-    now = [signatures.get(k) for k in indexed["key"]]
-    same = [s is not None and s == (i, m, z) for s, i, m, z in
-            zip(now, *(indexed[c].tolist() for c in SIGNATURE))]
+    keys = indexed["key"].tolist()
+    stored = zip(*(indexed[c].to_numpy().tolist() for c in SIGNATURE))
+    same = [signatures.get(k) == s for k, s in zip(keys, stored)]
     if "has_arrays" in indexed.columns:
         wants = indexed["has_arrays"].tolist()
         same = [ok and not (w is True and k not in arrays)
-                for ok, w, k in zip(same, wants, indexed["key"])]
+                for ok, w, k in zip(same, wants, keys)]
     return indexed[same]
 
 
