@@ -56,6 +56,26 @@ def test_a_dead_holders_claim_is_taken_over(tmp_path):
     taken.release()
 
 
+def test_a_holder_that_ended_unreaped_is_dead(tmp_path):
+    """A holder that was killed and not yet reaped by its parent (a zombie: a Dask worker
+    whose parent has not waited for it) no longer holds its claim. Before, its claim was
+    waited on for STALE_S."""
+    import socket
+
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and not claims._zombie(proc.pid):
+        time.sleep(0.05)
+    try:
+        path = tmp_path / f"{KEY}.json"
+        path.write_text(json.dumps({"host": socket.gethostname(), "pid": proc.pid}))
+        taken = claims.try_claim(tmp_path, KEY)
+        assert taken is not None
+        taken.release()
+    finally:
+        proc.wait()
+
+
 def test_a_waiter_reuses_the_holders_row(tmp_path):
     rows = {}
 

@@ -10,6 +10,7 @@ import time
 import pytest
 
 from cavitybench.api.scene import scene_for_ra
+from cavitybench.base.errors import InputError
 from cavitybench.harness.execution import run_cases
 from cavitybench.harness.runner import Case
 from cavitybench.harness.store import ResultStore
@@ -76,7 +77,7 @@ def test_interrupted_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
 
 
 def test_bad_jobs_value_is_an_input_error(tmp_path):
-    from cavitybench import InputError
+
 
     with pytest.raises(InputError, match="--jobs"):
         run_cases([], ResultStore(tmp_path), jobs=0)
@@ -98,6 +99,26 @@ def test_dask_executor_on_a_local_cluster(tmp_path):
         # the three runs and their companions (fd 6, also run on the cluster)
         assert len(ResultStore(tmp_path).keys()) == 6
         assert all(r["discretisation"]["status"] == "estimated" for r in rows.values())
+    finally:
+        cluster.close()
+
+
+def test_dask_refuses_a_run_larger_than_every_worker_before_any_runs(tmp_path):
+    """Workers that declare their memory (``--resources memory_mb=N``) get runs by their
+    cost model's expected peak; a run that fits on none is refused before any is submitted."""
+    import distributed
+
+    from cavitybench.harness.execution import MEMORY_RESOURCE, memory_request_mb
+
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                       dashboard_address=None, resources={MEMORY_RESOURCE: 50})
+    try:
+        small, large = Case("fd", scene_for_ra(1e3), 9), Case("fem", scene_for_ra(1e3), 200)
+        assert memory_request_mb(large) > 50
+        with pytest.raises(InputError, match="fits on a worker"):
+            run_cases([small, large], ResultStore(tmp_path), executor="dask",
+                      scheduler=cluster.scheduler_address, estimate=False)
+        assert ResultStore(tmp_path).keys() == []
     finally:
         cluster.close()
 

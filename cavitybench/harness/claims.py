@@ -105,7 +105,17 @@ def _dead(path: Path) -> bool:
             return True
         except PermissionError:  # another user's live process
             return False
+        return _zombie(holder["pid"])  # ended, not yet reaped by its parent
     return False
+
+
+def _zombie(pid: int) -> bool:
+    """Whether ``pid`` has ended and waits for its parent to reap it (Linux /proc)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except (OSError, IndexError):
+        return False
 
 
 def _take_over(path: Path) -> None:

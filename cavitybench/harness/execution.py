@@ -36,7 +36,7 @@ from pathlib import Path
 
 from cavitybench.analysis.estimate import OFF
 from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S
-from cavitybench.api.cost import check_affordable, expected_seconds
+from cavitybench.api.cost import check_affordable, estimate, expected_seconds
 from cavitybench.api.external import (adopt_orphans, children_of, descendants, die_with_parent,
                                       end_descendants, kill_session)
 from cavitybench.api.scene import Scene
@@ -529,7 +529,27 @@ def _stop_children() -> None:
             kill_session(proc.pid)
 
 
+#: The Dask worker resource that holds memory, in MB (``dask worker --resources
+#: memory_mb=N``): each run asks for its expected peak from its solver's cost model.
+MEMORY_RESOURCE = "memory_mb"
+
+#: What a run asks for when its solver declares no cost model (an external program), MB.
+UNMODELLED_MB = 1000.0
+
+
+def memory_request_mb(case) -> float:
+    """The memory a run declares to the Dask scheduler: its cost model's expected peak."""
+    est = estimate(case)
+    return UNMODELLED_MB if est is None else float(est[0])
+
+
 def _run_dask(todo, specs, store, scheduler, hard_timeout, bar, force=False) -> dict:
+    """The runs as tasks on a Dask cluster. Where the workers declare the resource
+    :data:`MEMORY_RESOURCE`, each task asks for its run's expected memory, so that a worker
+    never takes more runs at once than it holds; a run larger than every worker is refused
+    before any is submitted. A task whose worker dies is run again by the scheduler on
+    another: the claim of the dead worker's run is taken over, and a row it finished is
+    reused (:func:`run_in_child`)."""
     try:
         from distributed import Client, as_completed  # Dask: only with --executor dask
     except ImportError:
@@ -540,9 +560,24 @@ def _run_dask(todo, specs, store, scheduler, hard_timeout, bar, force=False) -> 
     out = {}
     client = Client(scheduler)
     try:
-        futures = {client.submit(run_in_child, spec, str(Path(store.root).resolve()),
-                                 hard_timeout, None, force, pure=False): case
-                   for case, spec in zip(todo, specs)}
+        held = [w.get("resources", {}).get(MEMORY_RESOURCE)
+                for w in client.scheduler_info()["workers"].values()]
+        declared = bool(held) and all(h is not None for h in held)
+        if not declared:
+            print(f"cavitybench: the Dask workers do not declare their memory (dask worker "
+                  f"--resources {MEMORY_RESOURCE}=MB): runs are placed by thread count only",
+                  file=sys.stderr)
+        needs = [memory_request_mb(case) if declared else None for case in todo]
+        for case, need in zip(todo, needs):  # every run checked before any is submitted
+            if need is not None and need > max(held):
+                raise InputError("--resolution", f"{case.solver_name}={case.resolution}",
+                                 f"a run whose expected {need:.0f} MB fits on a worker: the "
+                                 f"largest declares {max(held):.0f} MB")
+        futures = {}
+        for case, spec, need in zip(todo, specs, needs):
+            extra = {} if need is None else {"resources": {MEMORY_RESOURCE: need}}
+            futures[client.submit(run_in_child, spec, str(Path(store.root).resolve()),
+                                  hard_timeout, None, force, pure=False, **extra)] = case
         for fut in as_completed(list(futures)):
             case = futures[fut]
             out[case.key] = fut.result()
