@@ -77,8 +77,6 @@ def test_interrupted_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
 
 
 def test_bad_jobs_value_is_an_input_error(tmp_path):
-
-
     with pytest.raises(InputError, match="--jobs"):
         run_cases([], ResultStore(tmp_path), jobs=0)
 
