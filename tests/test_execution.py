@@ -121,6 +121,44 @@ def test_dask_refuses_a_run_larger_than_every_worker_before_any_runs(tmp_path):
         cluster.close()
 
 
+def test_dask_keeps_a_window_of_tasks_in_flight(tmp_path, monkeypatch):
+    """The runs go to the scheduler a window at a time (``DASK_WINDOW_PER_THREAD`` per
+    worker thread, at least ``DASK_WINDOW_MIN``), the next as each finishes: a campaign of
+    any size holds O(workers) tasks in the scheduler (docs/scaling.md)."""
+    import distributed
+
+    from cavitybench.harness import execution
+
+    monkeypatch.setattr(execution, "DASK_WINDOW_MIN", 2)
+    monkeypatch.setattr(execution, "DASK_WINDOW_PER_THREAD", 1)
+    counts = {"submitted": 0, "done": 0, "most": 0}
+    submit = distributed.Client.submit
+
+    def counting_submit(self, *args, **kwargs):
+        counts["submitted"] += 1
+        counts["most"] = max(counts["most"], counts["submitted"] - counts["done"])
+        return submit(self, *args, **kwargs)
+
+    class CountingCompleted(distributed.as_completed):
+        def __next__(self):
+            fut = super().__next__()
+            counts["done"] += 1
+            return fut
+
+    monkeypatch.setattr(distributed.Client, "submit", counting_submit)
+    monkeypatch.setattr(distributed, "as_completed", CountingCompleted)
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                       dashboard_address=None)
+    try:
+        cases = [Case("fd", scene_for_ra(1e3 * (1 + k)), 9) for k in range(7)]
+        rows = run_cases(cases, ResultStore(tmp_path), executor="dask",
+                         scheduler=cluster.scheduler_address, estimate=False)
+    finally:
+        cluster.close()
+    assert {r["status"] for r in rows.values()} == {"converged"} and len(rows) == 7
+    assert counts["submitted"] == 7 and counts["most"] == 2, counts
+
+
 def test_a_failure_from_a_harness_limit_is_retried_when_the_limit_is_lifted(tmp_path,
                                                                              capfd):
     """A timeout row caused by --hard-timeout is reused under the same limit (and said so,

@@ -543,8 +543,15 @@ def memory_request_mb(case) -> float:
     return UNMODELLED_MB if est is None else float(est[0])
 
 
+#: Tasks in flight on a Dask cluster: this many per worker thread, at least
+#: DASK_WINDOW_MIN; the others are submitted as those finish.
+DASK_WINDOW_PER_THREAD = 4
+DASK_WINDOW_MIN = 64
+
+
 def _run_dask(todo, specs, store, scheduler, hard_timeout, bar, force=False) -> dict:
-    """The runs as tasks on a Dask cluster. Where the workers declare the resource
+    """The runs as tasks on a Dask cluster, a window of :data:`DASK_WINDOW_PER_THREAD` per
+    worker thread in flight at a time. Where the workers declare the resource
     :data:`MEMORY_RESOURCE`, each task asks for its run's expected memory, so that a worker
     never takes more runs at once than it holds; a run larger than every worker is refused
     before any is submitted. A task whose worker dies is run again by the scheduler on
@@ -573,15 +580,33 @@ def _run_dask(todo, specs, store, scheduler, hard_timeout, bar, force=False) -> 
                 raise InputError("--resolution", f"{case.solver_name}={case.resolution}",
                                  f"a run whose expected {need:.0f} MB fits on a worker: the "
                                  f"largest declares {max(held):.0f} MB")
-        futures = {}
-        for case, spec, need in zip(todo, specs, needs):
+        # a window of tasks in flight, not all of them: the scheduler then holds O(workers)
+        # tasks whatever the campaign's size (docs/scaling.md)
+        threads = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+        waiting, futures = iter(zip(todo, specs, needs)), {}
+        root = str(Path(store.root).resolve())
+
+        def submit_next():
+            item = next(waiting, None)
+            if item is None:
+                return None
+            case, spec, need = item
             extra = {} if need is None else {"resources": {MEMORY_RESOURCE: need}}
-            futures[client.submit(run_in_child, spec, str(Path(store.root).resolve()),
-                                  hard_timeout, None, force, pure=False, **extra)] = case
-        for fut in as_completed(list(futures)):
-            case = futures[fut]
+            fut = client.submit(run_in_child, spec, root, hard_timeout, None, force,
+                                pure=False, **extra)
+            futures[fut] = case
+            return fut
+
+        first = [submit_next() for _ in range(max(DASK_WINDOW_PER_THREAD * threads,
+                                                  DASK_WINDOW_MIN))]
+        running = as_completed([f for f in first if f is not None])
+        for fut in running:
+            case = futures.pop(fut)
             out[case.key] = fut.result()
             bar.done(case, out[case.key])
+            nxt = submit_next()
+            if nxt is not None:
+                running.add(nxt)
     finally:
         client.close()
     return out

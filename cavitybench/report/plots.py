@@ -9,6 +9,8 @@ its figures and re-renders them from the store without running anything:
   one panel per quantity, with the literature's extrema as points;
 - :func:`speed_accuracy`: |error| against wall time, one colour per solver, one marker per Ra;
 - :func:`metric_against_ra`: a metric against Ra per solver with the references overlaid;
+- :func:`campaign_errors`: |error| against Ra in a grid of panels (walls x aspect ratio), one
+  colour per Pr, one marker per solver, failed runs marked on the top edge;
 - :func:`convergence`: |error| against h_eff per metric, log-log, with slope guides;
 - :func:`pareto`: error against wall time (or memory), Pareto front marked;
 - :func:`status_map`: a stability map, one coloured cell per run;
@@ -23,6 +25,7 @@ import io
 import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import FixedLocator, NullFormatter
 
@@ -260,6 +263,51 @@ def metric_against_ra(series: dict, references: dict, metric: str, title: str,
     ax.grid(alpha=0.3, which="both")
     ax.legend()
     ax.set_title(title)
+    return Figure(title, png(fig))
+
+
+#: Markers and line styles of the solvers of a campaign figure, in order.
+SOLVER_STYLES = (("o", "-"), ("s", "--"), ("^", ":"), ("D", "-."), ("v", (0, (5, 1))))
+
+
+def campaign_errors(panels: dict, failed: dict, rows: list, cols: list, solvers: list,
+                    title: str, row_label: str, col_label: str, ylabel: str) -> Figure:
+    """``panels``: (row value, col value) -> {(solver, Pr): (Ra list, |error| list)};
+    ``failed``: (row value, col value) -> Ra of the runs without a state, drawn as red
+    crosses on the panel's top edge. One panel per row and column value, axes shared, log-log;
+    one colour per Pr, one marker and line style per solver."""
+    prs = sorted({pr for series in panels.values() for _, pr in series})
+    cmap = matplotlib.colormaps["viridis"]
+    colour = {pr: cmap(k / max(len(prs) - 1, 1) * 0.9) for k, pr in enumerate(prs)}
+    style = {s: SOLVER_STYLES[k % len(SOLVER_STYLES)] for k, s in enumerate(solvers)}
+    fig, axes = figure(0.8 + 2.4 * len(rows), len(rows), len(cols), sharex=True, sharey=True,
+                       squeeze=False)
+    for i, r in enumerate(rows):
+        for j, c in enumerate(cols):
+            ax = axes[i][j]
+            for (solver, pr), (ra, err) in sorted(panels.get((r, c), {}).items()):
+                order = np.argsort(ra)
+                marker, ls = style.get(solver, ("o", "-"))
+                ax.plot(np.asarray(ra)[order], np.asarray(err)[order], marker=marker, ls=ls,
+                        color=colour[pr], ms=3.5, lw=0.9)
+            lost = failed.get((r, c), [])
+            if lost:
+                ax.plot(lost, [1.0] * len(lost), "x", color="#e53935", ms=6, clip_on=False,
+                        transform=ax.get_xaxis_transform())
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.grid(alpha=0.3, which="both")
+            ax.set_title(f"{row_label} {r}, {col_label} {c:g}", fontsize=9)
+            if i == len(rows) - 1:
+                ax.set_xlabel("Ra")
+            if j == 0:
+                ax.set_ylabel(ylabel)
+    handles = ([Line2D([], [], color=colour[pr], lw=2, label=f"Pr {pr:g}") for pr in prs]
+               + [Line2D([], [], color="k", marker=m, ls=ls, ms=4, label=s)
+                  for s, (m, ls) in style.items()]
+               + [Line2D([], [], color="#e53935", marker="x", ls="none", label="no state")])
+    fig.legend(handles=handles, loc="outside right upper")
+    fig.suptitle(title)
     return Figure(title, png(fig))
 
 

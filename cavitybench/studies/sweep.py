@@ -1,4 +1,5 @@
-"""`cavitybench sweep`: metrics against Ra per solver, with the references overlaid."""
+"""`cavitybench sweep`: metrics against Ra per solver, with the references overlaid; a sweep
+over several fields at once is reported as a campaign (:mod:`cavitybench.studies.campaign`)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from cavitybench.harness.runner import Case
 from cavitybench.report import plots
 from cavitybench.report.model import Report, Table
 from cavitybench.studies.base import Study
+from cavitybench.studies.campaign import build_campaign_report, campaign_rows, is_campaign
 from cavitybench.studies.reference import ensure_references
 from cavitybench.studies.scenes import check_study_fields, scene_label, study_scene
 
@@ -159,5 +161,10 @@ class SweepStudy(Study):
     @classmethod
     def render(cls, record, store) -> Report:
         p = record.params
-        return build_sweep_report(store.records(record.keys), p["solvers"], p["ras"],
-                                  p.get("scene") or {}, p.get("vary") or {}, store.root)
+        scene, vary = p.get("scene") or {}, p.get("vary") or {}
+        if is_campaign(sweep_scenes(p["ras"], scene, vary)):
+            rows = campaign_rows(store, record.keys, [m for _, m in SWEEP_METRICS])
+            return build_campaign_report(rows, p["solvers"], p["ras"], SWEEP_METRICS,
+                                         [AXES[k] for k in AXES if vary.get(k)], store.root)
+        return build_sweep_report(store.records(record.keys), p["solvers"], p["ras"], scene,
+                                  vary, store.root)
