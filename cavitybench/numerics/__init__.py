@@ -8,6 +8,8 @@ the core a solver plugin imports.
    and its options;
 4. :mod:`.steady`: the common steady-state criterion, batch means for noisy marches, the
    Student-t coverage factor;
+   :mod:`.periodic`: the periodic-state criterion of a transient signal (a limit cycle's
+   frequency, amplitude and mean, with their spread over cycles);
 5. :mod:`.march`: the run control of a time-marching solver (budget, history, stop reasons);
 6. :mod:`.meshes`: the graded tensor mesh and its triangles (``fem`` and ``dolfinx`` share it);
 7. :mod:`.memory`: freed memory returned to the system (peak memory is a measured cost);

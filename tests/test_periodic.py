@@ -1,0 +1,103 @@
+"""The periodic-state criterion (:mod:`cavitybench.numerics.periodic`) on signals whose answer
+is known: a sine, a Stuart-Landau saturation, a growing and a decaying oscillation, two
+incommensurate frequencies, noise, a steady signal and a short one."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cavitybench.numerics import periodic
+from cavitybench.numerics.periodic import crossings, limit_cycle
+
+OMEGA = 1966.0  # about the first Hopf pair of the conducting square (issue 33)
+
+
+def _t(periods: float, per_period: int = 40, omega: float = OMEGA):
+    return np.linspace(0.0, periods * 2 * math.pi / omega, int(periods * per_period) + 1)
+
+
+@pytest.mark.parametrize("per_period", [12.3, 40.3, 200.3])
+def test_a_sine_gives_its_frequency_amplitude_and_mean(per_period):
+    """Sampled out of step with the period, so each cycle's crossings and extrema fall
+    elsewhere between samples."""
+    t = np.arange(0.0, 30 * 2 * math.pi / OMEGA, 2 * math.pi / OMEGA / per_period)
+    y = 8.5 + 0.03 * np.sin(OMEGA * t + 0.4)
+    lc = limit_cycle(t, y)
+    assert lc.periodic, lc.reason
+    assert lc.samples_per_period == pytest.approx(per_period, rel=1e-4)
+    # the crossings' sampling error is what the spread over cycles measures
+    assert abs(lc.frequency - OMEGA) <= lc.frequency_u
+    # the parabolic extrema: an error of order (omega h)^4, 6e-4 at 12 samples a period
+    # (7.6e-3 from the largest sample alone)
+    assert abs(lc.amplitude / 0.03 - 1) < {12.3: 1e-3, 40.3: 1e-5, 200.3: 2e-8}[per_period]
+    assert abs(lc.mean / 8.5 - 1) < 1e-7
+    assert lc.settled_cycles >= periodic.DEFAULT_CYCLES and lc.settled_at < t[-1] / 2
+
+
+def test_the_bars_are_student_t_means_over_cycles():
+    """k_95 s / sqrt(n): over 4 cycles t(0.975, 3) = 3.182."""
+    assert periodic._mean_u(np.array([1.0, 2.0, 3.0, 4.0])) == pytest.approx(
+        3.182446 * np.std([1, 2, 3, 4], ddof=1) / 2, rel=1e-6)
+
+
+def test_a_stuart_landau_saturation_settles_after_its_growth():
+    """A^2 growing as a logistic curve (the amplitude of a supercritical Hopf bifurcation):
+    growing while it grows, periodic once it has saturated, settled after the growth."""
+    sigma, amp = 60.0, 0.05  # growth rate and saturated amplitude
+    t = _t(120, 50)
+    a = amp / np.sqrt(1 + (amp ** 2 / 1e-6 - 1) * np.exp(-2 * sigma * t))
+    y = 5.0 + a * np.cos(OMEGA * t)
+    early = limit_cycle(t[t < 0.09], y[t < 0.09])
+    assert early.status == periodic.GROWING, early.reason
+    lc = limit_cycle(t, y)
+    assert lc.periodic, lc.reason
+    assert abs(lc.amplitude / amp - 1) < 1e-3 and abs(lc.frequency / OMEGA - 1) < 1e-3
+    # the amplitude is within 1e-3 of its saturation from t = 0.1168 on
+    assert 0.1168 < lc.settled_at < 0.1168 + 2 * 2 * math.pi / OMEGA
+
+
+@pytest.mark.parametrize("rate,status", [(+30.0, periodic.GROWING), (-30.0, periodic.DECAYING)])
+def test_a_growing_or_decaying_oscillation_is_not_periodic(rate, status):
+    t = _t(40)
+    lc = limit_cycle(t, 2.0 + 0.1 * np.exp(rate * t) * np.sin(OMEGA * t))
+    assert lc.status == status and lc.frequency is None
+    assert lc.growth == pytest.approx(rate * 2 * math.pi / OMEGA, rel=0.05)
+
+
+def test_two_incommensurate_frequencies_are_irregular():
+    t = _t(60, 60)
+    y = 3.0 + 0.05 * np.sin(OMEGA * t) + 0.02 * np.sin(OMEGA * math.sqrt(2) * 0.61 * t)
+    lc = limit_cycle(t, y)
+    assert lc.status == periodic.IRREGULAR and "differ" in lc.reason
+
+
+def test_noise_makes_no_crossings_of_its_own_and_widens_the_bars():
+    rng = np.random.default_rng(7)
+    t = _t(40, 200)
+    clean = 4.0 + 0.1 * np.sin(OMEGA * t)
+    noisy = clean + 0.003 * rng.standard_normal(t.size)
+    period = 2 * math.pi / OMEGA
+    found, exact = crossings(t, noisy, 4.0, 0.02), crossings(t, clean, 4.0, 0.02)
+    assert found.size == exact.size == 39  # at T, 2T, ..., 39T
+    # each shifted by about noise / slope = 0.003 / (0.1 omega), 0.5 % of a period
+    assert np.max(np.abs(found - exact)) < 0.03 * period
+    lc = limit_cycle(t, noisy, tol=0.05)
+    assert lc.periodic, lc.reason
+    assert abs(lc.frequency / OMEGA - 1) <= 2 * lc.frequency_u / OMEGA
+    assert lc.frequency_u > limit_cycle(t, clean).frequency_u
+
+
+def test_steady_and_short_signals_say_so():
+    t = _t(30)
+    assert limit_cycle(t, np.full(t.size, 4.5)).status == periodic.STEADY
+    assert limit_cycle(t[:50], 1 + 0.1 * np.sin(OMEGA * t[:50])).status == periodic.TOO_SHORT
+    assert limit_cycle(t[:5], t[:5]).status == periodic.TOO_SHORT
+    with pytest.raises(ValueError, match="cycles"):
+        limit_cycle(t, t, cycles=1)
+
+
+def test_crossings_interpolate_between_samples():
+    t = np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0])
+    y = np.array([-1.0, -1.0, 1.0, 1.0, -1.0, 3.0])
+    assert np.allclose(crossings(t, y, 0.0, 0.5), [1.5, 4.25])
