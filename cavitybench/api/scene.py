@@ -30,7 +30,7 @@ from cavitybench.base.tomlfile import load_toml
 
 HORIZONTAL_WALLS = ("adiabatic", "conducting")
 MODES = ("steady", "transient")
-OUTPUTS = ("metrics", "profiles", "fields", "history", "eigenvalues")
+OUTPUTS = ("metrics", "profiles", "fields", "history", "eigenvalues", "cycle")
 
 #: Keys a scene file may contain (the scripting contract; see the README).
 SCENE_KEYS = (
@@ -70,7 +70,10 @@ class Scene:
         Which of ``metrics``, ``profiles``, ``fields``, ``history``, ``eigenvalues`` are
         wanted (``eigenvalues``: the rightmost eigenvalues of the steady state's
         linearisation, from a solver that computes them; the row's ``growth_rate`` and
-        ``frequency`` are the leading one's, in units alpha / L^2). Every run keeps its
+        ``frequency`` are the leading one's, in units alpha / L^2), ``cycle`` (transient: the
+        limit cycle the hot-wall Nu settles on, :mod:`cavitybench.numerics.periodic`; a march
+        stops once it has settled, and one that has not by ``t_end`` ends as
+        ``not_periodic``). Every run keeps its
         solver's own fields (:func:`cavitybench.api.arrays.solution_arrays`), so ``fields``
         adds nothing; it stays valid for the scene files that name it.
     steady_tol : float
@@ -112,6 +115,9 @@ class Scene:
             _check_choice("outputs", item, OUTPUTS)
         if "history" in outputs and self.mode != "transient":
             raise InputError("outputs", list(outputs), "'history' only with mode = 'transient'")
+        if "cycle" in outputs and self.mode != "transient":
+            raise InputError("outputs", list(outputs), "'cycle' only with mode = 'transient' "
+                             "(the limit cycle of a transient run)")
         if "eigenvalues" in outputs and self.mode != "steady":
             raise InputError("outputs", list(outputs), "'eigenvalues' only with mode = 'steady' "
                              "(the linear stability of the steady state)")

@@ -39,6 +39,9 @@ class Status(str, enum.Enum):
     UNSTEADY = "unsteady"  #: no steady state exists (sustained oscillation)
     #: a noisy march reached its time limit without meeting its steady criterion
     NOT_STEADY = "not_steady"
+    #: a transient run asked for its limit cycle (output ``cycle``) that had not settled on
+    #: one by t_end: growing, decaying or irregular, the reason says which
+    NOT_PERIODIC = "not_periodic"
 
     def __str__(self):  # pragma: no cover - cosmetic
         return self.value

@@ -239,11 +239,45 @@ def make_row(case: Case, solution: Solution) -> dict:
         "timestamp": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
     row.update({k: plain(v) for k, v in metrics.items()})
+    if "cycle" in case.scene.outputs and case.scene.mode == "transient":
+        _cycle_fields(row, solution)
     leading = (run.extra.get("eigenvalues") or {}).get("leading")
     row["growth_rate"] = None if leading is None else float(leading[0])
     row["frequency"] = None if leading is None else abs(float(leading[1]))
     row.update(machine_info())
     return row
+
+
+#: What the uncertainty of a limit cycle's values is.
+CYCLE_KIND = "k x standard error of the mean over the settled cycles (Student-t, 95 %)"
+
+
+def _cycle_fields(row: dict, solution: Solution) -> None:
+    """The limit cycle of a transient run that asks for it (issue 33), from its hot-wall Nu
+    history by the one criterion (:func:`cavitybench.numerics.periodic.limit_cycle`):
+    ``cycle_frequency`` (angular, alpha / L^2), ``cycle_amplitude`` (half the peak-to-peak)
+    and ``nu_hot_mean`` as the mean over whole cycles, each with its spread over cycles. A
+    run that ended at t_end without settling becomes ``not_periodic``, with the reason."""
+    from cavitybench.numerics.periodic import limit_cycle
+
+    hist = solution.history
+    found = None if hist is None else limit_cycle(hist.t, hist.nu_hot)
+    row["cycle_status"] = None if found is None else found.status
+    for name in ("cycle_frequency", "cycle_amplitude", "cycle_settled_at", "cycle_cycles"):
+        row[name] = None
+    if found is not None and found.periodic:
+        row.update(cycle_frequency=found.frequency, cycle_amplitude=found.amplitude,
+                   cycle_settled_at=found.settled_at, cycle_cycles=found.settled_cycles,
+                   nu_hot_mean=found.mean)
+        for name, u in (("cycle_frequency", found.frequency_u),
+                        ("cycle_amplitude", found.amplitude_u), ("nu_hot_mean", found.mean_u)):
+            row["uncertainty"][name] = u
+            row["uncertainty_kind"][name] = CYCLE_KIND
+    elif row["status"] == Status.CONVERGED.value:
+        why = "no history" if found is None else f"{found.status}: {found.reason}"
+        row["status"] = Status.NOT_PERIODIC.value
+        row["reason"] = f"{row['reason']}; no limit cycle ({why})" if row["reason"] else \
+            f"no limit cycle ({why})"
 
 
 def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
@@ -373,8 +407,8 @@ def attach_estimate(case: Case, row: dict, coarse: dict, reused: bool = False,
 
 def row_to_json(row: dict, store_root=None) -> dict:
     """The ``run --json`` object of a (decoded) row: solver, resolution, h_eff, scene,
-    status, metrics, timing, and the eigenvalues where the scene asks for them (None
-    otherwise)."""
+    status, metrics, timing, and the eigenvalues and the limit cycle where the scene asks
+    for them (None otherwise)."""
     return {
         "solver": row["solver"],
         "resolution": row["resolution"],
@@ -396,6 +430,7 @@ def row_to_json(row: dict, store_root=None) -> dict:
                    "estimate_s": row.get("estimate_s")},
         "peak_memory_mb": plain(row["peak_memory_mb"]),
         "eigenvalues": (row.get("run_extra") or {}).get("eigenvalues"),
+        "cycle": _cycle_json(row),
         "verdict": _verdicts(row, store_root),
         "resolution_verdict": (resolution_verdict(row)[0]
                                if row["status"] == Status.CONVERGED else None),
@@ -403,6 +438,21 @@ def row_to_json(row: dict, store_root=None) -> dict:
         "discretisation": row.get("discretisation"),
         "key": row["key"],
     }
+
+
+def _cycle_json(row: dict) -> dict | None:
+    """The limit cycle of a transient run that asked for it: its status, frequency,
+    amplitude, mean Nu, where it settled and over how many cycles, with the uncertainties
+    (None for any other run)."""
+    if "cycle_status" not in row:
+        return None
+    u = row.get("uncertainty") or {}
+    return {"status": row["cycle_status"], "frequency": row.get("cycle_frequency"),
+            "frequency_u": u.get("cycle_frequency"), "amplitude": row.get("cycle_amplitude"),
+            "amplitude_u": u.get("cycle_amplitude"),
+            "nu_hot_mean": row.get("nu_hot_mean") if row.get("cycle_frequency") else None,
+            "nu_hot_mean_u": u.get("nu_hot_mean") if row.get("cycle_frequency") else None,
+            "settled_at": row.get("cycle_settled_at"), "cycles": row.get("cycle_cycles")}
 
 
 def literature_onset(scene_dict: dict) -> tuple | None:

@@ -14,7 +14,8 @@ a solver's loop reads::
             break
     run = ctl.run_info(...)
 
-Statuses: ``converged`` (steady, or ``t_end`` reached in a transient scene), ``diverged`` (with
+Statuses: ``converged`` (steady, or ``t_end`` reached in a transient scene, or the limit cycle
+it asks for reached: :attr:`MarchControl.cycle`), ``diverged`` (with
 the step, the time and the reason), ``timeout`` (the cooperative budget), ``max_steps``.
 """
 
@@ -26,6 +27,9 @@ import numpy as np
 
 from cavitybench.api.solver import History, RunInfo, Status
 from cavitybench.numerics.steady import blowup_reason
+
+#: History samples between two checks for a limit cycle, at least.
+CYCLE_CHECK_MIN = 20
 
 #: The series every history has (:class:`cavitybench.api.solver.History`).
 HISTORY_SERIES = ("t", "nu_hot", "nu_cold", "kinetic_energy", "max_div")
@@ -60,6 +64,11 @@ class MarchControl:
         self.status, self.reason = Status.MAX_STEPS, f"max_steps = {max_steps} reached"
         self.series = HISTORY_SERIES + tuple(extra_series)
         self.history = {k: [] for k in self.series}
+        #: a transient scene that asks for its limit cycle stops once the hot-wall Nu has
+        #: settled on one (:mod:`cavitybench.numerics.periodic`); the cycle found, or None
+        self.wants_cycle = self.transient and "cycle" in scene.outputs
+        self.cycle = None
+        self._next_cycle_check = CYCLE_CHECK_MIN
 
     # ------------------------------------------------------------------ the checks
     def stop(self, status: Status, reason: str) -> bool:
@@ -95,7 +104,11 @@ class MarchControl:
         return self.stop(Status.TIMEOUT, f"time budget spent at {where}")
 
     def at_end(self, t: float, steady: bool = False) -> bool:
-        """In a transient scene, stop at ``t_end`` (noting a state already steady)."""
+        """In a transient scene, stop at ``t_end`` (noting a state already steady), or once
+        settled on the limit cycle it asks for."""
+        if self.cycle is not None:
+            return self.stop(Status.CONVERGED, f"periodic from t = {self.cycle.settled_at:.6g} "
+                             f"({self.cycle.settled_cycles} cycles agree)")
         if not self.transient or t < self.t_end - 1e-12:
             return False
         return self.stop(Status.CONVERGED, f"reached t_end = {self.t_end:g}"
@@ -108,9 +121,18 @@ class MarchControl:
 
     # ------------------------------------------------------------------ results
     def record(self, **values) -> None:
-        """One history sample: a value for every series."""
+        """One history sample: a value for every series. Where the scene asks for its limit
+        cycle, the history is checked for one every so often (each check a pass over the
+        history: after every twentieth of it, so their cost stays linear in its length)."""
         for k in self.series:
             self.history[k].append(values[k])
+        n = len(self.history["t"])
+        if self.wants_cycle and self.cycle is None and n >= self._next_cycle_check:
+            self._next_cycle_check = n + max(CYCLE_CHECK_MIN, n // 20)
+            from cavitybench.numerics.periodic import limit_cycle
+
+            found = limit_cycle(self.history["t"], self.history["nu_hot"])
+            self.cycle = found if found.periodic else None
 
     def state(self) -> dict:
         """The history so far, as JSON values (:mod:`cavitybench.api.checkpoint`)."""

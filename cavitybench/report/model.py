@@ -73,7 +73,8 @@ class Report:
 #: Failed-run statuses (:class:`cavitybench.api.solver.Status`), shown like a large error where
 #: they stand alone in a cell (or before ': reason'); skipped and unsteady are not failures.
 FAILED_STATUSES = tuple(s.value for s in (Status.DIVERGED, Status.MAX_STEPS, Status.TIMEOUT,
-                                          Status.ERROR, Status.NOT_STEADY))
+                                          Status.ERROR, Status.NOT_STEADY,
+                                          Status.NOT_PERIODIC))
 
 #: ASCII punctuation that Markdown would read as markup.
 _MD_SPECIAL = re.compile(r"([\\`*_{}\[\]<>#|!~])")

@@ -37,6 +37,7 @@ STATUS_COLOURS = {"converged": "#4caf50", "steady": "#4caf50", "stable": "#4caf5
                   "unknown": "#a5d6a7", "under-resolved": "#cddc39",
                   "physically unstable": "#29b6f6", "unsteady": "#ffb300",
                   "diverged": "#e53935", "timeout": "#8e24aa", "max_steps": "#fb8c00",
+                  "not_periodic": "#ffb300",
                   "error": "#424242", "skipped": "#bdbdbd", "not run": "#ffffff"}
 
 

@@ -122,6 +122,8 @@ def march(op: VorticityStreamfunctionFD, scene, tolerance: float, flux: str, ctl
             ctl.record(t=t, **{k: d[k] for k in ctl.series if k != "t"})
             steady = monitor.update(t, np.concatenate([d["u"], d["v"]]), T, d["nu_hot"])
             ctl.report(t)
+            if ctl.cycle is not None and ctl.at_end(t):  # settled on the cycle asked for
+                raise FinishedSimulation("periodic")
             if steady and stop_when_steady:  # a transient scene too: its history ends there
                 ctl.stop(Status.CONVERGED, f"steady at t = {t:.6g}")
                 raise FinishedSimulation("steady")
