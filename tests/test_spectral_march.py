@@ -1,0 +1,109 @@
+"""The spectral time stepping (solvers/spectral/march.py, issue 33): its orders of accuracy in
+time on a manufactured solution, the split of the right-hand side into its implicit and
+explicit parts, and the wall means it records."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cavitybench_solvers.spectral.discretisation import StreamfunctionTemperature
+from cavitybench_solvers.spectral.fields import wall_nusselt
+from cavitybench_solvers.spectral.march import SpectralMarch, wall_means
+
+RA = 1e4
+
+
+def _model(walls="conducting", n=12, aspect=1.0):
+    return StreamfunctionTemperature(n, n, 0.71, aspect, walls, reduced=False)
+
+
+def _shapes(model):
+    """Two smooth states: psi and theta as sine products at the interior nodes."""
+    x, y = model.x[1:-1, None], model.y[None, 1:-1] / model.aspect
+    s = np.sin(math.pi * x) * np.sin(math.pi * y)
+    c = np.sin(2 * math.pi * x) * np.sin(math.pi * y) ** 2
+    one = np.concatenate([(2.0 * s ** 2).ravel(), (0.3 * s).ravel()])
+    two = np.concatenate([(1.0 * c * s).ravel(), (0.2 * c).ravel()])
+    return one, two
+
+
+@pytest.mark.parametrize("walls", ["conducting", "adiabatic"])
+def test_the_split_is_the_residual(walls):
+    """J0 z + E(z) = R(z), the discretisation's own residual, for any state."""
+    model = _model(walls)
+    march = SpectralMarch(model, RA, 1e-3)
+    z = sum(_shapes(model)) + 0.01 * np.random.default_rng(1).standard_normal(2 * model.M)
+    assert np.allclose(march.J0 @ z + march.explicit(z), model.residual(z, RA),
+                       rtol=1e-10, atol=1e-9 * np.max(np.abs(model.residual(z, RA))))
+
+
+def _exact(model):
+    one, two = _shapes(model)
+
+    def z(t):
+        return math.sin(5 * t) * one + math.cos(3 * t) * two
+
+    def dz(t):
+        return 5 * math.cos(5 * t) * one - 3 * math.sin(3 * t) * two
+    return z, dz
+
+
+def _error(model, order, dt, t_end=0.4):
+    z, dz = _exact(model)
+    march0 = SpectralMarch(model, RA, dt, order)
+    B = march0.B
+
+    def forcing(t):
+        return B @ dz(t) - model.residual(z(t), RA)
+    march = SpectralMarch(model, RA, dt, order, forcing=forcing)
+    march.start(z(0.0), 0.0, history=[z(-k * dt) for k in range(1, order)])
+    for _ in range(int(round(t_end / dt))):
+        march.step()
+    return float(np.max(np.abs(march.z - z(march.t)))) / float(np.max(np.abs(z(march.t))))
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_observed_order_in_time_on_a_manufactured_solution(order):
+    """B dz/dt = R(z) + F(t) with F made for z_e(t) = sin(5t) z_1 + cos(3t) z_2 (no spatial
+    error: the manufactured solution lives in the discrete space): the error at t = 0.4 falls
+    as dt^order. SBDF3 reaches its order once dt is small against the stiff modes it
+    damps: 2.63 and 2.75 from 0.01, 0.005, 0.0025; 2.95 and 2.98 from the steps here."""
+    model = _model()
+    dts = [0.02, 0.01, 0.005] if order < 3 else [0.00125, 0.000625, 0.0003125]
+    errors = [_error(model, order, dt) for dt in dts]
+    observed = [math.log2(errors[k] / errors[k + 1]) for k in range(2)]
+    assert all(abs(p - order) < 0.15 for p in observed), (errors, observed)
+
+
+def test_the_march_starts_from_its_state_alone():
+    """Without a history the first steps take orders 1 and 2: still convergent, at most
+    second order."""
+    model = _model()
+    z, dz = _exact(model)
+    errors = []
+    for dt in (0.01, 0.005):
+        march = SpectralMarch(model, RA, dt, 3, forcing=lambda t, m=model: (
+            m.mass() @ dz(t) - m.residual(z(t), RA)))
+        march.start(z(0.0))
+        for _ in range(int(round(0.4 / dt))):
+            march.step()
+        errors.append(float(np.max(np.abs(march.z - z(march.t)))))
+    assert 1.8 < math.log2(errors[0] / errors[1]) < 3.2
+
+
+@pytest.mark.parametrize("walls", ["conducting", "adiabatic"])
+def test_wall_means_are_the_fields_wall_means(walls):
+    model = _model(walls, aspect=2.0)
+    z = sum(_shapes(model))
+    hot, cold = wall_means(model)(z)
+    wall = wall_nusselt(model, model.nodal_fields(z))
+    assert hot == pytest.approx(wall["mean"]["hot"], rel=1e-12)
+    assert cold == pytest.approx(wall["mean"]["cold"], rel=1e-12)
+
+
+def test_the_march_refuses_the_reduced_system_and_unknown_orders():
+    with pytest.raises(ValueError, match="full system"):
+        SpectralMarch(StreamfunctionTemperature(8, 8, 0.71, 1.0, "adiabatic"), RA, 1e-3)
+    with pytest.raises(ValueError, match="order"):
+        SpectralMarch(_model(), RA, 1e-3, order=4)
