@@ -58,7 +58,7 @@ def _error(model, order, dt, t_end=0.4):
         return B @ dz(t) - model.residual(z(t), RA)
     march = SpectralMarch(model, RA, dt, order, forcing=forcing)
     march.start(z(0.0), 0.0, history=[z(-k * dt) for k in range(1, order)])
-    for _ in range(int(round(t_end / dt))):
+    for _ in range(round(t_end / dt)):
         march.step()
     return float(np.max(np.abs(march.z - z(march.t)))) / float(np.max(np.abs(z(march.t))))
 
@@ -86,7 +86,7 @@ def test_the_march_starts_from_its_state_alone():
         march = SpectralMarch(model, RA, dt, 3, forcing=lambda t, m=model: (
             m.mass() @ dz(t) - m.residual(z(t), RA)))
         march.start(z(0.0))
-        for _ in range(int(round(0.4 / dt))):
+        for _ in range(round(0.4 / dt)):
             march.step()
         errors.append(float(np.max(np.abs(march.z - z(march.t)))))
     assert 1.8 < math.log2(errors[0] / errors[1]) < 3.2

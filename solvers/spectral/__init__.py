@@ -15,7 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from cavitybench.api import PERFORMANCE, Capabilities, CostModel, OptionSpec, Solver
+from cavitybench.api import PERFORMANCE, TIME_STEP, Capabilities, CostModel, OptionSpec, Solver
 from cavitybench.numerics.eigen import EIGEN_CLASSES, EIGEN_SEARCH, EIGEN_SHIFTS, EIGEN_TRACK
 from cavitybench.numerics.newton import (CONTINUATION_FACTOR, CONTINUATION_START, MAX_NEWTON,
                                          STAGE_TOL)
@@ -34,9 +34,10 @@ class SpectralSolver(Solver):
     name = "spectral"
     description = ("Chebyshev collocation (streamfunction-temperature, clamped basis) on "
                    "Gauss-Lobatto points; dense Newton on the centro-symmetric half, "
-                   "continuation in Ra with grid sequencing (steady only)")
+                   "continuation in Ra with grid sequencing; transient: SBDF3, the linear "
+                   "part implicit and factorised once")
     version = "1"
-    capabilities = Capabilities(modes=("steady",))
+    capabilities = Capabilities()
     resolution_meaning = ("polynomial degree in x (nodes per side minus one); in y the degree "
                           "times the aspect ratio")
     default_resolution = 48
@@ -77,6 +78,11 @@ class SpectralSolver(Solver):
         OptionSpec("symmetry_reduction", True, "Newton on the centro-symmetric half of the "
                    "unknowns (False: the full system)", role=PERFORMANCE,
                    invariance_tol=1e-9),
+        OptionSpec("cfl", 0.5, "time step of the transient march as a fraction of its "
+                   "advective estimate 1 / (U N), U = 0.25 sqrt(Ra) + 1", minimum=1e-4,
+                   maximum=10.0, role=TIME_STEP, refine_factor=0.5, added_in="1"),
+        OptionSpec("march_order", 3, "order of the transient march (SBDF1-3)",
+                   choices=(1, 2, 3), added_in="1"),
     )
 
     @classmethod
@@ -98,6 +104,10 @@ class SpectralSolver(Solver):
 
     def solve(self, scene, resolution, options, progress):
         # the numerics: loaded by a run, not by listing the solvers
+        if scene.mode == "transient":
+            from .transient import solve_transient
+
+            return solve_transient(self, scene, resolution, options, progress)
         from .steady import solve_steady
 
         return solve_steady(self, scene, resolution, options, progress)

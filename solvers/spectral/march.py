@@ -98,7 +98,7 @@ class SpectralMarch:
         import scipy.linalg as sl
 
         k = min(self.order, len(self._z))
-        a0, a, b = SBDF[k]
+        _, a, b = SBDF[k]
         dt = self.dt
         past = sum(aj * zj for aj, zj in zip(a, self._z))
         rhs = -(self.B @ past) + dt * sum(bj * ej for bj, ej in zip(b, self._e))
