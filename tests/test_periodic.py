@@ -57,6 +57,22 @@ def test_a_stuart_landau_saturation_settles_after_its_growth():
     assert 0.1168 < lc.settled_at < 0.1168 + 2 * 2 * math.pi / OMEGA
 
 
+def test_a_slow_approach_near_the_bifurcation_is_not_taken_for_the_cycle():
+    """Near a Hopf bifurcation the amplitude relaxes at twice the small growth rate
+    (sigma = 3.5, omega = 1966 at Ra = 2.15e6, conducting walls): five cycles then agree to
+    1e-4 while the amplitude is still 3e-4 short. The criterion waits until what is left,
+    extrapolated from the block means, is within tol, and its bar covers the rest."""
+    sigma, amp = 3.5, 0.37
+    t = np.arange(0.0, 2.0, 2 * math.pi / OMEGA / 40.3)
+    a = amp / np.sqrt(1 + 3.0 * np.exp(-2 * sigma * t))  # from half the amplitude
+    y = 8.27 + a * np.cos(OMEGA * t)
+    for end in (1.0, 1.2, 1.3):
+        early = limit_cycle(t[t <= end], y[t <= end], tol=1e-4)
+        assert early.status == periodic.GROWING and "approaching" in early.reason, end
+    lc = limit_cycle(t[t <= 1.5], y[t <= 1.5], tol=1e-4)
+    assert lc.periodic and abs(lc.amplitude - amp) <= lc.amplitude_u <= 1e-4 * amp
+
+
 @pytest.mark.parametrize("rate,status", [(+30.0, periodic.GROWING), (-30.0, periodic.DECAYING)])
 def test_a_growing_or_decaying_oscillation_is_not_periodic(rate, status):
     t = _t(40)

@@ -43,6 +43,7 @@ SCENE_KEYS = (
     "history_interval",
     "outputs",
     "steady_tol",
+    "cycle_tol",
 )
 
 
@@ -79,6 +80,10 @@ class Scene:
     steady_tol : float
         Tolerance of the common steady-state criterion (:mod:`cavitybench.numerics.steady`): relative
         change per unit time of u, T (max norm) and of the hot-wall mean Nu.
+    cycle_tol : float
+        Tolerance of the periodic-state criterion (:mod:`cavitybench.numerics.periodic`), for
+        the output ``cycle``: the relative agreement of the last cycles' periods, amplitudes
+        and means, and the largest growth of the amplitude per cycle.
     name : str
         A label (the preset name or the file stem); not part of what determines a run.
     """
@@ -92,6 +97,7 @@ class Scene:
     history_interval: float = 0.01
     outputs: tuple[str, ...] = ("metrics", "profiles")
     steady_tol: float = 1e-5
+    cycle_tol: float = 1e-4
     name: str = field(default="custom", compare=False)
 
     def __post_init__(self):
@@ -106,6 +112,8 @@ class Scene:
             f"a finite number > 0 and <= t_end ({self.t_end})",
         )
         _check_number("steady_tol", self.steady_tol, lambda v: v > 0, "a finite number > 0")
+        _check_number("cycle_tol", self.cycle_tol, lambda v: 0 < v < 1,
+                      "a finite number in (0, 1)")
         _check_choice("horizontal_walls", self.horizontal_walls, HORIZONTAL_WALLS)
         _check_choice("mode", self.mode, MODES)
         outputs = self.outputs
@@ -123,7 +131,8 @@ class Scene:
                              "(the linear stability of the steady state)")
         # Floats and a canonical, duplicate-free order make equal scenes hash equal.
         object.__setattr__(self, "outputs", tuple(o for o in OUTPUTS if o in outputs))
-        for key in ("ra", "pr", "aspect", "t_end", "history_interval", "steady_tol"):
+        for key in ("ra", "pr", "aspect", "t_end", "history_interval", "steady_tol",
+                    "cycle_tol"):
             object.__setattr__(self, key, float(getattr(self, key)))
 
     # ------------------------------------------------------------------ conversion
@@ -140,6 +149,8 @@ class Scene:
         if self.mode == "steady":  # transient-only settings do not change a steady result
             data.pop("t_end")
             data.pop("history_interval")
+        if "cycle" not in self.outputs:  # only a run that looks for a limit cycle uses it
+            data.pop("cycle_tol")
         return data
 
     def key(self) -> str:
@@ -194,7 +205,8 @@ def _as_output_list(value):
 
 # ---------------------------------------------------------------------- presets and files
 #: The fields that define the physical problem (what a steady solution depends on besides the
-#: numerics); the rest (mode, t_end, history_interval, outputs, steady_tol) say what to compute.
+#: numerics); the rest (mode, t_end, history_interval, outputs, steady_tol, cycle_tol) say what
+#: to compute.
 PHYSICAL_KEYS = ("ra", "pr", "aspect", "horizontal_walls")
 
 

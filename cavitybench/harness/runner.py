@@ -240,7 +240,7 @@ def make_row(case: Case, solution: Solution) -> dict:
     }
     row.update({k: plain(v) for k, v in metrics.items()})
     if "cycle" in case.scene.outputs and case.scene.mode == "transient":
-        _cycle_fields(row, solution)
+        _cycle_fields(row, solution, case.scene.cycle_tol)
     leading = (run.extra.get("eigenvalues") or {}).get("leading")
     row["growth_rate"] = None if leading is None else float(leading[0])
     row["frequency"] = None if leading is None else abs(float(leading[1]))
@@ -252,7 +252,7 @@ def make_row(case: Case, solution: Solution) -> dict:
 CYCLE_KIND = "k x standard error of the mean over the settled cycles (Student-t, 95 %)"
 
 
-def _cycle_fields(row: dict, solution: Solution) -> None:
+def _cycle_fields(row: dict, solution: Solution, tol: float) -> None:
     """The limit cycle of a transient run that asks for it (issue 33), from its hot-wall Nu
     history by the one criterion (:func:`cavitybench.numerics.periodic.limit_cycle`):
     ``cycle_frequency`` (angular, alpha / L^2), ``cycle_amplitude`` (half the peak-to-peak)
@@ -261,7 +261,7 @@ def _cycle_fields(row: dict, solution: Solution) -> None:
     from cavitybench.numerics.periodic import limit_cycle
 
     hist = solution.history
-    found = None if hist is None else limit_cycle(hist.t, hist.nu_hot)
+    found = None if hist is None else limit_cycle(hist.t, hist.nu_hot, tol=tol)
     row["cycle_status"] = None if found is None else found.status
     for name in ("cycle_frequency", "cycle_amplitude", "cycle_settled_at", "cycle_cycles"):
         row[name] = None

@@ -67,6 +67,7 @@ class MarchControl:
         #: a transient scene that asks for its limit cycle stops once the hot-wall Nu has
         #: settled on one (:mod:`cavitybench.numerics.periodic`); the cycle found, or None
         self.wants_cycle = self.transient and "cycle" in scene.outputs
+        self.cycle_tol = scene.cycle_tol
         self.cycle = None
         self._next_cycle_check = CYCLE_CHECK_MIN
 
@@ -131,7 +132,8 @@ class MarchControl:
             self._next_cycle_check = n + max(CYCLE_CHECK_MIN, n // 20)
             from cavitybench.numerics.periodic import limit_cycle
 
-            found = limit_cycle(self.history["t"], self.history["nu_hot"])
+            found = limit_cycle(self.history["t"], self.history["nu_hot"],
+                                tol=self.cycle_tol)
             self.cycle = found if found.periodic else None
 
     def state(self) -> dict:

@@ -11,16 +11,20 @@ cycle k from crossing tau_k to tau_{k+1} gives
     M_k = (1 / T_k) * integral of the signal       (mean over the whole cycle)
 
 The signal is periodic when, over the last ``cycles`` cycles, the amplitude no longer grows
-or decays (the slope of log A_k per cycle, by least squares, is below ``tol`` in size) and
-the cycles agree: every T_k, A_k and M_k within ``tol`` (relative) of their means. It is
+or decays (the slope of log A_k per cycle, by least squares, is below ``tol`` in size), the
+cycles agree (every T_k, A_k and M_k within ``tol``, relative, of their means), and what is
+left of a slow approach is below ``tol`` as well: near a Hopf bifurcation the amplitude
+relaxes to its limit at twice the small growth rate, so that five cycles can agree to 1e-3
+while the amplitude is still 8 % short (Ra = 2.15e6, conducting walls, tol 1e-3). It is
 growing (decaying) when that slope is above ``tol`` (below -``tol``) with A_k rising (falling)
 from each cycle to the next over twice as many cycles, where the signal has them, and
 irregular otherwise. Reported
 over the settled cycles, the earliest from which every later one agrees: the angular
-frequency omega = 2 pi / mean(T_k), the amplitude mean(A_k) and the mean mean(M_k), each with
-the expanded uncertainty of a mean over cycles, k_95 s / sqrt(n) with the Student-t factor
-(:func:`cavitybench.numerics.steady.coverage_factor`); the frequency's by the propagation
-u_omega = omega u_T / T. On an exact limit cycle the cycles differ only by the sampling of the
+frequency omega = 2 pi / T, the amplitude A and the mean M, each the mean over the settled
+cycles with the expanded uncertainty of a mean, k_95 s / sqrt(n) with the Student-t factor
+(:func:`cavitybench.numerics.steady.coverage_factor`), or, where the cycles still approach
+their limit one way with shrinking steps, that limit extrapolated (:func:`_limit`) with the
+extrapolation in its bar; the frequency's bar by the propagation u_omega = omega u_T / T. On an exact limit cycle the cycles differ only by the sampling of the
 signal and by what is left of the transient, which is what that spread measures.
 
 A signal that is not periodic says why: still growing, decaying, cycles that disagree
@@ -179,14 +183,19 @@ def limit_cycle(t, y, cycles: int = DEFAULT_CYCLES, tol: float = DEFAULT_TOL) ->
         return LimitCycle(IRREGULAR, f"the last {cycles} cycles differ by {spread:.3g} "
                           f"(relative), more than {tol:g}", n, growth)
     p, a, m = periods[first:], amps[first:], means[first:]
-    k = len(p)
-    omega = 2 * math.pi / float(np.mean(p))
+    limits = [_limit(v) for v in (p, a, m)]
+    left = max(u / max(abs(value), 1e-300) for value, u in limits)
+    if left > tol:
+        return LimitCycle(GROWING if growth > 0 else DECAYING,
+                          f"still approaching its limit cycle: uncertain by {left:.3g} "
+                          f"(relative), more than {tol:g}", n, growth)
+    (period, period_u), (amp, amp_u), (mean, mean_u) = limits
+    omega = 2 * math.pi / period
     return LimitCycle(PERIODIC, "", n, growth, frequency=omega,
-                      frequency_u=omega * _mean_u(p) / float(np.mean(p)),
-                      amplitude=float(np.mean(a)), amplitude_u=_mean_u(a),
-                      mean=float(np.mean(m)), mean_u=_mean_u(m), settled_at=float(taus[first]),
-                      settled_cycles=k,
-                      samples_per_period=float(np.mean(p) / np.median(np.diff(t))))
+                      frequency_u=omega * period_u / period, amplitude=amp, amplitude_u=amp_u,
+                      mean=mean, mean_u=mean_u, settled_at=float(taus[first]),
+                      settled_cycles=len(p),
+                      samples_per_period=float(period / np.median(np.diff(t))))
 
 
 def _spread(values) -> float:
@@ -206,6 +215,38 @@ def _settled_from(periods, amps, means, cycles: int, tol: float) -> int | None:
         else:
             break
     return first
+
+
+def _limit(values) -> tuple[float, float]:
+    """(value, expanded uncertainty) of what the cycles' ``values`` tend to.
+
+    The values are averaged in three equal blocks, so that the sampling's jitter from cycle
+    to cycle averages out. Where the block means move one way with a shrinking step, an
+    exponential approach (near a Hopf bifurcation the amplitude relaxes at twice the small
+    growth rate), the first step standing out of the jitter (three standard errors), the
+    limit is extrapolated from the ratio r of the two steps (Aitken): the last block's mean +
+    step r / (1 - r), with that extrapolation in the bar. Steps one way that do not shrink
+    have no limit in sight (an infinite bar). Otherwise: the mean, with the spread's bar and
+    the last step's size."""
+    values = np.asarray(values, float)
+    if values.size < 6:
+        return float(np.mean(values)), _mean_u(values)
+    parts = np.array_split(values, 3)
+    blocks = [float(np.mean(part)) for part in parts]
+    d1, d2 = blocks[1] - blocks[0], blocks[2] - blocks[1]
+    # a step is a drift where it stands out of the jitter: three standard errors of a
+    # difference of two block means, the jitter measured about a straight line (the drift
+    # itself would count as noise otherwise)
+    k = np.arange(values.size)
+    jitter = values - np.polyval(np.polyfit(k, values, 1), k)
+    noise = 3.0 * math.sqrt(2.0) * float(np.std(jitter, ddof=2)) / math.sqrt(len(parts[-1]))
+    if d1 * d2 > 0 and abs(d1) > noise:
+        if abs(d2) >= abs(d1):
+            return blocks[2], math.inf
+        r = d2 / d1
+        rest = d2 * r / (1 - r)
+        return blocks[2] + rest, math.hypot(rest, _mean_u(values[-(values.size // 3):]))
+    return float(np.mean(values)), math.hypot(_mean_u(values), abs(d2))
 
 
 def _mean_u(values) -> float:

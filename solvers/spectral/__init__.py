@@ -83,6 +83,12 @@ class SpectralSolver(Solver):
                    maximum=10.0, role=TIME_STEP, refine_factor=0.5, added_in="1"),
         OptionSpec("march_order", 3, "order of the transient march (SBDF1-3)",
                    choices=(1, 2, 3), added_in="1"),
+        OptionSpec("start", "rest", "where the transient march starts: the seed's initial "
+                   "state, or the steady state perturbed along its leading eigenvector "
+                   "(past a Hopf bifurcation: the growing mode from the start)",
+                   choices=("rest", "perturbed"), added_in="1"),
+        OptionSpec("perturbation", 1e-3, "size of that perturbation: its largest psi over "
+                   "the steady state's", minimum=1e-12, maximum=1.0, added_in="1"),
     )
 
     @classmethod

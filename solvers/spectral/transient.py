@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from cavitybench.api import Solution, Status
+from cavitybench.api import RunFailure, Solution, Status
 from cavitybench.numerics.march import MarchControl
 
 from . import chebyshev as cheb
@@ -48,7 +48,18 @@ def solve_transient(solver, scene, resolution: int, options: dict, progress) -> 
                                       scene.horizontal_walls, reduced=False)
     dt = time_step(scene, resolution, ny, options["cfl"])
     march = SpectralMarch(model, scene.ra, dt, options["march_order"])
-    march.start(model.conduction_state())
+    start_info = {"start": options["start"]}
+    if options["start"] == "rest":
+        march.start(model.conduction_state())
+    else:
+        try:
+            z0, start_info = perturbed_steady_state(solver, scene, resolution, options,
+                                                    progress, model)
+        except RunFailure as exc:
+            return Solution.failed(**common, status=exc.status,
+                                   reason=f"the steady state to start from: {exc}",
+                                   solve_s=time.perf_counter() - t0)
+        march.start(z0)
     means = wall_means(model)
     ctl = MarchControl(scene, progress, velocity_limit=100.0 * velocity_scale(scene.ra))
     # Clenshaw-Curtis on [0, 1] and [0, A]: the kinetic energy's integral
@@ -83,7 +94,7 @@ def solve_transient(solver, scene, resolution: int, options: dict, progress) -> 
             break
     run = ctl.run_info(step, march.t, setup, time.perf_counter() - t1,
                        extra={"dt": dt, "march_order": options["march_order"],
-                              "degree_y": int(ny)})
+                              "degree_y": int(ny), **start_info})
     history = ctl.history_object()
     if run.status == Status.DIVERGED:
         sol = Solution.failed(**common, status=run.status, reason=run.reason)
@@ -93,3 +104,45 @@ def solve_transient(solver, scene, resolution: int, options: dict, progress) -> 
     sol.history = history
     return sol
 
+
+
+def perturbed_steady_state(solver, scene, resolution: int, options: dict, progress, model):
+    """(z0, what it is) where the march starts with ``start`` = perturbed: the steady state
+    (Newton, :func:`.steady.steady_state`) plus its leading eigenvector, Re(e^{i phi} v),
+    scaled so that its largest psi is ``perturbation`` times the steady state's; the phase phi
+    is drawn from the run's seed. Near a Hopf bifurcation the march then follows the growing
+    mode from the start, without the transient from rest (issue 33)."""
+    from .steady import steady_state
+    from .stability import CLASSES, leading_eigenvalues
+
+    fine, z, _ = steady_state(solver, scene, resolution, {**options, "symmetry_reduction": True},
+                              progress)
+    found = leading_eigenvalues(fine, z, scene.ra, classes=options["eigen_classes"])
+    lam, name = complex(*found["leading"]), found["leading_class"]
+    parity = CLASSES[name]
+    vector = _eigenvector(fine, z, scene.ra, parity, lam)
+    psi_s, theta_s = fine.split(z)
+    ne = fine.sym.n_even if parity > 0 else fine.sym.n_odd
+    phase = np.random.default_rng(0 if progress.seed is None else progress.seed).uniform(
+        0.0, 2.0 * np.pi)
+    v = (np.exp(1j * phase) * vector).real  # a real perturbation: Re(e^{i phi} v)
+    dpsi = fine.sym.expand(v[:ne], parity).reshape(fine.mx, fine.my)
+    dtheta = fine.sym.expand(v[ne:], -parity).reshape(fine.mx, fine.my)
+    scale = options["perturbation"] * np.max(np.abs(psi_s)) / max(np.max(np.abs(dpsi)), 1e-300)
+    z0 = model.join(psi_s + scale * dpsi, theta_s + scale * dtheta)
+    return z0, {"start": "perturbed", "eigenvalue": [lam.real, lam.imag], "class": name,
+                "phase": float(phase), "perturbation": options["perturbation"]}
+
+
+def _eigenvector(model, z, ra: float, parity: int, lam: complex) -> np.ndarray:
+    """The eigenvector of J v = lam B v on a symmetry class, by inverse iteration from the
+    eigenvalue the search found: one complex LU of J - lam B."""
+    import scipy.linalg as sl  # SciPy loads on first use (start-up: tests/test_startup.py)
+
+    J, B = model.jacobian(z, ra, parity), model.mass(parity).toarray()
+    lu = sl.lu_factor(J - lam * B, check_finite=False)
+    v = np.random.default_rng(0).standard_normal(J.shape[0]) + 0j
+    for _ in range(4):
+        v = sl.lu_solve(lu, B @ v, check_finite=False)
+        v /= np.linalg.norm(v)
+    return v
