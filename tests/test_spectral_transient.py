@@ -33,3 +33,30 @@ def test_the_history_converges_at_second_order_in_the_time_step():
     nu = [_transient(0.05, cfl=c)["nu_hot_mean"] for c in (0.5, 0.25, 0.125)]
     order = math.log2(abs(nu[0] - nu[1]) / abs(nu[1] - nu[2]))
     assert 1.8 < order < 2.4, (nu, order)
+
+
+def test_a_perturbed_start_leaves_the_steady_state_along_its_leading_mode():
+    """start = perturbed: the Newton steady state plus its leading eigenvector; below the
+    onset (Ra = 1e4) the perturbation decays back to that steady state."""
+    steady, _, _ = run_case(Case("spectral", Scene(ra=1e4), 16), estimate=None)
+    row = _transient(1.5, start="perturbed", perturbation=1e-2)
+    extra = row["run_extra"]
+    assert extra["start"] == "perturbed" and extra["class"] in ("symmetric", "antisymmetric")
+    assert extra["eigenvalue"][0] < 0  # stable: the mode decays, as exp(-15 t) here
+    assert 0 <= extra["phase"] < 2 * math.pi
+    assert row["nu_hot_mean"] == pytest.approx(steady["nu_hot_mean"], rel=1e-8)
+
+
+@pytest.mark.slow
+def test_the_limit_cycle_past_the_conducting_onset():
+    """Ra = 2.15e6, conducting walls, degree 32 (its onset 2.108e6, reports/onset-spectral-
+    conducting.md): from the steady state perturbed along its growing mode (3.54 + 1965.7i)
+    the march settles on a limit cycle near that frequency (issue 33; about 6 min)."""
+    scene = Scene(ra=2.15e6, horizontal_walls="conducting", mode="transient", t_end=4.0,
+                  history_interval=1e-5, cycle_tol=1e-6, outputs=("metrics", "history", "cycle"))
+    row, _, _ = run_case(Case("spectral", scene, 32, {"start": "perturbed"}), estimate=None)
+    assert row["status"] == "converged" and row["reason"].startswith("periodic"), row["reason"]
+    assert row["run_extra"]["eigenvalue"][0] > 0
+    assert abs(row["cycle_frequency"] / row["run_extra"]["eigenvalue"][1] - 1) < 0.01
+    assert row["uncertainty"]["cycle_frequency"] < 1e-5 * row["cycle_frequency"]
+    assert row["cycle_amplitude"] > 0.1 and row["uncertainty"]["cycle_amplitude"] < 1e-5
