@@ -2,6 +2,8 @@
 table, the largest errors, the failed runs and one figure per metric, read through the
 store's index; it re-renders to the same files."""
 
+import pytest
+
 from cavitybench.analysis.reference import reference_for
 from cavitybench.cli import main
 from cavitybench.harness.store import ResultStore
@@ -85,8 +87,13 @@ def test_sweep_reported_as_a_campaign_from_the_index(tmp_path, monkeypatch):
     def per_row(*args, **kwargs):
         raise AssertionError("a campaign reads its rows from the index")
     monkeypatch.setattr(ResultStore, "records", per_row)
-    main(["report"])
+    main(["report", "--name", "camp"])  # one study of a store that may hold hundreds
     assert (reports / "camp.md").read_text() == md
+    assert sorted(p.suffix for p in reports.iterdir() if not p.name.startswith("camp-fig")) \
+        == [".html", ".md"]
+    with pytest.raises(SystemExit) as exc:
+        main(["report", "--name", "nosuch"])
+    assert exc.value.code == 2
     assert (tmp_path / "results" / "index" / "rows.parquet").exists()
 
 

@@ -27,16 +27,26 @@ def _store(store: str) -> ResultStore:
 @click.command("report")
 @click.option("--store", type=DIRECTORY, default=DEFAULT_STORE,
               show_default=True)
+@click.option("--name", "names", multiple=True,
+              help="Only the study of this name (its report's file stem); repeatable.")
 @out_option
-def report_cmd(store, out):
-    """Re-render every stored report (compare and each study) from the store, running
-    nothing."""
+def report_cmd(store, out, names):
+    """Re-render every stored report (compare and each study) from the store, or those
+    named, running nothing."""
     writable_directory(out, "--out")
     st = _store(store)
     records = load_records(st.root)
     if not records:
         raise InputError("--store", store, "a store with a comparison or a study (run "
                          "`cavitybench compare` first)")
+    if names:
+        stems = {rec.stem for rec in records}
+        missing = [n for n in names if n not in stems]
+        if missing:
+            shown = sorted(stems)[:10]
+            raise InputError("--name", missing[0], "the name of a stored study: "
+                             + ", ".join(shown) + (", ..." if len(stems) > 10 else ""))
+        records = [rec for rec in records if rec.stem in names]
     for rec in records:
         try:
             report = render(rec, st)
