@@ -35,6 +35,17 @@ def test_a_sine_gives_its_frequency_amplitude_and_mean(per_period):
     assert lc.settled_cycles >= periodic.DEFAULT_CYCLES and lc.settled_at < t[-1] / 2
 
 
+def test_crossings_off_the_inflection_point_are_placed_on_a_cubic():
+    """With a harmonic the mid-level crossing is no longer the inflection point: linear
+    interpolation between samples then jitters the period by about 1e-5 at 40 samples a
+    period (a bar of 1.0e-5, an error of 7.2e-7); the cubic through four samples brings both
+    under 2e-7."""
+    t = np.arange(0.0, 30 * 2 * math.pi / OMEGA, 2 * math.pi / OMEGA / 40.3)
+    y = 8.5 + 0.03 * np.sin(OMEGA * t + 0.4) + 0.01 * np.sin(2 * OMEGA * t + 1.0)
+    lc = limit_cycle(t, y, tol=1e-3)
+    assert lc.periodic and abs(lc.frequency / OMEGA - 1) < 2e-7 and lc.frequency_u < 2e-7 * OMEGA
+
+
 def test_the_bars_are_student_t_means_over_cycles():
     """k_95 s / sqrt(n): over 4 cycles t(0.975, 3) = 3.182."""
     assert periodic._mean_u(np.array([1.0, 2.0, 3.0, 4.0])) == pytest.approx(

@@ -90,8 +90,8 @@ class LimitCycle:
 
 def crossings(t, y, level: float, band: float) -> np.ndarray:
     """Times of the upward crossings of ``level``, each after the signal was below
-    ``level - band`` and before it rises above ``level + band``; the time of each by linear
-    interpolation between the samples around the last crossing of ``level`` itself."""
+    ``level - band`` and before it rises above ``level + band``; the time of each where the
+    cubic through the four samples around the last crossing of ``level`` itself crosses it."""
     t, y = np.asarray(t, float), np.asarray(y, float)
     low, high = np.flatnonzero(y < level - band), np.flatnonzero(y > level + band)
     if not low.size or not high.size:
@@ -104,7 +104,34 @@ def crossings(t, y, level: float, band: float) -> np.ndarray:
     below = np.flatnonzero(y <= level)
     k = below[np.searchsorted(below, rise) - 1]  # the last sample at or under the level
     frac = (level - y[k]) / (y[k + 1] - y[k])
-    return t[k] + frac * (t[k + 1] - t[k])
+    tau = t[k] + frac * (t[k + 1] - t[k])
+    # refined on the cubic through the four samples around the crossing (two Newton steps
+    # from the linear estimate): a crossing off the signal's inflection point is then
+    # placed to O(h^4), not O(h^2)
+    inner = (k >= 1) & (k + 2 < t.size)
+    j = k[inner][:, None] + np.arange(-1, 3)[None, :]
+    ts, ys = t[j], y[j] - level
+    x = tau[inner]
+    for _ in range(2):
+        f, df = _cubic(ts, ys, x)
+        x = x - np.where(df != 0, f / np.where(df != 0, df, 1.0), 0.0)
+    ok = (x >= t[k[inner]]) & (x <= t[k[inner] + 1])  # a step that left its bracket: kept out
+    tau[np.flatnonzero(inner)[ok]] = x[ok]
+    return tau
+
+
+def _cubic(ts, ys, x):
+    """The Lagrange cubic through the four points of each row of (ts, ys), and its
+    derivative, at x (one value per row)."""
+    f = np.zeros_like(x)
+    df = np.zeros_like(x)
+    for i in range(4):
+        others = [m for m in range(4) if m != i]
+        den = np.prod([ts[:, i] - ts[:, m] for m in others], axis=0)
+        terms = [x - ts[:, m] for m in others]
+        f += ys[:, i] * terms[0] * terms[1] * terms[2] / den
+        df += ys[:, i] * (terms[1] * terms[2] + terms[0] * terms[2] + terms[0] * terms[1]) / den
+    return f, df
 
 
 def _extremum(t, y, i: int) -> float:
