@@ -1,3 +1,15 @@
+import os
+
+
+def size(config, env: str, full: int, smoke: int) -> int:
+    """How many runs, rows or tasks a benchmark takes: ``env`` if set, else ``full`` where the
+    timings are taken (``--benchmark-enable``) and ``smoke`` in the test tier, where the
+    benchmark runs once with timing off (``--benchmark-disable``, the default): CI checks that
+    it works without spending minutes on its size."""
+    if os.environ.get(env):
+        return int(os.environ[env])
+    timed = config.getoption("benchmark_enable") or not config.getoption("benchmark_disable")
+    return full if timed else smoke
 
 
 def assert_nu_accuracy(benchmark, sol, ra: float, bound: float) -> None:

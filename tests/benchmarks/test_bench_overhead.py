@@ -6,7 +6,8 @@ warm (forked by the server of :mod:`cavitybench.harness.warm`) and cold (a fresh
 The overhead of a run is the study's wall time per run less the run's own ``wall_s``: the
 child's start and end, its row and arrays written, the claim, the hard-limit bookkeeping.
 Recorded in ``extra_info`` (milliseconds per run, and the cold/warm ratio), never asserted.
-``CAVITYBENCH_BENCH_RUNS`` sets the warm runs (1 000 by default; a fifth as many run cold).
+``CAVITYBENCH_BENCH_RUNS`` sets the warm runs (1 000 by default when timed, 40 in the test
+tier; a fifth as many run cold).
 """
 
 import os
@@ -19,6 +20,8 @@ from cavitybench.harness import warm
 from cavitybench.harness.execution import run_cases
 from cavitybench.harness.runner import Case
 from cavitybench.harness.store import ResultStore
+
+from . import size
 
 pytestmark = pytest.mark.benchmark
 
@@ -43,8 +46,8 @@ def _block(store, first: int, count: int, cold: bool) -> tuple[float, float]:
     return wall, sum(r["wall_s"] for r in rows.values())
 
 
-def test_bench_run_overhead(benchmark, tmp_path):
-    runs = int(os.environ.get("CAVITYBENCH_BENCH_RUNS", "1000"))
+def test_bench_run_overhead(benchmark, tmp_path, request):
+    runs = size(request.config, "CAVITYBENCH_BENCH_RUNS", 1000, 40)
     per_block = max(runs // BLOCKS, 1)
     cold_per_block = max(per_block // 5, 1)
     store = ResultStore(tmp_path / "store")

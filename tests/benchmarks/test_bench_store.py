@@ -4,13 +4,13 @@ rows, one lookup, and one study's reuse check (pytest-benchmark; recorded, never
 The rows are synthetic: one real fd row (9^2, Ra = 1e3) with a new key, Ra and scene for
 each, written through the store's own writer (``ResultStore.write``: checksum, atomic file,
 fsync), so they are what the reader meets in a real store. ``CAVITYBENCH_BENCH_ROWS`` sets
-their number (100 000 by default; building them takes a few minutes). Loads run in a fresh
+their number (100 000 by default when timed, building them takes a few minutes; 2 000 in
+the test tier). Loads run in a fresh
 process each (what a report pays), from-rows and indexed interleaved, and record their wall
 time and peak resident memory.
 """
 
 import json
-import os
 import subprocess
 import sys
 import time
@@ -22,6 +22,8 @@ from cavitybench.harness.execution import _reusable
 from cavitybench.harness.runner import Case, run_case
 from cavitybench.harness.store import ResultStore
 from cavitybench.harness.store_index import INDEX_PATH
+
+from . import size
 
 pytestmark = pytest.mark.benchmark
 
@@ -49,8 +51,8 @@ def _cases(n: int) -> list:
 
 
 @pytest.fixture(scope="module")
-def big_store(tmp_path_factory):
-    n = int(os.environ.get("CAVITYBENCH_BENCH_ROWS", "100000"))
+def big_store(tmp_path_factory, request):
+    n = size(request.config, "CAVITYBENCH_BENCH_ROWS", 100_000, 2000)
     root = tmp_path_factory.mktemp("big")
     template = ResultStore(root / "template")
     run_case(Case("fd", Scene(ra=1e3), 9, {}), template, estimate=None)
