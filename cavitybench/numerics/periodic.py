@@ -54,6 +54,8 @@ DEFAULT_CYCLES = 5
 DEFAULT_TOL = 1e-3
 #: Half-width of the hysteresis band, as a fraction of the last cycles' half range.
 HYSTERESIS = 0.2
+#: Settled cycles needed before a limit is judged: three blocks of three, to see a drift.
+LIMIT_CYCLES = 9
 #: Below this amplitude relative to the mean (or to 1 for a mean near 0) a signal is steady.
 STEADY_AMPLITUDE = 1e-9
 
@@ -245,7 +247,8 @@ def _settled_from(periods, amps, means, cycles: int, tol: float) -> int | None:
 
 
 def _limit(values) -> tuple[float, float]:
-    """(value, expanded uncertainty) of what the cycles' ``values`` tend to.
+    """(value, expanded uncertainty) of what the cycles' ``values`` tend to (an infinite
+    uncertainty below :data:`LIMIT_CYCLES` values, too few to tell a drift).
 
     The values are averaged in three equal blocks, so that the sampling's jitter from cycle
     to cycle averages out. Where the block means move one way with a shrinking step, an
@@ -256,8 +259,8 @@ def _limit(values) -> tuple[float, float]:
     have no limit in sight (an infinite bar). Otherwise: the mean, with the spread's bar and
     the last step's size."""
     values = np.asarray(values, float)
-    if values.size < 6:
-        return float(np.mean(values)), _mean_u(values)
+    if values.size < LIMIT_CYCLES:  # too few to see a drift: not yet settled
+        return float(np.mean(values)), math.inf
     parts = np.array_split(values, 3)
     blocks = [float(np.mean(part)) for part in parts]
     d1, d2 = blocks[1] - blocks[0], blocks[2] - blocks[1]
