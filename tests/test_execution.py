@@ -164,7 +164,9 @@ def test_a_failure_from_a_harness_limit_is_retried_when_the_limit_is_lifted(tmp_
     """A timeout row caused by --hard-timeout is reused under the same limit (and said so,
     with the --force hint) but retried with a larger one or none."""
     store = ResultStore(tmp_path)
-    slow = Case("grid-isph", scene_for_ra(1e4), 25, {"steady_method": "march"})
+    # 41^2 marches for 1.8 s (25^2, 0.57 s, finished inside the limit once run children
+    # started warm)
+    slow = Case("grid-isph", scene_for_ra(1e4), 41, {"steady_method": "march"})
     assert run_cases([slow], store, hard_timeout=1.0)[slow.key]["status"] == "timeout"
     capfd.readouterr()
     assert run_cases([slow], store, hard_timeout=1.0)[slow.key]["status"] == "timeout"
