@@ -567,8 +567,8 @@ def _run_dask(todo, specs, store, scheduler, hard_timeout, bar, force=False) -> 
     out = {}
     client = Client(scheduler)
     try:
-        held = [w.get("resources", {}).get(MEMORY_RESOURCE)
-                for w in client.scheduler_info()["workers"].values()]
+        workers = list(client.scheduler_info()["workers"].values())
+        held = [w.get("resources", {}).get(MEMORY_RESOURCE) for w in workers]
         declared = bool(held) and all(h is not None for h in held)
         if not declared:
             print(f"cavitybench: the Dask workers do not declare their memory (dask worker "
@@ -582,7 +582,7 @@ def _run_dask(todo, specs, store, scheduler, hard_timeout, bar, force=False) -> 
                                  f"largest declares {max(held):.0f} MB")
         # a window of tasks in flight, not all of them: the scheduler then holds O(workers)
         # tasks whatever the campaign's size (docs/scaling.md)
-        threads = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+        threads = sum(w.get("nthreads", 1) for w in workers)
         waiting, futures = iter(zip(todo, specs, needs)), {}
         root = str(Path(store.root).resolve())
 

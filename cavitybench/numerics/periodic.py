@@ -40,7 +40,6 @@ That bias is the same in every cycle, so the spread does not see it; the result 
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -137,8 +136,8 @@ def _cubic(ts, ys, x):
 
 
 def _extremum(t, y, i: int) -> float:
-    """The value at the vertex of the parabola through samples i - 1, i, i + 1 (the sample
-    itself at an end or on a flat top)."""
+    """The value at the vertex of the parabola through samples i - 1, i, i + 1, a maximum or
+    a minimum (the sample itself at an end or on a flat top)."""
     if i <= 0 or i >= y.size - 1:
         return float(y[i])
     (t0, t1, t2), (y0, y1, y2) = t[i - 1:i + 2], y[i - 1:i + 2]
@@ -152,24 +151,26 @@ def _extremum(t, y, i: int) -> float:
 
 
 def cycle_values(t, y, taus) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(period, amplitude, mean) of each cycle between successive crossings ``taus``."""
-    periods, amps, means = [], [], []
-    for a, b in itertools.pairwise(taus):
-        inside = np.flatnonzero((t > a) & (t < b))
-        if inside.size < 3:
-            periods.append(b - a)
-            amps.append(np.nan)
-            means.append(np.nan)
+    """(period, amplitude, mean) of each cycle between successive crossings ``taus``; each
+    cycle reads only its own samples (found by bisection), so that a check of a long
+    history costs one pass over it."""
+    first = np.searchsorted(t, taus[:-1], side="right")  # the first sample after tau_k
+    end = np.searchsorted(t, taus[1:], side="left")  # past the last sample before tau_k+1
+    periods = np.diff(taus)
+    amps, means = np.full(periods.size, np.nan), np.full(periods.size, np.nan)
+    for c, (a, b, i, j) in enumerate(zip(taus[:-1], taus[1:], first, end)):
+        if j - i < 3:
             continue
-        ts = np.concatenate([[a], t[inside], [b]])
-        ys = np.concatenate([[np.interp(a, t, y)], y[inside], [np.interp(b, t, y)]])
-        top = inside[np.argmax(y[inside])]
-        bottom = inside[np.argmin(y[inside])]
-        # max - min, the min as minus the max of -y
-        amps.append(0.5 * (_extremum(t, y, top) + _extremum(t, -y, bottom)))
-        means.append(np.trapezoid(ys, ts) / (b - a))
-        periods.append(b - a)
-    return np.array(periods), np.array(amps), np.array(means)
+        inside = y[i:j]
+        # max - min, each at its parabola's vertex
+        amps[c] = 0.5 * (_extremum(t, y, i + int(np.argmax(inside)))
+                         - _extremum(t, y, i + int(np.argmin(inside))))
+        near_t, near_y = t[i - 1:j + 1], y[i - 1:j + 1]  # the samples around both ends
+        ts = np.concatenate([[a], t[i:j], [b]])
+        ys = np.concatenate([[np.interp(a, near_t, near_y)], inside,
+                             [np.interp(b, near_t, near_y)]])
+        means[c] = np.trapezoid(ys, ts) / (b - a)
+    return periods, amps, means
 
 
 def limit_cycle(t, y, cycles: int = DEFAULT_CYCLES, tol: float = DEFAULT_TOL) -> LimitCycle:
@@ -235,15 +236,21 @@ def _spread(values) -> float:
 
 def _settled_from(periods, amps, means, cycles: int, tol: float) -> int | None:
     """The first cycle from which every later cycle agrees within ``tol`` (at least
-    ``cycles`` of them), or None."""
-    n = len(periods)
-    first = None
-    for start in range(n - cycles, -1, -1):
-        if all(_spread(v[start:]) <= tol for v in (periods, amps, means)):
-            first = start
-        else:
-            break
-    return first
+    ``cycles`` of them), or None: the spreads of every suffix at once, from its running
+    mean, maximum and minimum taken from the end."""
+    ok = np.ones(len(periods), bool)
+    for v in (periods, amps, means):
+        back = np.asarray(v, float)[::-1]
+        count = np.arange(1, back.size + 1)
+        mean = np.cumsum(back) / count
+        top, bottom = np.maximum.accumulate(back), np.minimum.accumulate(back)
+        spread = np.maximum(top - mean, mean - bottom) / np.maximum(np.abs(mean), 1e-300)
+        ok &= (spread <= tol)[::-1]
+    ok[len(ok) - cycles + 1:] = True  # suffixes shorter than ``cycles``: judged by the longer
+    if not ok[len(ok) - cycles]:
+        return None
+    failed = np.flatnonzero(~ok[:len(ok) - cycles + 1])
+    return int(failed[-1] + 1) if failed.size else 0
 
 
 def _limit(values) -> tuple[float, float]:

@@ -21,12 +21,11 @@ file for the whole campaign, not one per run.
 from __future__ import annotations
 
 import json
-import math
 import statistics
 
 from cavitybench.analysis.reference import reference_for
 from cavitybench.analysis.uncertainty import error_flag, run_uncertainty, verdict
-from cavitybench.base.formatting import fmt, ra_tag
+from cavitybench.base.formatting import fmt, missing, ra_tag
 from cavitybench.report import plots
 from cavitybench.report.model import Report, Table
 from cavitybench.studies.scenes import scene_label
@@ -68,16 +67,12 @@ def campaign_rows(store, keys, metrics) -> list[dict]:
     columns = [c for c in (*ROW_COLUMNS, *metrics) if c in frame.columns]
     out = []
     for values in zip(*(frame[c].tolist() for c in columns)):
-        row = {c: (None if _nan(v) else v) for c, v in zip(columns, values)}
+        row = {c: (None if missing(v) else v) for c, v in zip(columns, values)}
         for c in ("scene", "uncertainty", "uncertainty_kind"):
             if isinstance(row.get(c), str):
                 row[c] = json.loads(row[c])
         out.append(row)
     return out
-
-
-def _nan(v) -> bool:
-    return isinstance(v, float) and math.isnan(v)
 
 
 def _judged(rows, metrics, store_root) -> list[dict]:
