@@ -53,6 +53,9 @@ class SpectralMarch:
         if order not in SBDF:
             raise ValueError(f"order must be one of {sorted(SBDF)}, got {order}")
         self.model, self.ra, self.dt, self.order, self.forcing = model, ra, dt, order, forcing
+        import scipy.linalg  # SciPy loads on first use (start-up: tests/test_startup.py)
+
+        self._linalg = scipy.linalg
         self.B = model.mass()
         self.J0 = model.jacobian(model.conduction_state(), ra)
         self._lu = {}
@@ -87,16 +90,13 @@ class SpectralMarch:
 
     def _factors(self, k: int):
         if k not in self._lu:
-            import scipy.linalg as sl  # SciPy loads on first use (start-up: tests/test_startup.py)
-
             A = np.asfortranarray(SBDF[k][0] * self.B.toarray() - self.dt * self.J0)
-            self._lu[k] = sl.lu_factor(A, overwrite_a=True, check_finite=False)
+            self._lu[k] = self._linalg.lu_factor(A, overwrite_a=True, check_finite=False)
         return self._lu[k]
 
     def step(self) -> np.ndarray:
         """One step; returns the new state."""
-        import scipy.linalg as sl
-
+        sl = self._linalg
         k = min(self.order, len(self._z))
         _, a, b = SBDF[k]
         dt = self.dt

@@ -80,12 +80,12 @@ def solve_steady(solver, scene, resolution: int, options: dict, progress) -> Sol
     record_eigenvalues(run, scene, options,
                        lambda shifts: leading_eigenvalues(fine, z, scene.ra, shifts,
                                                           classes=options["eigen_classes"]))
-    sol = _solution(fine, z, scene.aspect, common, run)
+    sol = solution_of(fine, z, scene.aspect, common, run)
     tail_uncertainty(sol, solver, fine, z, scene, common)
     return sol
 
 
-def _solution(model, z, aspect: float, common: dict, run) -> Solution:
+def solution_of(model, z, aspect: float, common: dict, run) -> Solution:
     """The Solution of the unknowns ``z`` of ``model``, read through its polynomials."""
     nodal = model.nodal_fields(z)
     wall = wall_nusselt(model, nodal)
@@ -116,7 +116,7 @@ def tail_uncertainty(sol: Solution, solver, fine, z, scene, common: dict) -> Non
     for n in lows:
         low = StreamfunctionTemperature(n, solver.degree_y(n, scene.aspect), scene.pr,
                                         scene.aspect, scene.horizontal_walls)
-        coarse = _solution(low, low.interpolate_from(fine, z), scene.aspect, common, sol.run)
+        coarse = solution_of(low, low.interpolate_from(fine, z), scene.aspect, common, sol.run)
         for m, c in compute_metrics(coarse, scene.aspect).items():
             v = here.get(m)
             if v is not None and c is not None and math.isfinite(v) and math.isfinite(c):

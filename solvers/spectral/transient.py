@@ -38,7 +38,7 @@ def time_step(scene, nx: int, ny: int, cfl: float) -> float:
 
 def solve_transient(solver, scene, resolution: int, options: dict, progress) -> Solution:
     """The march from rest to t_end, or to the limit cycle where the scene asks for it."""
-    from .steady import _solution  # the Solution read through the polynomials
+    from .steady import solution_of  # the Solution read through the polynomials
 
     ny = solver.degree_y(resolution, scene.aspect)
     common = dict(solver=solver.name, resolution=resolution,
@@ -100,7 +100,7 @@ def solve_transient(solver, scene, resolution: int, options: dict, progress) -> 
         sol = Solution.failed(**common, status=run.status, reason=run.reason)
         sol.run, sol.history = run, history
         return sol
-    sol = _solution(model, march.z, scene.aspect, common, run)
+    sol = solution_of(model, march.z, scene.aspect, common, run)
     sol.history = history
     return sol
 
@@ -112,8 +112,8 @@ def perturbed_steady_state(solver, scene, resolution: int, options: dict, progre
     scaled so that its largest psi is ``perturbation`` times the steady state's; the phase phi
     is drawn from the run's seed. Near a Hopf bifurcation the march then follows the growing
     mode from the start, without the transient from rest (issue 33)."""
-    from .steady import steady_state
     from .stability import CLASSES, leading_eigenvalues
+    from .steady import steady_state
 
     fine, z, _ = steady_state(solver, scene, resolution, {**options, "symmetry_reduction": True},
                               progress)
