@@ -39,7 +39,14 @@ def test_a_perturbed_start_leaves_the_steady_state_along_its_leading_mode():
     """start = perturbed: the Newton steady state plus its leading eigenvector; below the
     onset (Ra = 1e4) the perturbation decays back to that steady state."""
     steady, _, _ = run_case(Case("spectral", Scene(ra=1e4), 16), estimate=None)
-    row = _transient(1.5, start="perturbed", perturbation=1e-2)
+    scene = Scene(ra=1e4, mode="transient", t_end=1.5, history_interval=0.01,
+                  outputs=("metrics", "history"))
+    row, sol, _ = run_case(Case("spectral", scene, 16, {"start": "perturbed",
+                                                        "perturbation": 1e-2}), estimate=None)
+    assert row["status"] == "converged", row["reason"]
+    # it starts off the steady state (Nu 3.0 % above it; from rest it would be 1) and returns
+    departure = sol.history.nu_hot / steady["nu_hot_mean"] - 1
+    assert 0.01 < departure[0] < 0.1 and abs(departure[-1]) < 1e-10
     extra = row["run_extra"]
     assert extra["start"] == "perturbed" and extra["class"] in ("symmetric", "antisymmetric")
     assert extra["eigenvalue"][0] < 0  # stable: the mode decays, as exp(-15 t) here
