@@ -138,12 +138,14 @@ class _Uninterrupted(dict):
     def __init__(self, factory):
         super().__init__()
         self.factory = factory
+        self.solve_s = {}  # each reference run's own march time, for budgets that cut it
 
     def __missing__(self, kind):
         store = ResultStore(self.factory.mktemp(f"whole-{kind}"))
         row, _, _ = run_case(_case(kind), store, checkpoint_every=1e9)
         assert row["status"] == "converged"
         assert row["run_extra"]["checkpoints_saved"] == 0
+        self.solve_s[kind] = row["solve_s"]
         self[kind] = _answer(row, store.arrays(row["key"]))
         return self[kind]
 
@@ -158,14 +160,17 @@ def test_a_timed_out_run_resumes_under_a_longer_budget(tmp_path, uninterrupted):
     matrix with the generator state pyamg drew from."""
     store = ResultStore(tmp_path / "s")
     case = _case("amg")
-    first, _, _ = run_case(case, store, progress=Progress(time_budget=2.0),
+    whole = uninterrupted["amg"]
+    # a budget of half the whole march (a fixed 2 s: longer than the march on a fast day)
+    budget = 0.5 * uninterrupted.solve_s["amg"]
+    first, _, _ = run_case(case, store, progress=Progress(time_budget=budget),
                            checkpoint_every=None)
     assert first["status"] == "timeout"
     ckpt = tmp_path / "s" / "checkpoints" / f"{case.key}.npz"
     assert ckpt.exists(), "a timeout keeps its checkpoint for the retry"
     row, _, _ = run_case(case, store, force=True, checkpoint_every=None)
     assert row["run_extra"]["resumed_from"]["step"] > 0
-    _same(_answer(row, store.arrays(case.key)), uninterrupted["amg"])
+    _same(_answer(row, store.arrays(case.key)), whole)
     assert not ckpt.exists(), "a finished run removes its checkpoint"
 
 
@@ -214,13 +219,15 @@ def test_a_study_retries_a_timed_out_run_from_its_checkpoint(tmp_path, uninterru
 
     case = _case("lu")
     store = ResultStore(tmp_path / "s")
-    first = run_cases([case], store, time_budget=2.0, checkpoint_every=0.05)[case.key]
+    whole = uninterrupted["lu"]
+    budget = 0.5 * uninterrupted.solve_s["lu"]  # half the march, whatever the machine's speed
+    first = run_cases([case], store, time_budget=budget, checkpoint_every=0.05)[case.key]
     assert first["status"] == "timeout"
     assert first["run_extra"]["checkpoints_saved"] > 1
     row = run_cases([case], store, checkpoint_every=1e9)[case.key]
     assert row["run_extra"]["resumed_from"]["step"] > 0
     assert row["run_extra"]["checkpoints_saved"] == 0
-    _same(_answer(row, store.arrays(case.key)), uninterrupted["lu"])
+    _same(_answer(row, store.arrays(case.key)), whole)
 
 
 def test_sigterm_saves_the_step_it_interrupts(tmp_path, uninterrupted):
@@ -316,7 +323,7 @@ def test_the_grid_isph_march_resumes_at_any_step(tmp_path):
     _same(answer(resumed), answer(whole))
     # and stopped by its budget, it saves on the way out and the retry goes on from there
     path = tmp_path / "budget.npz"
-    stopped, _ = solve_case(case, Progress(time_budget=1.0,
+    stopped, _ = solve_case(case, Progress(time_budget=0.5 * whole.run.solve_s,
                                            checkpoint=Checkpoint(path, None, identity)))
     assert stopped.run.status == "timeout" and path.exists()
     resumed, _ = solve_case(case, Progress(checkpoint=Checkpoint(path, None, identity)))
