@@ -36,7 +36,9 @@ def test_memory_error_in_the_child_is_a_recorded_row(tmp_path):
     case = Case("fd", scene_for_ra(1e3), 11)
     rows = run_cases([case], store, memory_limit_mb=60)
     assert rows[case.key]["status"] == "error"
-    assert "child exited" in rows[case.key]["reason"]
+    # a cold child runs out while importing and exits; a warm one, forked with its imports
+    # done, runs out in the solve, which the runner records: both name the MemoryError
+    assert "MemoryError" in rows[case.key]["reason"]
 
 
 def test_parallel_jobs_give_the_serial_results(tmp_path):
