@@ -134,7 +134,9 @@ def test_a_column_of_mixed_types_round_trips(tmp_path):
     assert back["odd"].tolist() == [1.5, "text"]
 
 
-def test_an_empty_store_loads_empty(tmp_path):
+def test_an_empty_store_loads_empty(tmp_path, capsys):
     store = ResultStore(tmp_path / "s")
     assert store.load().empty
-    assert store.load().empty
+    assert store.load().empty  # from the index written by the first: not damage
+    assert "warning" not in capsys.readouterr().err
+    assert not (tmp_path / "s" / "quarantine").exists()

@@ -178,7 +178,10 @@ def _write(path: Path, frame) -> None:
             columns[name] = pa.array([None if _missing(v) else json.dumps(v) for v in values],
                                      type=pa.string())
             as_json.append(name)
-    table = pa.table(columns) if columns else pa.table({"key": pa.array([], pa.string())})
+    if not columns:  # no rows: the columns a read checks for, empty
+        columns = {"key": pa.array([], pa.string()),
+                   **{c: pa.array([], pa.int64()) for c in SIGNATURE}}
+    table = pa.table(columns)
     table = table.replace_schema_metadata({b"cavitybench_index_layout": str(INDEX_LAYOUT),
                                            JSON_COLUMNS: json.dumps(as_json)})
     buf = io.BytesIO()
