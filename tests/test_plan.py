@@ -145,3 +145,15 @@ def test_plan_answers_an_unknown_stability_with_the_leading_eigenvalues(tmp_path
     refused = planning.explore_and_plan(scene, 0.05, runner, explore=False)
     assert refused.chosen is None and "refused" in refused.advice
     assert f"{2 * math.pi / 87.0 / 40:.3g}" in refused.advice
+
+
+def test_a_transient_scene_that_asks_for_its_history_is_planned(tmp_path):
+    """The plan's steady exploring runs drop what only a march gives (it used to fail on
+    the scene's own outputs)."""
+    from cavitybench.api.scene import Scene
+    from cavitybench.studies.base import Runner
+    from cavitybench.studies.plan import explore_and_plan
+
+    scene = Scene(ra=1e4, mode="transient", t_end=0.1, outputs=("metrics", "history"))
+    plan = explore_and_plan(scene, 0.01, Runner(str(tmp_path)), explore=False)
+    assert plan.mode == "transient" and plan.chosen is None

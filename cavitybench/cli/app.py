@@ -28,8 +28,10 @@ from cavitybench.plugins import registry
 COMMANDS = {
     "compare": "cavitybench.cli.studies:compare_cmd",
     "coverage": "cavitybench.cli.studies:coverage_cmd",
+    "cycle": "cavitybench.cli.studies:cycle_cmd",
     "dashboard": "cavitybench.cli.render:dashboard_cmd",
     "export": "cavitybench.cli.render:export_cmd",
+    "hopf": "cavitybench.cli.studies:hopf_cmd",
     "onset": "cavitybench.cli.studies:onset_cmd",
     "plan": "cavitybench.cli.studies:plan_cmd",
     "reference": "cavitybench.cli.studies:reference_cmd",

@@ -18,6 +18,13 @@ Resolutions (``--resolution``, ``--resolutions``)::
 ladder for every solver), ``fd=21/41/81,fem=8/16`` (a ladder each). A command that runs one
 resolution per solver takes one value per solver; a refinement takes a ladder.
 
+Per-solver numbers (``--time-steps`` of cycle)::
+
+    SPEC  := ENTRY ("," ENTRY)*
+    ENTRY := NAME "=" NUMBER ("/" NUMBER)*
+
+``fem=1e-4/5e-5,fd=1e-6`` (the values of each solver's time-step option).
+
 Per-resolution numbers (``--ra-start`` of onset)::
 
     SPEC  := NUMBER | N "=" NUMBER ("," N "=" NUMBER)*
@@ -190,6 +197,25 @@ class ResolutionSpec:
                 raise InputError(self.field, self.text,
                                  f"at least {minimum_length} resolutions for {s}")
         return out
+
+
+def parse_per_solver_numbers(text: str | None, field: str, solvers: list[str],
+                             minimum: float = 0.0) -> dict[str, list[float]]:
+    """``NAME=V/V,NAME=V`` (the grammar above): {solver: [value, ...]}, each value above
+    ``minimum``, each name one of ``solvers``."""
+    out: dict[str, list[float]] = {}
+    for entry in (t.strip() for t in (text or "").split(",")):
+        if not entry:
+            continue
+        name, sep, values = entry.partition("=")
+        if not sep or not name.strip():
+            raise InputError(field, entry, "NAME=V1/V2/... entries separated by commas "
+                             "(fem=1e-4/5e-5,fd=1e-6)")
+        if name.strip() not in solvers:
+            raise InputError(f"{field} solver", name.strip(), f"one of {solvers}")
+        out[name.strip()] = [parse_number(v, field, minimum, exclusive=True)
+                             for v in values.split("/")]
+    return out
 
 
 def parse_options(pairs) -> dict[str, str]:

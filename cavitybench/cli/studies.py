@@ -15,13 +15,15 @@ from cavitybench.api.scene import HORIZONTAL_WALLS, load_scene
 from cavitybench.base.errors import InputError
 from cavitybench.cli.grammar import (ResolutionSpec, parse_choices, parse_fraction, parse_number,
                                      parse_numbers, parse_options, parse_per_resolution,
-                                     parse_solvers)
+                                     parse_per_solver_numbers, parse_solvers)
 from cavitybench.cli.study_options import (STUDY_FIELDS, name_from_options, name_option,
                                            out_option, run_and_write, scene_fields, scene_options,
                                            scene_ras, study_base, study_ra, with_runner)
 from cavitybench.plugins.registry import available_solvers, get_solver_class, preferred_solver
 from cavitybench.studies.compare import DEFAULT_RAS, CompareStudy
 from cavitybench.studies.coverage import CoverageStudy
+from cavitybench.studies.cycle import CycleStudy
+from cavitybench.studies.hopf import HopfStudy
 from cavitybench.studies.onset import OnsetStudy, result_json
 from cavitybench.studies.plan import explore_and_plan, run_plan
 from cavitybench.studies.reference import ReferenceStudy
@@ -195,6 +197,88 @@ def transient_cmd(ra_text, solver_list, resolution, t_end, snapshots, history_in
     run_and_write(TransientStudy(solvers, parse_number(ra_text, "--ra", 0),
                                  ResolutionSpec.parse(resolution).single(solvers), t_end,
                                  history_interval, times), runner, out, name)
+
+
+@click.command("cycle")
+@click.option("--solvers", "solver_list", default="fem,fd,grid-isph", show_default=True,
+              help="Comma-separated transient solvers judged against the reference.")
+@click.option("--ra", "ra_text", default="2.15e6", show_default=True,
+              help="Rayleigh number, past the onset of the scene's steady flow.")
+@click.option("--pr", "pr_text", default="0.71", show_default=True)
+@click.option("--aspect", "aspect_text", default="1", show_default=True)
+@click.option("--walls", type=click.Choice(list(HORIZONTAL_WALLS)), default="conducting",
+              show_default=True, help="Horizontal walls.")
+@click.option("--resolutions", default=None,
+              help="Per solver ladders: fem=16/24,fd=41/81 (default: the study's, "
+                   "cavitybench.studies.cycle.DEFAULT_RESOLUTIONS).")
+@click.option("--time-steps", "steps_text", default=None,
+              help="Values of each solver's time-step option: fem=1e-4/5e-5,fd=1e-6/1e-7 "
+                   "(default: the study's, or the option's default and its refinement).")
+@click.option("--t-end", "t_end", default="2", show_default=True,
+              help="Time by which a run must have settled on the cycle.")
+@click.option("--history-interval", "interval", default="5e-5", show_default=True)
+@click.option("--cycle-tol", "cycle_tol", default="1e-4", show_default=True,
+              help="Relative agreement of successive cycles that counts as periodic.")
+@click.option("--reference-resolutions", "ref_res", default="40/48", show_default=True,
+              help="Degrees of the spectral reference.")
+@click.option("--reference-steps", "ref_steps", default="0.15/0.1", show_default=True,
+              help="Its time-step option (cfl) values.")
+@name_option
+@out_option
+@with_runner
+def cycle_cmd(solver_list, ra_text, pr_text, aspect_text, walls, resolutions, steps_text,
+              t_end, interval, cycle_tol, ref_res, ref_steps, name, out, runner):
+    """Transient solvers on a limit cycle past the onset, against a spectral reference."""
+    solvers = parse_solvers(solver_list)
+    ladders = ResolutionSpec.parse(resolutions, "--resolutions").ladders(solvers)
+    study = CycleStudy(
+        solvers, parse_number(ra_text, "--ra", 0, exclusive=True),
+        parse_number(pr_text, "--pr", 0, exclusive=True),
+        parse_number(aspect_text, "--aspect", 0, exclusive=True), walls,
+        {s: v for s, v in ladders.items() if v}, parse_per_solver_numbers(
+            steps_text, "--time-steps", solvers), parse_number(t_end, "--t-end", 0, True),
+        parse_number(interval, "--history-interval", 0, True),
+        parse_number(cycle_tol, "--cycle-tol", 0, True),
+        reference_resolutions=[int(v) for v in parse_numbers(ref_res.replace("/", ","),
+                                                             "--reference-resolutions", 1)],
+        reference_steps=parse_numbers(ref_steps.replace("/", ","), "--reference-steps", 0,
+                                      exclusive=True))
+    run_and_write(study, runner, out, name)
+
+
+@click.command("hopf")
+@click.option("--ra", "ra_text", default="2.12e6,2.13e6,2.14e6,2.15e6", show_default=True,
+              help="Rayleigh numbers just past the onset (four or five for a fit with a bar).")
+@click.option("--solver", "solver_name", default="spectral", show_default=True)
+@click.option("--resolution", default="32", show_default=True)
+@click.option("--option", "options", multiple=True,
+              help="Solver option KEY=VALUE for every run (repeatable; over the study's "
+                   "defaults, cavitybench.studies.hopf.DEFAULT_OPTIONS).")
+@click.option("--pr", "pr_text", default="0.71", show_default=True)
+@click.option("--aspect", "aspect_text", default="1", show_default=True)
+@click.option("--walls", type=click.Choice(list(HORIZONTAL_WALLS)), default="conducting",
+              show_default=True, help="Horizontal walls.")
+@click.option("--t-end", "t_end", default="10", show_default=True,
+              help="Time by which a run must have settled on the cycle.")
+@click.option("--history-interval", "interval", default="2e-5", show_default=True)
+@click.option("--cycle-tol", "cycle_tol", default="1e-5", show_default=True)
+@name_option
+@out_option
+@with_runner
+def hopf_cmd(ra_text, solver_name, resolution, options, pr_text, aspect_text, walls, t_end,
+             interval, cycle_tol, name, out, runner):
+    """Squared cycle amplitude and frequency against Ra past the onset: Hopf consistency."""
+    solver = parse_solvers(solver_name)[0]
+    study = HopfStudy(
+        parse_numbers(ra_text, "--ra", 0, exclusive=True), solver,
+        ResolutionSpec.parse(resolution, "--resolution").single([solver])[solver],
+        parse_options(options),
+        parse_number(pr_text, "--pr", 0, exclusive=True),
+        parse_number(aspect_text, "--aspect", 0, exclusive=True), walls,
+        parse_number(t_end, "--t-end", 0, True),
+        parse_number(interval, "--history-interval", 0, True),
+        parse_number(cycle_tol, "--cycle-tol", 0, True))
+    run_and_write(study, runner, out, name)
 
 
 @click.command("reference")

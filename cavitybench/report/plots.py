@@ -453,3 +453,69 @@ def wall_nusselt(entries: list[tuple[str, dict]], title: str) -> Figure | None:
     ax.legend()
     ax.set_title(title)
     return Figure(title, png(fig))
+
+
+def cycle_histories(entries: list[tuple[str, dict]], omega: float | None,
+                    title: str) -> Figure | None:
+    """Hot-wall Nu(t) per run: the whole history (left) and its last three periods of the
+    reference frequency ``omega``, shifted so that each run's last maximum is at 0 (right),
+    where amplitude, mean and waveform compare at a glance."""
+    entries = [(lab, a) for lab, a in entries if names.HISTORY_T in a and len(a[names.HISTORY_T]) > 1]
+    if not entries:
+        return None
+    fig, (whole, tail) = figure(5.0, 1, 2)
+    period = None if not omega else 2 * np.pi / omega
+    for k, (label, a) in enumerate(entries):
+        t, nu = np.asarray(a[names.HISTORY_T], float), np.asarray(a[names.HISTORY_NU_HOT], float)
+        colour = f"C{k % 10}"
+        whole.plot(t, nu, "-", color=colour, lw=0.6, label=label)
+        if period is not None:
+            keep = t >= t[-1] - 3 * period
+            if keep.sum() > 2:
+                last = t[keep][np.argmax(np.where(t[keep] >= t[-1] - period, nu[keep], -np.inf))]
+                tail.plot((t[keep] - last) / period, nu[keep], "-", color=colour, lw=1)
+    whole.set_xlabel("t (L^2/alpha)")
+    whole.set_ylabel("Nu_m, hot wall")
+    tail.set_xlabel("(t - t of the last maximum) / reference period")
+    for ax in (whole, tail):
+        ax.grid(alpha=0.3)
+    fig.legend(*_merged_legend([whole]), loc="outside lower center", ncols=3, fontsize=7)
+    whole.set_title(title)
+    return Figure(title, png(fig))
+
+
+def hopf(res: dict, title: str) -> Figure | None:
+    """A Hopf study (:func:`cavitybench.studies.hopf.hopf_result`): A^2 against Ra with its
+    line down to zero (left), the cycle's frequency and the leading eigenvalue's against Ra
+    (right); the onsets it is judged against as vertical lines."""
+    pts = [q for q in res["points"] if q["amplitude"] is not None]
+    if not pts:
+        return None
+    fig, (amp, freq) = figure(4.5, 1, 2)
+    ra = np.array([q["ra"] for q in pts])
+    amp.plot(ra, [q["amplitude"] ** 2 for q in pts], "o", color="C0", label="limit cycle")
+    freq.plot(ra, [q["omega"] for q in pts], "o", color="C0", label="limit cycle")
+    eig = [(q["ra"], abs(q["eigenvalue"][1])) for q in res["points"] if q["eigenvalue"]]
+    if eig:
+        freq.plot(*zip(*eig), "s", mfc="none", color="C1", label="leading eigenvalue")
+    if res["ra_h"] is not None:
+        x = np.linspace(min(res["ra_h"], ra.min()), ra.max(), 50)
+        slope = res["slope"]
+        amp.plot(x, slope * (x - res["ra_h"]), "-", color="C0", lw=1, label="A^2 line")
+        freq.plot([res["ra_h"]], [res["omega_h"]], "*", color="C0", ms=10,
+                  label="cycle frequency at Ra_H")
+    for k, c in enumerate(res["checks"]):
+        for ax in (amp, freq):
+            ax.axvline(c["ra_c"], color=f"C{k + 2}", ls="--", lw=1,
+                       label=f"Ra_c: {c['against']}")
+        if c["omega_c"]:
+            freq.plot([c["ra_c"]], [c["omega_c"]], "x", color=f"C{k + 2}", ms=9)
+    amp.set_xlabel("Ra")
+    amp.set_ylabel("A^2 (A: half the peak-to-peak of Nu, hot wall)")
+    freq.set_xlabel("Ra")
+    freq.set_ylabel("angular frequency (alpha / L^2)")
+    for ax in (amp, freq):
+        ax.grid(alpha=0.3)
+    fig.legend(*_merged_legend([amp, freq]), loc="outside lower center", ncols=3, fontsize=7)
+    amp.set_title(title)
+    return Figure(title, png(fig))

@@ -30,6 +30,11 @@ FEM, at its default resolution, then twice it while the growth rate stays within
 uncertainty of zero), and without ``--explore`` the plan says how to answer it, by those
 eigenvalues or by a transient check.
 
+Past the onset the evidence is a stored limit-cycle study of the same physics and Ra
+(:mod:`cavitybench.studies.cycle`): the plan names its cheapest run whose errors in the cycle's
+frequency and amplitude against the study's reference meet the tolerance, both for a steady
+scene it refuses and for a transient scene that asks for its ``cycle``.
+
 What the scene asks for sets the mode: steady metrics only -> a steady solve (solvers that
 have a Newton method use it); ``history`` wanted (mode transient) -> a time march, chosen on
 the same spatial error estimates (the time-step error of the history is a separate check, see
@@ -70,6 +75,8 @@ class Candidate:
     note: str = ""
     #: how the estimates were obtained: "measured" (against a reference), "GCI" or "predicted"
     basis: str = ""
+    #: the solver options of the run measured (a limit cycle's time step), where they matter
+    options: dict = field(default_factory=dict)
 
     @property
     def usable(self) -> bool:
@@ -309,15 +316,73 @@ def past_onset(scene, store, tolerance: float) -> Plan | None:
     ra_c, source, omega = found
     why = (f"Ra = {scene.ra:.4g} is past the onset of unsteadiness Ra_c = {ra_c:.4g} "
            f"({source})")
-    return refusal(scene, tolerance, why, omega)
+    return refusal(scene, tolerance, why, omega, store)
 
 
-def refusal(scene, tolerance: float, why: str, omega: float | None) -> Plan:
-    """The plan that refuses a steady solve for ``why``, with the transient run instead."""
+def refusal(scene, tolerance: float, why: str, omega: float | None, store=None) -> Plan:
+    """The plan that refuses a steady solve for ``why``, with the transient run instead: the
+    one a stored cycle study measured to meet the tolerance (:func:`cycle_plan`), else one
+    whose step resolves the period (:func:`transient_check`)."""
+    measured = None if store is None else cycle_plan(scene, store, tolerance)
     advice = (f"refused: {why}; a steady solve there finds the unstable branch, not the "
               f"flow. Run it transient instead: {transient_check(scene, omega)}.")
-    return Plan(scene.name, tolerance, "transient (steady refused)", None, [], advice,
-                (UNSTABLE, why))
+    if measured is not None:
+        advice += "\n" + measured.advice
+    return Plan(scene.name, tolerance, "transient (steady refused)",
+                None if measured is None else measured.chosen,
+                [] if measured is None else measured.candidates, advice, (UNSTABLE, why))
+
+
+#: The limit cycle's values a plan past the onset must meet the tolerance on.
+CYCLE_PLAN_METRICS = ("cycle_frequency", "cycle_amplitude")
+
+
+def cycle_plan(scene, store, tolerance: float) -> Plan | None:
+    """The plan for the limit cycle of ``scene`` from the store's cycle studies of the same
+    Ra, Pr, aspect and walls (:mod:`cavitybench.studies.cycle`): per solver, its cheapest run
+    whose errors in frequency and amplitude against the study's reference both meet
+    ``tolerance``; the cheapest of those is chosen. None without such a study."""
+    from cavitybench.studies.base import load_records
+    from cavitybench.studies.cycle import cheapest_within, judged
+
+    physics = (scene.ra, scene.pr, scene.aspect, scene.horizontal_walls)
+    for record in load_records(store.root):
+        p = record.params
+        if record.kind != "cycle" or (p["ra"], p["pr"], p["aspect"],
+                                      p["horizontal_walls"]) != physics:
+            continue
+        _, _, runs = judged(p, store.records(record.keys))
+        candidates = []
+        for s in dict.fromkeys(j["row"]["solver"] for j in runs):
+            mine = [j for j in runs if j["row"]["solver"] == s]
+            best = cheapest_within(mine, tolerance, CYCLE_PLAN_METRICS)
+            if best is None:
+                candidates.append(Candidate(s, None, None, note=(
+                    f"no run of {record.stem} within {100 * tolerance:g} % in frequency and "
+                    "amplitude")))
+                continue
+            r = best["row"]
+            candidates.append(Candidate(
+                s, int(r["resolution"]), r["wall_s"],
+                {m: abs(best["errors"][m]) for m in CYCLE_PLAN_METRICS},
+                basis=f"measured on the limit cycle, {record.stem}",
+                options=dict(r.get("options") or {})))
+        usable = [c for c in candidates if c.usable]
+        chosen = min(usable, key=lambda c: c.wall_s, default=None)
+        if chosen is None:
+            advice = (f"no run of the cycle study {record.stem} meets {100 * tolerance:g} % in "
+                      "both frequency and amplitude: refine its solvers further")
+        else:
+            spec = registry.get_solver_class(chosen.solver).time_step_option()
+            advice = (f"limit cycle: {chosen.solver} at resolution {chosen.resolution} with "
+                      f"{spec.name} = {chosen.options.get(spec.name, spec.default):g}, as "
+                      f"measured by {record.stem} (errors against its reference: frequency "
+                      f"{100 * chosen.estimates['cycle_frequency']:.3g} %, amplitude "
+                      f"{100 * chosen.estimates['cycle_amplitude']:.3g} %; "
+                      f"{chosen.wall_s:.3g} s)")
+        return Plan(scene.name, tolerance, "transient (limit cycle)", chosen, candidates,
+                    advice)
+    return None
 
 
 def transient_check(scene, omega: float | None = None) -> str:
@@ -418,13 +483,19 @@ def explore_and_plan(scene, tolerance: float, runner, explore: bool, echo=print)
     refused = past_onset(scene, store, tolerance)
     if refused is not None:
         return refused
+    if scene.mode == "transient" and "cycle" in scene.outputs:
+        cycle = cycle_plan(scene, store, tolerance)
+        if cycle is not None:
+            return cycle
     stability = stored_stability(scene, store) if scene.mode == "steady" else None
     if stability is not None and stability[0] == UNKNOWN and explore:
         stability = explore_stability(scene, runner, echo)
     if stability is not None and stability[0] == UNSTABLE:
         return refusal(scene, tolerance, f"the steady state is physically unstable, "
-                       f"{stability[1]}", stability[2])
-    steady = scene.with_(mode="steady")
+                       f"{stability[1]}", stability[2], store)
+    # the exploring runs are steady: without the outputs only a march gives
+    steady = scene.with_(mode="steady", outputs=tuple(
+        o for o in scene.outputs if o not in ("history", "cycle")))
 
     def planned():
         plan = make_plan(store.records(), scene, tolerance, store.root)

@@ -63,3 +63,14 @@ def check_study_fields(fields: dict, where: str) -> None:
     unknown = sorted(set(fields) - set(STUDY_FIELDS))
     if unknown:
         raise InputError(f"{where} scene field", unknown[0], f"one of {list(STUDY_FIELDS)}")
+
+
+def cycle_scene(ra: float, pr: float = 0.71, aspect: float = 1.0,
+                horizontal_walls: str = "conducting", t_end: float = 2.0,
+                history_interval: float = 5e-5, cycle_tol: float = 1e-4):
+    """The transient scene of a limit-cycle study (:mod:`.cycle`, :mod:`.hopf`): from the
+    seed's initial state to ``t_end``, the hot-wall Nu recorded every ``history_interval``,
+    stopped once it has settled on a limit cycle within ``cycle_tol``."""
+    return study_scene(ra, pr, aspect, horizontal_walls).with_(
+        mode="transient", t_end=t_end, history_interval=history_interval, cycle_tol=cycle_tol,
+        outputs=("metrics", "history", "cycle"))

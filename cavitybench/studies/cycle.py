@@ -1,0 +1,261 @@
+"""`cavitybench cycle`: every transient solver judged on a limit cycle past the onset (issue 33).
+
+Just past the Hopf bifurcation of the steady flow, one complex pair of eigenvalues grows and the
+flow settles on a limit cycle: the hot-wall Nu oscillates at an angular frequency near the
+pair's, with an amplitude set by the nonlinear saturation. That regime tests a time scheme
+hardest. Numerical damping can kill the weakly growing oscillation (the flow then goes steady),
+a phase error shifts its frequency, and a noisy method can excite modes that should not grow.
+
+The study runs, from the seed's initial state (rest, T = 1 - x) to the periodic state:
+
+- the reference: the spectral solver at ``reference_resolutions`` and ``reference_steps``
+  (its time-step option), the finest of them the reference value, its bar the largest change
+  across the others with the cycle's own bar, in quadrature;
+- every other solver at each of its resolutions and time steps.
+
+Each run stops once its history has settled on the cycle (the one criterion,
+:func:`cavitybench.numerics.periodic.limit_cycle`), or ends ``not_periodic`` at ``t_end``.
+The report gives each run's errors in frequency, amplitude and mean Nu against the reference,
+the cheapest run of each solver within 1 % in frequency, and what went wrong where a solver
+found no cycle: the oscillation decayed (numerical damping), or it never settled (noise or a
+second mode).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from cavitybench.base.errors import InputError
+from cavitybench.base.formatting import fmt, ra_tag
+from cavitybench.harness.runner import Case
+from cavitybench.plugins import registry
+from cavitybench.report import plots
+from cavitybench.report.model import Report, Table
+from cavitybench.studies.base import Study
+from cavitybench.studies.scenes import cycle_scene
+
+#: The limit cycle's values a run is judged on.
+METRICS = ("cycle_frequency", "cycle_amplitude", "nu_hot_mean")
+
+#: The default resolutions and time-step values of each solver at Ra = 2.15e6 (conducting
+#: walls, period 3.2e-3). fem's default dt (1e-3) is for reaching a steady state; here its
+#: steps are a twentieth and a fortieth of a period.
+DEFAULT_RESOLUTIONS = {"fem": [16, 24], "fd": [41, 81], "grid-isph": [41, 61]}
+DEFAULT_STEPS = {"fem": [1e-4, 5e-5], "fd": [1e-6, 1e-7], "grid-isph": [0.5, 0.25]}
+
+
+@dataclasses.dataclass
+class CycleStudy(Study):
+    """Transient solvers on the limit cycle of one scene past the onset.
+
+    Parameters
+    ----------
+    solvers : list of str
+        The solvers judged (transient-capable; the reference solver is always run).
+    ra, pr, aspect, horizontal_walls :
+        The scene: past the onset of its steady flow.
+    resolutions : dict
+        {solver: [resolution, ...]}; :data:`DEFAULT_RESOLUTIONS`, else the solver's default.
+    time_steps : dict
+        {solver: [value of its time-step option, ...]}; :data:`DEFAULT_STEPS`, else the
+        option's default and its refinement (the option's ``refine_factor``).
+    t_end, history_interval, cycle_tol :
+        Of every run's scene (:func:`~cavitybench.studies.scenes.cycle_scene`).
+    reference_resolutions, reference_steps :
+        The spectral runs that make the reference: the first resolution with every step,
+        the last step with every resolution; the last of both is the reference value.
+    """
+
+    solvers: list = dataclasses.field(default_factory=lambda: ["fem", "fd", "grid-isph"])
+    ra: float = 2.15e6
+    pr: float = 0.71
+    aspect: float = 1.0
+    horizontal_walls: str = "conducting"
+    resolutions: dict = dataclasses.field(default_factory=dict)
+    time_steps: dict = dataclasses.field(default_factory=dict)
+    t_end: float = 2.0
+    history_interval: float = 5e-5
+    cycle_tol: float = 1e-4
+    reference: str = "spectral"
+    reference_resolutions: list = dataclasses.field(default_factory=lambda: [40, 48])
+    # cfl 0.15 and 0.1 give dt = 1e-5 and 6.25e-6 at degree 40 (history 5e-5)
+    reference_steps: list = dataclasses.field(default_factory=lambda: [0.15, 0.1])
+
+    kind = "cycle"
+    answer_tables = ("Limit cycle per run", "Cost to 1 %")
+
+    def __post_init__(self):
+        unknown = [s for s in self.solvers if s not in registry.available_solvers()]
+        if unknown:
+            raise InputError("--solvers", unknown[0], f"one of {registry.available_solvers()}")
+        for s in [*self.solvers, self.reference]:
+            cls = registry.get_solver_class(s)
+            if "transient" not in cls.capabilities.modes:
+                raise InputError("--solvers", s, "a solver with a transient mode")
+            if cls.time_step_option() is None:
+                raise InputError("--solvers", s, "a solver with a time-step option")
+        self.solvers = [s for s in self.solvers if s != self.reference]
+        self.resolutions = {s: [int(n) for n in self.resolutions.get(
+            s, DEFAULT_RESOLUTIONS.get(s, [registry.get_solver_class(s).default_resolution]))]
+            for s in self.solvers}
+        self.time_steps = {s: [float(v) for v in self.time_steps.get(s) or self._steps(s)]
+                           for s in self.solvers}
+        if not self.reference_resolutions or not self.reference_steps:
+            raise InputError("--reference", self.reference_resolutions,
+                             "at least one resolution and one time step")
+        self._scene()  # the scene's fields checked now
+
+    def _steps(self, s: str) -> list:
+        if s in DEFAULT_STEPS:
+            return DEFAULT_STEPS[s]
+        spec = registry.get_solver_class(s).time_step_option()
+        return [float(spec.default), float(spec.time_step_value(0.5))]
+
+    def _scene(self):
+        return cycle_scene(self.ra, self.pr, self.aspect, self.horizontal_walls, self.t_end,
+                           self.history_interval, self.cycle_tol)
+
+    def stem(self) -> str:
+        return f"cycle-{self.horizontal_walls}-ra{ra_tag(self.ra)}"
+
+    def _case(self, solver: str, n: int, step: float) -> Case:
+        name = registry.get_solver_class(solver).time_step_option().name
+        return Case(solver, self._scene(), n, {name: step})
+
+    def reference_cases(self) -> list:
+        first, last = self.reference_resolutions[0], self.reference_steps[-1]
+        pairs = [(first, s) for s in self.reference_steps]
+        pairs += [(n, last) for n in self.reference_resolutions[1:]]
+        return [self._case(self.reference, n, s) for n, s in pairs]
+
+    def cases(self) -> list:
+        return self.reference_cases() + [self._case(s, n, v) for s in self.solvers
+                                         for n in self.resolutions[s]
+                                         for v in self.time_steps[s]]
+
+    @classmethod
+    def render(cls, record, store) -> Report:
+        return build_cycle_report(record.params, store.records(record.keys), store)
+
+
+def reference_values(rows: list[dict]) -> dict:
+    """{metric: (value, uncertainty)} of the reference from its rows (in the order of
+    :meth:`CycleStudy.reference_cases`): the last row's value; the bar is the largest change
+    from it across the others (the time step at the first resolution, then each other
+    resolution), with the last row's own bar over its cycles, in quadrature. None for a
+    metric where a reference run found no cycle."""
+    out = {}
+    for m in METRICS:
+        vals = [r.get(m) for r in rows]
+        if not rows or any(v is None for v in vals):
+            out[m] = None
+            continue
+        best = float(vals[-1])
+        spread = max((abs(float(v) - best) for v in vals[:-1]), default=0.0)
+        own = (rows[-1].get("uncertainty") or {}).get(m) or 0.0
+        out[m] = (best, math.hypot(spread, own))
+    return out
+
+
+def misbehaviour(row: dict) -> str:
+    """What a run that found no limit cycle did instead, in words, from its status and its
+    cycle criterion's verdict."""
+    status, cyc = row.get("status"), row.get("cycle_status")
+    if status == "converged" and row.get("cycle_frequency") is not None:
+        return ""
+    if status == "diverged":
+        return "diverged"
+    if cyc in ("steady", "decaying"):
+        return "the oscillation decays: numerical damping suppresses the cycle"
+    if cyc == "too short":
+        return "too few cycles by t_end"
+    if status == "not_periodic":
+        return f"never settles on one cycle ({cyc}): noise or a second mode"
+    return str(status)
+
+
+def judged(p: dict, rows: list[dict]) -> tuple[dict, list, list]:
+    """(reference values, reference rows, judged runs) of a stored cycle study: each judged
+    run as {"row", "errors": {metric: relative error or None}}, in the study's order."""
+    ref_rows = [r for r in rows if r["solver"] == p["reference"]]
+    ref = reference_values(ref_rows)
+    runs = [{"row": r, "errors": {m: _rel(r.get(m), ref.get(m)) for m in METRICS}}
+            for r in rows if r["solver"] != p["reference"]]
+    return ref, ref_rows, runs
+
+
+def cheapest_within(runs: list, tolerance: float, metrics=("cycle_frequency",)):
+    """The judged run of least wall time whose errors in ``metrics`` are all within
+    ``tolerance``, or None."""
+    ok = [j for j in runs if all(j["errors"].get(m) is not None
+                                 and abs(j["errors"][m]) < tolerance for m in metrics)]
+    return min(ok, key=lambda j: j["row"].get("wall_s") or math.inf, default=None)
+
+
+def build_cycle_report(p: dict, rows: list[dict], store) -> Report:
+    """The stored cycle study's tables and figures."""
+    ref, ref_rows, runs = judged(p, rows)
+    head = ["solver", "resolution", "time step", "status", "t settled", "cycles",
+            "omega", "omega error", "amplitude", "amplitude error", "mean Nu", "mean Nu error",
+            "wall s", "what went wrong"]
+    table, cost = [], []
+    for r in rows:
+        line = [r["solver"], str(r["resolution"]), _step_text(r), r["status"],
+                fmt(r.get("cycle_settled_at"), 4), fmt(r.get("cycle_cycles"), 3)]
+        for m in METRICS:
+            v, u = r.get(m), (r.get("uncertainty") or {}).get(m)
+            line.append("—" if v is None else fmt(v, 7) + ("" if u is None else f" ± {u:.2g}"))
+            line.append(_error(v, ref.get(m)))
+        line += [fmt(r.get("wall_s"), 3), misbehaviour(r)]
+        table.append(line)
+    for s in dict.fromkeys(j["row"]["solver"] for j in runs):
+        best = cheapest_within([j for j in runs if j["row"]["solver"] == s], 0.01)
+        cost.append([s, "none of its runs" if best is None else
+                     f"{best['row']['resolution']}, {_step_text(best['row'])}",
+                     "—" if best is None else fmt(best["row"].get("wall_s"), 3),
+                     "—" if best is None else _error(best["row"]["cycle_frequency"],
+                                                      ref["cycle_frequency"])])
+    intro = [(f"Ra = {p['ra']:.6g}, Pr = {p['pr']:g}, aspect {p['aspect']:g}, "
+              f"{p['horizontal_walls']} horizontal walls, from rest with T = 1 - x; each run "
+              "stops once its hot-wall Nu has settled on a limit cycle (successive cycles "
+              f"agree within {p['cycle_tol']:g}) or at t = {p['t_end']:g}. omega is the "
+              "cycle's angular frequency (units alpha / L^2), the amplitude half its "
+              "peak-to-peak, the mean over whole cycles.")]
+    if all(ref.get(m) for m in METRICS):
+        intro.append("Reference (" + p["reference"] + " " + ", ".join(
+            f"{r['resolution']} {_step_text(r)}" for r in ref_rows) + "): " + ", ".join(
+            f"{m} {ref[m][0]:.7g} ± {ref[m][1]:.2g}" for m in METRICS) + " (the finest run; "
+            "its bar: the largest change across the other reference runs, with its own bar "
+            "over the cycles, in quadrature).")
+    else:
+        intro.append("No reference: a reference run found no limit cycle.")
+    tables = [Table("Limit cycle per run", head, table, notes=[
+        ("Errors are relative to the reference. The ± is each run's own spread over its "
+         "settled cycles (95 %); the time-step error shows in the change between a solver's "
+         "rows.")]),
+              Table("Cost to 1 % in omega", ["solver", "cheapest run within 1 %", "wall s",
+                                             "its omega error"], cost)]
+    omega = ref["cycle_frequency"][0] if ref.get("cycle_frequency") else None
+    fig = plots.cycle_histories([(f"{r['solver']} {r['resolution']} {_step_text(r)}",
+                                  store.arrays(r["key"])) for r in rows], omega,
+                                "Hot-wall Nu(t) of every run")
+    return Report(title=f"cavitybench limit cycle: Ra = {p['ra']:.6g}, "
+                        f"{p['horizontal_walls']} walls", intro=intro, tables=tables,
+                  figures=[] if fig is None else [fig])
+
+
+def _step_text(row: dict) -> str:
+    spec = registry.get_solver_class(row["solver"]).time_step_option()
+    return f"{spec.name} {(row.get('options') or {}).get(spec.name, spec.default):g}"
+
+
+def _rel(value, ref):
+    if value is None or ref is None or ref[0] == 0:
+        return None
+    return float(value) / ref[0] - 1.0
+
+
+def _error(value, ref) -> str:
+    e = _rel(value, ref)
+    return "—" if e is None else f"{100 * e:+.3g} %"

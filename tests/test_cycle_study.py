@@ -1,0 +1,156 @@
+"""The cycle study (issue 33): transient solvers judged on a limit cycle against a reference,
+with the cheapest run within 1 % in frequency and, where a solver finds no cycle, what it did
+instead; on oscillators whose errors are known."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cavitybench.api import TIME_STEP, OptionSpec
+from cavitybench.api.fields import TensorGridFields
+from cavitybench.api.solver import Capabilities, Solution, Solver
+from cavitybench.base.errors import InputError
+from cavitybench.harness.store import ResultStore
+from cavitybench.numerics.march import MarchControl
+from cavitybench.plugins import registry
+from cavitybench.studies.base import Runner, run_study
+from cavitybench.studies.cycle import CycleStudy, misbehaviour, reference_values
+
+OMEGA, AMPLITUDE, MEAN = 2000.0, 0.3, 8.0
+
+
+class _Reference(Solver):
+    """A saturated oscillation Nu = MEAN + A cos(omega t), exact whatever its options."""
+
+    name = "cycle-reference"
+    description = "test plugin: an exact limit cycle"
+    capabilities = Capabilities()
+    resolution_meaning = "any"
+    default_resolution = 10
+    min_resolution = 1
+    refinement_ladder = (10, 20)
+    options = (OptionSpec("dt_factor", 1.0, "time-step factor", minimum=1e-3, maximum=10.0,
+                          role=TIME_STEP, refine_factor=0.5),)
+
+    def rates(self, resolution, dt_factor):
+        """(frequency, amplitude decay rate, phase noise) of the discrete cycle."""
+        return OMEGA, 0.0, 0.0
+
+    def solve(self, scene, resolution, options, progress):
+        omega, decay, noise = self.rates(resolution, options["dt_factor"])
+        rng = np.random.default_rng(resolution)
+        ctl = MarchControl(scene, progress)
+        dt = 2 * math.pi / OMEGA / 64
+        t, phase, amp, step = 0.0, 0.0, AMPLITUDE, 0
+        while True:
+            t, step = t + dt, step + 1
+            phase += omega * dt + noise * rng.standard_normal()
+            amp *= math.exp(-decay * dt)
+            nu = MEAN + amp * math.cos(phase)
+            ctl.record(t=t, nu_hot=nu, nu_cold=nu, kinetic_energy=0.0, max_div=0.0)
+            if ctl.at_end(t):
+                break
+        x = np.linspace(0, 1, 5)
+        T = 1 - np.meshgrid(x, x, indexing="ij")[0]
+        zero = np.zeros_like(T)
+        fields = TensorGridFields(x, x, {"u": zero, "v": zero, "T": T, "psi": zero, "qx": zero})
+        sol = Solution(self.name, resolution, T.size, ctl.run_info(step, t, 0.0, 0.0),
+                       nu_hot_mean=nu, nu_cold_mean=nu, fields=fields)
+        sol.history = ctl.history_object()
+        return sol
+
+
+class _Judged(_Reference):
+    """A phase error of 3 % x dt_factor at resolution 10; at 11 a numerical damping that
+    kills the cycle; at 12 a phase noise that never lets it settle."""
+
+    name = "cycle-judged"
+
+    def rates(self, resolution, dt_factor):
+        return (OMEGA * (1 + 0.03 * dt_factor), 400.0 if resolution == 11 else 0.0,
+                0.05 if resolution == 12 else 0.0)
+
+
+@pytest.fixture
+def plugins():
+    for cls in (_Reference, _Judged):
+        registry.register_solver(cls)
+    yield
+    for cls in (_Reference, _Judged):
+        registry.unregister_solver(cls.name)
+
+
+def test_each_run_is_judged_against_the_reference(tmp_path, plugins):
+    study = CycleStudy(["cycle-judged"], ra=2.15e6, resolutions={"cycle-judged": [10, 11, 12]},
+                       time_steps={"cycle-judged": [1.0, 0.5, 0.25]}, t_end=0.1,
+                       history_interval=2 * math.pi / OMEGA / 64, cycle_tol=1e-5,
+                       reference="cycle-reference", reference_resolutions=[10, 20],
+                       reference_steps=[1.0, 0.5])
+    record, report = run_study(study, Runner(str(tmp_path)))
+    rows = ResultStore(tmp_path).records(record.keys)
+    ref = reference_values([r for r in rows if r["solver"] == "cycle-reference"])
+    assert ref["cycle_frequency"][0] == pytest.approx(OMEGA, rel=1e-6)
+    assert ref["cycle_amplitude"][0] == pytest.approx(AMPLITUDE, rel=1e-4)
+    table = next(t for t in report.tables if t.title == "Limit cycle per run")
+    by = {(r[0], r[1], r[2]): r for r in table.rows}
+    for dt, err in ((1.0, 3.0), (0.5, 1.5), (0.25, 0.75)):
+        shown = by[("cycle-judged", "10", f"dt_factor {dt:g}")][7]
+        assert float(shown.rstrip(" %")) == pytest.approx(err, rel=1e-3), shown
+    assert "numerical damping" in by[("cycle-judged", "11", "dt_factor 1")][-1]
+    assert "never settles" in by[("cycle-judged", "12", "dt_factor 1")][-1]
+    cost = next(t for t in report.tables if t.title.startswith("Cost to 1 %"))
+    assert cost.rows[0][1] == "10, dt_factor 0.25"  # the only run within 1 %
+    assert report.figures
+
+
+def test_the_reference_bar_is_its_largest_change():
+    rows = [{"cycle_frequency": 2000.0, "cycle_amplitude": 0.30, "nu_hot_mean": 8.0,
+             "uncertainty": {}},
+            {"cycle_frequency": 2000.5, "cycle_amplitude": 0.31, "nu_hot_mean": 8.0,
+             "uncertainty": {}},
+            {"cycle_frequency": 2000.4, "cycle_amplitude": 0.32, "nu_hot_mean": 8.0,
+             "uncertainty": {"cycle_frequency": 0.3}}]
+    ref = reference_values(rows)
+    assert ref["cycle_frequency"] == pytest.approx((2000.4, math.hypot(0.4, 0.3)))
+    assert ref["cycle_amplitude"] == pytest.approx((0.32, 0.02))
+    assert reference_values(rows[:1] + [{"cycle_frequency": None}])["cycle_frequency"] is None
+
+
+def test_what_went_wrong_is_named():
+    assert misbehaviour({"status": "converged", "cycle_frequency": 1.0}) == ""
+    assert misbehaviour({"status": "diverged"}) == "diverged"
+    for decayed in ("steady", "decaying"):
+        assert "damping" in misbehaviour({"status": "not_periodic", "cycle_status": decayed})
+    assert "never settles" in misbehaviour({"status": "not_periodic",
+                                            "cycle_status": "irregular"})
+
+
+def test_bad_cycle_input_is_refused_before_any_run():
+    with pytest.raises(InputError, match="--solvers"):
+        CycleStudy(["no-such-solver"])
+
+
+def test_plan_past_the_onset_names_the_run_the_study_measured(tmp_path, plugins):
+    from cavitybench.api.scene import Scene
+    from cavitybench.studies.plan import explore_and_plan
+    from cavitybench.studies.scenes import cycle_scene
+
+    study = CycleStudy(["cycle-judged"], ra=2.15e6, resolutions={"cycle-judged": [10, 11]},
+                       time_steps={"cycle-judged": [1.0, 0.25]}, t_end=0.1,
+                       history_interval=2 * math.pi / OMEGA / 64, cycle_tol=1e-5,
+                       reference="cycle-reference", reference_resolutions=[10],
+                       reference_steps=[1.0])
+    runner = Runner(str(tmp_path))
+    run_study(study, runner)
+    plan = explore_and_plan(cycle_scene(2.15e6), 0.01, runner, explore=False)
+    assert plan.mode == "transient (limit cycle)"
+    assert (plan.chosen.solver, plan.chosen.resolution) == ("cycle-judged", 10)
+    assert plan.chosen.options["dt_factor"] == 0.25  # 0.75 % in frequency; 1.0 gives 3 %
+    assert "dt_factor = 0.25" in plan.advice
+    assert explore_and_plan(cycle_scene(2.15e6), 0.005, runner, explore=False).chosen is None
+    # a steady scene past the conducting onset: refused, with the measured transient run
+    steady = Scene(ra=2.15e6, horizontal_walls="conducting")
+    refused = explore_and_plan(steady, 0.01, runner, explore=False)
+    assert refused.mode == "transient (steady refused)"
+    assert "limit cycle: cycle-judged at resolution 10 with dt_factor = 0.25" in refused.advice
