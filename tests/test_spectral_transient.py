@@ -4,6 +4,7 @@ the order of its start-up."""
 
 import math
 
+import numpy as np
 import pytest
 
 from cavitybench.api.scene import Scene
@@ -67,3 +68,30 @@ def test_the_limit_cycle_past_the_conducting_onset():
     assert abs(row["cycle_frequency"] / row["run_extra"]["eigenvalue"][1] - 1) < 0.01
     assert row["uncertainty"]["cycle_frequency"] < 1e-5 * row["cycle_frequency"]
     assert row["cycle_amplitude"] > 0.1 and row["uncertainty"]["cycle_amplitude"] < 1e-5
+
+
+def test_past_the_conducting_onset_the_march_grows_the_leading_mode():
+    """Fast tier of the limit-cycle validation (issue 33): at Ra = 2.15e6, conducting walls,
+    degree 24, the march from the perturbed steady state oscillates at the leading pair's
+    frequency and its envelope grows at its rate, over the first ten periods (the slow test
+    below and `cavitybench cycle` follow it to the limit cycle)."""
+    scene = Scene(ra=2.15e6, horizontal_walls="conducting", mode="transient", t_end=0.032,
+                  history_interval=1e-5, outputs=("metrics", "history"))
+    row, sol, _ = run_case(Case("spectral", scene, 24, {"start": "perturbed",
+                                                        "perturbation": 1e-4}), estimate=None)
+    assert row["status"] == "converged", row["reason"]
+    growth, omega = row["run_extra"]["eigenvalue"]
+    assert growth > 0, "degree 24 past its onset at 2.15e6"
+    t, nu = sol.history.t, sol.history.nu_hot
+    # frequency: upward crossings of the mean, interpolated
+    nu = nu - nu.mean()
+    up = [t[i] - nu[i] * (t[i + 1] - t[i]) / (nu[i + 1] - nu[i])
+          for i in range(len(t) - 1) if nu[i] < 0 <= nu[i + 1]]
+    measured = 2 * math.pi / ((up[-1] - up[1]) / (len(up) - 2))
+    assert measured == pytest.approx(abs(omega), rel=1e-4), (measured, omega)
+    # envelope: the rms about its own mean over each whole period, its log fitted in t
+    spans = [(t >= a) & (t < b) for a, b in zip(up[1:-1], up[2:])]
+    amp = [np.std(nu[s]) for s in spans]
+    mid = [t[s].mean() for s in spans]
+    rate = np.polyfit(mid, np.log(amp), 1)[0]
+    assert rate == pytest.approx(growth, rel=0.01), (rate, growth)
