@@ -63,12 +63,14 @@ class _Reference(Solver):
 
 class _Judged(_Reference):
     """A phase error of 3 % x dt_factor at resolution 10; at 11 a numerical damping that
-    kills the cycle; at 12 a phase noise that never lets it settle."""
+    kills the cycle at every step, at 13 above dt_factor 0.5 only; at 12 a phase noise that
+    never lets it settle."""
 
     name = "cycle-judged"
 
     def rates(self, resolution, dt_factor):
-        return (OMEGA * (1 + 0.03 * dt_factor), 400.0 if resolution == 11 else 0.0,
+        damped = resolution == 11 or (resolution == 13 and dt_factor > 0.5)
+        return (OMEGA * (1 + 0.03 * dt_factor), 400.0 if damped else 0.0,
                 0.05 if resolution == 12 else 0.0)
 
 
@@ -82,7 +84,8 @@ def plugins():
 
 
 def test_each_run_is_judged_against_the_reference(tmp_path, plugins):
-    study = CycleStudy(["cycle-judged"], ra=2.15e6, resolutions={"cycle-judged": [10, 11, 12]},
+    study = CycleStudy(["cycle-judged"], ra=2.15e6,
+                       resolutions={"cycle-judged": [10, 11, 12, 13]},
                        time_steps={"cycle-judged": [1.0, 0.5, 0.25]}, t_end=0.1,
                        history_interval=2 * math.pi / OMEGA / 64, cycle_tol=1e-5,
                        reference="cycle-reference", reference_resolutions=[10, 20],
@@ -97,7 +100,9 @@ def test_each_run_is_judged_against_the_reference(tmp_path, plugins):
     for dt, err in ((1.0, 3.0), (0.5, 1.5), (0.25, 0.75)):
         shown = by[("cycle-judged", "10", f"dt_factor {dt:g}")][7]
         assert float(shown.rstrip(" %")) == pytest.approx(err, rel=1e-3), shown
-    assert "numerical damping" in by[("cycle-judged", "11", "dt_factor 1")][-1]
+    assert "own onset" in by[("cycle-judged", "11", "dt_factor 0.25")][-1]  # every step
+    assert "time step's numerical damping" in by[("cycle-judged", "13", "dt_factor 1")][-1]
+    assert by[("cycle-judged", "13", "dt_factor 0.5")][-1] == ""
     assert "never settles" in by[("cycle-judged", "12", "dt_factor 1")][-1]
     cost = next(t for t in report.tables if t.title.startswith("Cost to 1 %"))
     assert cost.rows[0][1] == "10, dt_factor 0.25"  # the only run within 1 %
@@ -121,7 +126,8 @@ def test_what_went_wrong_is_named():
     assert misbehaviour({"status": "converged", "cycle_frequency": 1.0}) == ""
     assert misbehaviour({"status": "diverged"}) == "diverged"
     for decayed in ("steady", "decaying"):
-        assert "damping" in misbehaviour({"status": "not_periodic", "cycle_status": decayed})
+        assert "damping" in misbehaviour({"status": "not_periodic", "cycle_status": decayed,
+                                          "solver": "fem", "options": {"dt": 1e-4}})
     assert "never settles" in misbehaviour({"status": "not_periodic",
                                             "cycle_status": "irregular"})
 

@@ -158,16 +158,28 @@ def reference_values(rows: list[dict]) -> dict:
     return out
 
 
-def misbehaviour(row: dict) -> str:
+def misbehaviour(row: dict, siblings: list[dict] = ()) -> str:
     """What a run that found no limit cycle did instead, in words, from its status and its
-    cycle criterion's verdict."""
+    cycle criterion's verdict. ``siblings``: the runs of the same solver and resolution. A
+    decaying oscillation is the time step's numerical damping where a smaller step (a smaller
+    value of the time-step option: every such option refines downwards) finds the cycle;
+    where none does, the discretisation's own onset may lie above the scene's Ra."""
     status, cyc = row.get("status"), row.get("cycle_status")
     if status == "converged" and row.get("cycle_frequency") is not None:
         return ""
     if status == "diverged":
         return "diverged"
     if cyc in ("steady", "decaying"):
-        return "the oscillation decays: numerical damping suppresses the cycle"
+        name = registry.get_solver_class(row["solver"]).time_step_option().name \
+            if row["solver"] in registry.available_solvers() else None
+        step = (row.get("options") or {}).get(name)
+        finer = [r for r in siblings if step is not None
+                 and (r.get("options") or {}).get(name, step) < step]
+        if any(r.get("cycle_frequency") is not None for r in finer):
+            return ("the oscillation decays: the time step's numerical damping suppresses "
+                    "the cycle (a smaller step finds it)")
+        return ("the oscillation decays: numerical damping, or this resolution's own onset "
+                "lies above the scene's Ra" + ("" if finer else " (no smaller step run)"))
     if cyc == "too short":
         return "too few cycles by t_end"
     if status == "not_periodic":
@@ -207,7 +219,8 @@ def build_cycle_report(p: dict, rows: list[dict], store) -> Report:
             v, u = r.get(m), (r.get("uncertainty") or {}).get(m)
             line.append("—" if v is None else fmt(v, 7) + ("" if u is None else f" ± {u:.2g}"))
             line.append(_error(v, ref.get(m)))
-        line += [fmt(r.get("wall_s"), 3), misbehaviour(r)]
+        line += [fmt(r.get("wall_s"), 3), misbehaviour(r, [
+            q for q in rows if (q["solver"], q["resolution"]) == (r["solver"], r["resolution"])])]
         table.append(line)
     for s in dict.fromkeys(j["row"]["solver"] for j in runs):
         best = cheapest_within([j for j in runs if j["row"]["solver"] == s], 0.01)
