@@ -128,3 +128,17 @@ def test_crossings_interpolate_between_samples():
     t = np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0])
     y = np.array([-1.0, -1.0, 1.0, 1.0, -1.0, 3.0])
     assert np.allclose(crossings(t, y, 0.0, 0.5), [1.5, 4.25])
+
+
+def test_spectral_peaks_find_a_second_frequency_and_skip_harmonics():
+    from cavitybench.numerics.periodic import spectral_peaks
+
+    t = np.arange(0, 0.8, 5e-5)
+    y = 8 + 0.3 * np.cos(1975 * t) + 0.02 * np.cos(2 * 1975 * t + 1) + 0.01 * np.cos(1683 * t)
+    peaks = spectral_peaks(t, y)
+    assert peaks[0].omega == pytest.approx(1975, rel=1e-5) and peaks[0].power == 1.0
+    # the second is the 1683 component (power (0.01 / 0.3)^2), not the harmonic at 3950
+    assert peaks[1].omega == pytest.approx(1683, rel=1e-4)
+    assert peaks[1].power == pytest.approx((0.01 / 0.3) ** 2, rel=0.05)
+    assert all(abs(p.omega - 3950) > 50 for p in peaks)
+    assert spectral_peaks(t[:10], y[:10]) == []

@@ -290,3 +290,62 @@ def _mean_u(values) -> float:
     """Expanded (95 %) uncertainty of the mean of ``values``."""
     n = len(values)
     return coverage_factor(n) * float(np.std(values, ddof=1)) / math.sqrt(n)
+
+
+@dataclass
+class SpectralPeak:
+    """A peak of a signal's power spectrum: angular frequency and power relative to the
+    strongest peak."""
+
+    omega: float
+    power: float
+
+
+def spectral_peaks(t, y, fraction: float = 0.5, count: int = 3) -> list[SpectralPeak]:
+    """The strongest peaks of the power spectrum of the last ``fraction`` of a signal, the
+    strongest first: what a run that never settles oscillates at, and whether a second
+    frequency (not a harmonic) grows beside the first. Hann window, zero-padded to four times
+    the length, each peak refined by a parabola through the log power of its three bins;
+    harmonics of the strongest (within two resolutions of k omega_1), side lobes (within
+    three of a peak found) and the band below a fifth of it (the drift of the mean) are left
+    out. Resolution: 2 pi / (the span), about 8 a
+    unit of time over a span of 0.8."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    ok = np.isfinite(y)
+    t, y = t[ok], y[ok]
+    keep = t >= t[-1] - fraction * (t[-1] - t[0]) if t.size else t
+    t, y = t[keep], y[keep]
+    if t.size < 16:
+        return []
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    uniform = np.linspace(t[0], t[-1], t.size)
+    y = np.interp(uniform, t, y)
+    y = (y - y.mean()) * np.hanning(y.size)
+    n = 4 * y.size
+    power = np.abs(np.fft.rfft(y, n)) ** 2
+    omega = 2 * np.pi * np.fft.rfftfreq(n, dt)
+    inner = np.arange(1, power.size - 1)
+    tops = inner[(power[inner] > power[inner - 1]) & (power[inner] >= power[inner + 1])]
+    if tops.size == 0:
+        return []
+    tops = tops[np.argsort(power[tops])[::-1]]
+    step = omega[1]
+
+    def refined(i):
+        a, b, c = np.log(np.maximum(power[i - 1:i + 2], 1e-300))
+        shift = 0.5 * (a - c) / (a - 2 * b + c) if a - 2 * b + c < 0 else 0.0
+        return omega[i] + shift * step
+
+    first = refined(tops[0])
+    peaks = [SpectralPeak(float(first), 1.0)]
+    for i in tops[1:]:
+        w = refined(i)
+        k = round(w / first)
+        if w < 0.2 * first or (k >= 2 and abs(w - k * first) <= 2 * 4 * step):
+            continue  # the drift of the mean, or a harmonic of the first
+        if any(abs(w - p.omega) <= 3 * 4 * step for p in peaks):
+            continue  # a side lobe of a peak already found (Hann's are within 3 resolutions)
+        peaks.append(SpectralPeak(float(w), float(power[i] / power[tops[0]])))
+        if len(peaks) == count:
+            break
+    return peaks

@@ -26,9 +26,11 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from cavitybench.api import arrays as names
 from cavitybench.base.errors import InputError
 from cavitybench.base.formatting import fmt, ra_tag
 from cavitybench.harness.runner import Case
+from cavitybench.numerics.periodic import spectral_peaks
 from cavitybench.plugins import registry
 from cavitybench.report import plots
 from cavitybench.report.model import Report, Table
@@ -210,7 +212,7 @@ def build_cycle_report(p: dict, rows: list[dict], store) -> Report:
     ref, ref_rows, runs = judged(p, rows)
     head = ["solver", "resolution", "time step", "status", "t settled", "cycles",
             "omega", "omega error", "amplitude", "amplitude error", "mean Nu", "mean Nu error",
-            "wall s", "what went wrong"]
+            "spectrum: strongest omega", "next peak (power)", "wall s", "what went wrong"]
     table, cost = [], []
     for r in rows:
         line = [r["solver"], str(r["resolution"]), _step_text(r), r["status"],
@@ -219,6 +221,7 @@ def build_cycle_report(p: dict, rows: list[dict], store) -> Report:
             v, u = r.get(m), (r.get("uncertainty") or {}).get(m)
             line.append("—" if v is None else fmt(v, 7) + ("" if u is None else f" ± {u:.2g}"))
             line.append(_error(v, ref.get(m)))
+        line += _spectrum(store.arrays(r["key"]), ref.get("cycle_frequency"))
         line += [fmt(r.get("wall_s"), 3), misbehaviour(r, [
             q for q in rows if (q["solver"], q["resolution"]) == (r["solver"], r["resolution"])])]
         table.append(line)
@@ -256,6 +259,16 @@ def build_cycle_report(p: dict, rows: list[dict], store) -> Report:
     return Report(title=f"cavitybench limit cycle: Ra = {p['ra']:.6g}, "
                         f"{p['horizontal_walls']} walls", intro=intro, tables=tables,
                   figures=[] if fig is None else [fig])
+
+
+def _spectrum(arrays: dict, ref) -> list[str]:
+    """The two spectrum cells of a run (:func:`spectral_peaks` of its stored history)."""
+    peaks = spectral_peaks(arrays.get(names.HISTORY_T, []), arrays.get(names.HISTORY_NU_HOT, []))
+    if not peaks:
+        return ["—", "—"]
+    first = f"{peaks[0].omega:.5g} ({_error(peaks[0].omega, ref)})"
+    second = "—" if len(peaks) < 2 else f"{peaks[1].omega:.5g} ({peaks[1].power:.2g})"
+    return [first, second]
 
 
 def _step_text(row: dict) -> str:
