@@ -102,6 +102,8 @@ def test_each_run_is_judged_against_the_reference(tmp_path, plugins):
         assert float(shown.rstrip(" %")) == pytest.approx(err, rel=1e-3), shown
     assert "own onset" in by[("cycle-judged", "11", "dt_factor 0.25")][-1]  # every step
     assert "time step's numerical damping" in by[("cycle-judged", "13", "dt_factor 1")][-1]
+    assert "approaching" in misbehaviour({"status": "not_periodic",
+                                          "cycle_status": "approaching"})
     assert by[("cycle-judged", "13", "dt_factor 0.5")][-1] == ""
     assert "never settles" in by[("cycle-judged", "12", "dt_factor 1")][-1]
     cost = next(t for t in report.tables if t.title.startswith("Cost to 1 %"))

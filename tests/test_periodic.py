@@ -79,7 +79,7 @@ def test_a_slow_approach_near_the_bifurcation_is_not_taken_for_the_cycle():
     y = 8.27 + a * np.cos(OMEGA * t)
     for end in (1.0, 1.2, 1.3):
         early = limit_cycle(t[t <= end], y[t <= end], tol=1e-4)
-        assert early.status == periodic.GROWING and "approaching" in early.reason, end
+        assert early.status == periodic.APPROACHING and "approaching" in early.reason, end
     lc = limit_cycle(t[t <= 1.5], y[t <= 1.5], tol=1e-4)
     assert lc.periodic and abs(lc.amplitude - amp) <= lc.amplitude_u <= 1e-4 * amp
 

@@ -27,7 +27,8 @@ their limit one way with shrinking steps, that limit extrapolated (:func:`_limit
 extrapolation in its bar; the frequency's bar by the propagation u_omega = omega u_T / T. On an exact limit cycle the cycles differ only by the sampling of the
 signal and by what is left of the transient, which is what that spread measures.
 
-A signal that is not periodic says why: still growing, decaying, cycles that disagree
+A signal that is not periodic says why: still growing, decaying, still approaching its
+limit (cycles that agree while a slow approach is not over), cycles that disagree
 (quasi-periodic or chaotic), no oscillation (steady), or too few cycles to tell.
 
 The extrema of a cycle are refined by a parabola through the largest sample and its two
@@ -61,6 +62,8 @@ STEADY_AMPLITUDE = 1e-9
 PERIODIC = "periodic"
 GROWING = "growing"
 DECAYING = "decaying"
+#: cycles that agree, but whose slow approach to the limit is not over within the tolerance
+APPROACHING = "approaching"
 IRREGULAR = "irregular"  #: cycles that do not agree: quasi-periodic, chaotic, or a drift
 STEADY = "steady"
 TOO_SHORT = "too short"
@@ -216,7 +219,7 @@ def limit_cycle(t, y, cycles: int = DEFAULT_CYCLES, tol: float = DEFAULT_TOL) ->
     limits = [_limit(v) for v in (p, a, m)]
     left = max(u / max(abs(value), 1e-300) for value, u in limits)
     if left > tol:
-        return LimitCycle(GROWING if growth > 0 else DECAYING,
+        return LimitCycle(APPROACHING,
                           f"still approaching its limit cycle: uncertain by {left:.3g} "
                           f"(relative), more than {tol:g}", n, growth)
     (period, period_u), (amp, amp_u), (mean, mean_u) = limits

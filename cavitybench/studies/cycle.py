@@ -30,7 +30,7 @@ from cavitybench.api import arrays as names
 from cavitybench.base.errors import InputError
 from cavitybench.base.formatting import fmt, ra_tag
 from cavitybench.harness.runner import Case
-from cavitybench.numerics.periodic import spectral_peaks
+from cavitybench.numerics.periodic import limit_cycle, spectral_peaks
 from cavitybench.plugins import registry
 from cavitybench.report import plots
 from cavitybench.report.model import Report, Table
@@ -164,8 +164,9 @@ def misbehaviour(row: dict, siblings: list[dict] = ()) -> str:
     """What a run that found no limit cycle did instead, in words, from its status and its
     cycle criterion's verdict. ``siblings``: the runs of the same solver and resolution. A
     decaying oscillation is the time step's numerical damping where a smaller step (a smaller
-    value of the time-step option: every such option refines downwards) finds the cycle;
-    where none does, the discretisation's own onset may lie above the scene's Ra."""
+    value of the time-step option: every such option refines downwards) finds the cycle or
+    is still approaching it; where none does, the discretisation's own onset may lie above
+    the scene's Ra."""
     status, cyc = row.get("status"), row.get("cycle_status")
     if status == "converged" and row.get("cycle_frequency") is not None:
         return ""
@@ -177,13 +178,17 @@ def misbehaviour(row: dict, siblings: list[dict] = ()) -> str:
         step = (row.get("options") or {}).get(name)
         finer = [r for r in siblings if step is not None
                  and (r.get("options") or {}).get(name, step) < step]
-        if any(r.get("cycle_frequency") is not None for r in finer):
+        if any(r.get("cycle_frequency") is not None or r.get("cycle_status") == "approaching"
+               for r in finer):
             return ("the oscillation decays: the time step's numerical damping suppresses "
-                    "the cycle (a smaller step finds it)")
+                    "the cycle (a smaller step sustains it)")
         return ("the oscillation decays: numerical damping, or this resolution's own onset "
                 "lies above the scene's Ra" + ("" if finer else " (no smaller step run)"))
     if cyc == "too short":
         return "too few cycles by t_end"
+    if cyc == "approaching":
+        return ("still approaching its cycle at t_end: it settles slowly (a small net growth "
+                "rate); a longer t_end finds it")
     if status == "not_periodic":
         return f"never settles on one cycle ({cyc}): noise or a second mode"
     return str(status)
@@ -214,6 +219,7 @@ def build_cycle_report(p: dict, rows: list[dict], store) -> Report:
             "omega", "omega error", "amplitude", "amplitude error", "mean Nu", "mean Nu error",
             "spectrum: strongest omega", "next peak (power)", "wall s", "what went wrong"]
     table, cost = [], []
+    rows = [_rejudged(r, store.arrays(r["key"]), p["cycle_tol"]) for r in rows]
     for r in rows:
         line = [r["solver"], str(r["resolution"]), _step_text(r), r["status"],
                 fmt(r.get("cycle_settled_at"), 4), fmt(r.get("cycle_cycles"), 3)]
@@ -259,6 +265,16 @@ def build_cycle_report(p: dict, rows: list[dict], store) -> Report:
     return Report(title=f"cavitybench limit cycle: Ra = {p['ra']:.6g}, "
                         f"{p['horizontal_walls']} walls", intro=intro, tables=tables,
                   figures=[] if fig is None else [fig])
+
+
+def _rejudged(row: dict, arrays: dict, tol: float) -> dict:
+    """The row with the criterion's verdict on a run that found no cycle taken again from
+    its stored history (:func:`~cavitybench.numerics.periodic.limit_cycle`), so that a store
+    written before a verdict was added (``approaching``) reads as the criterion says now."""
+    if row.get("cycle_frequency") is not None or names.HISTORY_T not in arrays:
+        return row
+    found = limit_cycle(arrays[names.HISTORY_T], arrays[names.HISTORY_NU_HOT], tol=tol)
+    return {**row, "cycle_status": found.status}
 
 
 def _spectrum(arrays: dict, ref) -> list[str]:
