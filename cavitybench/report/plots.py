@@ -455,32 +455,65 @@ def wall_nusselt(entries: list[tuple[str, dict]], title: str) -> Figure | None:
     return Figure(title, png(fig))
 
 
-def cycle_histories(entries: list[tuple[str, dict]], omega: float | None,
-                    title: str) -> Figure | None:
-    """Hot-wall Nu(t) per run: the whole history (left) and its last three periods of the
-    reference frequency ``omega``, shifted so that each run's last maximum is at 0 (right),
-    where amplitude, mean and waveform compare at a glance."""
-    entries = [(lab, a) for lab, a in entries if names.HISTORY_T in a and len(a[names.HISTORY_T]) > 1]
-    if not entries:
+def cycle_errors(points: list[tuple[str, str, float, float]], title: str) -> Figure | None:
+    """Each run that found the limit cycle as a point: its frequency error against its
+    amplitude error (percent, against the reference), one colour per solver, each point
+    labelled with its resolution and time step. ``points``: (solver, label, omega error,
+    amplitude error) as fractions."""
+    if not points:
         return None
-    fig, (whole, tail) = figure(5.0, 1, 2)
-    period = None if not omega else 2 * np.pi / omega
-    for k, (label, a) in enumerate(entries):
-        t, nu = np.asarray(a[names.HISTORY_T], float), np.asarray(a[names.HISTORY_NU_HOT], float)
-        colour = f"C{k % 10}"
-        whole.plot(t, nu, "-", color=colour, lw=0.6, label=label)
-        if period is not None:
-            keep = t >= t[-1] - 3 * period
-            if keep.sum() > 2:
-                last = t[keep][np.argmax(np.where(t[keep] >= t[-1] - period, nu[keep], -np.inf))]
-                tail.plot((t[keep] - last) / period, nu[keep], "-", color=colour, lw=1)
-    whole.set_xlabel("t (L^2/alpha)")
-    whole.set_ylabel("Nu_m, hot wall")
-    tail.set_xlabel("(t - t of the last maximum) / reference period")
-    for ax in (whole, tail):
-        ax.grid(alpha=0.3)
-    fig.legend(*_merged_legend([whole]), loc="outside lower center", ncols=3, fontsize=7)
-    whole.set_title(title)
+    fig, ax = figure(5.0)
+    colours = {s: f"C{k % 10}" for k, s in enumerate(dict.fromkeys(p[0] for p in points))}
+    # runs on the same point (a time step that changes nothing) share one label
+    spots: dict = {}
+    for solver, label, e_omega, e_amp in points:
+        spot = (solver, round(100 * e_omega, 3), round(100 * e_amp, 3))
+        spots.setdefault(spot, []).append(label)
+    for (solver, x, y), labels in spots.items():
+        ax.plot(x, y, "o", color=colours[solver], label=solver)
+        ax.annotate("; ".join(labels), (x, y), fontsize=7, xytext=(4, 3),
+                    textcoords="offset points")
+    ax.axhline(0, color="k", lw=0.6)
+    ax.axvline(0, color="k", lw=0.6)
+    ax.set_xlabel("frequency error (%)")
+    ax.set_ylabel("amplitude error (%)")
+    ax.grid(alpha=0.3)
+    handles, labels = ax.get_legend_handles_labels()
+    once = dict(zip(labels, handles))  # one entry per solver
+    ax.legend(list(once.values()), list(once), fontsize=8)
+    ax.set_title(title)
+    return Figure(title, png(fig))
+
+
+def cycle_waveforms(entries: list[tuple[str, str, dict]], omega: float | None,
+                    title: str) -> Figure | None:
+    """The hot-wall Nu over the last three periods of the reference frequency ``omega``,
+    shifted so that each run's last maximum is at 0: amplitude, mean and waveform side by
+    side. ``entries``: (solver, label, arrays); one colour per solver, one line style per
+    entry of that solver."""
+    entries = [e for e in entries if names.HISTORY_T in e[2] and len(e[2][names.HISTORY_T]) > 2]
+    if not entries or not omega:
+        return None
+    fig, ax = figure(5.0)
+    period = 2 * np.pi / omega
+    colours = {s: f"C{k % 10}" for k, s in enumerate(dict.fromkeys(e[0] for e in entries))}
+    styles, seen = ("-", "--", ":", "-."), {}
+    for solver, label, a in entries:
+        t = np.asarray(a[names.HISTORY_T], float)
+        nu = np.asarray(a[names.HISTORY_NU_HOT], float)
+        keep = t >= t[-1] - 3 * period
+        if keep.sum() < 3:
+            continue
+        tk, nk = t[keep], nu[keep]
+        last = tk[np.argmax(np.where(tk >= t[-1] - period, nk, -np.inf))]
+        k = seen[solver] = seen.get(solver, -1) + 1
+        ax.plot((tk - last) / period, nk, styles[k % len(styles)], color=colours[solver],
+                lw=1, label=label)
+    ax.set_xlabel("(t - t of the last maximum) / reference period")
+    ax.set_ylabel("Nu_m, hot wall")
+    ax.grid(alpha=0.3)
+    fig.legend(*_merged_legend([ax]), loc="outside right center", fontsize=7)
+    ax.set_title(title)
     return Figure(title, png(fig))
 
 

@@ -223,8 +223,11 @@ def build_cycle_report(p: dict, rows: list[dict], store) -> Report:
     for r in rows:
         line = [r["solver"], str(r["resolution"]), _step_text(r), r["status"],
                 fmt(r.get("cycle_settled_at"), 4), fmt(r.get("cycle_cycles"), 3)]
+        cycled = r.get("cycle_frequency") is not None
         for m in METRICS:
-            v, u = r.get(m), (r.get("uncertainty") or {}).get(m)
+            # without a cycle the row's mean Nu is its last value, not a mean over cycles
+            v = r.get(m) if cycled else None
+            u = (r.get("uncertainty") or {}).get(m)
             line.append("—" if v is None else fmt(v, 7) + ("" if u is None else f" ± {u:.2g}"))
             line.append(_error(v, ref.get(m)))
         line += _spectrum(store.arrays(r["key"]), ref.get("cycle_frequency"))
@@ -259,12 +262,27 @@ def build_cycle_report(p: dict, rows: list[dict], store) -> Report:
               Table("Cost to 1 % in omega", ["solver", "cheapest run within 1 %", "wall s",
                                              "its omega error"], cost)]
     omega = ref["cycle_frequency"][0] if ref.get("cycle_frequency") else None
-    fig = plots.cycle_histories([(f"{r['solver']} {r['resolution']} {_step_text(r)}",
-                                  store.arrays(r["key"])) for r in rows], omega,
-                                "Hot-wall Nu(t) of every run")
+    points = [(j["row"]["solver"], f"{j['row']['resolution']}, {_step_text(j['row'])}",
+               j["errors"]["cycle_frequency"], j["errors"]["cycle_amplitude"]) for j in runs
+              if j["errors"]["cycle_frequency"] is not None
+              and j["errors"]["cycle_amplitude"] is not None]
+    # the waveforms: each solver and resolution at its smallest time step, the reference first
+    finest = {}
+    for r in rows:
+        name = registry.get_solver_class(r["solver"]).time_step_option().name
+        step = (r.get("options") or {}).get(name, math.inf)
+        if (r["solver"], r["resolution"]) not in finest or \
+                step < finest[(r["solver"], r["resolution"])][0]:
+            finest[(r["solver"], r["resolution"])] = (step, r)
+    waves = [(r["solver"], f"{r['solver']} {r['resolution']}, {_step_text(r)}",
+              store.arrays(r["key"])) for _, r in finest.values()]
+    figures = [f for f in (
+        plots.cycle_errors(points, "Limit cycle: amplitude error against frequency error"),
+        plots.cycle_waveforms(waves, omega, "Hot-wall Nu over the last three periods"))
+        if f is not None]
     return Report(title=f"cavitybench limit cycle: Ra = {p['ra']:.6g}, "
                         f"{p['horizontal_walls']} walls", intro=intro, tables=tables,
-                  figures=[] if fig is None else [fig])
+                  figures=figures)
 
 
 def _rejudged(row: dict, arrays: dict, tol: float) -> dict:
