@@ -27,6 +27,13 @@ def cli(*args, cwd=None):
     (["compare", "--solvers", "fd", "--resolution", "fem=3"], "--resolution"),
     (["compare", "--solvers", "fd", "--reference", "Nobody2020"], "--reference"),
     (["run", "dvd-1e3"], "--solver"),
+    (["cycle", "--time-steps", "fd=1e-6", "--solvers", "fem"], "--time-steps"),
+    (["cycle", "--time-steps", "fem=-1"], "--time-steps"),
+    (["cycle", "--solvers", "nosuch"], "solver"),
+    (["cycle", "--reference-resolutions", "abc"], "--reference-resolutions"),
+    (["hopf", "--ra", "2.1e6"], "--ra"),
+    (["hopf", "--option", "start=sideways"], "start"),
+    (["hopf", "--resolution", "3.5"], "--resolution"),
 ])
 def test_bad_input_exit_2_no_traceback(args, needle, tmp_path):
     out = cli(*args, cwd=tmp_path)
