@@ -106,8 +106,11 @@ def test_each_run_is_judged_against_the_reference(tmp_path, plugins):
                                           "cycle_status": "approaching"})
     assert by[("cycle-judged", "13", "dt_factor 0.5")][-1] == ""
     assert "never settles" in by[("cycle-judged", "12", "dt_factor 1")][-1]
-    cost = next(t for t in report.tables if t.title.startswith("Cost to 1 %"))
-    assert cost.rows[0][1] == "10, dt_factor 0.25"  # the only run within 1 %
+    cost = {r[0]: r for r in next(t for t in report.tables
+                                   if t.title.startswith("Cost to 1 %")).rows}
+    assert cost["cycle-judged"][1] == "10, dt_factor 0.25"  # the only run within 1 %
+    # the reference's runs but its finest are judged too (both exact here)
+    assert cost["cycle-reference"][1] in ("10, dt_factor 1", "10, dt_factor 0.5")
     assert report.figures
 
 

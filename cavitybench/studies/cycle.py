@@ -196,11 +196,14 @@ def misbehaviour(row: dict, siblings: list[dict] = ()) -> str:
 
 def judged(p: dict, rows: list[dict]) -> tuple[dict, list, list]:
     """(reference values, reference rows, judged runs) of a stored cycle study: each judged
-    run as {"row", "errors": {metric: relative error or None}}, in the study's order."""
+    run as {"row", "errors": {metric: relative error or None}}, in the study's order. The
+    reference runs but the last (the reference value itself) are judged too: their
+    differences from the finest are measured errors, and one of them may be the cheapest
+    way to a tolerance."""
     ref_rows = [r for r in rows if r["solver"] == p["reference"]]
     ref = reference_values(ref_rows)
     runs = [{"row": r, "errors": {m: _rel(r.get(m), ref.get(m)) for m in METRICS}}
-            for r in rows if r["solver"] != p["reference"]]
+            for r in ref_rows[:-1] + [r for r in rows if r["solver"] != p["reference"]]]
     return ref, ref_rows, runs
 
 
