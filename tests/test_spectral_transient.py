@@ -45,9 +45,10 @@ def test_a_perturbed_start_leaves_the_steady_state_along_its_leading_mode():
     row, sol, _ = run_case(Case("spectral", scene, 16, {"start": "perturbed",
                                                         "perturbation": 1e-2}), estimate=None)
     assert row["status"] == "converged", row["reason"]
-    # it starts off the steady state (Nu 3.0 % above it; from rest it would be 1) and returns
+    # it starts off the steady state (Nu 3.0 % from it, the side set by the seeded phase;
+    # from rest it would be 1) and returns
     departure = sol.history.nu_hot / steady["nu_hot_mean"] - 1
-    assert 0.01 < departure[0] < 0.1 and abs(departure[-1]) < 1e-10
+    assert 0.01 < abs(departure[0]) < 0.1 and abs(departure[-1]) < 1e-10
     extra = row["run_extra"]
     assert extra["start"] == "perturbed" and extra["class"] in ("symmetric", "antisymmetric")
     assert extra["eigenvalue"][0] < 0  # stable: the mode decays, as exp(-15 t) here
@@ -95,3 +96,19 @@ def test_past_the_conducting_onset_the_march_grows_the_leading_mode():
     mid = [t[s].mean() for s in spans]
     rate = np.polyfit(mid, np.log(amp), 1)[0]
     assert rate == pytest.approx(growth, rel=0.01), (rate, growth)
+
+
+def test_the_perturbed_start_is_the_same_whatever_ran_before():
+    """The start is a function of the run's key: neither the eigensolver's start vector nor
+    the eigenvector's phase may depend on the eigenproblems solved before in the process
+    (ARPACK's own start vector comes from a generator that lives on in it)."""
+    scene = Scene(ra=1e4, mode="transient", t_end=0.02, history_interval=0.01,
+                  outputs=("metrics", "history"))
+    case = Case("spectral", scene, 16, {"start": "perturbed", "perturbation": 1e-2})
+    first, a, _ = run_case(case, estimate=None)
+    for ra in (2e4, 5e4):  # other eigenproblems in between
+        run_case(Case("spectral", Scene(ra=ra, outputs=("metrics", "eigenvalues")), 16),
+                 estimate=None)
+    again, b, _ = run_case(case, estimate=None)
+    assert again["run_extra"]["eigenvalue"] == first["run_extra"]["eigenvalue"]
+    np.testing.assert_array_equal(a.history.nu_hot, b.history.nu_hot)

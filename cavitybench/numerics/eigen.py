@@ -104,8 +104,11 @@ def eigenvalues_near(J, B, shift: complex, k: int = 10, tol: float = 1e-9,
             return sl.lu_solve(factors, v, check_finite=False)
     op = LinearOperator((n, n), matvec=lambda v: solve(B @ v), dtype=complex)
     k = min(k, n - 2)
+    # a fixed start vector: ARPACK's own is drawn from a generator that lives on in the
+    # process, so a run's eigenvalues would depend on the eigenproblems solved before it
+    v0 = np.random.default_rng(n).standard_normal(n).astype(complex)
     mu = eigs(op, k=k, which="LM", tol=tol, return_eigenvectors=False,
-              ncv=min(n, max(2 * k + 1, 20)))
+              ncv=min(n, max(2 * k + 1, 20)), v0=v0)
     mu = mu[np.abs(mu) > 0]
     return shift + 1.0 / mu
 

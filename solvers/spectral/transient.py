@@ -136,7 +136,8 @@ def perturbed_steady_state(solver, scene, resolution: int, options: dict, progre
 
 def _eigenvector(model, z, ra: float, parity: int, lam: complex) -> np.ndarray:
     """The eigenvector of J v = lam B v on a symmetry class, by inverse iteration from the
-    eigenvalue the search found: one complex LU of J - lam B."""
+    eigenvalue the search found (one complex LU of J - lam B), unit length, with its largest
+    entry real and positive."""
     import scipy.linalg as sl  # SciPy loads on first use (start-up: tests/test_startup.py)
 
     J, B = model.jacobian(z, ra, parity), model.mass(parity).toarray()
@@ -145,4 +146,7 @@ def _eigenvector(model, z, ra: float, parity: int, lam: complex) -> np.ndarray:
     for _ in range(4):
         v = sl.lu_solve(lu, B @ v, check_finite=False)
         v /= np.linalg.norm(v)
-    return v
+    # its phase fixed (largest entry real and positive): inverse iteration leaves it set by
+    # the last digits of lam, so the seeded phase of the start would not be the run's own
+    big = v[np.argmax(np.abs(v))]
+    return v * (abs(big) / big)
