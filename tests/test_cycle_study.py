@@ -114,17 +114,21 @@ def test_each_run_is_judged_against_the_reference(tmp_path, plugins):
     assert report.figures
 
 
-def test_the_reference_bar_is_its_largest_change():
-    rows = [{"cycle_frequency": 2000.0, "cycle_amplitude": 0.30, "nu_hot_mean": 8.0,
-             "uncertainty": {}},
-            {"cycle_frequency": 2000.5, "cycle_amplitude": 0.31, "nu_hot_mean": 8.0,
-             "uncertainty": {}},
-            {"cycle_frequency": 2000.4, "cycle_amplitude": 0.32, "nu_hot_mean": 8.0,
-             "uncertainty": {"cycle_frequency": 0.3}}]
+def test_the_reference_bar_is_its_last_steps_in_time_and_resolution(plugins):
+    def row(n, dt, omega, amp, u=None):
+        return {"solver": "cycle-reference", "resolution": n, "options": {"dt_factor": dt},
+                "cycle_frequency": omega, "cycle_amplitude": amp, "nu_hot_mean": 8.0,
+                "uncertainty": {} if u is None else {"cycle_frequency": u}}
+
+    rows = [row(40, 1.0, 2000.0, 0.30), row(40, 0.5, 2000.5, 0.31), row(40, 0.25, 2000.6, 0.312),
+            row(48, 0.25, 2000.4, 0.32), row(56, 0.25, 2000.45, 0.321, u=0.03)]
     ref = reference_values(rows)
-    assert ref["cycle_frequency"] == pytest.approx((2000.4, math.hypot(0.4, 0.3)))
-    assert ref["cycle_amplitude"] == pytest.approx((0.32, 0.02))
-    assert reference_values(rows[:1] + [{"cycle_frequency": None}])["cycle_frequency"] is None
+    # value: 56 at the smallest step; bar: the last halving of the step (at 40), the last
+    # refinement (48 -> 56) and the run's own spread; the coarsest runs do not count
+    assert ref["cycle_frequency"] == pytest.approx((2000.45, math.hypot(0.1, 0.05, 0.03)))
+    assert ref["cycle_amplitude"] == pytest.approx((0.321, math.hypot(0.002, 0.001)))
+    rows[1]["cycle_frequency"] = None
+    assert reference_values(rows)["cycle_frequency"] is None
 
 
 def test_what_went_wrong_is_named():

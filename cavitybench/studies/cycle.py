@@ -142,21 +142,38 @@ class CycleStudy(Study):
 
 
 def reference_values(rows: list[dict]) -> dict:
-    """{metric: (value, uncertainty)} of the reference from its rows (in the order of
-    :meth:`CycleStudy.reference_cases`): the last row's value; the bar is the largest change
-    from it across the others (the time step at the first resolution, then each other
-    resolution), with the last row's own bar over its cycles, in quadrature. None for a
-    metric where a reference run found no cycle."""
+    """{metric: (value, uncertainty)} of the reference from its runs
+    (:meth:`CycleStudy.reference_cases`): the value of the finest run, at the highest
+    resolution and its smallest time step. Its bar is made from three parts in quadrature:
+    the time step's part, the change between the two smallest steps at a resolution run
+    with several; the resolution's part, the change between the two highest resolutions at
+    that smallest step; and the finest run's own spread over its cycles. None for a metric
+    where a reference run found no cycle."""
+    if not rows:
+        return {m: None for m in METRICS}
+    spec = registry.get_solver_class(rows[0]["solver"]).time_step_option()
+
+    def step(r):
+        return float((r.get("options") or {}).get(spec.name, spec.default))
+
+    finest = max(rows, key=lambda r: (int(r["resolution"]), -step(r)))
+    by_n: dict = {}
+    for r in rows:
+        by_n.setdefault(int(r["resolution"]), []).append(r)
+    in_time = next((sorted(g, key=step)[:2] for g in by_n.values() if len(g) >= 2), [])
+    in_space = sorted((r for r in rows if step(r) == step(finest)),
+                      key=lambda r: -int(r["resolution"]))[:2]
     out = {}
     for m in METRICS:
-        vals = [r.get(m) for r in rows]
-        if not rows or any(v is None for v in vals):
+        if any(r.get(m) is None for r in rows):
             out[m] = None
             continue
-        best = float(vals[-1])
-        spread = max((abs(float(v) - best) for v in vals[:-1]), default=0.0)
-        own = (rows[-1].get("uncertainty") or {}).get(m) or 0.0
-        out[m] = (best, math.hypot(spread, own))
+        parts = []
+        for pair in (in_time, in_space):
+            if len(pair) == 2:
+                parts.append(abs(float(pair[0][m]) - float(pair[1][m])))
+        parts.append((finest.get("uncertainty") or {}).get(m) or 0.0)
+        out[m] = (float(finest[m]), math.hypot(*parts))
     return out
 
 
