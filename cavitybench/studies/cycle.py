@@ -9,8 +9,9 @@ a phase error shifts its frequency, and a noisy method can excite modes that sho
 The study runs, from the seed's initial state (rest, T = 1 - x) to the periodic state:
 
 - the reference: the spectral solver at ``reference_resolutions`` and ``reference_steps``
-  (its time-step option), the finest of them the reference value, its bar the largest change
-  across the others with the cycle's own bar, in quadrature;
+  (its time-step option), the finest run the reference value; its bar the last refinement
+  in time and in degree with the cycle's own spread, in quadrature
+  (:func:`reference_values`);
 - every other solver at each of its resolutions and time steps.
 
 Each run stops once its history has settled on the cycle (the one criterion,
@@ -66,7 +67,8 @@ class CycleStudy(Study):
         Of every run's scene (:func:`~cavitybench.studies.scenes.cycle_scene`).
     reference_resolutions, reference_steps :
         The spectral runs that make the reference: the first resolution with every step,
-        the last step with every resolution; the last of both is the reference value.
+        the last step with every resolution; the last of both is the reference value
+        (:func:`reference_values`).
     """
 
     solvers: list = dataclasses.field(default_factory=lambda: ["fem", "fd", "grid-isph"])
