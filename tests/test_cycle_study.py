@@ -144,6 +144,10 @@ def test_what_went_wrong_is_named():
 def test_bad_cycle_input_is_refused_before_any_run():
     with pytest.raises(InputError, match="--solvers"):
         CycleStudy(["no-such-solver"])
+    with pytest.raises(InputError, match="--reference-steps"):
+        CycleStudy(reference_steps=[0.1, 0.15])
+    with pytest.raises(InputError, match="--reference-resolutions"):
+        CycleStudy(reference_resolutions=[])
 
 
 def test_plan_past_the_onset_names_the_run_the_study_measured(tmp_path, plugins):

@@ -105,9 +105,14 @@ class CycleStudy(Study):
             for s in self.solvers}
         self.time_steps = {s: [float(v) for v in self.time_steps.get(s) or self._steps(s)]
                            for s in self.solvers}
-        if not self.reference_resolutions or not self.reference_steps:
-            raise InputError("--reference", self.reference_resolutions,
-                             "at least one resolution and one time step")
+        for name, values in (("--reference-resolutions", self.reference_resolutions),
+                             ("--reference-steps", self.reference_steps)):
+            if not values:
+                raise InputError(name, values, "at least one value")
+        if sorted(self.reference_steps, reverse=True) != list(self.reference_steps):
+            raise InputError("--reference-steps", self.reference_steps,
+                             "values from the largest step to the smallest (the last is the "
+                             "reference's)")
         self._scene()  # the scene's fields checked now
 
     def _steps(self, s: str) -> list:
