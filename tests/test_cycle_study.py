@@ -6,13 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from signal_solvers import SignalSolver
 
 from cavitybench.api import TIME_STEP, OptionSpec
-from cavitybench.api.fields import TensorGridFields
-from cavitybench.api.solver import Capabilities, Solution, Solver
 from cavitybench.base.errors import InputError
 from cavitybench.harness.store import ResultStore
-from cavitybench.numerics.march import MarchControl
 from cavitybench.plugins import registry
 from cavitybench.studies.base import Runner, run_study
 from cavitybench.studies.cycle import CycleStudy, misbehaviour, reference_values
@@ -20,16 +18,12 @@ from cavitybench.studies.cycle import CycleStudy, misbehaviour, reference_values
 OMEGA, AMPLITUDE, MEAN = 2000.0, 0.3, 8.0
 
 
-class _Reference(Solver):
+class _Reference(SignalSolver):
     """A saturated oscillation Nu = MEAN + A cos(omega t), exact whatever its options."""
 
     name = "cycle-reference"
     description = "test plugin: an exact limit cycle"
-    capabilities = Capabilities()
     resolution_meaning = "any"
-    default_resolution = 10
-    min_resolution = 1
-    refinement_ladder = (10, 20)
     options = (OptionSpec("dt_factor", 1.0, "time-step factor", minimum=1e-3, maximum=10.0,
                           role=TIME_STEP, refine_factor=0.5),)
 
@@ -37,28 +31,17 @@ class _Reference(Solver):
         """(frequency, amplitude decay rate, phase noise) of the discrete cycle."""
         return OMEGA, 0.0, 0.0
 
-    def solve(self, scene, resolution, options, progress):
+    def step(self, scene, resolution, options):
+        return 2 * math.pi / OMEGA / 64
+
+    def signal(self, scene, resolution, options, dt):
         omega, decay, noise = self.rates(resolution, options["dt_factor"])
         rng = np.random.default_rng(resolution)
-        ctl = MarchControl(scene, progress)
-        dt = 2 * math.pi / OMEGA / 64
-        t, phase, amp, step = 0.0, 0.0, AMPLITUDE, 0
+        phase, amp = 0.0, AMPLITUDE
         while True:
-            t, step = t + dt, step + 1
             phase += omega * dt + noise * rng.standard_normal()
             amp *= math.exp(-decay * dt)
-            nu = MEAN + amp * math.cos(phase)
-            ctl.record(t=t, nu_hot=nu, nu_cold=nu, kinetic_energy=0.0, max_div=0.0)
-            if ctl.at_end(t):
-                break
-        x = np.linspace(0, 1, 5)
-        T = 1 - np.meshgrid(x, x, indexing="ij")[0]
-        zero = np.zeros_like(T)
-        fields = TensorGridFields(x, x, {"u": zero, "v": zero, "T": T, "psi": zero, "qx": zero})
-        sol = Solution(self.name, resolution, T.size, ctl.run_info(step, t, 0.0, 0.0),
-                       nu_hot_mean=nu, nu_cold_mean=nu, fields=fields)
-        sol.history = ctl.history_object()
-        return sol
+            yield MEAN + amp * math.cos(phase)
 
 
 class _Judged(_Reference):

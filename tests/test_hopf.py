@@ -6,11 +6,9 @@ import math
 
 import numpy as np
 import pytest
+from signal_solvers import SignalSolver
 
-from cavitybench.api.fields import TensorGridFields
-from cavitybench.api.solver import Capabilities, Solution, Solver
 from cavitybench.base.errors import InputError
-from cavitybench.numerics.march import MarchControl
 from cavitybench.plugins import registry
 from cavitybench.studies.base import Runner, run_study
 from cavitybench.studies.hopf import HopfStudy, hopf_result, line_fit, zero_of
@@ -27,7 +25,7 @@ def _normal_form(ra: float, sign: float) -> tuple[float, float, float]:
     return growth, a2, OMEGA_C * (1 + 0.05 * mu)
 
 
-class _HopfOscillator(Solver):
+class _HopfOscillator(SignalSolver):
     """Nu = MEAN + A cos(omega t) with A marched by the normal form's exact step, from 0.8 of
     its saturated amplitude; it records the growth rate and frequency it starts with as the
     spectral solver's perturbed start does. Resolution 10: supercritical, 11: A^2 falling,
@@ -35,37 +33,30 @@ class _HopfOscillator(Solver):
 
     name = "hopf-oscillator"
     description = "test plugin: the Hopf normal form's Nu history"
-    capabilities = Capabilities()
     resolution_meaning = "10 supercritical, 11 falling amplitude, 12 cycle below the onset"
-    default_resolution = 10
     min_resolution = 10
     refinement_ladder = (10, 11, 12)
 
-    def solve(self, scene, resolution, options, progress):
-        growth, a2, omega = _normal_form(scene.ra, {10: 1.0, 11: -1.0, 12: 0.0}[resolution])
+    def _form(self, scene, resolution):
+        return _normal_form(scene.ra, {10: 1.0, 11: -1.0, 12: 0.0}[resolution])
+
+    def step(self, scene, resolution, options):
+        return 2 * math.pi / self._form(scene, resolution)[2] / 64
+
+    def extra(self, scene, resolution, options):
+        growth, _, omega = self._form(scene, resolution)
+        return {"eigenvalue": [growth, omega]}
+
+    def signal(self, scene, resolution, options, dt):
+        _, a2, omega = self._form(scene, resolution)
         rate, lam = 2 * 200.0, 200.0 / a2  # approach rate fixed: each run settles alike
-        ctl = MarchControl(scene, progress)
-        dt = 2 * math.pi / omega / 64
-        amp, t, step = 0.8 * math.sqrt(a2), 0.0, 0
+        amp, t = 0.8 * math.sqrt(a2), 0.0
+        e = math.exp(rate * dt)
         while True:
             # exact solution of dA/dt = (rate / 2) A - lam A^3 over one step
-            e = math.exp(rate * dt)
             amp = amp * math.sqrt(e / (1 + 2 * lam * amp ** 2 * (e - 1) / rate))
-            t, step = t + dt, step + 1
-            nu = MEAN + amp * math.cos(omega * t)
-            ctl.record(t=t, nu_hot=nu, nu_cold=nu, kinetic_energy=0.0, max_div=0.0)
-            if ctl.at_end(t):
-                break
-        x = np.linspace(0, 1, 5)
-        T = 1 - np.meshgrid(x, x, indexing="ij")[0]
-        zero = np.zeros_like(T)
-        fields = TensorGridFields(x, x, {"u": zero, "v": zero, "T": T, "psi": zero, "qx": zero})
-        run = ctl.run_info(step, t, 0.0, 0.0)
-        run.extra["eigenvalue"] = [growth, omega]
-        sol = Solution(self.name, resolution, T.size, run, nu_hot_mean=nu, nu_cold_mean=nu,
-                       fields=fields)
-        sol.history = ctl.history_object()
-        return sol
+            t += dt
+            yield MEAN + amp * math.cos(omega * t)
 
 
 @pytest.fixture

@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 import pytest
+from signal_solvers import SignalSolver
 
 from cavitybench.api.scene import Scene
-from cavitybench.api.fields import TensorGridFields
-from cavitybench.api.solver import Capabilities, Progress, Solution, Solver, Status
+from cavitybench.api.solver import Progress, Status
 from cavitybench.base.errors import InputError
 from cavitybench.harness.runner import CYCLE_KIND, Case, row_to_json, run_case
 from cavitybench.numerics.march import MarchControl
@@ -19,40 +19,27 @@ from cavitybench.plugins import registry
 OMEGA, AMPLITUDE, MEAN = 1966.0, 0.05, 6.0
 
 
-class _Oscillator(Solver):
+class _Oscillator(SignalSolver):
     """A march of the Stuart-Landau amplitude equation dA/dt = sigma A (1 - A^2 / a^2) as the
     hot-wall Nu = MEAN + A cos(omega t), run through the shared run control: it saturates at
     resolution 10 and grows without bound (the saturation removed) at 11."""
 
     name = "oscillator"
     description = "test plugin: a Hopf oscillator's Nu history"
-    capabilities = Capabilities()
     resolution_meaning = "10 saturates, 11 grows"
-    default_resolution = 10
     min_resolution = 10
     refinement_ladder = (10, 11)
 
-    def solve(self, scene, resolution, options, progress):
-        ctl = MarchControl(scene, progress)
-        sigma, dt = 80.0, 2 * math.pi / OMEGA / 50
-        amp, t, step = 1e-3, 0.0, 0
+    def step(self, scene, resolution, options):
+        return 2 * math.pi / OMEGA / 50
+
+    def signal(self, scene, resolution, options, dt):
+        sigma, amp, t = 80.0, 1e-3, 0.0
         while True:
             saturation = (1 - amp ** 2 / AMPLITUDE ** 2) if resolution == 10 else 1.0
             amp *= math.exp(sigma * saturation * dt)
-            t, step = t + dt, step + 1
-            nu = MEAN + amp * math.cos(OMEGA * t)
-            ctl.record(t=t, nu_hot=nu, nu_cold=nu, kinetic_energy=0.0, max_div=0.0)
-            if ctl.at_end(t):
-                break
-        x = np.linspace(0, 1, 5)
-        T = 1 - np.meshgrid(x, x, indexing="ij")[0]
-        zero = np.zeros_like(T)
-        fields = TensorGridFields(x, x, {"u": zero, "v": zero, "T": T, "psi": zero, "qx": zero})
-        sol = Solution(self.name, resolution, T.size,
-                       ctl.run_info(step, t, 0.0, 0.0), nu_hot_mean=nu, nu_cold_mean=nu,
-                       fields=fields)
-        sol.history = ctl.history_object()
-        return sol
+            t += dt
+            yield MEAN + amp * math.cos(OMEGA * t)
 
 
 @pytest.fixture
