@@ -106,10 +106,14 @@ def test_the_reference_bar_is_its_last_steps_in_time_and_resolution(plugins):
     rows = [row(40, 1.0, 2000.0, 0.30), row(40, 0.5, 2000.5, 0.31), row(40, 0.25, 2000.6, 0.312),
             row(48, 0.25, 2000.4, 0.32), row(56, 0.25, 2000.45, 0.321, u=0.03)]
     ref = reference_values(rows)
-    # value: 56 at the smallest step; bar: the last halving of the step (at 40), the last
-    # refinement (48 -> 56) and the run's own spread; the coarsest runs do not count
-    assert ref["cycle_frequency"] == pytest.approx((2000.45, math.hypot(0.1, 0.05, 0.03)))
-    assert ref["cycle_amplitude"] == pytest.approx((0.321, math.hypot(0.002, 0.001)))
+    # value: 56 at the smallest step. Bar: the time step's GCI from the three steps at 40
+    # (differences 0.5 then 0.1: order log2 5, so 1.25 x 0.1 / (2^p - 1) = 0.03125), the
+    # last refinement in degree (48 -> 56) and the run's own spread
+    assert ref["cycle_frequency"] == pytest.approx((2000.45, math.hypot(0.03125, 0.05, 0.03)))
+    assert ref["cycle_amplitude"] == pytest.approx((0.321, math.hypot(0.000625, 0.001)))
+    # two steps: the change between them
+    two = reference_values(rows[1:])
+    assert two["cycle_frequency"] == pytest.approx((2000.45, math.hypot(0.1, 0.05, 0.03)))
     rows[1]["cycle_frequency"] = None
     assert reference_values(rows)["cycle_frequency"] is None
 

@@ -9,9 +9,9 @@ a phase error shifts its frequency, and a noisy method can excite modes that sho
 The study runs, from the seed's initial state (rest, T = 1 - x) to the periodic state:
 
 - the reference: the spectral solver at ``reference_resolutions`` and ``reference_steps``
-  (its time-step option), the finest run the reference value; its bar the last refinement
-  in time and in degree with the cycle's own spread, in quadrature
-  (:func:`reference_values`);
+  (its time-step option), the finest run the reference value; its bar the time step's
+  grid convergence index at its observed order, the last refinement in degree and the
+  cycle's own spread, in quadrature (:func:`reference_values`);
 - every other solver at each of its resolutions and time steps.
 
 Each run stops once its history has settled on the cycle (the one criterion,
@@ -152,10 +152,17 @@ def reference_values(rows: list[dict]) -> dict:
     """{metric: (value, uncertainty)} of the reference from its runs
     (:meth:`CycleStudy.reference_cases`): the value of the finest run, at the highest
     resolution and its smallest time step. Its bar is made from three parts in quadrature:
-    the time step's part, the change between the two smallest steps at a resolution run
-    with several; the resolution's part, the change between the two highest resolutions at
-    that smallest step; and the finest run's own spread over its cycles. None for a metric
-    where a reference run found no cycle."""
+
+    - the time step's: at the resolution run with several steps, the three smallest give
+      the observed order p and the grid convergence index of the smallest, 1.25 |f1 - f2| /
+      (r^p - 1) (:func:`~cavitybench.analysis.convergence.three_grid`; Celik et al. 2008),
+      scaled to the finest run's step as h^p; with two steps, or no monotone order, the
+      change between the two smallest;
+    - the resolution's: the change between the two highest resolutions at the smallest step;
+    - the finest run's own spread over its cycles.
+
+    A step is the run's ``dt`` where it records one, else its time-step option's value.
+    None for a metric where a reference run found no cycle."""
     if not rows:
         return {m: None for m in METRICS}
     spec = registry.get_solver_class(rows[0]["solver"]).time_step_option()
@@ -163,11 +170,14 @@ def reference_values(rows: list[dict]) -> dict:
     def step(r):
         return float((r.get("options") or {}).get(spec.name, spec.default))
 
+    def dt(r):
+        return float((r.get("run_extra") or {}).get("dt") or step(r))
+
     finest = max(rows, key=lambda r: (int(r["resolution"]), -step(r)))
     by_n: dict = {}
     for r in rows:
         by_n.setdefault(int(r["resolution"]), []).append(r)
-    in_time = next((sorted(g, key=step)[:2] for g in by_n.values() if len(g) >= 2), [])
+    in_time = next((sorted(g, key=step)[:3] for g in by_n.values() if len(g) >= 2), [])
     in_space = sorted((r for r in rows if step(r) == step(finest)),
                       key=lambda r: -int(r["resolution"]))[:2]
     out = {}
@@ -175,13 +185,27 @@ def reference_values(rows: list[dict]) -> dict:
         if any(r.get(m) is None for r in rows):
             out[m] = None
             continue
-        parts = []
-        for pair in (in_time, in_space):
-            if len(pair) == 2:
-                parts.append(abs(float(pair[0][m]) - float(pair[1][m])))
+        parts = [time_part(in_time, m, dt, dt(finest))] if len(in_time) >= 2 else []
+        if len(in_space) == 2:
+            parts.append(abs(float(in_space[0][m]) - float(in_space[1][m])))
         parts.append((finest.get("uncertainty") or {}).get(m) or 0.0)
         out[m] = (float(finest[m]), math.hypot(*parts))
     return out
+
+
+def time_part(runs: list[dict], m: str, dt, h_finest: float) -> float:
+    """The time step's part of the reference's bar on ``m`` (:func:`reference_values`), from
+    the runs of one resolution, smallest step first."""
+    from cavitybench.analysis.convergence import three_grid
+
+    change = abs(float(runs[0][m]) - float(runs[1][m]))
+    if len(runs) < 3:
+        return change
+    found = three_grid([dt(r) for r in runs], [float(r[m]) for r in runs])
+    if found.behaviour != "monotone" or found.gci_fine is None:
+        return change
+    h1 = min(dt(r) for r in runs)
+    return found.gci_fine * abs(found.f[0]) * (min(h_finest, h1) / h1) ** found.order
 
 
 def misbehaviour(row: dict, siblings: list[dict] = ()) -> str:
@@ -278,8 +302,9 @@ def build_cycle_report(p: dict, rows: list[dict], store) -> Report:
         intro.append("Reference (" + p["reference"] + " " + ", ".join(
             f"{r['resolution']} {_step_text(r)}" for r in ref_rows) + "): " + ", ".join(
             f"{m} {ref[m][0]:.7g} ± {ref[m][1]:.2g}" for m in METRICS) + " (the finest run; "
-            "its bar: the largest change across the other reference runs, with its own bar "
-            "over the cycles, in quadrature).")
+            "its bar: the time step's GCI at the order the reference's steps observe, else "
+            "the change of the last step; the change of the last degree; its own spread "
+            "over the cycles; in quadrature).")
     else:
         intro.append("No reference: a reference run found no limit cycle.")
     tables = [Table("Limit cycle per run", head, table, notes=[
