@@ -142,3 +142,4 @@ def test_spectral_peaks_find_a_second_frequency_and_skip_harmonics():
     assert peaks[1].power == pytest.approx((0.01 / 0.3) ** 2, rel=0.05)
     assert all(abs(p.omega - 3950) > 50 for p in peaks)
     assert spectral_peaks(t[:10], y[:10]) == []
+    assert spectral_peaks([], []) == []  # a run without a history

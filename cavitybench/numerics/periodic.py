@@ -316,7 +316,9 @@ def spectral_peaks(t, y, fraction: float = 0.5, count: int = 3) -> list[Spectral
     t, y = np.asarray(t, float), np.asarray(y, float)
     ok = np.isfinite(y)
     t, y = t[ok], y[ok]
-    keep = t >= t[-1] - fraction * (t[-1] - t[0]) if t.size else t
+    if t.size < 16:
+        return []
+    keep = t >= t[-1] - fraction * (t[-1] - t[0])
     t, y = t[keep], y[keep]
     if t.size < 16:
         return []
