@@ -165,20 +165,16 @@ def reference_values(rows: list[dict]) -> dict:
     None for a metric where a reference run found no cycle."""
     if not rows:
         return {m: None for m in METRICS}
-    spec = registry.get_solver_class(rows[0]["solver"]).time_step_option()
-
-    def step(r):
-        return float((r.get("options") or {}).get(spec.name, spec.default))
 
     def dt(r):
-        return float((r.get("run_extra") or {}).get("dt") or step(r))
+        return float((r.get("run_extra") or {}).get("dt") or step_of(r))
 
-    finest = max(rows, key=lambda r: (int(r["resolution"]), -step(r)))
+    finest = finest_run(rows)
     by_n: dict = {}
     for r in rows:
         by_n.setdefault(int(r["resolution"]), []).append(r)
-    in_time = next((sorted(g, key=step)[:3] for g in by_n.values() if len(g) >= 2), [])
-    in_space = sorted((r for r in rows if step(r) == step(finest)),
+    in_time = next((sorted(g, key=step_of)[:3] for g in by_n.values() if len(g) >= 2), [])
+    in_space = sorted((r for r in rows if step_of(r) == step_of(finest)),
                       key=lambda r: -int(r["resolution"]))[:2]
     out = {}
     for m in METRICS:
@@ -191,6 +187,17 @@ def reference_values(rows: list[dict]) -> dict:
         parts.append((finest.get("uncertainty") or {}).get(m) or 0.0)
         out[m] = (float(finest[m]), math.hypot(*parts))
     return out
+
+
+def step_of(row: dict) -> float:
+    """The value of the time-step option a row ran with (its solver's default if not given)."""
+    spec = registry.get_solver_class(row["solver"]).time_step_option()
+    return float((row.get("options") or {}).get(spec.name, spec.default))
+
+
+def finest_run(rows: list[dict]) -> dict:
+    """The run at the highest resolution and, there, the smallest time step."""
+    return max(rows, key=lambda r: (int(r["resolution"]), -step_of(r)))
 
 
 def time_part(runs: list[dict], m: str, dt, h_finest: float) -> float:
@@ -221,11 +228,7 @@ def misbehaviour(row: dict, siblings: list[dict] = ()) -> str:
     if status == "diverged":
         return "diverged"
     if cyc in ("steady", "decaying"):
-        name = registry.get_solver_class(row["solver"]).time_step_option().name \
-            if row["solver"] in registry.available_solvers() else None
-        step = (row.get("options") or {}).get(name)
-        finer = [r for r in siblings if step is not None
-                 and (r.get("options") or {}).get(name, step) < step]
+        finer = [r for r in siblings if step_of(r) < step_of(row)]
         if any(r.get("cycle_frequency") is not None or r.get("cycle_status") == "approaching"
                for r in finer):
             return ("the oscillation decays: the time step's numerical damping suppresses "
@@ -245,13 +248,14 @@ def misbehaviour(row: dict, siblings: list[dict] = ()) -> str:
 def judged(p: dict, rows: list[dict]) -> tuple[dict, list, list]:
     """(reference values, reference rows, judged runs) of a stored cycle study: each judged
     run as {"row", "errors": {metric: relative error or None}}, in the study's order. The
-    reference runs but the last (the reference value itself) are judged too: their
+    reference runs but its finest (the reference value itself) are judged too: their
     differences from the finest are measured errors, and one of them may be the cheapest
     way to a tolerance."""
     ref_rows = [r for r in rows if r["solver"] == p["reference"]]
     ref = reference_values(ref_rows)
+    value = finest_run(ref_rows)["key"] if ref_rows else None
     runs = [{"row": r, "errors": {m: _rel(r.get(m), ref.get(m)) for m in METRICS}}
-            for r in ref_rows[:-1] + [r for r in rows if r["solver"] != p["reference"]]]
+            for r in rows if r["key"] != value]
     return ref, ref_rows, runs
 
 
@@ -270,7 +274,8 @@ def build_cycle_report(p: dict, rows: list[dict], store) -> Report:
             "omega", "omega error", "amplitude", "amplitude error", "mean Nu", "mean Nu error",
             "spectrum: strongest omega", "next peak (power)", "wall s", "what went wrong"]
     table, cost = [], []
-    rows = [_rejudged(r, store.arrays(r["key"]), p["cycle_tol"]) for r in rows]
+    arrays = {r["key"]: store.arrays(r["key"]) for r in rows}
+    rows = [_rejudged(r, arrays[r["key"]], p["cycle_tol"]) for r in rows]
     for r in rows:
         line = [r["solver"], str(r["resolution"]), _step_text(r), r["status"],
                 fmt(r.get("cycle_settled_at"), 4), fmt(r.get("cycle_cycles"), 3)]
@@ -281,7 +286,7 @@ def build_cycle_report(p: dict, rows: list[dict], store) -> Report:
             u = (r.get("uncertainty") or {}).get(m)
             line.append("—" if v is None else fmt(v, 7) + ("" if u is None else f" ± {u:.2g}"))
             line.append(_error(v, ref.get(m)))
-        line += _spectrum(store.arrays(r["key"]), ref.get("cycle_frequency"))
+        line += _spectrum(arrays[r["key"]], ref.get("cycle_frequency"))
         line += [fmt(r.get("wall_s"), 3), misbehaviour(r, [
             q for q in rows if (q["solver"], q["resolution"]) == (r["solver"], r["resolution"])])]
         table.append(line)
@@ -319,15 +324,13 @@ def build_cycle_report(p: dict, rows: list[dict], store) -> Report:
               if j["errors"]["cycle_frequency"] is not None
               and j["errors"]["cycle_amplitude"] is not None]
     # the waveforms: each solver and resolution at its smallest time step, the reference first
-    finest = {}
+    smallest = {}
     for r in rows:
-        name = registry.get_solver_class(r["solver"]).time_step_option().name
-        step = (r.get("options") or {}).get(name, math.inf)
-        if (r["solver"], r["resolution"]) not in finest or \
-                step < finest[(r["solver"], r["resolution"])][0]:
-            finest[(r["solver"], r["resolution"])] = (step, r)
+        held = smallest.get((r["solver"], r["resolution"]))
+        if held is None or step_of(r) < step_of(held):
+            smallest[(r["solver"], r["resolution"])] = r
     waves = [(r["solver"], f"{r['solver']} {r['resolution']}, {_step_text(r)}",
-              store.arrays(r["key"])) for _, r in finest.values()]
+              arrays[r["key"]]) for r in smallest.values()]
     figures = [f for f in (
         plots.cycle_errors(points, "Limit cycle: amplitude error against frequency error"),
         plots.cycle_waveforms(waves, omega, "Hot-wall Nu over the last three periods"))
@@ -358,8 +361,7 @@ def _spectrum(arrays: dict, ref) -> list[str]:
 
 
 def _step_text(row: dict) -> str:
-    spec = registry.get_solver_class(row["solver"]).time_step_option()
-    return f"{spec.name} {(row.get('options') or {}).get(spec.name, spec.default):g}"
+    return f"{registry.get_solver_class(row['solver']).time_step_option().name} {step_of(row):g}"
 
 
 def _rel(value, ref):
