@@ -31,6 +31,8 @@ from cavitybench.base.tomlfile import load_toml
 HORIZONTAL_WALLS = ("adiabatic", "conducting")
 MODES = ("steady", "transient")
 OUTPUTS = ("metrics", "profiles", "fields", "history", "eigenvalues", "cycle")
+#: The outputs only a time march gives.
+TRANSIENT_OUTPUTS = ("history", "cycle")
 
 #: Keys a scene file may contain (the scripting contract; see the README).
 SCENE_KEYS = (

@@ -50,7 +50,7 @@ from cavitybench.analysis.convergence import three_grid
 from cavitybench.analysis.reference import reference_for
 from cavitybench.analysis.stability import UNKNOWN, UNSTABLE, physical_verdict
 from cavitybench.analysis.uncertainty import estimate_errors, run_uncertainty
-from cavitybench.api.scene import physical_part
+from cavitybench.api.scene import TRANSIENT_OUTPUTS, physical_part
 from cavitybench.api.solver import Status
 from cavitybench.base.errors import InputError
 from cavitybench.harness.runner import Case
@@ -343,7 +343,7 @@ def cycle_plan(scene, store, tolerance: float) -> Plan | None:
     whose errors in frequency and amplitude against the study's reference both meet
     ``tolerance``; the cheapest of those is chosen. None without such a study."""
     from cavitybench.studies.base import load_records
-    from cavitybench.studies.cycle import cheapest_within, judged
+    from cavitybench.studies.cycle import cheapest_within, judged, step_of
 
     physics = (scene.ra, scene.pr, scene.aspect, scene.horizontal_walls)
     for record in load_records(store.root):
@@ -373,9 +373,10 @@ def cycle_plan(scene, store, tolerance: float) -> Plan | None:
             advice = (f"no run of the cycle study {record.stem} meets {100 * tolerance:g} % in "
                       "both frequency and amplitude: refine its solvers further")
         else:
-            spec = registry.get_solver_class(chosen.solver).time_step_option()
+            name = registry.get_solver_class(chosen.solver).time_step_option().name
+            step = step_of({"solver": chosen.solver, "options": chosen.options})
             advice = (f"limit cycle: {chosen.solver} at resolution {chosen.resolution} with "
-                      f"{spec.name} = {chosen.options.get(spec.name, spec.default):g}, as "
+                      f"{name} = {step:g}, as "
                       f"measured by {record.stem} (errors against its reference: frequency "
                       f"{100 * chosen.estimates['cycle_frequency']:.3g} %, amplitude "
                       f"{100 * chosen.estimates['cycle_amplitude']:.3g} %; "
@@ -495,7 +496,7 @@ def explore_and_plan(scene, tolerance: float, runner, explore: bool, echo=print)
                        f"{stability[1]}", stability[2], store)
     # the exploring runs are steady: without the outputs only a march gives
     steady = scene.with_(mode="steady", outputs=tuple(
-        o for o in scene.outputs if o not in ("history", "cycle")))
+        o for o in scene.outputs if o not in TRANSIENT_OUTPUTS))
 
     def planned():
         plan = make_plan(store.records(), scene, tolerance, store.root)
