@@ -126,7 +126,7 @@ def test_a_column_of_mixed_types_round_trips(tmp_path):
     """A column pyarrow cannot type (here a number in one row, text in another) is kept as
     JSON text in the index and read back as it was."""
     frame = pd.DataFrame({"key": ["a" * 20, "b" * 20], "odd": [1.5, "text"],
-                          **{c: [1, 2] for c in store_index.SIGNATURE}})
+                          **{c: [1, 2] for c in store_index.INDEX_COLUMNS}})
     path = tmp_path / "rows.parquet"
     store_index._write(path, frame)
     back, why = store_index._read(path)
@@ -140,3 +140,53 @@ def test_an_empty_store_loads_empty(tmp_path, capsys):
     assert store.load().empty  # from the index written by the first: not damage
     assert "warning" not in capsys.readouterr().err
     assert not (tmp_path / "s" / "quarantine").exists()
+
+
+def _count_hashes(store, monkeypatch) -> list:
+    """The keys whose array files are hashed against their rows' checksums."""
+    hashed = []
+    real = type(store)._verified_arrays
+
+    def verified(self, key, row):
+        hashed.append(key)
+        return real(self, key, row)
+
+    monkeypatch.setattr(type(store), "_verified_arrays", verified)
+    return hashed
+
+
+def test_a_reuse_check_through_the_index_hashes_no_verified_arrays(template, tmp_path,
+                                                                   monkeypatch):
+    store = _copy(template, tmp_path)
+    keys = store.keys()
+    want = {k: store.finished(k) for k in keys}
+    store.load()  # indexes the rows, their arrays verified once
+    fresh = ResultStore(tmp_path / "other")
+    run_case(Case("fd", Scene(ra=4e3), 9, {}), fresh, estimate=None)
+    new = fresh.keys()[0]
+    for ext in ("json", "npz"):  # written after the load: not in the index
+        (store.runs / f"{new}.{ext}").write_bytes((fresh.runs / f"{new}.{ext}").read_bytes())
+    want[new] = fresh.finished(new)
+    hashed = _count_hashes(store, monkeypatch)
+    got = store.finished_rows([*keys, new, "0" * 20])
+    assert got == want  # the same rows as one by one; an unknown key is left out
+    assert hashed == [new]  # only the row the index does not know is checked in full
+
+
+@pytest.mark.parametrize("change", ["garbage", "other arrays", "index gone"])
+def test_arrays_changed_since_the_index_are_checked_again(template, tmp_path, capsys, change):
+    store = _copy(template, tmp_path)
+    keys = store.keys()
+    store.load()
+    victim = store.runs / f"{keys[0]}.npz"
+    if change == "garbage":
+        victim.write_bytes(b"not an archive")
+    elif change == "other arrays":  # a whole archive, but not the one its row names
+        victim.write_bytes((store.runs / f"{keys[1]}.npz").read_bytes())
+    else:
+        victim.write_bytes(victim.read_bytes()[:-10])
+        os.unlink(store.root / store_index.INDEX_PATH)
+    got = store.finished_rows(keys)
+    assert sorted(got) == sorted(keys[1:])
+    assert "unreadable arrays" in capsys.readouterr().err
+    assert list((store.root / "quarantine").glob(f"{keys[0]}.npz.*"))

@@ -122,22 +122,55 @@ KILLED_STUDY = """
 import sys, time
 from cavitybench.harness import warm
 s = warm.server("fd")
-print(s.proc.pid, flush=True)
+open(f"{s._dir}/run-x.stderr", "w").close()  # as a run child's stderr file would be
+print(s.proc.pid, s._dir, flush=True)
 time.sleep(600)
 """
 
 
-def test_a_server_ends_with_its_study_even_one_killed_with_sigkill(tmp_path):
+def _killed_study(group: bool) -> tuple[int, str]:
+    """(the server's pid, its folder) of a study killed with SIGKILL, alone or with its
+    process group (its server with it)."""
     env = {**os.environ, warm.WARM_ENV: "1"}
     proc = subprocess.Popen([sys.executable, "-c", KILLED_STUDY], stdout=subprocess.PIPE,
-                            text=True, env=env)
-    pid = int(proc.stdout.readline())
-    os.kill(proc.pid, signal.SIGKILL)
+                            text=True, env=env, start_new_session=group)
+    pid, folder = proc.stdout.readline().split()
+    assert os.path.isdir(folder)
+    (os.killpg if group else os.kill)(proc.pid, signal.SIGKILL)
     proc.wait()
+    return int(pid), folder
+
+
+def test_a_server_ends_with_its_study_even_one_killed_with_sigkill(tmp_path):
+    """... and removes its folder, which the killed study cannot."""
+    pid, folder = _killed_study(group=False)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and (_alive(pid) or os.path.exists(folder)):
+        time.sleep(0.05)
+    assert not _alive(pid)
+    assert not os.path.exists(folder)
+
+
+def test_the_folder_of_a_server_killed_with_its_study_goes_with_the_next_server(
+        tmp_path, monkeypatch):
+    pid, killed = _killed_study(group=True)
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline and _alive(pid):
         time.sleep(0.05)
-    assert not _alive(pid)
+    assert os.path.isdir(killed)  # nobody was left to remove it
+    import tempfile
+
+    old = tempfile.mkdtemp(prefix=warm.FOLDER_PREFIX)  # of an older server: no pid file
+    open(os.path.join(old, "socket"), "w").close()
+    os.utime(old, (time.time() - 1000, time.time() - 1000))
+    young = tempfile.mkdtemp(prefix=warm.FOLDER_PREFIX)  # a server starting right now
+    monkeypatch.setenv(warm.WARM_ENV, "1")
+    live = warm.server("fd")
+    try:
+        assert not os.path.exists(killed) and not os.path.exists(old)
+        assert os.path.isdir(young) and os.path.isdir(live._dir)
+    finally:
+        os.rmdir(young)
 
 
 def _alive(pid: int) -> bool:

@@ -99,14 +99,20 @@ def _dead(path: Path) -> bool:
         return True
     holder = _read_holder(path)  # {} while its holder is still writing it
     if holder.get("host") == socket.gethostname() and isinstance(holder.get("pid"), int):
-        try:
-            os.kill(holder["pid"], 0)
-        except ProcessLookupError:
-            return True
-        except PermissionError:  # another user's live process
-            return False
-        return _zombie(holder["pid"])  # ended, not yet reaped by its parent
+        return process_ended(holder["pid"])
     return False
+
+
+def process_ended(pid: int) -> bool:
+    """Whether the process ``pid`` of this machine has ended: gone, or ended and not yet
+    reaped by its parent. Another user's live process has not."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False
+    return _zombie(pid)
 
 
 def _zombie(pid: int) -> bool:

@@ -435,11 +435,12 @@ def _reusable(cases: list, store, force: bool, hard_timeout, time_budget, memory
     """(rows the store already has, cases to run, keys to retry) of ``cases``, each key once;
     a stored row that a harness limit caused is retried when that limit is lifted now."""
     rows, todo, seen, retried = {}, [], set(), set()
+    stored = {} if force else store.finished_rows([case.key for case in cases])
     for case in cases:
         if case.key in seen:
             continue
         seen.add(case.key)
-        row = None if force else store.finished(case.key)
+        row = stored.get(case.key)
         if row is not None and not _lifted(row, hard_timeout, time_budget, memory_limit_mb):
             rows[case.key] = row
         else:

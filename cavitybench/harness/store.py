@@ -363,6 +363,14 @@ class ResultStore:
             return row
         return row if self._verified_arrays(key, row) is not None else None
 
+    def finished_rows(self, keys) -> dict[str, dict]:
+        """{key: row} of those of ``keys`` stored whole: :meth:`finished` of each, found
+        through the store's index (:func:`cavitybench.harness.store_index.finished`), so
+        that a study's reuse check does not hash again the arrays the index verified."""
+        from cavitybench.harness.store_index import finished
+
+        return finished(self, keys)
+
     def _verified_arrays(self, key: str, row: dict) -> bytes | None:
         """The array file's bytes, checked against the row's checksum and opened as an
         archive; None (the run set aside) for damage."""

@@ -25,7 +25,8 @@ A server serves the environment it was started with: modules read variables such
 ``OMP_NUM_THREADS`` at import, so a study whose environment has changed since starts a new
 one. A server ends when its study process ends (it reads end of file on its stdin); its
 children then get their parent-death signal, SIGTERM, as cold children do when their study
-dies. ``CAVITYBENCH_WARM=0`` runs cold children instead; so does a study whose server cannot
+dies. The server removes its folder as it ends; a server killed with its study (a signal to
+the study's process group) cannot, and the next server started on the machine removes it. ``CAVITYBENCH_WARM=0`` runs cold children instead; so does a study whose server cannot
 start, with one warning.
 
 A server forks from one thread and takes requests one at a time: a fork copies only the
@@ -45,7 +46,10 @@ import subprocess
 import sys
 import tempfile
 import threading
+import time
 from pathlib import Path
+
+from cavitybench.harness.claims import process_ended
 
 #: Set to 0 to start every run child cold, as ``python -m cavitybench.harness.execution``.
 WARM_ENV = "CAVITYBENCH_WARM"
@@ -138,7 +142,8 @@ class Server:
 
     def __init__(self, solver: str):
         self.env, self.solver = _served_env(), solver
-        self._dir = tempfile.mkdtemp(prefix="cavitybench-warm-")
+        _remove_stale()
+        self._dir = tempfile.mkdtemp(prefix=FOLDER_PREFIX)
         self.socket_path = os.path.join(self._dir, "socket")
         # the same session as the study: never taken for a daemon a run left
         # (:func:`cavitybench.harness.execution._end_orphans`)
@@ -146,6 +151,7 @@ class Server:
                                       self.socket_path, solver], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                                      env=self.env, cwd=self._dir)
+        Path(self._dir, PID_FILE).write_text(str(self.proc.pid))
         ready, _, _ = select.select([self.proc.stdout], [], [], START_TIMEOUT_S)
         if not ready or self.proc.stdout.readline().strip() != b"ready":
             self.close()
@@ -183,9 +189,58 @@ class Server:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
-        for path in Path(self._dir).iterdir():
+        _remove(self._dir)  # the server removes it as it ends; not when it was killed
+
+
+#: The prefix of a server's folder (in the temporary directory), and the file in it that
+#: names the server's process.
+FOLDER_PREFIX = "cavitybench-warm-"
+PID_FILE = "server.pid"
+
+
+def _remove_stale() -> None:
+    """Remove the folders of servers that ended without removing theirs (killed): the
+    process they name has ended, or, for those that name none, no server answers."""
+    try:
+        folders = [p for p in Path(tempfile.gettempdir()).glob(FOLDER_PREFIX + "*")
+                   if p.is_dir() and p.stat().st_uid == os.getuid()]
+    except OSError:
+        return
+    for folder in folders:
+        try:
+            pid = int((folder / PID_FILE).read_text())
+        except (OSError, ValueError):  # a server of an older cavitybench, or one starting
+            if _unanswered(folder):
+                _remove(str(folder))
+            continue
+        if process_ended(pid):
+            _remove(str(folder))
+
+
+def _unanswered(folder: Path) -> bool:
+    """Whether no server answers on the socket of ``folder``, which is older than a start
+    may take."""
+    try:
+        if time.time() - folder.stat().st_mtime < 2 * START_TIMEOUT_S:
+            return False
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as probe:
+            probe.settimeout(1.0)
+            probe.connect(str(folder / "socket"))
+    except (ConnectionRefusedError, FileNotFoundError):
+        return True
+    except OSError:
+        return False
+    return False
+
+
+def _remove(folder: str) -> None:
+    """Remove a server's folder and the files in it, if they are still there."""
+    try:
+        for path in Path(folder).iterdir():
             path.unlink(missing_ok=True)
-        os.rmdir(self._dir)
+        os.rmdir(folder)
+    except OSError:  # gone, or removed by another process meanwhile
+        pass
 
 
 def _served_env() -> dict:
@@ -424,4 +479,7 @@ def _child(request: dict, learn: str) -> int:
 
 
 if __name__ == "__main__":
-    serve(sys.argv[1], sys.argv[2])
+    try:
+        serve(sys.argv[1], sys.argv[2])
+    finally:  # its study may have been killed, and cannot remove it
+        _remove(os.path.dirname(sys.argv[1]))

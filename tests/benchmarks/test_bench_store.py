@@ -8,6 +8,10 @@ their number (100 000 by default when timed, building them takes a few minutes; 
 the test tier). Loads run in a fresh
 process each (what a report pays), from-rows and indexed interleaved, and record their wall
 time and peak resident memory.
+
+The reuse check with arrays runs on a store of its own: rows that carry the arrays of a real
+fd 41^2 run, where checking a run one by one hashes each array file, and the check through
+the index does not hash those the index verified.
 """
 
 import json
@@ -104,10 +108,62 @@ def test_bench_store_lookup(benchmark, big_store):
 
 
 def test_bench_store_reuse_check(benchmark, big_store):
-    """What a study does before it runs anything: which of its cases the store has."""
+    """What a study does before it runs anything: which of its cases the store has (here
+    rows without arrays, in a store of 100 000)."""
     store, n, _ = big_store
-    cases = _cases(min(REUSE, n))
-    rows, todo, _ = benchmark.pedantic(_reusable, args=(cases, store, False, None, None, None),
-                                       rounds=3, iterations=1)
-    assert len(rows) == len(cases) and not todo
-    benchmark.extra_info["cases"] = len(cases)
+    _reuse_check(benchmark, store, _cases(min(REUSE, n)))
+
+
+def _reuse_check(benchmark, store, cases) -> None:
+    """The reuse check through the index against the one-by-one check it replaced
+    (interleaved rounds, medians), recorded in ``extra_info``."""
+    n = len(cases)
+    store.load()  # the index as a study meets it: brought up to date by the last load
+    times = {"one_by_one": [], "index": []}
+
+    def one_by_one():
+        return {c.key: store.finished(c.key) for c in cases}
+
+    def through_index():
+        rows, todo, _ = _reusable(cases, store, False, None, None, None)
+        assert not todo
+        return rows
+
+    def interleaved():
+        for _ in range(ROUNDS):
+            for how, check in (("one_by_one", one_by_one), ("index", through_index)):
+                t0 = time.perf_counter()
+                rows = check()
+                times[how].append(time.perf_counter() - t0)
+                assert len(rows) == n and all(r is not None for r in rows.values())
+
+    benchmark.pedantic(interleaved, rounds=1, iterations=1)
+    assert one_by_one() == through_index()
+    med = {how: sorted(t)[len(t) // 2] for how, t in times.items()}
+    benchmark.extra_info.update(cases=n, one_by_one_ms_per_case=1e3 * med["one_by_one"] / n,
+                                index_ms_per_case=1e3 * med["index"] / n,
+                                one_by_one_over_index=med["one_by_one"] / med["index"])
+    print(benchmark.extra_info)
+
+
+@pytest.fixture(scope="module")
+def arrays_store(tmp_path_factory, request):
+    """Rows with the arrays of a real fd 41^2 run (about 100 kB each), indexed."""
+    n = size(request.config, "CAVITYBENCH_BENCH_ARRAY_ROWS", REUSE, 50)
+    root = tmp_path_factory.mktemp("arrays")
+    template = ResultStore(root / "template")
+    run_case(Case("fd", Scene(ra=1e3), 41, {}), template, estimate=None)
+    key = template.keys()[0]
+    row, arrays = template.get(key), template.arrays(key)
+    store = ResultStore(root / "store")
+    for case in _cases(n):
+        store.write({**row, "key": case.key, "ra": case.scene.ra,
+                     "scene": case.scene.key_dict()}, arrays)
+    store.load()
+    return store, n, (store.runs / f"{_cases(1)[0].key}.npz").stat().st_size
+
+
+def test_bench_store_reuse_check_with_arrays(benchmark, arrays_store):
+    store, n, array_bytes = arrays_store
+    benchmark.extra_info["array_bytes"] = array_bytes
+    _reuse_check(benchmark, store, _cases(n))
