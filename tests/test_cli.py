@@ -222,3 +222,17 @@ def test_a_small_run_imports_only_what_it_needs(tmp_path):
                          cwd=tmp_path)
     assert json.loads(out.stdout)["status"] == "converged"
     assert out.stderr.strip().splitlines()[-1] == "[]"
+
+
+def test_compare_runs_on_every_core_and_the_timing_studies_one_at_a_time():
+    """compare's answer is accuracy: by default its runs use every core (its table marks
+    timings taken so). tradeoff's answer is cost: one run at a time."""
+    from cavitybench.api.cost import machine_cores
+    from cavitybench.cli import studies
+
+    def default(command):
+        (param,) = [p for p in command.params if p.name == "jobs"]
+        return param.default() if callable(param.default) else param.default
+
+    assert default(studies.compare_cmd) == machine_cores()
+    assert default(studies.tradeoff_cmd) == 1

@@ -270,3 +270,31 @@ def test_a_run_child_ignores_a_cavitybench_folder_in_the_current_directory(tmp_p
     case = Case("fd", scene_for_ra(1e3), 11)
     rows = run_cases([case], ResultStore(tmp_path / "store"), desc="t")
     assert rows[case.key]["status"] == "converged", rows[case.key].get("reason")
+
+
+@pytest.mark.parametrize("need_mb, most", [(300.0, 3), (400.0, 2), (600.0, 1), (5000.0, 1)])
+def test_local_runs_at_once_fit_in_the_machines_memory(tmp_path, monkeypatch, need_mb, most):
+    """With --jobs 3 and 1000 MB to share, runs expected to need 300 MB go three at a time,
+    400 MB two, 600 MB one, and a run larger than the machine runs alone."""
+    import threading
+
+    from cavitybench.harness import execution
+
+    monkeypatch.setattr(execution, "machine_memory_mb", lambda: 1000.0 / execution.MEMORY_SHARE)
+    monkeypatch.setattr(execution, "memory_request_mb", lambda case: need_mb)
+    lock, counts = threading.Lock(), {"now": 0, "most": 0}
+
+    def fake_run(spec, *args, **kwargs):
+        with lock:
+            counts["now"] += 1
+            counts["most"] = max(counts["most"], counts["now"])
+        time.sleep(0.2)
+        with lock:
+            counts["now"] -= 1
+        return {"key": spec.case().key, "status": "converged"}
+
+    monkeypatch.setattr(execution, "run_in_child", fake_run)
+    cases = [Case("fd", scene_for_ra(1e3 * (1 + k)), 9) for k in range(6)]
+    rows = execution.run_cases(cases, ResultStore(tmp_path), jobs=3, estimate=None, quiet=True)
+    assert len(rows) == 6
+    assert counts["most"] == most, counts

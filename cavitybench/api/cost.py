@@ -73,6 +73,15 @@ def machine_memory_mb() -> float:
         return math.inf
 
 
+def machine_cores() -> int:
+    """The cores this process may run on (its CPU affinity; the machine's count where that
+    is not known)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
 def estimate(case) -> tuple[float, float] | None:
     """(peak MB, wall s) expected of a :class:`~cavitybench.harness.runner.Case`, or None when its
     solver declares no model (an external program)."""

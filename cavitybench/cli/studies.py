@@ -11,6 +11,7 @@ import json
 
 import click
 
+from cavitybench.api.cost import machine_cores
 from cavitybench.api.scene import HORIZONTAL_WALLS, load_scene
 from cavitybench.base.errors import InputError
 from cavitybench.cli.grammar import (ResolutionSpec, parse_choices, parse_fraction, parse_number,
@@ -45,7 +46,7 @@ from cavitybench.studies.transient import TransientStudy
 @scene_options
 @name_option
 @out_option
-@with_runner
+@with_runner(jobs=machine_cores)  # its answer is accuracy: its runs use every core
 def compare_cmd(solver_list, ras, resolution, reference, scene_spec, pr_text, aspect_text, walls,
                 name, out, runner):
     """Run solvers over Ra and compare them with the literature (Table 1 style)."""

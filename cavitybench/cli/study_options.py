@@ -31,9 +31,10 @@ from cavitybench.studies.base import AutoName, Runner, run_study
 from cavitybench.studies.scenes import STUDY_FIELDS
 
 
-def execution_options(f):
+def execution_options(f, jobs=1):
     """--jobs, --executor, --scheduler, --hard-timeout, --time-budget, --force, --store,
-    --allow-large, --checkpoint-every, --estimate."""
+    --allow-large, --checkpoint-every, --estimate. ``jobs``: the default of --jobs, a number
+    or :func:`~cavitybench.api.cost.machine_cores` (a study whose answer is no timing)."""
     f = click.option("--estimate/--no-estimate", default=True, show_default=True,
                      help=ESTIMATE_HELP)(f)
     f = click.option("--checkpoint-every", type=float, default=DEFAULT_INTERVAL_S,
@@ -53,21 +54,27 @@ def execution_options(f):
                      help="Dask scheduler address for --executor dask.")(f)
     f = click.option("--executor", type=click.Choice(["local", "dask"]), default="local",
                      show_default=True, help="Where runs execute.")(f)
-    f = click.option("--jobs", type=int, default=1, show_default=True,
-                     help="Runs at once (local executor). Timings under parallel load are "
-                          "not comparable to serial ones.")(f)
+    f = click.option("--jobs", type=int, default=jobs,
+                     show_default="this machine's cores" if callable(jobs) else True,
+                     help="Runs at once (local executor; together they hold at most the "
+                          "machine's memory by their cost models). Timings under parallel "
+                          "load are not comparable to serial ones.")(f)
     f = click.option("--store", type=DIRECTORY, default=DEFAULT_STORE,
                      show_default=True, help="Result store (finished runs are reused).")(f)
     return f
 
 
-def with_runner(f):
-    """Collect the execution options into one ``runner`` argument (a study Runner)."""
+def with_runner(f=None, *, jobs=1):
+    """Collect the execution options into one ``runner`` argument (a study Runner);
+    ``@with_runner(jobs=machine_cores)`` sets the default of --jobs."""
+    if f is None:
+        return functools.partial(with_runner, jobs=jobs)
+
     @functools.wraps(f)
     def wrapper(*args, **kw):
         runner = Runner(**{fl.name: kw.pop(fl.name) for fl in fields(Runner)})
         return f(*args, runner=runner, **kw)
-    return execution_options(wrapper)
+    return execution_options(wrapper, jobs)
 
 
 def scene_options(f):

@@ -11,7 +11,8 @@ as a row of its own, so the study goes on.
 
 Executors:
 
-- ``local`` (default): up to ``jobs`` child processes at once on this machine;
+- ``local`` (default): up to ``jobs`` child processes at once on this machine, whose expected
+  peaks together fit in its memory (:class:`MemoryBudget`);
 - ``dask``: the same child-process runs submitted as tasks to a Dask distributed scheduler
   (``--executor dask --scheduler ADDRESS``, the optional extra ``cavitybench[dask]``); the
   workers must see the store's directory (one machine, or a shared file system).
@@ -31,12 +32,14 @@ import sys
 import tempfile
 import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from cavitybench.analysis.estimate import OFF
 from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S
-from cavitybench.api.cost import check_affordable, estimate, expected_seconds
+from cavitybench.api.cost import (MEMORY_SHARE, check_affordable, estimate, expected_seconds,
+                                  machine_memory_mb)
 from cavitybench.api.external import (adopt_orphans, children_of, descendants, die_with_parent,
                                       end_descendants, kill_session)
 from cavitybench.api.scene import Scene
@@ -488,12 +491,16 @@ def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None
     _interrupted.clear()
     adopt_run_orphans()
 
+    budget = MemoryBudget(MEMORY_SHARE * machine_memory_mb())
+
     def run(case, spec):
-        bar.started(case)
-        try:
-            return run_in_child(spec, str(store.root), hard_timeout, memory_limit_mb, force)
-        finally:
-            bar.stopped(case)
+        need = memory_request_mb(case)
+        with budget.held(need if memory_limit_mb is None else min(need, memory_limit_mb)):
+            bar.started(case)
+            try:
+                return run_in_child(spec, str(store.root), hard_timeout, memory_limit_mb, force)
+            finally:
+                bar.stopped(case)
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = {pool.submit(run, case, spec): case for case, spec in zip(todo, specs)}
@@ -508,6 +515,30 @@ def _run_local(todo, specs, store, jobs, hard_timeout, bar, memory_limit_mb=None
             _stop_children()
             raise
     return out
+
+
+class MemoryBudget:
+    """The memory the local runs at once may hold together, in MB: each run takes its
+    expected peak (:func:`memory_request_mb`) and waits while the others hold the rest; a run
+    larger than the whole budget takes all of it and runs alone. The local counterpart of the
+    Dask resource :data:`MEMORY_RESOURCE`."""
+
+    def __init__(self, total_mb: float):
+        self.total = self.free = total_mb
+        self._changed = threading.Condition()
+
+    @contextmanager
+    def held(self, mb: float):
+        mb = min(mb, self.total)
+        with self._changed:
+            self._changed.wait_for(lambda: self.free >= mb)
+            self.free -= mb
+        try:
+            yield
+        finally:
+            with self._changed:
+                self.free += mb
+                self._changed.notify_all()
 
 
 def _stop_children() -> None:

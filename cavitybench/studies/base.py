@@ -276,6 +276,17 @@ class Study(ABC):
         return own
 
 
+def parallel_note(recs) -> str | None:
+    """The caveat of timings taken with several runs at once (rows' ``parallel_jobs``), or
+    None when every run was timed alone."""
+    jobs = sorted({r.get("parallel_jobs") or 1 for r in recs} - {1})
+    if not jobs:
+        return None
+    return (f"Some runs were timed with {' or '.join(map(str, jobs))} runs at once (--jobs): "
+            "those timings share the machine and are not comparable to serial ones "
+            "(--jobs 1 times runs alone).")
+
+
 def render(record: StudyRecord, store: ResultStore):
     """The report of a stored study of any kind."""
     return Study.from_name(record.kind).render(record, store)

@@ -31,7 +31,7 @@ from cavitybench.harness.runner import Case
 from cavitybench.plugins import registry
 from cavitybench.report import plots
 from cavitybench.report.model import Report, Table
-from cavitybench.studies.base import Study
+from cavitybench.studies.base import Study, parallel_note
 from cavitybench.studies.onset import physical_onset
 from cavitybench.studies.reference import ensure_references
 from cavitybench.studies.scenes import check_study_fields, scene_label, scene_tag, study_scene
@@ -201,7 +201,8 @@ def _runs_table(solvers, ras, by, store) -> Table:
         "one.",
         "Wall time split into setup (assembly, JIT), warm-up (continuation stages before the "
         "target Ra) and solve. Peak MB is the peak resident memory of the process during the "
-        "run (interpreter and libraries included)."])
+        "run (interpreter and libraries included).",
+        *filter(None, [parallel_note(by.values())])])
 
 
 def verdict_cells(rec: dict, store) -> tuple[str, str]:
@@ -441,4 +442,5 @@ def summary_lines(record, store) -> list[str]:
     for rec in recs:
         counts[rec["status"]] = counts.get(rec["status"], 0) + 1
     lines.append(f"runs: {', '.join(f'{v} {k}' for k, v in sorted(counts.items()))}")
-    return lines
+    note = parallel_note(recs)
+    return lines if note is None else [*lines, note]

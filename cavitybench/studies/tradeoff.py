@@ -39,7 +39,7 @@ from cavitybench.harness.runner import Case
 from cavitybench.plugins import registry
 from cavitybench.report import plots
 from cavitybench.report.model import Report, Table
-from cavitybench.studies.base import Study
+from cavitybench.studies.base import Study, parallel_note
 from cavitybench.studies.reference import ensure_references
 from cavitybench.studies.scenes import check_study_fields, study_scene
 
@@ -327,10 +327,8 @@ def _intro(recs: list) -> list[str]:
     intro = ["Every converged run of each solver's refinement path; errors against the primary "
              "reference. Machines: " + ", ".join(machine) + "; BLAS and thread settings are in "
              "every stored row."]
-    if any((r.get("parallel_jobs") or 1) > 1 for r in recs):
-        intro.append("Some runs were timed with several runs in parallel (--jobs > 1): those "
-                     "timings share the machine and are not comparable to serial ones.")
-    return intro
+    note = parallel_note(recs)
+    return intro if note is None else [*intro, note]
 
 
 def build_tradeoff_report(recs: list[dict], solvers: list[str], ras: list[float],
