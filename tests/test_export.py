@@ -58,3 +58,25 @@ def test_export_of_a_run_stored_without_its_fields_writes_the_picture_grid(tmp_p
     mesh = meshio.read(tmp_path / "f.vtk")
     assert mesh.points.shape[0] == 41 * 41
     assert np.allclose(mesh.point_data["T"].reshape(41, 41), kept[picture("T")])
+
+
+def test_the_key_of_a_run_not_stored_is_refused_with_how_to_store_it(tmp_path):
+    """`run --json` prints a key also when it stores nothing: `export` of it says that `run`
+    stores its run with --store, whether or not the default store exists (exit code 2, one
+    line)."""
+    import subprocess
+    import sys
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "cavitybench.cli", *args], cwd=tmp_path,
+                              capture_output=True, text=True)
+
+    out = cli("run", "dvd-1e3", "--solver", "fd", "--resolution", "9", "--json")
+    key = json.loads(out.stdout)["key"]
+    for store in (None, "results"):  # no store at all, then one without the run
+        if store:
+            cli("run", "dvd-1e4", "--solver", "fd", "--resolution", "9", "--store", store)
+        refused = cli("export", key)
+        assert refused.returncode == 2, refused.stderr
+        assert "--store" in refused.stderr and "cavitybench run" in refused.stderr
+        assert "Traceback" not in refused.stderr and len(refused.stderr.splitlines()) == 1

@@ -20,7 +20,9 @@ from cavitybench.studies.base import load_records, render
 
 def _store(store: str) -> ResultStore:
     if not Path(store, "runs").is_dir():
-        raise InputError("--store", store, "a result store written by `cavitybench compare`")
+        raise InputError("--store", store, "a result store: one a study wrote (`cavitybench "
+                         "compare`, ...), or `cavitybench run ... --store DIR` (run stores "
+                         "its run only when given --store)")
     return ResultStore(store)
 
 
