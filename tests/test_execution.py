@@ -298,3 +298,14 @@ def test_local_runs_at_once_fit_in_the_machines_memory(tmp_path, monkeypatch, ne
     rows = execution.run_cases(cases, ResultStore(tmp_path), jobs=3, estimate=None, quiet=True)
     assert len(rows) == 6
     assert counts["most"] == most, counts
+
+
+def test_parallel_runs_start_longest_first_and_the_higher_ra_first_at_equal_cost():
+    """The costliest case by its cost model starts first, and among cases the model prices
+    alike (one solver and resolution) the highest Ra, whose march is longest."""
+    from cavitybench.harness.execution import start_order
+
+    cases = [Case("fd", scene_for_ra(ra), 21) for ra in (1e3, 1e5, 1e6, 1e4)]
+    cases.append(Case("fd", scene_for_ra(1e3), 81))
+    order = [(c.resolution, c.scene.ra) for c in start_order(cases)]
+    assert order == [(81, 1e3), (21, 1e6), (21, 1e5), (21, 1e4), (21, 1e3)]

@@ -342,7 +342,7 @@ def run_cases(cases: list, store: ResultStore, *, jobs: int = 1, executor: str =
     reused = dict(rows)
     check_affordable(todo, allow_large)
     if jobs > 1:  # longest first: the last runs to start are the short ones
-        todo.sort(key=expected_seconds, reverse=True)
+        todo = start_order(todo)
 
     # solvers registered by hand exist in this process only: they run here
     here = [c for c in todo if in_process or registered_by_hand(c.solver_name)]
@@ -432,6 +432,13 @@ def _estimate_off(cases: list, rows: dict, reused: dict, store: ResultStore) -> 
             store.write(row)
             out[case.key] = normalise_row(row)
     return out
+
+
+def start_order(cases: list) -> list:
+    """``cases`` in the order parallel runs start them: the longest expected first, so that
+    the last to start are short; at an equal expected time the higher Ra first, since a
+    march takes more steps at a higher Ra and the cost models leave that out."""
+    return sorted(cases, key=lambda c: (expected_seconds(c), float(c.scene.ra)), reverse=True)
 
 
 def _reusable(cases: list, store, force: bool, hard_timeout, time_budget, memory_limit_mb):
