@@ -190,3 +190,23 @@ def test_arrays_changed_since_the_index_are_checked_again(template, tmp_path, ca
     assert sorted(got) == sorted(keys[1:])
     assert "unreadable arrays" in capsys.readouterr().err
     assert list((store.root / "quarantine").glob(f"{keys[0]}.npz.*"))
+
+
+def test_an_index_of_an_earlier_layout_is_rebuilt_quietly(template, tmp_path, capsys):
+    """An index an earlier cavitybench wrote is no damage: it is rebuilt without a warning
+    and nothing goes to quarantine/."""
+    import pyarrow.parquet as pq
+
+    store = _copy(template, tmp_path)
+    want = _from_rows(store)
+    store.load()
+    path = store.root / store_index.INDEX_PATH
+    table = pq.read_table(path)
+    pq.write_table(table.replace_schema_metadata(
+        {**table.schema.metadata, b"cavitybench_index_layout": b"1"}), path)
+    capsys.readouterr()
+    _same(store.load(), want)
+    assert capsys.readouterr().err == ""
+    assert not (store.root / "quarantine").exists()
+    assert pq.read_schema(path).metadata[b"cavitybench_index_layout"] == (
+        str(store_index.INDEX_LAYOUT).encode())

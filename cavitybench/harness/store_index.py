@@ -29,8 +29,9 @@ here). SQLite's locking, the other reason to choose it, is not needed by a file 
 readers rewrite atomically, and is unreliable on the network file systems a cluster shares
 a store on.
 
-A damaged index (unreadable, or not of this layout) is named in one warning, moved to
-``quarantine/`` and rebuilt from the rows.
+A damaged index (unreadable, or of no layout this cavitybench knows) is named in one warning,
+moved to ``quarantine/`` and rebuilt from the rows; one of an earlier layout is rebuilt
+quietly, as a missing one is.
 """
 
 from __future__ import annotations
@@ -214,6 +215,8 @@ def _read(path: Path):
         table = pq.read_table(path)
         meta = table.schema.metadata or {}
         layout = int(meta.get(b"cavitybench_index_layout", b"0"))
+        if 1 <= layout < INDEX_LAYOUT:  # an earlier cavitybench's: rebuilt, nothing damaged
+            return None, None
         if layout != INDEX_LAYOUT:
             return None, f"index layout {layout}, this cavitybench writes {INDEX_LAYOUT}"
         frame = table.to_pandas()
