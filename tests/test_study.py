@@ -139,3 +139,12 @@ def test_a_study_with_other_parameters_never_replaces_a_stored_one(tmp_path, mon
     assert exit_.value.code == 2 and "--force replaces it" in capsys.readouterr().err
     main(base + ["--ra", "1e4", "--name", "compare", "--force"])
     assert len(list(reports.glob("compare*.md"))) == 2
+
+
+def test_timings_taken_several_runs_at_once_are_marked():
+    """compare's and tradeoff's reports say when a timing shared the machine with other runs."""
+    from cavitybench.studies.base import parallel_note
+
+    assert parallel_note([{"parallel_jobs": 1}, {}]) is None
+    note = parallel_note([{"parallel_jobs": 1}, {"parallel_jobs": 2}, {"parallel_jobs": 4}])
+    assert "2 or 4 runs at once" in note and "not comparable to serial ones" in note

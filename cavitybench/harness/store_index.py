@@ -165,13 +165,13 @@ def finished(store, keys) -> dict:
     for key in wanted:
         row = None
         entry = known.get(key)
-        if entry is not None and signature(store.runs / f"{key}.json") == entry[0]:
+        if entry is not None and signature(store._row_path(key)) == entry[0]:
             row = store.get(key)
             if row is None:  # set aside, or gone since
                 continue
             if row.get("has_arrays") and not (
                     entry[1] != NO_ARRAYS and row.get("arrays_sha256") == entry[2]
-                    and signature(store.runs / f"{key}.npz") == entry[1]):
+                    and signature(store._arrays_path(key)) == entry[1]):
                 row = None
         if row is None:
             row = store.finished(key)

@@ -26,8 +26,9 @@ A server serves the environment it was started with: modules read variables such
 one. A server ends when its study process ends (it reads end of file on its stdin); its
 children then get their parent-death signal, SIGTERM, as cold children do when their study
 dies. The server removes its folder as it ends; a server killed with its study (a signal to
-the study's process group) cannot, and the next server started on the machine removes it. ``CAVITYBENCH_WARM=0`` runs cold children instead; so does a study whose server cannot
-start, with one warning.
+the study's process group) cannot, and the next server started on the machine removes it.
+``CAVITYBENCH_WARM=0`` runs cold children instead; so does a study whose server cannot start,
+with one warning.
 
 A server forks from one thread and takes requests one at a time: a fork copies only the
 calling thread, so a second thread could leave a lock held in the child.
