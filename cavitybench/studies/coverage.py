@@ -11,14 +11,16 @@ against it:
 - **sharpness**: u_run / max(|e|, u_ref), the half-width against the actual error: a bar
   ten times too wide is no more use than none.
 
-The report gives the count, coverage and median sharpness per solver and metric, overall,
-and every miss with what it was made of. Targets (issue 30): coverage >= 90 % overall and per
-solver, median sharpness <= 5.
+The report gives the count, coverage and median sharpness per solver, metric, resolution and
+Ra, overall, and every miss with what its bar was made of and why it missed
+(:func:`miss_cause`: the run against its companion and the reference). Targets (issue 30):
+coverage >= 90 % overall and per solver, median sharpness <= 5.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import statistics
 
 from cavitybench.analysis.reference import load_reference, reference_value
@@ -47,11 +49,12 @@ def default_resolutions(solver: str) -> list[int]:
 
 def judge(rows: list[dict], store) -> list[dict]:
     """One entry per (converged run, metric) with a bar and a reference: value, u, error,
-    covered, sharpness, and the bar's kind."""
+    covered, sharpness, the bar's kind, and for a miss its cause (:func:`miss_cause`)."""
     out = []
     for r in rows:
         if r["status"] != Status.CONVERGED or _is_reference(r, store):
             continue
+        companion = _companion(r, store)
         for m in METRICS:
             ref = reference_value(store.root, r["scene"], m)
             u = (r.get("uncertainty") or {}).get(m)
@@ -64,7 +67,52 @@ def judge(rows: list[dict], store) -> list[dict]:
                         "u_ref": ref.uncertainty, "error": error, "covered": v.covered,
                         "sharpness": u / max(error, ref.uncertainty),
                         "kind": (r.get("uncertainty_kind") or {}).get(m) or "", "key": r["key"]})
+            if not v.covered:
+                out[-1]["cause"] = miss_cause(r, companion, m, ref.value)
     return out
+
+
+def _companion(row: dict, store) -> dict | None:
+    """The row of the companion run whose difference made ``row``'s discretisation bar."""
+    key = (row.get("discretisation") or {}).get("companion_key")
+    return store.get(key) if key and getattr(store, "root", None) is not None else None
+
+
+def miss_cause(row: dict, companion: dict | None, metric: str, reference: float) -> str:
+    """Why the bar of ``metric`` misses ``reference``, from the run's error e_h and its
+    companion's e_c (both against the reference):
+
+    - no companion: the bar lacks its discretisation part;
+    - e_h and e_c of opposite signs: the two runs lie on either side of the reference, so
+      their difference understates the error (convergence not monotone);
+    - |e_h| >= |e_c|: the error does not fall from the companion to the run;
+    - otherwise the effective order ln(e_c / e_h) / ln r of the pair, set against the order
+      the bar assumed: convergence slower than assumed (pre-asymptotic).
+
+    Where the row has a noise part (a time average), its share of the bar is added."""
+    disc = row.get("discretisation") or {}
+    own = (disc.get("own") or {}).get(metric)
+    u = (row.get("uncertainty") or {}).get(metric)
+    noise = (f"; the noise part is {own:.2g} of u = {u:.2g}" if own and u else "")
+    f, c = row.get(metric), (companion or {}).get(metric)
+    if disc.get("status") != "estimated" or c is None:
+        return "no discretisation part: no converged companion" + noise
+    e_h, e_c = f - reference, c - reference
+    n_c = companion["resolution"]
+    if e_h * e_c < 0:
+        return (f"the run and its companion at {n_c} lie on either side of the reference "
+                f"(errors {e_h:+.2g}, {e_c:+.2g}): their difference understates the "
+                f"error" + noise)
+    if abs(e_h) >= abs(e_c):
+        return (f"the error does not fall from the companion at {n_c} ({e_c:+.2g}) to the "
+                f"run ({e_h:+.2g})" + noise)
+    cls = registry.get_solver_class(row["solver"])
+    ratio = companion["h_eff"] / row["h_eff"]
+    p_eff = math.log(abs(e_c) / abs(e_h)) / math.log(ratio)
+    assumed = ("the exponential convergence assumed" if cls.convergence == "exponential"
+               else f"the order {cls.order_of(metric):g} assumed")
+    return (f"pre-asymptotic: from the companion at {n_c} the error falls at an effective "
+            f"order {p_eff:.2g}, against {assumed}" + noise)
 
 
 def _is_reference(row: dict, store) -> bool:
@@ -164,12 +212,18 @@ def build_coverage_report(entries: list[dict], p: dict) -> Report:
               _summary_rows(per_solver, lambda g: [g[0]])),
         Table("Coverage per solver and metric", ["solver", "metric"] + columns,
               _summary_rows(summary(entries, by=("solver", "metric")), lambda g: list(g))),
+        Table("Coverage per solver and resolution", ["solver", "resolution"] + columns,
+              _summary_rows(summary(entries, by=("solver", "resolution")),
+                            lambda g: [g[0], str(g[1])])),
+        Table("Coverage per solver and Ra", ["solver", "Ra"] + columns,
+              _summary_rows(summary(entries, by=("solver", "ra")),
+                            lambda g: [g[0], ra_tag(g[1])])),
         Table("Misses: the intervals that do not contain the reference",
               ["solver", "Ra", "resolution", "metric", "value", "± u", "reference", "|e|",
-               "how u was made", "run key"],
+               "how u was made", "why it misses", "run key"],
               [[e["solver"], ra_tag(e["ra"]), str(e["resolution"]), e["metric"],
                 fmt(e["value"], 7), f"{e['u']:.2g}", fmt(e["reference"], 8),
-                f"{e['error']:.2g}", e["kind"], e["key"]]
+                f"{e['error']:.2g}", e["kind"], e.get("cause", ""), e["key"]]
                for e in sorted(entries, key=lambda e: (e["solver"], e["ra"], e["resolution"],
                                                        e["metric"])) if not e["covered"]]),
         Table("Every judged value", ["solver", "Ra", "resolution", "metric", "value", "± u",
