@@ -107,8 +107,12 @@ def _table1(solvers, ras, by, ladder, scene_of, store) -> Table:
         "converged spectral ladder), ± its own uncertainty (its change between the ladder's "
         "two finest runs); — where none is stored.",
         f"u: expanded uncertainty, {COVERAGE}: a time average's batch-means error (noisy "
-        "marches) and the discretisation estimate of a stored ladder of the same solver and "
-        "scene (Fs |f - f_ext|, Celik et al. 2008), in quadrature; no u where neither exists.",
+        "marches) and the discretisation error, in quadrature. The discretisation part is "
+        "the two-grid GCI against the run's companion at h x 2 (Fs 3, the solver's formal "
+        "order assumed), the spectral solver's Chebyshev tail, or, where the store holds a "
+        "ladder of three or more grids of the same solver and scene, its GCI (Fs |f - "
+        "f_ext|, Celik et al. 2008); each row's uncertainty_kind says which. No u where "
+        "none exists.",
         "Literature values with their sources and verification status: reference_data/. "
         "'[unverified]' values are shown, never used as a criterion.",
     ])

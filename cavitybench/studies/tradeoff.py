@@ -85,8 +85,9 @@ def cost_to_reach(path: list[tuple[float, float]], target: float) -> tuple[float
 def _median_rows(recs: list[dict]) -> list[dict]:
     """One record per (solver, ra, resolution) over its repeats: median timings with their
     range (``wall_lo``, ``wall_hi``); the metrics' mean over the seeded repeats where they
-    differ (a stochastic solver), with the expanded uncertainty of that mean
-    (``u_<metric>``), else the run's own uncertainty."""
+    differ (a stochastic solver), with the expanded uncertainty of that mean and the largest
+    of the repeats' discretisation parts in quadrature (``u_<metric>``: the spread of the
+    repeats samples the noise, not the grid's error), else the run's own uncertainty."""
     groups: dict = {}
     for r in recs:
         groups.setdefault((r["solver"], r["ra"], r["resolution"]), []).append(r)
@@ -101,7 +102,10 @@ def _median_rows(recs: list[dict]) -> list[dict]:
             vals = [r[metric] for r in ok if r.get(metric) is not None]
             if len(set(vals)) > 1:
                 rec[metric] = sum(vals) / len(vals)
-                rec[f"u_{metric}"] = repeat_uncertainty(vals)
+                disc = [((r.get("discretisation") or {}).get("u") or {}).get(metric)
+                        for r in ok]
+                disc = max((d for d in disc if d is not None), default=0.0)
+                rec[f"u_{metric}"] = math.hypot(repeat_uncertainty(vals), disc)
             else:
                 rec[f"u_{metric}"] = run_uncertainty(rec, metric)[0]
         rec["repeats"] = len(ok)
@@ -162,9 +166,13 @@ def _runs_table(ra: float, here: list, failed: list, ref_of) -> Table:
                  ["solver", "resolution", "wall s (median, range)", "setup s", "solve s",
                   "repeats", "peak MB", "unknowns x steps / s"]
                  + [f"{lab} error % ± u" for lab, _ in METRICS] + ["run key"], rows,
-                 notes=["u: expanded uncertainty (about 95 %) of the error: the mean of seeded "
-                        "repeats' (Student-t), or the run's own time-average error; the wall "
-                        "time is the median over the repeats with its range.",
+                 notes=["u: expanded uncertainty (about 95 %) of the error: the run's own "
+                        "(its discretisation error from its companion run, and a time "
+                        "average's noise, in quadrature; uncertainty_kind in the stored row "
+                        "says how it was made), or for seeded repeats that differ, that of "
+                        "their mean (Student-t) with the largest discretisation part of the "
+                        "repeats; the wall time is the median over the repeats with its "
+                        "range.",
                         "Repeats: a deterministic solver's repeats are bitwise identical, so "
                         "they repeat the timing only and its u is the run's own. Lagrangian "
                         "ISPH's repeats after the first start from a seeded jitter of 1e-6 "
