@@ -1,6 +1,7 @@
 """The spectral time stepping (solvers/spectral/march.py, issue 33): its orders of accuracy in
 time on a manufactured solution, the split of the right-hand side into its implicit and
-explicit parts, and the wall means it records."""
+explicit parts, the fast implicit solve against the dense LU, and the wall means it
+records."""
 
 import math
 
@@ -9,7 +10,8 @@ import pytest
 
 from cavitybench_solvers.spectral.discretisation import StreamfunctionTemperature
 from cavitybench_solvers.spectral.fields import wall_nusselt
-from cavitybench_solvers.spectral.march import SpectralMarch, wall_means
+from cavitybench_solvers.spectral.implicit import FastImplicit
+from cavitybench_solvers.spectral.march import SBDF, SpectralMarch, wall_means
 
 RA = 1e4
 
@@ -49,31 +51,53 @@ def _exact(model):
     return z, dz
 
 
-def _error(model, order, dt, t_end=0.4):
+def _error(model, order, dt, t_end=0.4, implicit="fast"):
     z, dz = _exact(model)
-    march0 = SpectralMarch(model, RA, dt, order)
-    B = march0.B
+    B = model.mass()
 
     def forcing(t):
         return B @ dz(t) - model.residual(z(t), RA)
-    march = SpectralMarch(model, RA, dt, order, forcing=forcing)
+    march = SpectralMarch(model, RA, dt, order, forcing=forcing, implicit=implicit)
     march.start(z(0.0), 0.0, history=[z(-k * dt) for k in range(1, order)])
     for _ in range(round(t_end / dt)):
         march.step()
     return float(np.max(np.abs(march.z - z(march.t)))) / float(np.max(np.abs(z(march.t))))
 
 
+@pytest.mark.parametrize("implicit", ["fast", "lu"])
 @pytest.mark.parametrize("order", [1, 2, 3])
-def test_observed_order_in_time_on_a_manufactured_solution(order):
+def test_observed_order_in_time_on_a_manufactured_solution(order, implicit):
     """B dz/dt = R(z) + F(t) with F made for z_e(t) = sin(5t) z_1 + cos(3t) z_2 (no spatial
     error: the manufactured solution lives in the discrete space): the error at t = 0.4 falls
     as dt^order. SBDF3 reaches its order once dt is small against the stiff modes it
     damps: 2.63 and 2.75 from 0.01, 0.005, 0.0025; 2.95 and 2.98 from the steps here."""
     model = _model()
     dts = [0.02, 0.01, 0.005] if order < 3 else [0.00125, 0.000625, 0.0003125]
-    errors = [_error(model, order, dt) for dt in dts]
+    errors = [_error(model, order, dt, implicit=implicit) for dt in dts]
     observed = [math.log2(errors[k] / errors[k + 1]) for k in range(2)]
     assert all(abs(p - order) < 0.15 for p in observed), (errors, observed)
+
+
+@pytest.mark.parametrize("walls, n, aspect, ra", [
+    ("conducting", 16, 1.0, 1e5), ("adiabatic", 24, 1.0, 2e8), ("adiabatic", 12, 2.0, 2.15e6),
+    ("conducting", 20, 0.5, 1e7)])
+@pytest.mark.parametrize("order", [1, 3])
+def test_the_fast_implicit_solve_is_the_dense_lus(walls, n, aspect, ra, order):
+    """(a_0 B - dt J0) z = r at the march's own time step, solved by fast diagonalisation
+    with the rank-4 corrections and the Gauss-Seidel sweeps on the coupling, against the dense
+    LU of the assembled matrix: equal to round-off, on square and tall or wide cavities (x
+    and y degrees differ)."""
+    from scipy.linalg import lu_factor, lu_solve
+
+    ny = max(8, 2 * round(n * aspect / 2))
+    model = StreamfunctionTemperature(n, ny, 0.71, aspect, walls, reduced=False)
+    dt = 0.5 / ((0.25 * math.sqrt(ra) + 1.0) * max(n, ny))
+    a0 = SBDF[order][0]
+    A = a0 * model.mass().toarray() - dt * model.jacobian(model.conduction_state(), ra)
+    rhs = np.random.default_rng(3).standard_normal(A.shape[0])
+    exact = lu_solve(lu_factor(A), rhs)
+    fast = FastImplicit(model, a0, dt, ra).solve(rhs)
+    assert np.max(np.abs(fast - exact)) < 1e-12 * np.max(np.abs(exact))
 
 
 def test_the_march_starts_from_its_state_alone():
@@ -107,3 +131,5 @@ def test_the_march_refuses_the_reduced_system_and_unknown_orders():
         SpectralMarch(StreamfunctionTemperature(8, 8, 0.71, 1.0, "adiabatic"), RA, 1e-3)
     with pytest.raises(ValueError, match="order"):
         SpectralMarch(_model(), RA, 1e-3, order=4)
+    with pytest.raises(ValueError, match="implicit"):
+        SpectralMarch(_model(), RA, 1e-3, implicit="cg")

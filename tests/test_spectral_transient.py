@@ -112,3 +112,20 @@ def test_the_perturbed_start_is_the_same_whatever_ran_before():
     again, b, _ = run_case(case, estimate=None)
     assert again["run_extra"]["eigenvalue"] == first["run_extra"]["eigenvalue"]
     np.testing.assert_array_equal(a.history.nu_hot, b.history.nu_hot)
+
+
+def test_the_implicit_solver_is_a_performance_knob_of_the_transient_march():
+    """implicit_solver = lu against the default fast solve, through the conformance kit's own
+    check on a transient scene (the kit's smoke scene is steady, where the knob does
+    nothing): every metric to the declared invariance_tol, from rest to t = 0.1 at Ra = 1e5
+    on degree 16 (2 000 steps)."""
+    from cavitybench.api.metrics import compute_metrics
+    from cavitybench.harness.conformance import check_performance_knobs
+    from cavitybench.harness.runner import solve_case
+    from cavitybench.plugins import registry
+
+    scene = Scene(ra=1e5, mode="transient", t_end=0.1, history_interval=0.01)
+    sol, _ = solve_case(Case("spectral", scene, 16, {}))
+    assert sol.status == "converged"
+    check_performance_knobs(registry.get_solver_class("spectral"), scene, 16,
+                            compute_metrics(sol, scene.aspect))

@@ -35,7 +35,7 @@ class SpectralSolver(Solver):
     description = ("Chebyshev collocation (streamfunction-temperature, clamped basis) on "
                    "Gauss-Lobatto points; dense Newton on the centro-symmetric half, "
                    "continuation in Ra with grid sequencing; transient: SBDF3, the linear "
-                   "part implicit and factorised once")
+                   "part implicit, solved by fast diagonalisation")
     version = "1"
     capabilities = Capabilities()
     resolution_meaning = ("polynomial degree in x (nodes per side minus one); in y the degree "
@@ -89,6 +89,11 @@ class SpectralSolver(Solver):
                    choices=("rest", "perturbed"), added_in="1"),
         OptionSpec("perturbation", 1e-3, "size of that perturbation: its largest psi over "
                    "the steady state's", minimum=1e-12, maximum=1.0, added_in="1"),
+        # the same answer to round-off (tests/test_spectral_march.py): "lu" is the check
+        OptionSpec("implicit_solver", "fast", "the transient march's implicit system: fast "
+                   "diagonalisation with a rank-4 correction per direction, or the dense LU "
+                   "of the whole matrix", choices=("fast", "lu"), role=PERFORMANCE,
+                   invariance_tol=1e-9, added_in="1"),
     )
 
     @classmethod

@@ -1,6 +1,6 @@
 """Time stepping of the spectral discretisation (issue 33): semi-implicit backward
 differentiation, SBDF1-3 (Ascher, Ruuth & Wetton 1995, SIAM J. Numer. Anal. 32, 797), the
-linear part implicit with its matrix factorised once, the advection explicit by extrapolation.
+linear part implicit (its solver set up once), the advection explicit by extrapolation.
 
 The dynamics of :mod:`.discretisation` are B dz/dt = R(z): the vorticity equation on the psi
 rows (d/dt lap psi = R_psi, B the clamped Laplacian there) and the heat equation on the T rows
@@ -20,12 +20,18 @@ test_spectral_march.py`` measures the orders on a manufactured solution), O(dt^2
 the first-order start.
 
 The march runs on the full system (no centro-symmetric reduction): a limit cycle past the
-onset need not keep the steady state's symmetry.
+onset need not keep the steady state's symmetry. The implicit system is solved by
+:class:`.implicit.FastImplicit` (fast diagonalisation with a rank-4 correction per direction:
+a few ms a step at degree 80), or by the dense LU of the whole matrix (``implicit = "lu"``:
+1.25 GB of factors at degree 80, about a second a step); both give the same answer to round-off.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+#: The solves of the implicit system (:class:`SpectralMarch`).
+IMPLICIT = ("fast", "lu")
 
 #: (a_0, (a_1..a_k), (b_1..b_k)) of SBDF1-3.
 SBDF = {1: (1.0, (-1.0,), (1.0,)),
@@ -45,20 +51,26 @@ class SpectralMarch:
         1, 2 or 3.
     forcing : callable, optional
         F(t), added to the right-hand side implicitly (at the new time level).
+    implicit : {"fast", "lu"}
+        How the implicit system is solved (module docstring).
     """
 
-    def __init__(self, model, ra: float, dt: float, order: int = 3, forcing=None):
+    def __init__(self, model, ra: float, dt: float, order: int = 3, forcing=None,
+                 implicit: str = "fast"):
         if model.sym.reduced:
             raise ValueError("the march needs the full system (reduced=False)")
         if order not in SBDF:
             raise ValueError(f"order must be one of {sorted(SBDF)}, got {order}")
+        if implicit not in IMPLICIT:
+            raise ValueError(f"implicit must be one of {list(IMPLICIT)}, got {implicit!r}")
         self.model, self.ra, self.dt, self.order, self.forcing = model, ra, dt, order, forcing
+        self.implicit = implicit
         import scipy.linalg  # SciPy loads on first use (start-up: tests/test_startup.py)
 
         self._linalg = scipy.linalg
         self.B = model.mass()
-        self.J0 = model.jacobian(model.conduction_state(), ra)
-        self._lu = {}
+        self._J0 = None
+        self._solvers = {}
         self.t = 0.0
         self.steps = 0
         self._z: list = []  # newest first
@@ -77,6 +89,14 @@ class SpectralMarch:
     def z(self) -> np.ndarray:
         return self._z[0]
 
+    @property
+    def J0(self) -> np.ndarray:
+        """The Jacobian about conduction, dense (built when first asked for: the fast solve
+        never needs it)."""
+        if self._J0 is None:
+            self._J0 = self.model.jacobian(self.model.conduction_state(), self.ra)
+        return self._J0
+
     def explicit(self, z: np.ndarray) -> np.ndarray:
         """E(z) = R(z) - J0 z, from the derivatives (no dense product): Ra Pr on the psi rows,
         and the advection of the vorticity and of theta."""
@@ -88,15 +108,22 @@ class SpectralMarch:
         e_T = -d["psi_y"] * theta_x + d["psi_x"] * d["T_y"]
         return np.concatenate([e_psi.ravel(), e_T.ravel()])
 
-    def _factors(self, k: int):
-        if k not in self._lu:
-            A = np.asfortranarray(SBDF[k][0] * self.B.toarray() - self.dt * self.J0)
-            self._lu[k] = self._linalg.lu_factor(A, overwrite_a=True, check_finite=False)
-        return self._lu[k]
+    def _solve(self, k: int, rhs: np.ndarray) -> np.ndarray:
+        """(a_0 B - dt J0)^-1 rhs for the order-k step, its solver set up on first use."""
+        if k not in self._solvers:
+            if self.implicit == "fast":
+                from .implicit import FastImplicit
+
+                self._solvers[k] = FastImplicit(self.model, SBDF[k][0], self.dt, self.ra)
+            else:
+                A = np.asfortranarray(SBDF[k][0] * self.B.toarray() - self.dt * self.J0)
+                self._solvers[k] = self._linalg.lu_factor(A, overwrite_a=True, check_finite=False)
+        if self.implicit == "fast":
+            return self._solvers[k].solve(rhs)
+        return self._linalg.lu_solve(self._solvers[k], rhs, check_finite=False)
 
     def step(self) -> np.ndarray:
         """One step; returns the new state."""
-        sl = self._linalg
         k = min(self.order, len(self._z))
         _, a, b = SBDF[k]
         dt = self.dt
@@ -105,14 +132,14 @@ class SpectralMarch:
         t_new = self.t + dt
         if self.forcing is not None:
             rhs = rhs + dt * self.forcing(t_new)
-        z = sl.lu_solve(self._factors(k), rhs, check_finite=False)
+        z = self._solve(k, rhs)
         self._z = [z] + self._z[:self.order - 1]
         self._e = [self.explicit(z)] + self._e[:self.order - 1]
         self.t, self.steps = t_new, self.steps + 1
         # the lower orders' factors are not needed once the history is full
         if len(self._z) == self.order:
-            for j in [j for j in self._lu if j != self.order]:
-                del self._lu[j]
+            for j in [j for j in self._solvers if j != self.order]:
+                del self._solvers[j]
         return z
 
 

@@ -47,7 +47,8 @@ def solve_transient(solver, scene, resolution: int, options: dict, progress) -> 
     model = StreamfunctionTemperature(resolution, ny, scene.pr, scene.aspect,
                                       scene.horizontal_walls, reduced=False)
     dt = time_step(scene, resolution, ny, options["cfl"])
-    march = SpectralMarch(model, scene.ra, dt, options["march_order"])
+    march = SpectralMarch(model, scene.ra, dt, options["march_order"],
+                          implicit=options["implicit_solver"])
     start_info = {"start": options["start"]}
     if options["start"] == "rest":
         march.start(model.conduction_state())
