@@ -99,6 +99,26 @@ def test_two_incommensurate_frequencies_are_irregular():
     assert lc.status == periodic.IRREGULAR and "differ" in lc.reason
 
 
+@pytest.mark.parametrize("weak", [0.2, 0.05])
+def test_a_period_with_two_crossings_of_the_mean_is_one_cycle(weak):
+    """cos(2 w t) + weak cos(w t + 0.7): the harmonic outweighs the fundamental (as in the
+    wall-mean Nu of the adiabatic square's antisymmetric mode), so the upward crossings of
+    the mean alternate between two unequal sub-cycles. The cycle is every second crossing:
+    frequency w, amplitude half the whole peak-to-peak, mean 0."""
+    w = 3950.0
+    t = np.linspace(0.0, 40 * 2 * math.pi / w, 40 * 300 + 1)
+    y = 35.0 + 0.01 * (np.cos(2 * w * t) + weak * np.cos(w * t + 0.7))
+    found = limit_cycle(t, y, tol=1e-5)
+    assert found.periodic and found.crossings_per_cycle == 2, found.reason
+    assert found.frequency == pytest.approx(w, rel=1e-7)
+    fine = np.linspace(0.0, 2 * math.pi / w, 200001)
+    whole = 0.01 * (np.cos(2 * w * fine) + weak * np.cos(w * fine + 0.7))
+    assert found.amplitude == pytest.approx(0.5 * np.ptp(whole), rel=1e-6)
+    assert found.mean == pytest.approx(35.0, abs=1e-9)
+    # a plain sine stays one crossing a cycle
+    assert limit_cycle(t, np.sin(w * t), tol=1e-5).crossings_per_cycle == 1
+
+
 def test_noise_makes_no_crossings_of_its_own_and_widens_the_bars():
     rng = np.random.default_rng(7)
     t = _t(40, 200)

@@ -27,6 +27,14 @@ their limit one way with shrinking steps, that limit extrapolated (:func:`_limit
 extrapolation in its bar; the frequency's bar by the propagation u_omega = omega u_T / T. On an exact limit cycle the cycles differ only by the sampling of the
 signal and by what is left of the transient, which is what that spread measures.
 
+A period may hold more than one upward crossing of the mean: where a harmonic outweighs the
+fundamental (the wall-mean Nu of a mode whose first-order part nearly cancels over the wall,
+as the antisymmetric mode of the adiabatic square at Ra = 1.86e8 gives: 2 omega carries 30
+times the power of omega), successive crossings alternate between two unequal sub-cycles.
+The cycles are then cut at every second (third) crossing, the fewest crossings per cycle for
+which the cycles settle (:data:`MAX_CROSSINGS`; :attr:`LimitCycle.crossings_per_cycle`), so
+that the period found is the whole one. A quasi-periodic signal settles for none of them.
+
 A signal that is not periodic says why: still growing, decaying, still approaching its
 limit (cycles that agree while a slow approach is not over), cycles that disagree
 (quasi-periodic or chaotic), no oscillation (steady), or too few cycles to tell.
@@ -56,6 +64,8 @@ DEFAULT_TOL = 1e-3
 HYSTERESIS = 0.2
 #: Settled cycles needed before a limit is judged: three blocks of three, to see a drift.
 LIMIT_CYCLES = 9
+#: Upward crossings of the mean a period may hold (module docstring).
+MAX_CROSSINGS = 3
 #: Below this amplitude relative to the mean (or to 1 for a mean near 0) a signal is steady.
 STEADY_AMPLITUDE = 1e-9
 
@@ -86,6 +96,7 @@ class LimitCycle:
     settled_at: float | None = None  #: start of the first settled cycle
     settled_cycles: int = 0
     samples_per_period: float | None = None  #: the period over the median sample spacing
+    crossings_per_cycle: int = 1  #: upward crossings of the mean in one period
 
     @property
     def periodic(self) -> bool:
@@ -194,6 +205,20 @@ def limit_cycle(t, y, cycles: int = DEFAULT_CYCLES, tol: float = DEFAULT_TOL) ->
         return LimitCycle(STEADY, f"no oscillation: half range {half_range:.3g}", 0, None)
     level = 0.5 * (float(tail.max()) + float(tail.min()))
     taus = crossings(t, y, level, HYSTERESIS * half_range)
+    first = _judge(t, y, taus, cycles, tol)
+    for m in range(2, MAX_CROSSINGS + 1):
+        if first.status != IRREGULAR or (taus.size - 1) // m < cycles:
+            break
+        # every m-th crossing, the last one kept: the newest cycles are the ones judged
+        found = _judge(t, y, taus[(taus.size - 1) % m::m], cycles, tol, m)
+        if found.periodic:
+            return found
+    return first
+
+
+def _judge(t, y, taus, cycles: int, tol: float, per: int = 1) -> LimitCycle:
+    """:func:`limit_cycle` on the cycles between successive ``taus``, each holding ``per``
+    upward crossings of the mean."""
     n = max(taus.size - 1, 0)
     if n < cycles:
         return LimitCycle(TOO_SHORT, f"{n} cycles, {cycles} needed", n, None)
@@ -228,7 +253,8 @@ def limit_cycle(t, y, cycles: int = DEFAULT_CYCLES, tol: float = DEFAULT_TOL) ->
                       frequency_u=omega * period_u / period, amplitude=amp, amplitude_u=amp_u,
                       mean=mean, mean_u=mean_u, settled_at=float(taus[first]),
                       settled_cycles=len(p),
-                      samples_per_period=float(period / np.median(np.diff(t))))
+                      samples_per_period=float(period / np.median(np.diff(t))),
+                      crossings_per_cycle=per)
 
 
 def _spread(values) -> float:
