@@ -29,7 +29,7 @@ signal and by what is left of the transient, which is what that spread measures.
 
 A period may hold more than one upward crossing of the mean: where a harmonic outweighs the
 fundamental (the wall-mean Nu of a mode whose first-order part nearly cancels over the wall,
-as the antisymmetric mode of the adiabatic square at Ra = 1.86e8 gives: 2 omega carries 30
+as the antisymmetric mode of the adiabatic square at Ra = 1.86e8 gives: 2 omega carries 25-30
 times the power of omega), successive crossings alternate between two unequal sub-cycles.
 The cycles are then cut at every second (third) crossing, the fewest crossings per cycle for
 which the cycles settle (:data:`MAX_CROSSINGS`; :attr:`LimitCycle.crossings_per_cycle`), so
