@@ -75,7 +75,7 @@ def judge(rows: list[dict], store) -> list[dict]:
 def _companion(row: dict, store) -> dict | None:
     """The row of the companion run whose difference made ``row``'s discretisation bar."""
     key = (row.get("discretisation") or {}).get("companion_key")
-    return store.get(key) if key and getattr(store, "root", None) is not None else None
+    return store.get(key) if key else None
 
 
 def miss_cause(row: dict, companion: dict | None, metric: str, reference: float) -> str:

@@ -28,6 +28,8 @@ a few ms a step at degree 80), or by the dense LU of the whole matrix (``implici
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
 #: The solves of the implicit system (:class:`SpectralMarch`).
@@ -108,19 +110,18 @@ class SpectralMarch:
         e_T = -d["psi_y"] * theta_x + d["psi_x"] * d["T_y"]
         return np.concatenate([e_psi.ravel(), e_T.ravel()])
 
-    def _solve(self, k: int, rhs: np.ndarray) -> np.ndarray:
-        """(a_0 B - dt J0)^-1 rhs for the order-k step, its solver set up on first use."""
+    def _solver(self, k: int):
+        """rhs -> (a_0 B - dt J0)^-1 rhs for the order-k step, set up on first use."""
         if k not in self._solvers:
             if self.implicit == "fast":
                 from .implicit import FastImplicit
 
-                self._solvers[k] = FastImplicit(self.model, SBDF[k][0], self.dt, self.ra)
+                self._solvers[k] = FastImplicit(self.model, SBDF[k][0], self.dt, self.ra).solve
             else:
                 A = np.asfortranarray(SBDF[k][0] * self.B.toarray() - self.dt * self.J0)
-                self._solvers[k] = self._linalg.lu_factor(A, overwrite_a=True, check_finite=False)
-        if self.implicit == "fast":
-            return self._solvers[k].solve(rhs)
-        return self._linalg.lu_solve(self._solvers[k], rhs, check_finite=False)
+                lu = self._linalg.lu_factor(A, overwrite_a=True, check_finite=False)
+                self._solvers[k] = partial(self._linalg.lu_solve, lu, check_finite=False)
+        return self._solvers[k]
 
     def step(self) -> np.ndarray:
         """One step; returns the new state."""
@@ -132,7 +133,7 @@ class SpectralMarch:
         t_new = self.t + dt
         if self.forcing is not None:
             rhs = rhs + dt * self.forcing(t_new)
-        z = self._solve(k, rhs)
+        z = self._solver(k)(rhs)
         self._z = [z] + self._z[:self.order - 1]
         self._e = [self.explicit(z)] + self._e[:self.order - 1]
         self.t, self.steps = t_new, self.steps + 1
