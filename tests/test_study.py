@@ -148,3 +148,39 @@ def test_timings_taken_several_runs_at_once_are_marked():
     assert parallel_note([{"parallel_jobs": 1}, {}]) is None
     note = parallel_note([{"parallel_jobs": 1}, {"parallel_jobs": 2}, {"parallel_jobs": 4}])
     assert "2 or 4 runs at once" in note and "not comparable to serial ones" in note
+
+
+def test_a_report_says_which_solver_versions_made_it_and_when_they_are_stale(tmp_path,
+                                                                           monkeypatch):
+    """The footer counts the runs of each solver version; a run made by a version other
+    than the installed one opens the report with a stale notice (the solver's version
+    changes with its results), and re-rendering after the bump says so without a run."""
+    monkeypatch.chdir(tmp_path)
+    from cavitybench.plugins import registry
+    from cavitybench.studies.base import Runner, load_records, render, run_study
+    from cavitybench.studies.sweep import SweepStudy
+
+    runner = Runner("results", estimate=False)
+    _, report = run_study(SweepStudy(["fd"], [1e3, 1e4], {"fd": 11}), runner)
+    fd = registry.get_solver_class("fd")
+    assert report.footer[-1].startswith("Made from the 2 stored runs it shows, run 20")
+    assert f"fd version {fd.version} (2)." in report.footer[-1]
+    assert not any("Stale" in p for p in report.intro)
+
+    monkeypatch.setattr(fd, "version", fd.version + "-next")
+    (record,) = load_records("results")
+    again = render(record, ResultStore("results"))
+    assert again.intro[0].startswith("**Stale**: 2 runs of fd version ")
+    assert f"installed {fd.version}" in again.intro[0]
+    assert again.footer == report.footer  # the rows did not change, only the code
+
+
+def test_provenance_skips_a_solver_that_is_not_installed():
+    from cavitybench.studies.base import provenance
+
+    rows = [{"solver": "no-such-solver", "solver_version": "1",
+             "timestamp": "2026-12-24T10:00:00+00:00", "cavitybench_version": "0.1.0"}]
+    notice, line = provenance(rows)
+    assert notice is None
+    assert line == ("Made from the 1 stored run it shows, run 2026-12-24, by cavitybench 0.1.0: "
+                    "no-such-solver version 1 (1).")

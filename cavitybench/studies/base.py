@@ -33,16 +33,20 @@ import os
 import sys
 import time
 from abc import ABC, abstractmethod
+from collections import Counter
 from pathlib import Path
 from typing import ClassVar
 
+from cavitybench import __version__
 from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S
 from cavitybench.api.cost import check_affordable
 from cavitybench.base.atomic import write_text
 from cavitybench.base.errors import InputError
+from cavitybench.base.formatting import missing
 from cavitybench.base.paths import checked_key, file_name, writable_directory
 from cavitybench.harness.execution import run_cases
 from cavitybench.harness.store import ResultStore
+from cavitybench.plugins import registry
 from cavitybench.plugins.entrypoints import entry_points
 from cavitybench.report.model import text_table
 
@@ -288,8 +292,70 @@ def parallel_note(recs) -> str | None:
 
 
 def render(record: StudyRecord, store: ResultStore):
-    """The report of a stored study of any kind."""
-    return Study.from_name(record.kind).render(record, store)
+    """The report of a stored study of any kind, closed by the solver versions of its runs
+    and opened by a notice when some were made by a solver version other than the installed
+    one (:func:`provenance`)."""
+    report = Study.from_name(record.kind).render(record, store)
+    notice, line = provenance(provenance_rows(store, record.keys))
+    if notice:
+        report.intro.insert(0, notice)
+    report.footer.append(line)
+    return report
+
+
+#: The fields of a row that :func:`provenance` reads.
+PROVENANCE_FIELDS = ("solver", "solver_version", "timestamp", "cavitybench_version")
+
+
+def provenance_rows(store: ResultStore, keys) -> list[dict]:
+    """The :data:`PROVENANCE_FIELDS` of the stored rows of ``keys``, read through the store's
+    index: a campaign's thousands of rows are not read one file each."""
+    frame = store.load()
+    if not len(frame):
+        return []
+    frame = frame[frame["key"].isin(set(keys))]
+    columns = [c for c in PROVENANCE_FIELDS if c in frame.columns]
+    return [{c: None if missing(v) else v for c, v in zip(columns, values)}
+            for values in zip(*(frame[c].tolist() for c in columns))]
+
+
+def provenance(rows: list[dict]) -> tuple[str | None, str]:
+    """(stale notice or None, provenance line) of the rows a report shows.
+
+    The line says when the runs were made, by which cavitybench and by which version of each
+    solver, so that a committed report says what made it. The notice names the runs whose
+    solver version is not the installed one: a solver's version is bumped whenever its stored
+    results change, so those runs are not what the installed code gives, and running the
+    study again with the same store runs them anew."""
+    counts = Counter((r["solver"], str(r.get("solver_version"))) for r in rows)
+    days = sorted({str(r.get("timestamp") or "")[:10] for r in rows} - {""})
+    when = "" if not days else days[0] if len(days) == 1 else f"{days[0]} to {days[-1]}"
+    made = sorted({str(r["cavitybench_version"]) for r in rows if r.get("cavitybench_version")})
+    line = (f"Made from the {_runs(len(rows), 'stored run')} it shows"
+            + (f", run {when}," if when else "")
+            + f" by cavitybench {', '.join(made) or __version__}: "
+            + (", ".join(f"{s} version {v} ({n})" for (s, v), n in sorted(counts.items()))
+               or "no solver")
+            + ".")
+    stale = []
+    for (solver, version), n in sorted(counts.items()):
+        try:
+            cls = registry.entry(solver).cls
+        except InputError:
+            cls = None
+        if cls is None:  # not available here: nothing to compare with
+            continue
+        if version != str(cls.version):
+            stale.append(f"{_runs(n)} of {solver} version {version}, installed {cls.version}")
+    notice = None if not stale else (
+        f"**Stale**: {'; '.join(stale)}. A solver's version changes with its results, so these "
+        "are not what the installed solver gives; the study run again with the same store "
+        "runs them anew.")
+    return notice, line
+
+
+def _runs(n: int, what: str = "run") -> str:
+    return f"{n} {what}{'' if n == 1 else 's'}"
 
 
 class AutoName(str):
