@@ -51,16 +51,21 @@ class ReferenceValue:
     #: the value as the source printed it
     text: str = ""
     #: an absolute uncertainty stated with the value (a computed reference's convergence
-    #: estimate); None: the printed digits bound it
+    #: estimate, or the accuracy its source states: ``stated_accuracy.csv``); None: the
+    #: printed digits bound it
     stated_uncertainty: float | None = None
 
     @property
     def uncertainty(self) -> float:
-        """The stated uncertainty, else half a unit of the last printed digit (what a
-        correctly rounded value guarantees)."""
-        if self.stated_uncertainty is not None:
-            return self.stated_uncertainty
-        return 0.5 * last_digit_unit(self.text or repr(self.value))
+        """The stated uncertainty where it is larger, else half a unit of the last printed
+        digit (what a correctly rounded value guarantees). A source's stated accuracy is its
+        own claim: de Vahl Davis's four printed digits at Ra = 1e5 would claim 0.01 % where
+        he states 0.3 %, and the spectral reference differs from them by up to 0.14 %."""
+        rounding = 0.5 * last_digit_unit(self.text or repr(self.value))
+        if self.stated_uncertainty is None:
+            return rounding
+        # without printed text there are no printed digits to round
+        return max(self.stated_uncertainty, rounding) if self.text else self.stated_uncertainty
 
     @property
     def usable_as_criterion(self) -> bool:
@@ -105,18 +110,31 @@ def citations() -> dict[str, str]:
 
 
 @lru_cache(maxsize=1)
+def stated_accuracy() -> dict[tuple[str, float], float]:
+    """{(source, Ra): relative accuracy} that sources state for their values
+    (``stated_accuracy.csv``, each row with where it is stated or how it was interpolated)."""
+    with _data_file("stated_accuracy.csv").open(newline="") as fh:
+        return {(row["source"], float(row["ra"])): float(row["relative"])
+                for row in csv.DictReader(fh)}
+
+
+@lru_cache(maxsize=1)
 def all_values() -> tuple[ReferenceValue, ...]:
     """Every value of ``literature_values.csv`` and of the seed's Table 1."""
     cites = citations()
+    stated = stated_accuracy()
     values = []
     with _data_file("literature_values.csv").open(newline="") as fh:
         for row in csv.DictReader(fh):
+            ra, value = _ra(row["ra"]), float(row["value"])
+            rel = stated.get((row["source"], ra))
             values.append(ReferenceValue(
-                source=row["source"], ra=_ra(row["ra"]), pr=float(row["pr"]),
+                source=row["source"], ra=ra, pr=float(row["pr"]),
                 quantity=QUANTITY_TO_METRIC.get(row["quantity"], row["quantity"]),
-                value=float(row["value"]), location=_parse_location(row["location"]),
+                value=value, location=_parse_location(row["location"]),
                 status=row["status"], seen_in=row["seen_in"],
-                citation=cites.get(row["source"], ""), text=row["value"]))
+                citation=cites.get(row["source"], ""), text=row["value"],
+                stated_uncertainty=None if rel is None else rel * abs(value)))
     with _data_file("seed_table1.csv").open(newline="") as fh:
         for row in csv.DictReader(fh):
             values.append(ReferenceValue(

@@ -5,8 +5,10 @@ Every uncertainty cavitybench reports is an expanded uncertainty at about 95 % c
 the two-sided 95 % Student-t factor of the estimate's degrees of freedom (2 for many samples,
 3.18 for the four batches of a batch-means estimate: :func:`coverage_factor`), the grid
 convergence index (which carries its safety factor 1.25 and is read at that level,
-Celik et al. 2008) for the finest run of a refinement, half a unit of the last printed digit
-for a literature value. Where none can be estimated the value is None, never 0.
+Celik et al. 2008) for the finest run of a refinement; for a literature value, the accuracy
+its source states (de Vahl Davis 1983: 0.1 % at Ra = 1e3 to 1 % at 1e6), else half a unit of
+its last printed digit (:attr:`~cavitybench.analysis.literature.ReferenceValue.uncertainty`).
+Where none can be estimated the value is None, never 0.
 
 A verdict sets a run's error e against a reference against both uncertainties (Coleman &
 Steele's validation comparison): the uncertainty covers the error when

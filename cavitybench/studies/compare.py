@@ -145,7 +145,7 @@ def _error_table(solvers, ras, by, override, ladder, scene_of, store) -> Table:
             elif inhouse is not None:
                 beside = f"± {inhouse.uncertainty:.2g}"
             # a computed reference has more digits than a printed one
-            digits = 8 if ref.stated_uncertainty is not None else 6
+            digits = 8 if ref.status.startswith("INHOUSE") else 6
             rows.append([ra_tag(ra), lab, source, f"{ref.value:.{digits}g}", beside]
                         + [_error_cell(by.get((s, ra)), metric, ref, ladder)
                            for s in solvers])
@@ -166,8 +166,9 @@ def _error_table(solvers, ras, by, override, ladder, scene_of, store) -> Table:
         "difference from the literature; beside the in-house value itself, its uncertainty.",
         "Flags: [> 1 %] and [> 10 %] mark errors beyond 1 % and 10 %; [u < |e|] marks a value "
         "whose uncertainty does not cover its error, |e| > sqrt(u_run^2 + u_ref^2), u_ref "
-        "half a unit of the reference's last printed digit (runs without u get no such "
-        "mark).",
+        "the accuracy the reference's source states where it states one (de Vahl Davis "
+        "1983: 0.1 % at Ra = 1e3 to 1 % at 1e6; reference_data/stated_accuracy.csv), else "
+        "half a unit of its last printed digit (runs without u get no such mark).",
     ])
 
 
