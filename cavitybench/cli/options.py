@@ -24,7 +24,9 @@ CHECKPOINT_HELP = ("Seconds of wall time between the saved states of a marching 
                    "from its last one when run again, with the same result.")
 
 ESTIMATE_HELP = ("Give every steady run the discretisation error of each value, from a companion "
-                 "run with h doubled (a stored run of its own; about 15-30 % more time).")
+                 "run with h doubled and, for a deterministic solver, one with h x 4 that "
+                 "checks the order (stored runs of their own; 10-33 % more time in the "
+                 "estimate benchmark, README).")
 
 
 def given(param: str) -> bool:
