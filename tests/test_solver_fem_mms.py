@@ -27,7 +27,10 @@ def exact(x, y):
 
 def _d(f, x, y, axis, k=1e-3):
     e = (k, 0.0) if axis == 0 else (0.0, k)
-    fp = lambda s: f(x + s * e[0], y + s * e[1])
+
+    def fp(s):
+        return f(x + s * e[0], y + s * e[1])
+
     return (-fp(2) + 8 * fp(1) - 8 * fp(-1) + fp(-2)) / (12 * k)
 
 

@@ -119,7 +119,10 @@ class TaylorHood:
         self._composite = None
         tol = 1e-12
         xu, yu = self.bu.doflocs
-        on_wall = lambda x, y: (x < tol) | (x > 1 - tol) | (y < tol) | (y > aspect - tol)
+
+        def on_wall(x, y):
+            return (x < tol) | (x > 1 - tol) | (y < tol) | (y > aspect - tol)
+
         xT, yT = self.bT.doflocs
         self.hot_T = self.iT[xT < tol]
         self.cold_T = self.iT[xT > 1 - tol]
