@@ -1,5 +1,8 @@
 """Reports: rendering, escaping, and a sweep that survives failing runs."""
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -124,3 +127,36 @@ def test_compare_draws_profiles_against_the_reference_and_speed_against_accuracy
     at = resample(reference, "profile_x0.5_u", "profile_x0.5_u_s", np.array([y]),
                   ref_method)[0]
     assert abs(u_max - at) < 0.01 * u_max
+
+
+#: The provenance line a rendered report closes with (:func:`cavitybench.studies.base.provenance`).
+_MADE = re.compile(r"^Made from the \d+ stored runs? it shows(?:, run [\d-]+(?: to [\d-]+)?,)? "
+                   r"by cavitybench [^:]+: (.+)\.$", re.M)
+
+
+def committed_versions() -> dict[str, list[tuple[str, str]]]:
+    """{report file: [(solver, version), ...]} of the committed reports that carry the line."""
+    found = {}
+    for md in sorted((Path(__file__).parents[1] / "reports").glob("*.md")):
+        m = _MADE.search(md.read_text(encoding="utf-8"))
+        if m:
+            found[md.name] = re.findall(r"([\w-]+) version (\S+) \(\d+\)", m.group(1))
+    return found
+
+
+def test_committed_reports_are_of_the_installed_solver_versions():
+    """A solver's version changes with its results: a committed report made by another
+    version of one of its solvers is regenerated, or opens with the stale notice that
+    rendering it now would give."""
+    found = committed_versions()
+    assert len(found) >= 10  # the regenerated reports carry the line
+    stale = []
+    for name, pairs in found.items():
+        assert pairs, name
+        text = (Path(__file__).parents[1] / "reports" / name).read_text(encoding="utf-8")
+        for solver, version in pairs:
+            entry = registry.entry(solver)
+            if entry.cls is not None and str(entry.cls.version) != version \
+                    and "**Stale**" not in text:
+                stale.append(f"{name}: {solver} version {version}, installed {entry.cls.version}")
+    assert not stale, stale
