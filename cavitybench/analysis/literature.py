@@ -60,7 +60,7 @@ class ReferenceValue:
         """The stated uncertainty where it is larger, else half a unit of the last printed
         digit (what a correctly rounded value guarantees). A source's stated accuracy is its
         own claim: de Vahl Davis's four printed digits at Ra = 1e5 would claim 0.01 % where
-        he states 0.3 %, and the spectral reference differs from them by up to 0.14 %."""
+        he states 0.3 %, and the spectral reference differs from them by up to 0.18 %."""
         rounding = 0.5 * last_digit_unit(self.text or repr(self.value))
         if self.stated_uncertainty is None:
             return rounding
