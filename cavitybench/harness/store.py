@@ -419,3 +419,17 @@ class ResultStore:
         from cavitybench.harness.store_index import load_frame
 
         return load_frame(self)
+
+    def indexed_rows(self, keys, columns) -> list[dict]:
+        """Those of ``columns`` the index has, of the finished rows of ``keys``, through
+        :meth:`load`: a report over thousands of runs does not read one file each. JSON
+        columns stay text; a missing value is None."""
+        from cavitybench.base.formatting import missing
+
+        frame = self.load()
+        if not len(frame):
+            return []
+        frame = frame[frame["key"].isin(set(keys))]
+        names = [c for c in columns if c in frame.columns]
+        return [{c: None if missing(v) else v for c, v in zip(names, values)}
+                for values in zip(*(frame[c].tolist() for c in names))]

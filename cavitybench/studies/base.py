@@ -42,7 +42,6 @@ from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S
 from cavitybench.api.cost import check_affordable
 from cavitybench.base.atomic import write_text
 from cavitybench.base.errors import InputError
-from cavitybench.base.formatting import missing
 from cavitybench.base.paths import checked_key, file_name, writable_directory
 from cavitybench.harness.execution import run_cases
 from cavitybench.harness.store import ResultStore
@@ -296,7 +295,7 @@ def render(record: StudyRecord, store: ResultStore):
     and opened by a notice when some were made by a solver version other than the installed
     one (:func:`provenance`)."""
     report = Study.from_name(record.kind).render(record, store)
-    notice, line = provenance(provenance_rows(store, record.keys))
+    notice, line = provenance(store.indexed_rows(record.keys, PROVENANCE_FIELDS))
     if notice:
         report.intro.insert(0, notice)
     report.footer.append(line)
@@ -305,18 +304,6 @@ def render(record: StudyRecord, store: ResultStore):
 
 #: The fields of a row that :func:`provenance` reads.
 PROVENANCE_FIELDS = ("solver", "solver_version", "timestamp", "cavitybench_version")
-
-
-def provenance_rows(store: ResultStore, keys) -> list[dict]:
-    """The :data:`PROVENANCE_FIELDS` of the stored rows of ``keys``, read through the store's
-    index: a campaign's thousands of rows are not read one file each."""
-    frame = store.load()
-    if not len(frame):
-        return []
-    frame = frame[frame["key"].isin(set(keys))]
-    columns = [c for c in PROVENANCE_FIELDS if c in frame.columns]
-    return [{c: None if missing(v) else v for c, v in zip(columns, values)}
-            for values in zip(*(frame[c].tolist() for c in columns))]
 
 
 def provenance(rows: list[dict]) -> tuple[str | None, str]:

@@ -25,7 +25,7 @@ import statistics
 
 from cavitybench.analysis.reference import reference_for
 from cavitybench.analysis.uncertainty import error_flag, run_uncertainty, verdict
-from cavitybench.base.formatting import fmt, missing, ra_tag
+from cavitybench.base.formatting import fmt, ra_tag
 from cavitybench.report import plots
 from cavitybench.report.model import Report, Table
 from cavitybench.studies.scenes import scene_label
@@ -60,18 +60,11 @@ def is_campaign(scenes) -> bool:
 
 def campaign_rows(store, keys, metrics) -> list[dict]:
     """The rows of ``keys`` as the report needs them, read through the store's index."""
-    frame = store.load()
-    if not len(frame):
-        return []
-    frame = frame[frame["key"].isin(set(keys))]
-    columns = [c for c in (*ROW_COLUMNS, *metrics) if c in frame.columns]
-    out = []
-    for values in zip(*(frame[c].tolist() for c in columns)):
-        row = {c: (None if missing(v) else v) for c, v in zip(columns, values)}
+    out = store.indexed_rows(keys, (*ROW_COLUMNS, *metrics))
+    for row in out:
         for c in ("scene", "uncertainty", "uncertainty_kind"):
             if isinstance(row.get(c), str):
                 row[c] = json.loads(row[c])
-        out.append(row)
     return out
 
 
