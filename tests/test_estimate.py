@@ -196,6 +196,20 @@ def test_a_study_estimates_its_runs_through_stored_companions(tmp_path):
     assert [r["discretisation"] for r in off.values()] == [{"status": OFF}]
 
 
+def test_every_repeat_of_a_case_is_estimated_against_the_first_repeats_companions(tmp_path):
+    """Two repeats in a study run one companion and one order check, and a repeat run
+    alone is compared with the first repeat's companion too."""
+    store = ResultStore(tmp_path)
+    scene = load_scene("dvd-1e3")
+    cases = [Case("fd", scene, 11, repeat=k) for k in (0, 1)]
+    rows = run_cases(cases, store, in_process=True)
+    first = Case("fd", scene, 7)
+    assert {r["discretisation"]["companion_key"] for r in rows.values()} == {first.key}
+    assert len(store.keys()) == 4  # the two repeats, the companion at 7, its check at 5
+    alone, _, _ = run_case(Case("fd", scene, 11, repeat=2), ResultStore(tmp_path / "b"))
+    assert alone["discretisation"]["companion_key"] == first.key
+
+
 def test_the_spectral_solver_bounds_its_error_by_its_chebyshev_tail():
     """No companion run: the tail of the solution's own expansion bounds every metric's
     error, and the bound covers the literature (Hortmann et al. 1990 at Ra = 1e4)."""

@@ -47,8 +47,9 @@ OFF = "off"
 
 #: Bumped when the estimate itself changes: a stored row estimated by an older one is
 #: estimated again when it is next reused (its companions come from the store). 2: the
-#: order check of three runs; 3: no check where its run would be less than 4/3 coarser.
-ESTIMATE_VERSION = 3
+#: order check of three runs; 3: no check where its run would be less than 4/3 coarser;
+#: 4: every repeat of a case has its first repeat's companions.
+ESTIMATE_VERSION = 4
 
 
 def stale(row: dict) -> bool:

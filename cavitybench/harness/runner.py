@@ -351,7 +351,12 @@ def wants_estimate(case: Case, row: dict) -> bool:
 def companion_case(case: Case, fallback: bool = False) -> Case | None:
     """The run whose difference from ``case`` estimates its discretisation error; with
     ``fallback``, the one to try when that run fails (h times 4/3 instead of 2: a coarse
-    companion may not converge where the run does), None when there is none."""
+    companion may not converge where the run does), None when there is none.
+
+    Every repeat of a case has the same companion, its first repeat's: the discretisation
+    error belongs to the resolution, not to one realisation of a noisy march, whose noise
+    both bars carry anyway. So k repeats run one set of companions, and a repeat whose own
+    coarse realisation would diverge still gets its bar."""
     n = case.cls.companion_resolution(case.resolution)
     if fallback:
         finer = max((3 * case.resolution + 1) // 4, n + 1)
@@ -360,7 +365,7 @@ def companion_case(case: Case, fallback: bool = False) -> Case | None:
         if finer >= case.resolution:
             return None
         n = finer
-    return Case(case.solver_name, case.scene, n, case.options, case.repeat)
+    return Case(case.solver_name, case.scene, n, case.options)
 
 
 #: The smallest refinement ratio between the companion and the order check's run: below it,

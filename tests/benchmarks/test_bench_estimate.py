@@ -7,35 +7,49 @@ Run with ``pytest tests/benchmarks/test_bench_estimate.py -n 0 --benchmark-enabl
 run and its companion there take about 1.5 minutes). The ratio is recorded in ``extra_info``
 (``estimate_fraction``), not asserted. ``estimate_s`` holds every companion run the estimate
 made: the companion, a failed one before its fallback, and the order check.
+
+A march's share also depends on how long each run takes to become steady, which for
+Lagrangian ISPH differs between realisations: its Ra = 1e6 case runs three repeats (each
+against the first repeat's companion, as in a study). ``work_fraction`` is that part of the
+share free of the machine's speed: the companion's unknowns x steps over the run's.
 """
 
 import pytest
 
 from cavitybench.api.scene import load_scene
 from cavitybench.harness.runner import Case, run_case
+from cavitybench.harness.store import ResultStore
 
 pytestmark = pytest.mark.benchmark
 
 
-def _run(solver, scene, resolution):
-    row, _, _ = run_case(Case(solver, load_scene(scene), resolution))
+def _run(store, solver, scene, resolution, repeat):
+    row, _, _ = run_case(Case(solver, load_scene(scene), resolution, repeat=repeat), store)
     return row
 
 
-@pytest.mark.parametrize("solver, scene, resolution", [
-    ("fd", "dvd-1e5", 81), ("fem", "dvd-1e5", 24), ("grid-isph", "dvd-1e5", 41),
-    ("lagrangian-isph", "dvd-1e5", 40), ("spectral", "dvd-1e5", None),
+@pytest.mark.parametrize("solver, scene, resolution, repeat", [
+    ("fd", "dvd-1e5", 81, 0), ("fem", "dvd-1e5", 24, 0), ("grid-isph", "dvd-1e5", 41, 0),
+    ("lagrangian-isph", "dvd-1e5", 40, 0), ("spectral", "dvd-1e5", None, 0),
     # at 1e6 Lagrangian ISPH's companion at 20^2 diverges and its fallback is 30^2
-    pytest.param("grid-isph", "dvd-1e6", 41, marks=pytest.mark.slow),
-    pytest.param("lagrangian-isph", "dvd-1e6", 40, marks=pytest.mark.slow),
+    pytest.param("grid-isph", "dvd-1e6", 41, 0, marks=pytest.mark.slow),
+    *[pytest.param("lagrangian-isph", "dvd-1e6", 40, k, marks=pytest.mark.slow)
+      for k in range(3)],
 ])
-def test_bench_run_with_its_error_estimate(benchmark, solver, scene, resolution):
-    row = benchmark.pedantic(_run, args=(solver, scene, resolution), rounds=1, iterations=1)
+def test_bench_run_with_its_error_estimate(benchmark, tmp_path, solver, scene, resolution,
+                                           repeat):
+    store = ResultStore(tmp_path)
+    row = benchmark.pedantic(_run, args=(store, solver, scene, resolution, repeat), rounds=1,
+                             iterations=1)
     own = row["wall_s"]
     extra = row.get("estimate_s") or 0.0  # the spectral tail is inside the run's own time
     disc = row.get("discretisation") or {}
+    companion = store.get(disc["companion_key"]) if "companion_key" in disc else None
     benchmark.extra_info.update({"wall_s": own, "estimate_s": extra,
                                  "estimate_fraction": extra / own,
+                                 "work_fraction": companion and (
+                                     companion["unknowns"] * companion["steps"]
+                                     / (row["unknowns"] * row["steps"])),
                                  "companions": disc.get("companions_tried"),
                                  "order_check": disc.get("order_check_resolution"),
                                  "uncertainty_kind": row["uncertainty_kind"].get("nu_hot_mean")})
