@@ -10,8 +10,9 @@ made: the companion, a failed one before its fallback, and the order check.
 
 A march's share also depends on how long each run takes to become steady, which for
 Lagrangian ISPH differs between realisations: its Ra = 1e6 case runs three repeats (each
-against the first repeat's companion, as in a study). ``work_fraction`` is that part of the
-share free of the machine's speed: the companion's unknowns x steps over the run's.
+against the first repeat's companion, as in a study). ``work_fraction``, the companion's
+unknowns x steps over the run's, is that share free of the machine's speed for a march whose
+step costs the same per unknown (Lagrangian ISPH); for a Newton solver it is not a cost.
 """
 
 import pytest
