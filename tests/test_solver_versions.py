@@ -29,9 +29,10 @@ PINS = Path(__file__).parent / "data" / "pinned_results.json"
 #: The in-house solvers, each on dvd-1e3 at its smoke resolution.
 SOLVERS = ("fd", "fem", "grid-isph", "lagrangian-isph", "spectral")
 
-#: How far a pinned value may move: round-off from another BLAS or thread count is below
-#: 1e-12 for these converged small runs, and the smallest change that went unbumped (the
-#: spectral extremum refinement of 23 December 2026) moved a value by 7e-8.
+#: How far a pinned value may move. These small runs came back bitwise with one and two
+#: BLAS threads and in a fresh install (24 December 2026), so the margin is for another
+#: machine's round-off; the smallest change that went unbumped (the spectral extremum
+#: refinement of 23 December 2026) moved a value by 7e-8.
 RTOL = 1e-9
 
 
