@@ -26,8 +26,10 @@ from cavitybench.plugins import registry
 
 PINS = Path(__file__).parent / "data" / "pinned_results.json"
 
-#: The in-house solvers, each on dvd-1e3 at its smoke resolution.
-SOLVERS = ("fd", "fem", "grid-isph", "lagrangian-isph", "spectral")
+#: The in-house solvers (the project's own plugins, external adapters aside), each on
+#: dvd-1e3 at its smoke resolution: a new one fails here until it is pinned.
+SOLVERS = tuple(n for n in registry.default_solvers()
+                if registry.get_solver_class(n).__module__.startswith("cavitybench_solvers."))
 
 #: How far a pinned value may move. These small runs came back bitwise with one and two
 #: BLAS threads and in a fresh install (24 December 2026), so the margin is for another
@@ -50,7 +52,9 @@ def values(solver: str) -> dict:
 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_a_solver_version_keeps_its_results(solver):
-    pinned = json.loads(PINS.read_text())["solvers"][solver]
+    pins = json.loads(PINS.read_text())["solvers"]
+    assert solver in pins, f"{solver} has no pinned results: pin them (module docstring)"
+    pinned = pins[solver]
     now = values(solver)
     assert now["version"] == pinned["version"], (
         f"{solver} is at version {now['version']}, its results were pinned at version "

@@ -4,9 +4,10 @@ at most 30 % of the run's wall time), for each solver at its default resolution.
 Run with ``pytest tests/benchmarks/test_bench_estimate.py -n 0 --benchmark-enable
 --benchmark-only -m "benchmark or not benchmark"``; CI runs the Ra = 1e5 ones once with
 ``--benchmark-disable`` as a smoke test, and the Ra = 1e6 ones are ``slow`` (each Lagrangian
-ISPH run with its companion there takes 1.5-3 minutes; the file took 9.5 minutes alone). The ratio is recorded in ``extra_info``
-(``estimate_fraction``), not asserted. ``estimate_s`` holds every companion run the estimate
-made: the companion, a failed one before its fallback, and the order check.
+ISPH run with its companion there takes 1.5-3 minutes; the file took 9.5 minutes alone). The
+ratio is recorded in ``extra_info`` (``estimate_fraction``), not asserted. ``estimate_s`` holds
+every companion run the estimate made: the companion, a failed one before its fallback, and the
+order check.
 
 A march's share also depends on how long each run takes to become steady, which for
 Lagrangian ISPH differs between realisations: its Ra = 1e6 case runs three repeats (each
