@@ -106,6 +106,31 @@ def test_a_knob_that_moves_the_answer_fails_the_check(courant_heat):
         check_solver(Broken)
 
 
+def test_a_solver_is_held_to_what_it_declares_of_its_repeats(courant_heat):
+    """Issue 30: a second repeat is another realisation exactly where the solver declares
+    ``realisations`` (tradeoff averages such repeats; the estimate retries a companion on
+    them). Broken both ways: a jitter undeclared, and a declaration without one."""
+    class Jittered(courant_heat):
+        name = "courant-jittered"
+
+        def solve(self, scene, resolution, options, progress):
+            sol = super().solve(scene, resolution, options, progress)
+            sol.nu_hot_mean += 1e-12 * progress.repeat
+            return sol
+
+    with pytest.raises(AssertionError, match="a second repeat differs from the first"):
+        check_solver(Jittered)
+    Jittered.realisations = True
+    check_solver(Jittered)
+
+    class Claims(courant_heat):
+        name = "courant-claims"
+        realisations = True
+
+    with pytest.raises(AssertionError, match="second repeat is bitwise the first"):
+        check_solver(Claims)
+
+
 class _NoisyMarch(Solver):
     """A noisy march whose performance knob ``blocks`` shifts Nu by :attr:`shift`, and whose
     runs carry a batch-means uncertainty of 0.01 with 3 degrees of freedom."""

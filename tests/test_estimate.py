@@ -272,8 +272,11 @@ class _CoarseFails(Solver):
     min_resolution = 4
     refinement_ladder = (12, 24, 48)
 
+    def converges(self, resolution, progress):
+        return resolution >= 20
+
     def solve(self, scene, resolution, options, progress):
-        if resolution < 20:
+        if not self.converges(resolution, progress):
             return Solution(self.name, resolution, resolution**2,
                             RunInfo(Status.DIVERGED, "too coarse for this flow"))
         x = np.linspace(0, 1, resolution + 1)
@@ -298,3 +301,64 @@ def test_a_study_tries_the_finer_companion_where_the_first_fails(tmp_path):
     disc = rows[case.key]["discretisation"]
     assert disc["companions_tried"] == [12, 18] and disc["status"].startswith("none")
     assert resolution_verdict(rows[case.key])[0] == UNDER_RESOLVED
+
+
+class _MarginalCoarse(_CoarseFails):
+    """A noisy march near its stability limit: 16 to 19 cells diverge in the first
+    realisation and converge in the next (Lagrangian ISPH's 30^2 at Ra = 1e6: 1 in 10)."""
+
+    name = "marginal-coarse"
+    realisations = True
+
+    def converges(self, resolution, progress):
+        return resolution >= 20 or (resolution >= 16 and progress.repeat > 0)
+
+
+@pytest.mark.parametrize("through", ["study", "run"])
+def test_a_diverged_companion_is_tried_on_another_realisation_where_there_are_some(tmp_path,
+                                                                                   through):
+    """Estimate version 5: where h x 4/3 diverges for a solver with realisations, its next
+    realisation is the companion, in a study and in a single run alike; its failed runs are
+    counted in the estimate's cost. A solver without realisations stops at h x 4/3 (above)."""
+    registry.register_solver(_MarginalCoarse)
+    try:
+        case = Case(_MarginalCoarse.name, load_scene("dvd-1e3"), 24)
+        store = ResultStore(tmp_path)
+        if through == "study":
+            row = run_cases([case], store, in_process=True)[case.key]
+        else:
+            row = run_case(case, store)[0]
+        second = Case(_MarginalCoarse.name, case.scene, 18, repeat=1)
+    finally:
+        registry.unregister_solver(_MarginalCoarse.name)
+    disc = row["discretisation"]
+    assert disc["status"] == "estimated" and disc["companions_tried"] == [12, 18, 18]
+    assert disc["companion_key"] == second.key and disc["companion_repeat"] == 1
+    assert row["estimate_s"] == pytest.approx(sum(store.get(k)["wall_s"] for k in store.keys()
+                                                  if k != case.key))
+
+
+def test_a_row_whose_companions_failed_under_an_older_estimate_tries_again(tmp_path):
+    """A stored row of version 4 whose companions all diverged is estimated again on reuse,
+    and its bar, the solver's own, is not given the note of its failure twice."""
+    registry.register_solver(_CoarseFails)
+    try:
+        store = ResultStore(tmp_path)
+        case = Case(_CoarseFails.name, load_scene("dvd-1e3"), 24)
+        fresh, _, _ = run_case(case, store)
+        old = json.loads(json.dumps(fresh))
+        old["discretisation"]["version"] = 4
+        for k in ("own", "own_kind"):  # as version 4 stored it
+            old["discretisation"].pop(k)
+        old["uncertainty_kind"] = {"nu_hot_mean": "noise (" + old["discretisation"]["status"]
+                                   + ": no discretisation part)"}
+        old["uncertainty"] = {"nu_hot_mean": 0.01}
+        store.write(old)
+        again, _, reused = run_case(case, store)
+    finally:
+        registry.unregister_solver(_CoarseFails.name)
+    disc = again["discretisation"]
+    assert reused and disc["version"] == ESTIMATE_VERSION and disc["status"].startswith("none")
+    assert disc["own_kind"] == {"nu_hot_mean": "noise"}
+    assert again["uncertainty_kind"] == {"nu_hot_mean": f"noise ({disc['status']}: no "
+                                                        "discretisation part)"}

@@ -25,6 +25,11 @@ is within 10 % of formal; here the check only ever widens a bar. Fs = 1.25 at th
 order was tried on the triples in the coverage study's store, which are coarse, and it lost
 coverage: seven covered values of fd, fem and grid-isph became misses.
 
+A companion too coarse for the flow may not converge where the run does: then one at
+h x 4/3 is tried, and for a solver whose repeats are realisations of a noisy march, that one
+on its next realisation (:func:`cavitybench.harness.runner.companion_cases`). Where none
+converges, the bar is the solver's own alone and says so.
+
 An exponentially converging solver (spectral) is compared with its run 16 degrees lower:
 u = |f_N - f_(N-16)|, a bound, since degree N's error is far below degree N - 16's.
 
@@ -48,24 +53,34 @@ OFF = "off"
 #: Bumped when the estimate itself changes: a stored row estimated by an older one is
 #: estimated again when it is next reused (its companions come from the store). 2: the
 #: order check of three runs; 3: no check where its run would be less than 4/3 coarser;
-#: 4: every repeat of a case has its first repeat's companions.
-ESTIMATE_VERSION = 4
+#: 4: every repeat of a case has its first repeat's companions; 5: a companion that diverged
+#: is tried on another realisation where the solver has them.
+ESTIMATE_VERSION = 5
 
 
 def stale(row: dict) -> bool:
-    """Whether the row's estimate was made by an older :data:`ESTIMATE_VERSION`."""
+    """Whether the row's estimate, or its attempt where no companion converged, was made by an
+    older :data:`ESTIMATE_VERSION`."""
     disc = row.get("discretisation") or {}
-    return disc.get("status") == "estimated" and disc.get("version", 1) < ESTIMATE_VERSION
+    status = str(disc.get("status", ""))
+    return ((status == "estimated" or status.startswith("none"))
+            and disc.get("version", 1) < ESTIMATE_VERSION)
 
 
 def own_uncertainty(row: dict) -> tuple[dict, dict]:
     """({metric: u}, {metric: kind}) of the solver's own uncertainty (a time average's
     noise), without any discretisation part an earlier estimate added."""
     disc = row.get("discretisation") or {}
-    if disc.get("status") == "estimated":
+    if "own" in disc:  # an estimate, or since version 5 an attempt, keeps them
         return dict(disc.get("own") or {}), dict(disc.get("own_kind") or {})
     own = {k: v for k, v in (row.get("uncertainty") or {}).items() if v is not None}
-    return own, {k: (row.get("uncertainty_kind") or {}).get(k) for k in own}
+    kinds = {k: (row.get("uncertainty_kind") or {}).get(k) for k in own}
+    status = str(disc.get("status", ""))
+    if status.startswith("none"):  # an older attempt's note on the kind (attach_estimate)
+        note = f" ({status}: no discretisation part)"
+        kinds = {k: v[:-len(note)] if isinstance(v, str) and v.endswith(note) else v
+                 for k, v in kinds.items()}
+    return own, kinds
 
 
 def two_grid(fine: float, coarse: float, ratio: float, order: float) -> float:
@@ -198,8 +213,9 @@ def resolution_verdict(row: dict) -> tuple[str, str | None, float | None]:
     run then under-resolved for want of any)."""
     disc = row.get("discretisation") or {}
     if str(disc.get("status", "")).startswith("none"):
-        # no coarser run converges, at h x 2 nor h x 4/3: the run is at the edge of what
-        # its grid resolves; one companion alone failing says nothing either way
+        # no coarser run converges, at h x 2 nor h x 4/3 (nor on its next realisation):
+        # the run is at the edge of what its grid resolves; one companion alone failing
+        # says nothing either way
         if len(disc.get("companions_tried") or ()) >= 2:
             return UNDER_RESOLVED, None, None
         return UNKNOWN, None, None  # the bars lack their discretisation part

@@ -291,6 +291,12 @@ class Solver(ABC):
     #: noise (a time average): the order of three noisy runs says little, and the coarse run
     #: is not cheap there.
     checks_order: ClassVar[bool] = True
+    #: Whether each repeat after the first is another realisation of a noisy march, drawn
+    #: from the run's seed (Lagrangian ISPH's start jitter); False: repeats are bitwise
+    #: identical. The conformance check holds a solver to it. Where a realisation of the last
+    #: companion diverges, the estimate tries the next one
+    #: (:func:`cavitybench.harness.runner.companion_cases`).
+    realisations: ClassVar[bool] = False
     #: For a node grid with the walls: its companion resolution is odd, so that the centre,
     #: where the mid-line values are read, stays a node (11 -> 7, not 6).
     odd_companion: ClassVar[bool] = False

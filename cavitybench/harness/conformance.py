@@ -10,7 +10,8 @@ It checks, in order: the interface shape (declared metadata of the right types, 
 resolutions, options whose defaults pass their own validation); a tiny smoke run at Ra = 1e3;
 bitwise determinism of two identical runs, on the solver's declared ``determinism_case`` (long
 enough to reach every adaptive path) where it has one, and across two thread counts where it
-declares ``thread_invariant``;
+declares ``thread_invariant``; a second repeat that is another realisation exactly where the
+solver declares ``realisations``;
 metric sanity (pure conduction, Ra = 0, gives Nu = 1 on both walls, to the solver's declared
 ``conduction_tol``); performance knobs (options of role ``performance``) that leave the answer
 within their declared ``invariance_tol`` (devito's rule); refusal of bad options and of a
@@ -85,9 +86,10 @@ def check_option_declarations(cls: type[Solver]) -> None:
 SEED = 20131015
 
 
-def _run(cls, scene, resolution, options: dict | None = None) -> Solution:
+def _run(cls, scene, resolution, options: dict | None = None, repeat: int = 0) -> Solution:
     seed_global_generators(SEED)
-    sol = cls().solve(scene, resolution, cls.resolve_options(options), Progress())
+    sol = cls().solve(scene, resolution, cls.resolve_options(options),
+                      Progress(seed=SEED, repeat=repeat))
     assert isinstance(sol, Solution), "solve() must return a Solution"
     return sol
 
@@ -123,6 +125,22 @@ def check_determinism(cls, scene: Scene, resolution: int, first: Solution) -> No
         other = _run_in_child(cls.name, long, n, threads=2)
         mine = {"steps": first_long.run.steps, "nu_hot_mean": first_long.nu_hot_mean}
         assert other == mine, f"one thread and two threads differ: {mine} against {other}"
+
+
+def check_realisations(cls, scene: Scene, resolution: int, first: Solution) -> None:
+    """A second repeat is another realisation where the solver declares ``realisations``, and
+    the first one again where it does not: tradeoff averages repeats only where they differ,
+    and the estimate retries a diverged companion on the next realisation only where there
+    is one."""
+    a, b = _fingerprint(first), _fingerprint(_run(cls, scene, resolution, repeat=1))
+    same = all(a[key] == b[key] for key in a)
+    if cls.realisations:
+        assert not same, ("the solver declares realisations, but its second repeat is "
+                          "bitwise the first")
+    else:
+        differ = [key for key in a if a[key] != b[key]]
+        assert same, (f"a second repeat differs from the first in {differ}: a solver whose "
+                      "repeats are realisations declares realisations = True")
 
 
 def _run_in_child(name: str, scene: Scene, resolution: int, threads: int) -> dict:
@@ -234,6 +252,7 @@ def check_solver(solver, resolution: int | None = None,
     scene = Scene(ra=1e3, mode=mode, t_end=0.5, history_interval=0.05, name="conformance")
     first, metrics = check_smoke_run(cls, scene, n)
     check_determinism(cls, scene, n, first)
+    check_realisations(cls, scene, n, first)
     check_performance_knobs(cls, scene, n, metrics)
     check_conduction(cls, scene, n, conduction_tol)
     check_refusals(cls)

@@ -48,7 +48,7 @@ from cavitybench.base.errors import InputError
 from cavitybench.harness import warm
 from cavitybench.harness.claims import claimed
 from cavitybench.harness.feedback import Feedback, progress_writer, summary_line
-from cavitybench.harness.runner import (Case, attach_estimate, companion_case, make_row,
+from cavitybench.harness.runner import (Case, attach_estimate, companion_cases, make_row,
                                         order_check_case, run_case, wants_estimate)
 from cavitybench.harness.store import ResultStore, normalise_row
 from cavitybench.plugins.registry import registered_by_hand
@@ -392,17 +392,22 @@ def _with_estimates(cases: list, rows: dict, store: ResultStore, desc: str, forc
     need = {c.key: c for c in cases if c.key in rows and wants_estimate(c, rows[c.key])}
     if not need:
         return {}
-    first = {k: companion_case(c) for k, c in need.items()}
-    coarse = _companion_rows(list(first.values()), rows, store, f"{desc} (error estimates)",
-                             force, limits)
-    # where a companion failed (too coarse to converge), its fallback at h times 4/3
-    second = {k: companion_case(need[k], fallback=True) for k, c in first.items()
-              if coarse[c.key]["status"] != Status.CONVERGED}
-    second = {k: c for k, c in second.items() if c is not None}
-    coarse.update(_companion_rows(list(second.values()), {**rows, **coarse}, store,
-                                  f"{desc} (error estimates, finer)", force, limits))
+    # each stage runs, as cases of their own, the next companions of the rows whose last
+    # one failed (companion_cases: h x 2, then h x 4/3, then another realisation)
+    ladders = {k: companion_cases(c) for k, c in need.items()}
+    tried = {k: [] for k in need}
+    coarse, pending = {}, set(need)
+    for stage, what in enumerate(("", ", finer", ", another realisation")):
+        todo = {k: ladders[k][stage] for k in need if k in pending and stage < len(ladders[k])}
+        if not todo:
+            break
+        coarse.update(_companion_rows(list(todo.values()), {**rows, **coarse}, store,
+                                      f"{desc} (error estimates{what})", force, limits))
+        for k, c in todo.items():
+            tried[k].append(c)
+        pending = {k for k, c in todo.items() if coarse[c.key]["status"] != Status.CONVERGED}
+    chosen = {k: tried[k][-1] for k in need}
     # the companions' companions, whose runs check the order the bars assume
-    chosen = {k: second.get(k, first[k]) for k in need}
     checks = {k: order_check_case(need[k], c) for k, c in chosen.items()
               if coarse[c.key]["status"] == Status.CONVERGED}
     checks = {k: c for k, c in checks.items() if c is not None}
@@ -411,12 +416,12 @@ def _with_estimates(cases: list, rows: dict, store: ResultStore, desc: str, forc
     out = {}
     for key, case in need.items():
         comp = chosen[key]
-        tried = [first[key].resolution] + ([comp.resolution] if key in second else [])
         check = coarse[checks[key].key] if key in checks else None
-        spent = sum(coarse[c.key].get("wall_s") or 0.0 for c in
-                    (first[key], second.get(key), checks.get(key)) if c is not None)
+        spent = sum(coarse[c.key].get("wall_s") or 0.0
+                    for c in (*tried[key], checks.get(key)) if c is not None)
         row = attach_estimate(case, rows[key], coarse[comp.key], reused=comp.key in rows,
-                              tried=tried, coarsest=check, spent_s=spent)
+                              tried=[c.resolution for c in tried[key]], coarsest=check,
+                              spent_s=spent)
         store.write(row)
         out[key] = normalise_row(row)
     return out

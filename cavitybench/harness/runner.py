@@ -348,24 +348,42 @@ def wants_estimate(case: Case, row: dict) -> bool:
             and case.cls.companion_resolution(case.resolution) is not None)
 
 
-def companion_case(case: Case, fallback: bool = False) -> Case | None:
-    """The run whose difference from ``case`` estimates its discretisation error; with
-    ``fallback``, the one to try when that run fails (h times 4/3 instead of 2: a coarse
-    companion may not converge where the run does), None when there is none.
+def companion_case(case: Case) -> Case:
+    """The run whose difference from ``case`` estimates its discretisation error first: at the
+    solver's :meth:`~cavitybench.api.solver.Solver.companion_resolution` (h x 2).
 
     Every repeat of a case has the same companion, its first repeat's: the discretisation
     error belongs to the resolution, not to one realisation of a noisy march, whose noise
     both bars carry anyway. So k repeats run one set of companions, and a repeat whose own
     coarse realisation would diverge still gets its bar."""
+    return Case(case.solver_name, case.scene, case.cls.companion_resolution(case.resolution),
+                case.options)
+
+
+def companion_cases(case: Case) -> list[Case]:
+    """The companions of ``case`` (:func:`companion_case`) in the order they are tried, each
+    where the one before it failed; empty where the solver has no coarser resolution.
+
+    After h x 2 comes h x 4/3, since a coarse companion may not converge where the run
+    does. For a solver whose repeats are realisations
+    (:attr:`~cavitybench.api.solver.Solver.realisations`), the h x 4/3 run is tried once more
+    on the next realisation: a coarse march near its stability limit diverges in some
+    realisations and converges in the others, and one that diverged says little about the
+    grid. Nothing coarser than h x 4/3 is tried in between: it costs more where it fails,
+    since such runs diverge late."""
     n = case.cls.companion_resolution(case.resolution)
-    if fallback:
-        finer = max((3 * case.resolution + 1) // 4, n + 1)
-        if case.cls.odd_companion and finer % 2 == 0:
-            finer += 1
-        if finer >= case.resolution:
-            return None
-        n = finer
-    return Case(case.solver_name, case.scene, n, case.options)
+    if n is None:
+        return []
+    out = [companion_case(case)]
+    finer = max((3 * case.resolution + 1) // 4, n + 1)
+    if case.cls.odd_companion and finer % 2 == 0:
+        finer += 1
+    if finer < case.resolution:
+        out.append(Case(case.solver_name, case.scene, finer, case.options))
+    if case.cls.realisations:
+        out.append(Case(case.solver_name, case.scene, out[-1].resolution, case.options,
+                        repeat=1))
+    return out
 
 
 #: The smallest refinement ratio between the companion and the order check's run: below it,
@@ -402,10 +420,7 @@ def add_estimate(case: Case, row: dict, store: ResultStore | None,
         spent.append(out.get("wall_s") or 0.0)
         return out, was_stored
 
-    for fallback in (False, True):
-        companion = companion_case(case, fallback)
-        if companion is None:
-            break
+    for companion in companion_cases(case):
         coarse, reused = run(companion)
         tried.append(companion.resolution)
         if coarse["status"] == Status.CONVERGED:
@@ -431,6 +446,7 @@ def attach_estimate(case: Case, row: dict, coarse: dict, reused: bool = False,
     row = dict(row)
     info = {"companion_key": coarse["key"], "companion_resolution": coarse["resolution"],
             "companion_status": coarse["status"], "companion_reused": bool(reused),
+            "companion_repeat": int(coarse.get("repeat") or 0),
             "companions_tried": list(tried or [coarse["resolution"]]),
             "version": ESTIMATE_VERSION}
     if coarsest is not None:
@@ -440,15 +456,18 @@ def attach_estimate(case: Case, row: dict, coarse: dict, reused: bool = False,
         if coarsest["status"] != Status.CONVERGED:
             coarsest = None
     row["estimate_s"] = coarse["wall_s"] if spent_s is None else spent_s
-    if coarse["status"] != Status.CONVERGED:
-        why = (f"none: no companion run converged (at "
-               f"{', '.join(map(str, info['companions_tried']))})")
-        row["discretisation"] = {**info, "status": why}
-        # a bar without its discretisation part says so: it covers the noise alone
-        row["uncertainty_kind"] = {k: f"{v} ({why}: no discretisation part)"
-                                   for k, v in (row.get("uncertainty_kind") or {}).items()}
-        return row
     own, own_kind = own_uncertainty(row)
+    if coarse["status"] != Status.CONVERGED:
+        tried = info["companions_tried"]
+        at = [f"{n}" if n not in tried[:i] else f"{n} on another realisation"
+              for i, n in enumerate(tried)]
+        why = f"none: no companion run converged (at {', '.join(at)})"
+        row["discretisation"] = {**info, "status": why, "own": own, "own_kind": own_kind}
+        # a bar without its discretisation part says so: it covers the noise alone
+        row["uncertainty"] = {**dict.fromkeys(row.get("uncertainty") or {}), **own}
+        row["uncertainty_kind"] = {k: f"{v} ({why}: no discretisation part)"
+                                   for k, v in own_kind.items()}
+        return row
     disc, disc_kind, orders = discretisation_errors(case.cls, row, coarse, coarsest)
     row["uncertainty"], row["uncertainty_kind"] = combine(own, own_kind, disc, disc_kind)
     row["discretisation"] = {**info, "status": "estimated", "u": disc, "orders": orders,

@@ -51,6 +51,7 @@ class LagrangianISPHSolver(Solver):
     # to steady through AMG rebuilds and the adaptive time step (about 1 500 steps)
     determinism_case = (1e5, 20)
     thread_invariant = True  # serial numba loops, serial sparse algebra
+    realisations = True  # a repeat after the first starts from a seeded jitter
     # conduction gives the lattice factor of the Cleary-Monaghan wall exchange, 1 + 8e-4 at
     # h = dx (nothing moves at Ra = 0, so the lattice stays perfect)
     conduction_tol = 2e-3
