@@ -108,8 +108,9 @@ def _table1(solvers, ras, by, ladder, scene_of, store) -> Table:
         "two finest runs); — where none is stored.",
         f"u: expanded uncertainty, {COVERAGE}: a time average's batch-means error (noisy "
         "marches) and the discretisation error, in quadrature. The discretisation part is "
-        "the two-grid GCI against the run's companion at h x 2 (Fs 3, the solver's formal "
-        "order assumed, or the lower order the companion's own companion shows), the "
+        "the two-grid GCI against the run's companion at h x 2, or at h x 4/3 where that one "
+        "did not converge (Fs 3, the solver's formal order assumed, or the lower order the "
+        "companion's own companion shows), the "
         "spectral solver's Chebyshev tail, or, for a run without an estimate of its own "
         "where the store holds a ladder of three or more grids of the same solver and scene, "
         "the ladder's GCI (Fs |f - f_ext|, Celik et al. 2008); each row's uncertainty_kind "
