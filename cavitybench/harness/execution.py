@@ -397,10 +397,12 @@ def _with_estimates(cases: list, rows: dict, store: ResultStore, desc: str, forc
     ladders = {k: companion_cases(c) for k, c in need.items()}
     tried = {k: [] for k in need}
     coarse, pending = {}, set(need)
-    for stage, what in enumerate(("", ", finer", ", another realisation")):
+    for stage in range(max(map(len, ladders.values()))):
         todo = {k: ladders[k][stage] for k in need if k in pending and stage < len(ladders[k])}
         if not todo:
             break
+        what = "" if stage == 0 else ", another realisation" if any(
+            c.repeat for c in todo.values()) else ", finer"
         coarse.update(_companion_rows(list(todo.values()), {**rows, **coarse}, store,
                                       f"{desc} (error estimates{what})", force, limits))
         for k, c in todo.items():

@@ -369,8 +369,9 @@ def companion_cases(case: Case) -> list[Case]:
     (:attr:`~cavitybench.api.solver.Solver.realisations`), the h x 4/3 run is tried once more
     on the next realisation: a coarse march near its stability limit diverges in some
     realisations and converges in the others, and one that diverged says little about the
-    grid. Nothing coarser than h x 4/3 is tried in between: it costs more where it fails,
-    since such runs diverge late."""
+    grid. No resolution between h x 2 and h x 4/3 is tried: for Lagrangian ISPH at
+    Ra = 1e6 such runs diverge in most realisations, and late, so they would cost more
+    where they fail than the h x 4/3 run does."""
     n = case.cls.companion_resolution(case.resolution)
     if n is None:
         return []
