@@ -25,9 +25,9 @@ CHECKPOINT_HELP = ("Seconds of wall time between the saved states of a marching 
 
 ESTIMATE_HELP = ("Give every steady run the discretisation error of each value, from a companion "
                  "run with h doubled and, for a deterministic solver, one with h x 4 that "
-                 "checks the order (stored runs of their own; 9-25 % more time in the "
-                 "estimate benchmark, and 30-42 % for Lagrangian ISPH at Ra = 1e6, where "
-                 "its fallback at h x 4/3 runs: README).")
+                 "checks the order (stored runs of their own; 8-28 % more time in the "
+                 "estimate benchmark at Ra = 1e3 to 1e6, and 26-42 % for Lagrangian ISPH "
+                 "at Ra = 1e6, where its fallback at h x 4/3 runs: README).")
 
 
 def given(param: str) -> bool:
