@@ -338,13 +338,25 @@ def test_a_diverged_companion_is_tried_on_another_realisation_where_there_are_so
                                                   if k != case.key))
 
 
+class _Counted(_CoarseFails):
+    """_CoarseFails counting its solves."""
+
+    name = "coarse-fails-counted"
+    solves = 0
+
+    def solve(self, scene, resolution, options, progress):
+        type(self).solves += 1
+        return super().solve(scene, resolution, options, progress)
+
+
 def test_a_row_whose_companions_failed_under_an_older_estimate_tries_again(tmp_path):
     """A stored row of version 4 whose companions all diverged is estimated again on reuse,
-    and its bar, the solver's own, is not given the note of its failure twice."""
-    registry.register_solver(_CoarseFails)
+    from its stored companions (nothing runs again), and its bar, the solver's own, is not
+    given the note of its failure twice."""
+    registry.register_solver(_Counted)
     try:
         store = ResultStore(tmp_path)
-        case = Case(_CoarseFails.name, load_scene("dvd-1e3"), 24)
+        case = Case(_Counted.name, load_scene("dvd-1e3"), 24)
         fresh, _, _ = run_case(case, store)
         old = json.loads(json.dumps(fresh))
         old["discretisation"]["version"] = 4
@@ -354,11 +366,13 @@ def test_a_row_whose_companions_failed_under_an_older_estimate_tries_again(tmp_p
                                    + ": no discretisation part)"}
         old["uncertainty"] = {"nu_hot_mean": 0.01}
         store.write(old)
+        solves = _Counted.solves
         again, _, reused = run_case(case, store)
     finally:
-        registry.unregister_solver(_CoarseFails.name)
+        registry.unregister_solver(_Counted.name)
     disc = again["discretisation"]
     assert reused and disc["version"] == ESTIMATE_VERSION and disc["status"].startswith("none")
+    assert _Counted.solves == solves
     assert disc["own_kind"] == {"nu_hot_mean": "noise"}
     assert again["uncertainty_kind"] == {"nu_hot_mean": f"noise ({disc['status']}: no "
                                                         "discretisation part)"}
