@@ -131,6 +131,27 @@ def test_a_solver_is_held_to_what_it_declares_of_its_repeats(courant_heat):
         check_solver(Claims)
 
 
+def test_a_started_companion_may_change_only_what_leaves_the_discretisation(courant_heat):
+    """A companion started from the run's fields must differ from it in its resolution alone:
+    its options are the solver's own, and it leaves the time step and every knob the answer
+    depends on as they are (the difference would be no discretisation error)."""
+    class Started(courant_heat):
+        name = "courant-started"
+
+        @classmethod
+        def companion_start(cls, scene):
+            return {"chunk": 2} if scene.ra >= 1e6 else None
+
+    check_solver(Started)
+    for given, match in (({"chunks": 2}, "companion_start at Ra = 1e.06, Pr = 0.01: .*'chunks'"),
+                         ({"chunk": 0}, "companion_start at Ra = 1e.06, Pr = 0.01: .*chunk"),
+                         ({"courant": 0.1}, "changes courant, which the answer depends on")):
+        Started.companion_start = classmethod(
+            lambda cls, scene, g=given: g if scene.ra >= 1e6 else None)
+        with pytest.raises(AssertionError, match=match):
+            check_solver(Started)
+
+
 class _NoisyMarch(Solver):
     """A noisy march whose performance knob ``blocks`` shifts Nu by :attr:`shift`, and whose
     runs carry a batch-means uncertainty of 0.01 with 3 degrees of freedom."""

@@ -13,9 +13,9 @@ from cavitybench.analysis.estimate import (ESTIMATE_VERSION, OFF, ORDER_FLOOR, R
                                            resolution_verdict, two_grid)
 from cavitybench.api.fields import TensorGridFields
 from cavitybench.api.scene import load_scene
-from cavitybench.api.solver import Capabilities, RunInfo, Solution, Solver, Status
+from cavitybench.api.solver import Capabilities, OptionSpec, RunInfo, Solution, Solver, Status
 from cavitybench.cli import main
-from cavitybench.harness.execution import run_cases
+from cavitybench.harness.execution import CaseSpec, run_cases
 from cavitybench.harness.runner import Case, run_case
 from cavitybench.harness.store import ResultStore
 from cavitybench.plugins import registry
@@ -376,3 +376,72 @@ def test_a_row_whose_companions_failed_under_an_older_estimate_tries_again(tmp_p
     assert disc["own_kind"] == {"nu_hot_mean": "noise"}
     assert again["uncertainty_kind"] == {"nu_hot_mean": f"noise ({disc['status']}: no "
                                                         "discretisation part)"}
+
+
+class _Started(_CoarseFails):
+    """A march whose companions start from the run's fields: each run's u is its resolution,
+    and it records the u each run started from (None from its own initial state)."""
+
+    name = "started-companions"
+    options = (OptionSpec("span", 1.0, "steady span", minimum=0.1),)
+    started: list = []
+
+    @classmethod
+    def companion_start(cls, scene):
+        return {"span": 0.5}
+
+    def solve(self, scene, resolution, options, progress):
+        start = progress.start
+        self.started.append((resolution, options["span"],
+                             None if start is None else float(start.sample("u", 0.5, 0.5))))
+        sol = super().solve(scene, resolution, options, progress)
+        sol.fields = TensorGridFields(sol.fields.x, sol.fields.y,
+                                      {**{k: sol.fields[k] for k in sol.fields.names},
+                                       "u": np.full_like(sol.fields["T"], resolution)})
+        return sol
+
+
+@pytest.mark.parametrize("through", ["study", "run"])
+def test_a_companion_starts_from_the_fields_of_the_run_it_estimates(tmp_path, through):
+    """Where a solver says so, its companion starts from the run's fields with the solver's
+    companion options, in a study (the fields read from the store) and in a single run (the
+    fields in hand) alike; the start is part of the companion's key, and of its row."""
+    registry.register_solver(_Started)
+    _Started.started = []
+    try:
+        case = Case(_Started.name, load_scene("dvd-1e3"), 32)
+        store = ResultStore(tmp_path)
+        if through == "study":
+            row = run_cases([case], store, in_process=True)[case.key]
+        else:
+            row = run_case(case, store)[0]
+        companion = Case(_Started.name, case.scene, 16, {"span": 0.5}, start=case.key)
+        unstarted = Case(_Started.name, case.scene, 16, {"span": 0.5})
+        crossed = CaseSpec.of(companion).case()  # what a run child is given
+    finally:
+        registry.unregister_solver(_Started.name)
+    # 16 diverges (too coarse), 24 converges: both started from the 32 run's fields; the
+    # order check's 12 starts from the 24 companion's
+    assert _Started.started == [(32, 1.0, None), (16, 0.5, 32.0), (24, 0.5, 32.0),
+                                (12, 0.5, 24.0)]
+    disc = row["discretisation"]
+    assert disc["status"] == "estimated" and disc["companions_tried"] == [16, 24]
+    assert companion.key != unstarted.key and store.get(companion.key)["start"] == case.key
+    assert crossed.key == companion.key and crossed.start == case.key
+    assert store.get(disc["companion_key"])["start"] == case.key
+    assert row["start"] is None
+    assert row["uncertainty_kind"]["nu_hot_mean"].endswith("at 24 started from this one's fields")
+
+
+def test_a_run_whose_start_is_not_stored_fails_with_the_reason(tmp_path):
+    """A started run whose start has no stored fields is an error row that names the start,
+    before any work; nothing else breaks."""
+    registry.register_solver(_Started)
+    _Started.started = []
+    try:
+        case = Case(_Started.name, load_scene("dvd-1e3"), 24, start="0" * 20)
+        row = run_case(case, ResultStore(tmp_path), estimate=None)[0]
+    finally:
+        registry.unregister_solver(_Started.name)
+    assert row["status"] == Status.ERROR and _Started.started == []
+    assert row["reason"] == f"no stored fields of the run {'0' * 20} it starts from"

@@ -10,9 +10,12 @@ import pytest
 
 from cavitybench.analysis import literature
 from cavitybench.api.metrics import compute_metrics
+from cavitybench.api.fields import TensorGridFields
 from cavitybench.api.scene import Scene
-from cavitybench.api.solver import Status
+from cavitybench.api.solver import Progress, Status
 from cavitybench.harness.runner import Case, solve_case
+from cavitybench_solvers.lagrangian_isph import LagrangianISPHSolver
+from cavitybench_solvers.lagrangian_isph.march import ParticleMarch
 from cavitybench_solvers.lagrangian_isph.scheme import LagrangianISPH, ParticleEscape, Settings
 
 
@@ -142,6 +145,32 @@ def test_repeats_sample_the_realisation_noise():
         assert abs(a[key] / b[key] - 1) > 1e-5, key
         u = np.hypot(first.uncertainty[key], again.uncertainty[key])
         assert abs(a[key] - b[key]) <= 3 * u, (key, a[key], b[key], u)
+
+
+def test_a_started_march_begins_from_the_fields_it_is_given():
+    """A companion's start (Progress.start): u, v and T at the particles are the given fields
+    sampled there, bicubic and so exact for these polynomials, and no longer the seed's state
+    of rest."""
+    x = y = np.linspace(0.0, 1.0, 9)
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    fields = TensorGridFields(x, y, {"u": X * Y**2, "v": X**3 - Y, "T": 1 - X + X * Y})
+    march = ParticleMarch("lagrangian-isph", Scene(ra=1e6), 8,
+                          LagrangianISPHSolver.resolve_options({}), Progress(start=fields))
+    px, py = march.model.pos[:, 0], march.model.pos[:, 1]
+    assert np.allclose(march.model.u, px * py**2, atol=1e-13)
+    assert np.allclose(march.model.v, px**3 - py, atol=1e-13)
+    assert np.allclose(march.model.T, 1 - px + px * py, atol=1e-13)
+
+
+def test_companions_start_from_the_run_where_the_flow_disorders_them_in_time():
+    """The started companion's criterion (windows of 0.0125, steady from t = 0.1) where the
+    a-priori velocity crosses the cavity 20 times within it (Ra Pr >= 3.3e5): at Ra = 1e6,
+    Pr = 0.71, not at 1e5, and not at 1e6 for Pr = 0.01."""
+    start = LagrangianISPHSolver.companion_start
+    assert start(Scene(ra=1e6)) == {"steady_window": 0.0125}
+    assert start(Scene(ra=3.3e5, pr=1.0)) == {"steady_window": 0.0125}
+    assert start(Scene(ra=3.2e5, pr=1.0)) is None
+    assert start(Scene(ra=1e5)) is None and start(Scene(ra=1e6, pr=0.01)) is None
 
 
 def test_transient_history_follows_an_independent_solver():

@@ -30,6 +30,12 @@ h x 4/3 is tried, and for a solver whose repeats are realisations of a noisy mar
 on its next realisation (:func:`cavitybench.harness.runner.companion_cases`). Where none
 converges, the bar is the solver's own alone and says so.
 
+A march to a steady state costs mostly the time to get there, and a companion marched from
+rest takes about as long as its run. Where the solver says so
+(:meth:`~cavitybench.api.solver.Solver.companion_start`: Lagrangian ISPH from Ra Pr = 3.3e5),
+the companion starts from the run's own fields instead, and has only to relax from the run's
+discretisation to its own; the kind of each bar names that start.
+
 An exponentially converging solver (spectral) is compared with its run 16 degrees lower:
 u = |f_N - f_(N-16)|, a bound, since degree N's error is far below degree N - 16's.
 
@@ -54,8 +60,9 @@ OFF = "off"
 #: estimated again when it is next reused (its companions come from the store). 2: the
 #: order check of three runs; 3: no check where its run would be less than 4/3 coarser;
 #: 4: every repeat of a case has its first repeat's companions; 5: a companion that diverged
-#: is tried on another realisation where the solver has them.
-ESTIMATE_VERSION = 5
+#: is tried on another realisation where the solver has them; 6: a companion starts from the
+#: run's fields where the solver says so.
+ESTIMATE_VERSION = 6
 
 
 def stale(row: dict) -> bool:
@@ -146,8 +153,9 @@ def discretisation_errors(cls, fine_row: dict, coarse_row: dict,
         else:
             how = f"order {p:g} assumed"
         out[m] = two_grid(f, c, ratio, p)
+        started = " started from this one's fields" if coarse_row.get("start") else ""
         kinds[m] = (f"discretisation: two-grid GCI (Fs {TWO_GRID_SAFETY:g}, {how}, "
-                    f"r {ratio:.3g}) against the run at {coarse_row['resolution']}")
+                    f"r {ratio:.3g}) against the run at {coarse_row['resolution']}{started}")
     return out, kinds, orders
 
 

@@ -161,10 +161,21 @@ class TensorGridFields(FieldSet):
         wx, wy = trapezoid_weights(self.x), trapezoid_weights(self.y)
         return float(wx @ self._fields[name] @ wy)
 
+    #: The prefix of a field's name among a run's stored arrays (:meth:`arrays`).
+    PREFIX = "field_"
+
     def arrays(self):
         out = {"x": self.x, "y": self.y}
-        out.update({f"field_{k}": v for k, v in self._fields.items()})
+        out.update({f"{self.PREFIX}{k}": v for k, v in self._fields.items()})
         return out
+
+    @classmethod
+    def from_arrays(cls, arrays: dict) -> "TensorGridFields | None":
+        """The fields :meth:`arrays` stored, or None where ``arrays`` holds none."""
+        fields = {k[len(cls.PREFIX):]: v for k, v in arrays.items() if k.startswith(cls.PREFIX)}
+        if "x" not in arrays or "y" not in arrays or not fields:
+            return None
+        return cls(arrays["x"], arrays["y"], fields)
 
 
 def streamfunction_from_u(y: np.ndarray, U: np.ndarray) -> np.ndarray:

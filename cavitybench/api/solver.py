@@ -110,15 +110,20 @@ class Progress:
         Which repeat of its case the run is, 0 the first (set by the harness). A solver whose
         answer is one realisation of a noisy process draws a different realisation for each
         repeat > 0 from ``seed``, so that repeats sample that noise.
+    start : cavitybench.api.fields.FieldSet, optional
+        Fields (u, v, T) to start from instead of the solver's own initial state (set by the
+        harness for a companion of a solver that declares :meth:`Solver.companion_start`: the
+        fields of the run it estimates).
     """
 
     def __init__(self, callback: Callable[[float | None, str], None] | None = None,
                  time_budget: float | None = None, checkpoint=None, seed: int | None = None,
-                 repeat: int = 0):
+                 repeat: int = 0, start=None):
         self.callback = callback
         self.time_budget = time_budget
         self.checkpoint = checkpoint if checkpoint is not None else Checkpoint(None)
         self.seed, self.repeat = seed, int(repeat)
+        self.start = start
         self._start = time.perf_counter()
 
     def update(self, fraction: float | None = None, message: str = "") -> None:
@@ -342,6 +347,17 @@ class Solver(ABC):
             n += 1
         n = max(n, cls.min_resolution)
         return n if n < resolution else None
+
+    @classmethod
+    def companion_start(cls, scene: Scene) -> dict | None:
+        """The option values of a companion of a run of ``scene`` that starts from the
+        run's fields (:attr:`Progress.start`), or None (the default): companions start from
+        the solver's own initial state. For a march to a steady state whose cost is mostly
+        the time to get there: a companion started from the run's fields has only to relax
+        from the run's discretisation to its own, and the values given here may shorten
+        its steady criterion to that. Optional to override; the conformance check holds the
+        values to the solver's options."""
+        return None
 
     @classmethod
     def options_with_role(cls, role: str) -> list[OptionSpec]:

@@ -66,6 +66,7 @@ def check_interface(cls: type[Solver]) -> None:
         "refinement_ladder must increase from at least min_resolution"
     assert isinstance(cls.conduction_tol, float) and cls.conduction_tol > 0
     check_option_declarations(cls)
+    check_companion_start(cls)
 
 
 def check_option_declarations(cls: type[Solver]) -> None:
@@ -80,6 +81,35 @@ def check_option_declarations(cls: type[Solver]) -> None:
                 spec.parse(value)  # a probe must be an allowed value
     assert cls.resolve_options({}) == {o.name: o.default for o in cls.options}
     assert len(cls.options_with_role(TIME_STEP)) <= 1, "at most one time-step option"
+
+
+#: Scenes on which a solver's started companions are checked (:func:`check_companion_start`):
+#: Ra from conduction to past the onset, at three Prandtl numbers.
+START_SCENES = tuple(Scene(ra=ra, pr=pr) for ra in (0.0, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8)
+                     for pr in (0.01, 0.71, 7.0))
+
+
+def check_companion_start(cls: type[Solver]) -> None:
+    """Where a solver starts its companions from the run's fields
+    (:meth:`~cavitybench.api.solver.Solver.companion_start`), their option values are its
+    own options' allowed values, and none of them is a knob the answer depends on beyond the
+    resolution (the time step, one that moves the answer): the companion must differ from
+    the run in its resolution alone, or its difference is no discretisation error."""
+    specs = cls.option_specs()
+    for scene in START_SCENES:
+        given = cls.companion_start(scene)
+        if given is None:
+            continue
+        assert isinstance(given, dict), "companion_start must return a dict or None"
+        try:
+            cls.resolve_options(given)
+        except InputError as exc:
+            raise AssertionError(f"companion_start at Ra = {scene.ra:g}, Pr = {scene.pr:g}: "
+                                 f"{exc}") from None
+        for name in given:
+            spec = specs[name]
+            assert spec.role != TIME_STEP and not spec.moves_answer, \
+                f"companion_start changes {name}, which the answer depends on"
 
 
 #: The seed of the conformance runs (the harness seeds every run from its key).

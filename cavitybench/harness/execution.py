@@ -78,6 +78,8 @@ class CaseSpec:
     @classmethod
     def of(cls, case, time_budget=None, **tags) -> CaseSpec:
         tags = {"repeat": case.repeat, **tags}
+        if case.start is not None:  # the child reads the fields it starts from in the store
+            tags["start"] = case.start
         return cls(case.solver_name, {**case.scene.to_dict(), "name": case.scene.name},
                    case.resolution, dict(case.options), time_budget, tags)
 
@@ -85,7 +87,8 @@ class CaseSpec:
         data = dict(self.scene)
         name = data.pop("name", "custom")
         return Case(self.solver, Scene.from_dict(data, name=name), self.resolution,
-                    self.options, repeat=self.tags.get("repeat", 0))
+                    self.options, repeat=self.tags.get("repeat", 0),
+                    start=self.tags.get("start"))
 
 
 def _child_main(spec_path: str, store_root: str) -> int:

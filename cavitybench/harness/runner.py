@@ -31,6 +31,7 @@ from cavitybench.analysis.uncertainty import run_uncertainty, verdict
 from cavitybench.api import external
 from cavitybench.api.arrays import solution_arrays
 from cavitybench.api.checkpoint import DEFAULT_INTERVAL_S, Checkpoint
+from cavitybench.api.fields import TensorGridFields
 from cavitybench.api.metrics import compute_metrics, metric_names
 from cavitybench.api.scene import Scene
 from cavitybench.api.solver import Progress, Solution, Status
@@ -100,7 +101,8 @@ class Case:
     """A resolved case: everything that determines one run, validated."""
 
     def __init__(self, solver: str, scene: Scene, resolution: int | None = None,
-                 options: dict | None = None, repeat: int = 0):
+                 options: dict | None = None, repeat: int = 0, start: str | None = None,
+                 start_fields=None):
         cls = registry.get_solver_class(solver)
         self.solver_name = solver
         self.cls = cls
@@ -109,8 +111,11 @@ class Case:
             cls.resolution_for(scene) if resolution is None else resolution)
         self.options = cls.resolve_options(options)
         self.repeat = int(repeat)
+        # the key of the run whose fields this one starts from (a started companion), and
+        # those fields where the caller holds them; else they are read from the store
+        self.start, self.start_fields = start, start_fields
         self.key = run_key(solver, cls.version, self.resolution, cls.key_options(self.options),
-                           scene.key(), self.repeat)
+                           scene.key(), self.repeat, start)
 
     @property
     def seed(self) -> int:
@@ -222,6 +227,7 @@ def make_row(case: Case, solution: Solution) -> dict:
         "h_eff": h_eff(solution.unknowns, case.scene.aspect),
         "options": case.options,
         "repeat": case.repeat,
+        "start": case.start,
         "seed": case.seed,
         "scene_name": case.scene.name,
         "scene": case.scene.key_dict(),
@@ -324,13 +330,19 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
             store.root / "checkpoints" / f"{case.key}.npz", checkpoint_every,
             identity={"key": case.key, "solver": case.solver_name,
                       "solver_version": case.cls.version})
-    solution, _ = solve_case(case, progress)
+    progress.start = start_fields(case, store)
+    if case.start is not None and progress.start is None:
+        solution = Solution.failed(case.solver_name, case.resolution, Status.ERROR,
+                                   f"no stored fields of the run {case.start} it starts from")
+    else:
+        solution, _ = solve_case(case, progress)
     row = make_row(case, solution)
     row.update(row_extra or {})
     if estimate is False:
         row["discretisation"] = {"status": OFF}
     elif estimate and wants_estimate(case, row):
-        row = add_estimate(case, row, store, checkpoint_every, progress.time_budget)
+        row = add_estimate(case, row, store, checkpoint_every, progress.time_budget,
+                           fields=solution.fields)
     if store is not None:
         arrays = solution_arrays(case.scene, solution)
         row["has_arrays"] = bool(arrays)
@@ -338,6 +350,17 @@ def run_case(case: Case, store: ResultStore | None = None, force: bool = False,
         if Status(solution.run.status) != Status.TIMEOUT:
             progress.checkpoint.discard()
     return normalise_row(row), solution, False
+
+
+def start_fields(case: Case, store: ResultStore | None):
+    """The fields ``case`` starts from (:attr:`Case.start`): those it carries, else the start
+    run's stored ones; None for a run that starts from its solver's own initial state, or
+    where they are not found."""
+    if case.start is None:
+        return None
+    if case.start_fields is not None:
+        return case.start_fields
+    return None if store is None else TensorGridFields.from_arrays(store.arrays(case.start))
 
 
 def wants_estimate(case: Case, row: dict) -> bool:
@@ -348,19 +371,31 @@ def wants_estimate(case: Case, row: dict) -> bool:
             and case.cls.companion_resolution(case.resolution) is not None)
 
 
-def companion_case(case: Case) -> Case:
+def companion_case(case: Case, fields=None) -> Case:
     """The run whose difference from ``case`` estimates its discretisation error first: at the
     solver's :meth:`~cavitybench.api.solver.Solver.companion_resolution` (h x 2).
 
     Every repeat of a case has the same companion, its first repeat's: the discretisation
     error belongs to the resolution, not to one realisation of a noisy march, whose noise
     both bars carry anyway. So k repeats run one set of companions, and a repeat whose own
-    coarse realisation would diverge still gets its bar."""
-    return Case(case.solver_name, case.scene, case.cls.companion_resolution(case.resolution),
-                case.options)
+    coarse realisation would diverge still gets its bar.
+
+    Where the solver starts its companions from the run's fields
+    (:meth:`~cavitybench.api.solver.Solver.companion_start`), each repeat has its own: it
+    starts from that repeat's fields (``fields``, where the caller holds them; else the
+    store's), with the solver's companion options."""
+    return _companion(case, case.cls.companion_resolution(case.resolution), 0, fields)
 
 
-def companion_cases(case: Case) -> list[Case]:
+def _companion(case: Case, resolution: int, repeat: int, fields) -> Case:
+    start = case.cls.companion_start(case.scene)
+    if start is None:
+        return Case(case.solver_name, case.scene, resolution, case.options, repeat=repeat)
+    return Case(case.solver_name, case.scene, resolution, {**case.options, **start},
+                repeat=repeat, start=case.key, start_fields=fields)
+
+
+def companion_cases(case: Case, fields=None) -> list[Case]:
     """The companions of ``case`` (:func:`companion_case`) in the order they are tried, each
     where the one before it failed; empty where the solver has no coarser resolution.
 
@@ -375,15 +410,14 @@ def companion_cases(case: Case) -> list[Case]:
     n = case.cls.companion_resolution(case.resolution)
     if n is None:
         return []
-    out = [companion_case(case)]
+    out = [companion_case(case, fields)]
     finer = max((3 * case.resolution + 1) // 4, n + 1)
     if case.cls.odd_companion and finer % 2 == 0:
         finer += 1
     if finer < case.resolution:
-        out.append(Case(case.solver_name, case.scene, finer, case.options))
+        out.append(_companion(case, finer, 0, fields))
     if case.cls.realisations:
-        out.append(Case(case.solver_name, case.scene, out[-1].resolution, case.options,
-                        repeat=1))
+        out.append(_companion(case, out[-1].resolution, 1, fields))
     return out
 
 
@@ -409,10 +443,11 @@ def order_check_case(case: Case, companion: Case) -> Case | None:
 
 def add_estimate(case: Case, row: dict, store: ResultStore | None,
                  checkpoint_every: float | None = DEFAULT_INTERVAL_S,
-                 time_budget: float | None = None) -> dict:
+                 time_budget: float | None = None, fields=None) -> dict:
     """The row with its discretisation errors from the companion run, run here (or reused
     from the store), or from the fallback companion where that failed, and the companion's
-    companion that checks the order: :func:`attach_estimate`."""
+    companion that checks the order: :func:`attach_estimate`. ``fields``: the run's, which
+    a started companion starts from (else it reads them from the store)."""
     tried, spent = [], []
 
     def run(c):
@@ -421,7 +456,7 @@ def add_estimate(case: Case, row: dict, store: ResultStore | None,
         spent.append(out.get("wall_s") or 0.0)
         return out, was_stored
 
-    for companion in companion_cases(case):
+    for companion in companion_cases(case, fields):
         coarse, reused = run(companion)
         tried.append(companion.resolution)
         if coarse["status"] == Status.CONVERGED:

@@ -93,17 +93,21 @@ OPTION_PREFIX = "option_"
 
 
 def run_key(solver: str, solver_version: str, resolution: int, options: dict,
-            scene_key: str, repeat: int = 0) -> str:
+            scene_key: str, repeat: int = 0, start: str | None = None) -> str:
     """Content hash (hex, 20 characters) of what determines a run.
 
     ``repeat`` > 0 marks a timing repeat of the same run (its own row); 0 leaves the key as
-    it always was.
+    it always was. ``start``: the key of the run whose fields this one starts from (a
+    companion's, :meth:`~cavitybench.api.solver.Solver.companion_start`); None leaves the key
+    as it always was.
     """
     data = {"solver": solver, "solver_version": solver_version,
             "resolution": int(resolution), "options": options,
             "scene": json.loads(scene_key), "schema": KEY_VERSION}
     if repeat:
         data["repeat"] = int(repeat)
+    if start is not None:
+        data["start"] = str(start)
     payload = json.dumps(data, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:20]
 

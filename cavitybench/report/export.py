@@ -21,6 +21,7 @@ import meshio
 import numpy as np
 
 from cavitybench.api import arrays as names
+from cavitybench.api.fields import TensorGridFields
 from cavitybench.base.atomic import write_bytes
 from cavitybench.base.errors import InputError
 from cavitybench.base.paths import writable_directory
@@ -45,10 +46,10 @@ def check_out_path(path: str | Path, field: str = "--out") -> Path:
 def grid_arrays(arrays: dict) -> tuple[np.ndarray, np.ndarray, dict, str]:
     """``(x, y, fields, which)``: the solver's own grid and fields where stored, else the
     picture grid; ``which`` says which (for the user)."""
-    if "x" in arrays and any(k.startswith("field_") for k in arrays):
-        x, y = arrays["x"], arrays["y"]
-        return x, y, {k[6:]: v for k, v in arrays.items() if k.startswith("field_")}, \
-            f"the solver's own {x.size} x {y.size} nodes"
+    own = TensorGridFields.from_arrays(arrays)
+    if own is not None:
+        return own.x, own.y, {k: own[k] for k in own.names}, \
+            f"the solver's own {own.x.size} x {own.y.size} nodes"
     if names.PICTURE_X in arrays:
         prefix = names.picture("")
         x, y = arrays[names.PICTURE_X], arrays[names.PICTURE_Y]

@@ -24,13 +24,13 @@ fixed point of this map directly (Newton), which carries the same dt.
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from cavitybench.numerics.march import velocity_scale
 from cavitybench.numerics.sph import Box, ParticleOperators, QuinticSpline, make_ghosts
 from cavitybench.numerics.sph.ghosts import BOTTOM, LEFT, RIGHT, TOP
 
@@ -151,11 +151,8 @@ class GridISPH:
         return float(np.abs(ev[0]))
 
     def velocity_scale(self) -> float:
-        """A priori bound of the velocity magnitude: 0.35 sqrt(Ra Pr), at least 1.
-
-        de Vahl Davis's v_max is 0.14 to 0.26 sqrt(Ra Pr) for Ra = 1e3..1e6, so this bounds it.
-        """
-        return max(1.0, 0.35 * math.sqrt(self.ra * self.pr))
+        """:func:`cavitybench.numerics.march.velocity_scale` of the run."""
+        return velocity_scale(self.ra, self.pr)
 
     def time_step(self) -> tuple[float, dict]:
         """dt from every stability limit of the explicit scheme, times the safety factor.

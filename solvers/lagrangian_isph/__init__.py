@@ -24,6 +24,21 @@ on independent realisations; at Ra = 1e3 they agree to about the jitter.
 from __future__ import annotations
 
 from cavitybench.api import PERFORMANCE, TIME_STEP, Capabilities, CostModel, OptionSpec, Solver
+from cavitybench.numerics.march import velocity_scale
+
+#: The steady criterion of a companion started from the run it estimates: windows of half the
+#: default length, so that its shortest steady span (twice four windows) is 0.1.
+STARTED_COMPANION = {"steady_window": 0.0125}
+
+#: Cavity crossings at the a-priori velocity scale within that span, below which companions
+#: start from the lattice at rest instead. A started companion begins on a fresh lattice, and
+#: its Nu depends on the particles' disorder (the Cleary-Monaghan wall exchange is not
+#: consistent on disordered particles): the flow must shear them into it, and carry the
+#: start's differences away, first. Measured on 24 December 2026: at Ra = 1e3 on 12^2 (0.9
+#: crossings) a run started from its own fields gave Nu 1.1167, against 1.1292 from rest
+#: (1.1 %); 30^2 companions of 40^2 runs, started and from rest, agreed within their noise at
+#: Ra = 1e5 (9 crossings) and 1e6 (30). The rule keeps a margin above 9.
+STARTED_CROSSINGS = 20.0
 
 
 class LagrangianISPHSolver(Solver):
@@ -125,6 +140,18 @@ class LagrangianISPHSolver(Solver):
                    minimum=1, maximum=1000),
         OptionSpec("max_steps", 2_000_000, "time-step limit", minimum=1),
     )
+
+    @classmethod
+    def companion_start(cls, scene):
+        """:data:`STARTED_COMPANION` where the flow is fast enough to disorder a started
+        companion's particles within its shortest steady span (:data:`STARTED_CROSSINGS`),
+        else None. From rest a companion at Ra = 1e6 runs as long as its run, about 0.25 to
+        reach its steady state, and costs 30-42 % of it; started, it steadies at 0.1."""
+        batches = cls.option_specs()["steady_batches"].default
+        span = 2 * batches * STARTED_COMPANION["steady_window"]
+        if velocity_scale(scene.ra, scene.pr) * span < STARTED_CROSSINGS:
+            return None
+        return dict(STARTED_COMPANION)
 
     def solve(self, scene, resolution, options, progress):
         from .march import ParticleMarch  # numba-compiled pair loops: loaded by a run only

@@ -45,6 +45,8 @@ class ParticleMarch:
                                     Settings(**{k: options[k] for k in SETTINGS}), scene.aspect)
         if progress.repeat > 0:  # repeats sample the realisation noise
             self.model.jitter(np.random.default_rng(progress.seed), REPEAT_JITTER)
+        if progress.start is not None:  # a companion, from the run it estimates
+            self.model.start_from(progress.start)
         self.grid = OutputGrid(self.model, options["steady_batches"])
         self.setup = time.perf_counter() - t0
         self.common = dict(solver=solver, resolution=resolution, unknowns=int(self.model.n))

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cavitybench.numerics.march import velocity_scale
 from cavitybench.numerics.sph import Box, QuinticSpline, make_ghosts
 from cavitybench.numerics.sph.ghosts import BOTTOM, LEFT, RIGHT, TOP, periodic_ghosts
 from cavitybench.numerics.sph.interpolation import moment_corrected
@@ -239,8 +240,8 @@ class LagrangianISPH(PressureSolve):
 
     # ------------------------------------------------------------------ time step
     def velocity_scale(self) -> float:
-        """A priori velocity bound 0.35 sqrt(Ra Pr), at least 1 (as the grid solver's)."""
-        return max(1.0, 0.35 * math.sqrt(self.ra * self.pr))
+        """:func:`cavitybench.numerics.march.velocity_scale` of the run."""
+        return velocity_scale(self.ra, self.pr)
 
     def time_step(self) -> tuple[float, str]:
         """dt = safety * min(0.25 h/U, 0.125 h^2/Pr, 0.125 h^2, 0.25 sqrt(h/|f|)).
@@ -397,6 +398,15 @@ class LagrangianISPH(PressureSolve):
         at Ra = 1e5 on 20^2, within the batch-means uncertainty). Particles start dx/2
         from the walls, so they stay inside."""
         self.pos = self.pos + rng.uniform(-amplitude, amplitude, self.pos.shape) * self.dx
+
+    def start_from(self, fields) -> None:
+        """Take u, v and T at the particles from ``fields`` (a
+        :class:`~cavitybench.api.fields.FieldSet` with u, v and T, sampled where the particles
+        are) instead of the seed's initial state: a companion's start from the run it
+        estimates. The pressure follows from the first step's projection."""
+        x, y = self.pos[:, 0], self.pos[:, 1]
+        for name in ("u", "v", "T"):
+            setattr(self, name, np.array(fields.sample(name, x, y), dtype=float).ravel())
 
     def _check_inside(self):
         """Keep particles in the cavity, or report the first that left it.

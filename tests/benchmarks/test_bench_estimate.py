@@ -16,10 +16,12 @@ kernels loaded from their cache), which its companions, run after it, do not pay
 grid-isph's share at Ra = 1e5 read 17-19 % where warm it is 21 %.
 
 A march's share also depends on how long each run takes to become steady, which for
-Lagrangian ISPH differs between realisations: its Ra = 1e6 case runs three repeats (each
-against the first repeat's companion, as in a study). ``work_fraction``, the companion's
-unknowns x steps over the run's, is that share free of the machine's speed for a march whose
-step costs the same per unknown (Lagrangian ISPH); for a Newton solver it is not a cost.
+Lagrangian ISPH differs between realisations: its Ra = 1e6 case runs three repeats, each with
+its own companion, started from that repeat's fields (``Solver.companion_start``; its 20^2
+companion diverges within a few hundred steps, and the 30^2 fallback is steady at t = 0.1).
+``work_fraction``, the companion's unknowns x steps over the run's, is that share free of the
+machine's speed for a march whose step costs the same per unknown (Lagrangian ISPH); for a
+Newton solver it is not a cost.
 """
 
 import pytest
@@ -55,7 +57,8 @@ QUICK = ("fd", "fem", "grid-isph", "spectral")
       for ra in ("1e3", "1e4")],
     ("fd", "dvd-1e5", 81, 0), ("fem", "dvd-1e5", 24, 0), ("grid-isph", "dvd-1e5", 41, 0),
     ("lagrangian-isph", "dvd-1e5", 40, 0), ("spectral", "dvd-1e5", None, 0),
-    # at 1e6 Lagrangian ISPH's companion at 20^2 diverges and its fallback is 30^2
+    # at 1e6 Lagrangian ISPH's companions start from the run's fields: 20^2 diverges, and
+    # its fallback at 30^2 is the companion
     *[pytest.param(s, "dvd-1e6", None, 0, marks=pytest.mark.slow)
       for s in ("fd", "fem", "grid-isph", "spectral")],
     *[pytest.param("lagrangian-isph", "dvd-1e6", 40, k, marks=pytest.mark.slow)
