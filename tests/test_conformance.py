@@ -137,6 +137,8 @@ def test_a_started_companion_may_change_only_what_leaves_the_discretisation(cour
     depends on as they are (the difference would be no discretisation error)."""
     class Started(courant_heat):
         name = "courant-started"
+        options = courant_heat.options + (OptionSpec("relax", 1.0, "an answer's knob",
+                                                     minimum=0.1, moves_answer=True),)
 
         @classmethod
         def companion_start(cls, scene):
@@ -145,7 +147,8 @@ def test_a_started_companion_may_change_only_what_leaves_the_discretisation(cour
     check_solver(Started)
     for given, match in (({"chunks": 2}, "companion_start at Ra = 1e.06, Pr = 0.01: .*'chunks'"),
                          ({"chunk": 0}, "companion_start at Ra = 1e.06, Pr = 0.01: .*chunk"),
-                         ({"courant": 0.1}, "changes courant, which the answer depends on")):
+                         ({"courant": 0.1}, "changes courant, which the answer depends on"),
+                         ({"relax": 0.5}, "changes relax, which the answer depends on")):
         Started.companion_start = classmethod(
             lambda cls, scene, g=given: g if scene.ra >= 1e6 else None)
         with pytest.raises(AssertionError, match=match):
