@@ -26,8 +26,8 @@ CHECKPOINT_HELP = ("Seconds of wall time between the saved states of a marching 
 ESTIMATE_HELP = ("Give every steady run the discretisation error of each value, from a companion "
                  "run with h doubled and, for a deterministic solver, one with h x 4 that "
                  "checks the order (stored runs of their own; 8-28 % more time in the "
-                 "estimate benchmark at Ra = 1e3 to 1e6, and 26-42 % for Lagrangian ISPH "
-                 "at Ra = 1e6, where its fallback at h x 4/3 runs: README).")
+                 "estimate benchmark at Ra = 1e3 to 1e6, 14-23 % for Lagrangian ISPH at "
+                 "Ra = 1e6, whose companions start there from the run's fields: README).")
 
 
 def given(param: str) -> bool:
