@@ -28,6 +28,7 @@ import numpy as np
 from cavitybench.api.solver import History, RunInfo, Status
 from cavitybench.numerics.steady import blowup_reason
 
+
 def velocity_scale(ra: float, pr: float) -> float:
     """A priori bound of the velocity magnitude, 0.35 sqrt(Ra Pr) and at least 1: de Vahl
     Davis's v_max is 0.14 to 0.26 sqrt(Ra Pr) for Ra = 1e3 to 1e6, so this bounds it. The
