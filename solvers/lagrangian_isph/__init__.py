@@ -27,7 +27,9 @@ from cavitybench.api import PERFORMANCE, TIME_STEP, Capabilities, CostModel, Opt
 from cavitybench.numerics.march import velocity_scale
 
 #: The steady criterion of a companion started from the run it estimates: windows of half the
-#: default length, so that its shortest steady span (twice four windows) is 0.1.
+#: default length, so that its shortest steady span (twice four windows) is 0.1. It holds for
+#: a start near the steady state only: from rest at Ra = 1e6 on 30^2 it stops at t = 0.125,
+#: within the spin-up that the default criterion follows to 0.225.
 STARTED_COMPANION = {"steady_window": 0.0125}
 
 #: Cavity crossings at the a-priori velocity scale within that span, below which companions
