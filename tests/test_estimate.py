@@ -445,3 +445,24 @@ def test_a_run_whose_start_is_not_stored_fails_with_the_reason(tmp_path):
         registry.unregister_solver(_Started.name)
     assert row["status"] == Status.ERROR and _Started.started == []
     assert row["reason"] == f"no stored fields of the run {'0' * 20} it starts from"
+
+
+def test_a_run_stored_without_its_fields_gets_companions_from_rest(tmp_path):
+    """A row stored before every run kept its fields cannot start a companion: its
+    companions start from rest (the solver's own initial state), and its bar is made, not
+    lost to a companion that cannot start."""
+    registry.register_solver(_Started)
+    _Started.started = []
+    try:
+        case = Case(_Started.name, load_scene("dvd-1e3"), 32)
+        row = run_case(case, ResultStore(tmp_path / "with"), estimate=None)[0]
+        old = ResultStore(tmp_path / "old")
+        old.write({**row, "has_arrays": False})  # the row alone, as an old store holds it
+        _Started.started = []
+        again, _, reused = run_case(case, old)
+    finally:
+        registry.unregister_solver(_Started.name)
+    assert reused and again["discretisation"]["status"] == "estimated"
+    # from rest at 16 (diverges) and 24; the order check's 12 starts from 24's fields
+    assert _Started.started == [(16, 1.0, None), (24, 1.0, None), (12, 0.5, 24.0)]
+    assert old.get(again["discretisation"]["companion_key"])["start"] is None

@@ -397,7 +397,7 @@ def _with_estimates(cases: list, rows: dict, store: ResultStore, desc: str, forc
         return {}
     # each stage runs, as cases of their own, the next companions of the rows whose last
     # one failed (companion_cases: h x 2, then h x 4/3, then another realisation)
-    ladders = {k: companion_cases(c) for k, c in need.items()}
+    ladders = {k: companion_cases(c, store=store) for k, c in need.items()}
     tried = {k: [] for k in need}
     coarse, pending = {}, set(need)
     for stage in range(max(map(len, ladders.values()))):
@@ -413,7 +413,7 @@ def _with_estimates(cases: list, rows: dict, store: ResultStore, desc: str, forc
         pending = {k for k, c in todo.items() if coarse[c.key]["status"] != Status.CONVERGED}
     chosen = {k: tried[k][-1] for k in need}
     # the companions' companions, whose runs check the order the bars assume
-    checks = {k: order_check_case(need[k], c) for k, c in chosen.items()
+    checks = {k: order_check_case(need[k], c, store) for k, c in chosen.items()
               if coarse[c.key]["status"] == Status.CONVERGED}
     checks = {k: c for k, c in checks.items() if c is not None}
     coarse.update(_companion_rows(list(checks.values()), {**rows, **coarse}, store,

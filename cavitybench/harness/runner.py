@@ -371,7 +371,7 @@ def wants_estimate(case: Case, row: dict) -> bool:
             and case.cls.companion_resolution(case.resolution) is not None)
 
 
-def companion_case(case: Case, fields=None) -> Case:
+def companion_case(case: Case, fields=None, store: ResultStore | None = None) -> Case:
     """The run whose difference from ``case`` estimates its discretisation error first: at the
     solver's :meth:`~cavitybench.api.solver.Solver.companion_resolution` (h x 2).
 
@@ -382,20 +382,30 @@ def companion_case(case: Case, fields=None) -> Case:
 
     Where the solver starts its companions from the run's fields
     (:meth:`~cavitybench.api.solver.Solver.companion_start`), each repeat has its own: it
-    starts from that repeat's fields (``fields``, where the caller holds them; else the
-    store's), with the solver's companion options."""
-    return _companion(case, case.cls.companion_resolution(case.resolution), 0, fields)
+    starts from that repeat's fields (``fields``, where the caller holds them, else the
+    run's in ``store``), with the solver's companion options. Where neither has them (a run
+    stored before every run kept its fields), the companion starts from rest."""
+    return _companion(case, case.cls.companion_resolution(case.resolution), 0,
+                      _run_fields(case, fields, store))
+
+
+def _run_fields(case: Case, fields, store: ResultStore | None):
+    """The fields a started companion of ``case`` starts from, or None: at hand, else stored
+    (only where the solver starts its companions)."""
+    if fields is None and store is not None and case.cls.companion_start(case.scene) is not None:
+        fields = TensorGridFields.from_arrays(store.arrays(case.key))
+    return fields
 
 
 def _companion(case: Case, resolution: int, repeat: int, fields) -> Case:
     start = case.cls.companion_start(case.scene)
-    if start is None:
+    if start is None or fields is None:
         return Case(case.solver_name, case.scene, resolution, case.options, repeat=repeat)
     return Case(case.solver_name, case.scene, resolution, {**case.options, **start},
                 repeat=repeat, start=case.key, start_fields=fields)
 
 
-def companion_cases(case: Case, fields=None) -> list[Case]:
+def companion_cases(case: Case, fields=None, store: ResultStore | None = None) -> list[Case]:
     """The companions of ``case`` (:func:`companion_case`) in the order they are tried, each
     where the one before it failed; empty where the solver has no coarser resolution.
 
@@ -410,6 +420,7 @@ def companion_cases(case: Case, fields=None) -> list[Case]:
     n = case.cls.companion_resolution(case.resolution)
     if n is None:
         return []
+    fields = _run_fields(case, fields, store)
     out = [companion_case(case, fields)]
     finer = max((3 * case.resolution + 1) // 4, n + 1)
     if case.cls.odd_companion and finer % 2 == 0:
@@ -428,7 +439,8 @@ def companion_cases(case: Case, fields=None) -> list[Case]:
 MIN_CHECK_RATIO = 4 / 3
 
 
-def order_check_case(case: Case, companion: Case) -> Case | None:
+def order_check_case(case: Case, companion: Case,
+                     store: ResultStore | None = None) -> Case | None:
     """The companion's own companion, whose run lets three runs test the order that ``case``'s
     bar assumes (:attr:`~cavitybench.api.solver.Solver.checks_order`); None where the solver
     does not check, where the companion has no coarser resolution, or where that run would be
@@ -438,7 +450,7 @@ def order_check_case(case: Case, companion: Case) -> Case | None:
     n = case.cls.companion_resolution(companion.resolution)
     if n is None or companion.resolution < MIN_CHECK_RATIO * n:
         return None
-    return companion_case(companion)
+    return companion_case(companion, store=store)
 
 
 def add_estimate(case: Case, row: dict, store: ResultStore | None,
@@ -456,13 +468,14 @@ def add_estimate(case: Case, row: dict, store: ResultStore | None,
         spent.append(out.get("wall_s") or 0.0)
         return out, was_stored
 
-    for companion in companion_cases(case, fields):
+    for companion in companion_cases(case, fields, store):
         coarse, reused = run(companion)
         tried.append(companion.resolution)
         if coarse["status"] == Status.CONVERGED:
             break
     coarsest = None
-    check = order_check_case(case, companion) if coarse["status"] == Status.CONVERGED else None
+    check = (order_check_case(case, companion, store) if coarse["status"] == Status.CONVERGED
+             else None)
     if check is not None:
         coarsest = run(check)[0]
     return attach_estimate(case, row, coarse, reused, tried, coarsest, sum(spent))
