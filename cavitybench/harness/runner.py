@@ -360,7 +360,12 @@ def start_fields(case: Case, store: ResultStore | None):
         return None
     if case.start_fields is not None:
         return case.start_fields
-    return None if store is None else TensorGridFields.from_arrays(store.arrays(case.start))
+    return _stored_fields(store, case.start)
+
+
+def _stored_fields(store: ResultStore | None, key: str):
+    """The solver's own fields stored with the run ``key``, or None."""
+    return None if store is None else TensorGridFields.from_arrays(store.arrays(key))
 
 
 def wants_estimate(case: Case, row: dict) -> bool:
@@ -392,8 +397,8 @@ def companion_case(case: Case, fields=None, store: ResultStore | None = None) ->
 def _run_fields(case: Case, fields, store: ResultStore | None):
     """The fields a started companion of ``case`` starts from, or None: at hand, else stored
     (only where the solver starts its companions)."""
-    if fields is None and store is not None and case.cls.companion_start(case.scene) is not None:
-        fields = TensorGridFields.from_arrays(store.arrays(case.key))
+    if fields is None and case.cls.companion_start(case.scene) is not None:
+        fields = _stored_fields(store, case.key)
     return fields
 
 
